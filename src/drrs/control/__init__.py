@@ -1,0 +1,1 @@
+"""Controllers: the IOL law, outer loops and complete designs."""

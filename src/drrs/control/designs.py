@@ -1,0 +1,153 @@
+"""The paper's controllers: ``oracle`` (true Theta) and ``paper`` (adaptive).
+
+Both are the IOL law of :mod:`drrs.control.iol` closed by the outer loops of
+:mod:`drrs.control.outer`. ``paper`` feeds the law with the estimate of the
+finite-time estimator of :mod:`drrs.estimation.finite_time`, with the paper's
+gains and ``Theta_hat(0) = [1, -1, 0.1, 0, 0, 0.1]`` (sec. 4.1).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drrs.commands import Command
+from drrs.control.base import Controller, OuterLoop
+from drrs.control.iol import iol_input
+from drrs.errors import ConfigError
+from drrs.estimation.finite_time import FiniteTimeEstimator
+from drrs.model import theta_true
+from drrs.params import PlantParams
+
+FloatArray = NDArray[np.float64]
+
+#: ``Theta_hat(0)`` of the paper (sec. 4.1): ``Theta2_hat = 0.1 I2``.
+PAPER_THETA0 = np.array([1.0, -1.0, 0.1, 0.0, 0.0, 0.1])
+
+
+class OracleController(Controller):
+    """IOL with the true ``Theta``: the closed loop is exactly linear.
+
+    Parameters
+    ----------
+    params : PlantParams
+        The plant, whose ``Theta`` the law uses.
+    q_weight, r_weight : float
+        LQR weights of the outer loop (``Q = q I``, ``R = r I``).
+
+    """
+
+    name = "oracle"
+
+    def __init__(self, params: PlantParams, *, q_weight: float = 10.0, r_weight: float = 1.0):
+        self.theta = theta_true(params)
+        self.outer = OuterLoop(q_weight=q_weight, r_weight=r_weight)
+
+    def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
+        return np.zeros(2)
+
+    def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
+        return iol_input(x, self.theta, self.outer.v(t, x, z, command))
+
+    def derivative(  # noqa: D102
+        self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
+    ) -> FloatArray:
+        return self.outer.dq(t, x, command)
+
+    def linear_rates(self) -> FloatArray:  # noqa: D102
+        return np.zeros(2)
+
+    def theta_hat(self, z: FloatArray) -> FloatArray:  # noqa: D102
+        return self.theta
+
+
+class PaperController(Controller):
+    """The paper's adaptive IOL controller (eq. adaptive_IOL_control_law).
+
+    Parameters
+    ----------
+    estimator : FiniteTimeEstimator, optional
+        Gains; default the paper's ``gamma=1e3, lambda=0.8, c1=c2=0.1, a1=a2=0.5``.
+    theta0 : (6,), optional
+        ``Theta_hat(0)``; default :data:`PAPER_THETA0`.
+    q_weight, r_weight : float
+        LQR weights of the outer loop.
+
+    """
+
+    name = "paper"
+
+    def __init__(
+        self,
+        *,
+        estimator: FiniteTimeEstimator | None = None,
+        theta0: FloatArray | None = None,
+        q_weight: float = 10.0,
+        r_weight: float = 1.0,
+    ) -> None:
+        self.estimator = estimator if estimator is not None else FiniteTimeEstimator()
+        theta0 = PAPER_THETA0 if theta0 is None else np.asarray(theta0, dtype=float)
+        if theta0.shape != (6,) or not np.all(np.isfinite(theta0)):
+            raise ConfigError("theta0 must be six finite numbers")
+        if abs(theta0[2] * theta0[5] - theta0[3] * theta0[4]) == 0.0:
+            raise ConfigError("theta0 gives a singular Theta2_hat; the IOL law cannot start")
+        self.theta0 = theta0
+        self.outer = OuterLoop(q_weight=q_weight, r_weight=r_weight)
+
+    def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
+        return np.concatenate([np.zeros(2), self.estimator.init(self.theta0, x0[2:4])])
+
+    def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
+        theta = self.estimator.theta(z[2:])
+        return iol_input(x, theta, self.outer.v(t, x, z[:2], command))
+
+    def derivative(  # noqa: D102
+        self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
+    ) -> FloatArray:
+        return np.concatenate(
+            [self.outer.dq(t, x, command), self.estimator.derivative(z[2:], x, omega_in)]
+        )
+
+    def linear_rates(self) -> FloatArray:  # noqa: D102
+        return np.concatenate([np.zeros(2), self.estimator.linear_rates()])
+
+    def theta_hat(self, z: FloatArray) -> FloatArray:  # noqa: D102
+        return self.estimator.theta(z[2:])
+
+
+_REGISTRY: dict[str, Callable[[PlantParams], Controller]] = {
+    "paper": lambda params: PaperController(),
+    "oracle": lambda params: OracleController(params),
+}
+
+
+def controller_names() -> tuple[str, ...]:
+    """Names accepted by :func:`make_controller`."""
+    return tuple(_REGISTRY)
+
+
+def register_controller(name: str, factory: Callable[[PlantParams], Controller]) -> None:
+    """Add a named controller factory ``factory(params) -> Controller``."""
+    _REGISTRY[name] = factory
+
+
+def make_controller(name: str | Controller, params: PlantParams) -> Controller:
+    """Build a controller by name (``params`` is used only by ``oracle``).
+
+    Raises
+    ------
+    ConfigError
+        If the name is unknown.
+
+    """
+    if isinstance(name, Controller):
+        return name
+    try:
+        factory = _REGISTRY[name]
+    except KeyError:
+        raise ConfigError(
+            f"unknown controller {name!r}; choose one of {', '.join(_REGISTRY)}"
+        ) from None
+    return factory(params)

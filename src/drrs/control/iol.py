@@ -1,0 +1,50 @@
+"""The input-output linearizing (IOL) law (paper sec. 3.1, eq. IOL_control_law).
+
+Convention: ``v`` is the *desired* angular acceleration. The law
+
+    Omega = (G Theta2)^-1 (v - F1 - F2 Theta1)
+
+gives ``ddxi = v`` exactly when ``Theta`` is the true parameter vector. The
+paper prints ``-(G Theta2_hat)^-1 (F1 + F2 Theta1_hat + v)``; that is the same
+law with its ``v`` standing for MATLAB's ``K z`` where ``u = -K z``, i.e. the
+negative of the ``v`` used here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def iol_input(x: FloatArray, theta: FloatArray, v: FloatArray) -> FloatArray:
+    """Rotor input ``Omega`` (2,) that makes ``ddxi = v`` for parameters ``theta``.
+
+    Parameters
+    ----------
+    x : array (4,)
+        State [rad, rad/s].
+    theta : array (6,)
+        Parameter vector (true or estimated).
+    v : array (2,)
+        Desired angular accelerations [rad/s^2].
+
+    Returns
+    -------
+    (2,) ``Omega`` [rad^2/s^2]; ``inf``/``nan`` if ``Theta2`` is singular (the
+    simulator stops on it with a clear status).
+
+    """
+    s, c = math.sin(x[0]), math.cos(x[0])
+    tan_dvdh = s / c * x[2] * x[3]
+    # w = G^-1 (v - F1 - F2 Theta1), G^-1 = diag(1, cos(phi_v))
+    w0 = v[0] - theta[0] * s * c * x[3] * x[3]
+    w1 = c * (v[1] - tan_dvdh - theta[1] * tan_dvdh)
+    a, b, cc, d = theta[2], theta[3], theta[4], theta[5]
+    det = a * d - b * cc
+    if det == 0.0:
+        return np.array([math.inf, math.inf])
+    return np.array([(d * w0 - b * w1) / det, (a * w1 - cc * w0) / det])

@@ -1,0 +1,59 @@
+"""Outer loops for the linearized plant ``ddxi = v`` (paper sec. 3.1).
+
+After input-output linearization each angle is a double integrator,
+``dx = A_c x + B_c v``, ``y = C_c x``. Two outer loops are used:
+
+* constant commands: the integral servo ``dq = r - y``, ``v = -K6 [x; q]``,
+  with ``K6`` the LQR gain of the augmented pair ``(A6, B6)``;
+* time-varying commands: ``v = -K4 (x - x_d) + ddr``, ``x_d = [r, dr]``, with
+  ``K4`` the LQR gain of ``(A_c, B_c)``. This is the paper's
+  ``v = K (x - x_d) + B_c^T dx_d`` with ``K = -K4``; the paper only says
+  "same setting", so ``Q = 10 I4, R = I2`` is used by default.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+A_C = np.block([[np.zeros((2, 2)), np.eye(2)], [np.zeros((2, 4))]])
+B_C = np.vstack([np.zeros((2, 2)), np.eye(2)])
+C_C = np.hstack([np.eye(2), np.zeros((2, 2))])
+
+
+def lqr(a: FloatArray, b: FloatArray, q: FloatArray, r: FloatArray) -> FloatArray:
+    """Continuous-time LQR gain ``K = R^-1 B^T S`` (``u = -K x``).
+
+    ``S`` solves ``A^T S + S A - S B R^-1 B^T S + Q = 0`` (SciPy's CARE solver).
+    """
+    s = scipy.linalg.solve_continuous_are(a, b, q, r)
+    return np.asarray(np.linalg.solve(r, b.T @ s), dtype=float)
+
+
+def augmented_pair() -> tuple[FloatArray, FloatArray]:
+    """``(A6, B6)`` of ``[x; q]`` with ``dq = r - C_c x`` (``r`` enters as a disturbance)."""
+    a6 = np.block([[A_C, np.zeros((4, 2))], [-C_C, np.zeros((2, 2))]])
+    b6 = np.vstack([B_C, np.zeros((2, 2))])
+    return a6, b6
+
+
+def servo_gain(q_weight: float = 10.0, r_weight: float = 1.0) -> FloatArray:
+    """``K6`` (2, 6) of the integral servo, LQR with ``Q = q I6``, ``R = r I2``.
+
+    With the paper's ``Q = 10 I6, R = I2`` it is
+    ``[[6.333, 0, 4.761, 0, -3.162, 0], [0, 6.333, 0, 4.761, 0, -3.162]]``.
+    """
+    a6, b6 = augmented_pair()
+    return lqr(a6, b6, q_weight * np.eye(6), r_weight * np.eye(2))
+
+
+def tracking_gain(q_weight: float = 10.0, r_weight: float = 1.0) -> FloatArray:
+    """``K4`` (2, 4) of the tracking law, LQR of ``(A_c, B_c)``, ``Q = q I4``, ``R = r I2``.
+
+    Per axis this is the double integrator, whose gain is known in closed form:
+    ``[sqrt(q/r), sqrt(q/r + 2 sqrt(q/r))]``.
+    """
+    return lqr(A_C, B_C, q_weight * np.eye(4), r_weight * np.eye(2))

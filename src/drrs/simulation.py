@@ -1,0 +1,265 @@
+"""Closed-loop simulation of plant and continuous-time controller.
+
+The joint state ``y = [x (4), z (controller)]`` is advanced by the fixed-step
+ETDRK4 scheme of :mod:`drrs.integrators`, which integrates the stiff linear
+filters of the estimator exactly. The run stops early, with a clear
+``status``, when ``|phi_v|`` reaches ``phi_v_limit`` (the Euler-angle model is
+singular at 90 deg) or when any value stops being finite; rows after the stop
+are never produced, so a :class:`Result` holds no NaN.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drrs.commands import Command, Harmonic
+from drrs.control.base import Controller
+from drrs.control.designs import make_controller
+from drrs.errors import CommandError, ConfigError
+from drrs.integrators import ETDRK4Coefficients, etdrk4_step
+from drrs.model import accelerations, rotor_speed, theta_true
+from drrs.params import PlantParams
+
+FloatArray = NDArray[np.float64]
+
+DEFAULT_PHI_V_LIMIT = math.radians(80.0)
+CSV_HEADER = "t,phi_v,phi_h,dphi_v,dphi_h,omega_a,omega_b," + ",".join(
+    f"theta_hat_{i}" for i in range(1, 7)
+)
+
+#: Values of :attr:`Result.status`.
+STATUS_OK = "ok"
+STATUS_LIMIT = "phi_v_limit"
+STATUS_NONFINITE = "nonfinite"
+
+
+@dataclass(frozen=True)
+class Result:
+    """A sampled closed-loop trajectory.
+
+    Attributes
+    ----------
+    t : (n,) time [s]
+    x : (n, 4) state ``[phi_v, phi_h, dphi_v, dphi_h]`` [rad, rad/s]
+    omega : (n, 2) rotor speeds ``[w_a, w_b]`` [rad/s]
+    theta_hat : (n, 6) parameter vector used by the controller
+    r : (n, 2) commanded angles [rad]
+    status : ``"ok"``, ``"phi_v_limit"`` or ``"nonfinite"``
+    message : human-readable account of ``status``
+    theta_true : (6,) the plant's true ``Theta``
+    controller, command : labels
+
+    """
+
+    t: FloatArray
+    x: FloatArray
+    omega: FloatArray
+    theta_hat: FloatArray
+    r: FloatArray
+    status: str
+    message: str
+    theta_true: FloatArray
+    controller: str = ""
+    command: str = ""
+    meta: dict[str, object] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """True if the run reached its full duration."""
+        return self.status == STATUS_OK
+
+    def table(self) -> FloatArray:
+        """The columns of :data:`CSV_HEADER` as an (n, 13) array."""
+        return np.column_stack([self.t, self.x, self.omega, self.theta_hat])
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write the CSV of :data:`CSV_HEADER` atomically (no partial file on failure)."""
+        write_csv_atomic(path, CSV_HEADER, self.table())
+
+
+def write_csv_atomic(path: str | Path, header: str, data: FloatArray) -> None:
+    """Write ``data`` under ``header`` to ``path`` via a temporary file and rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            np.savetxt(fh, data, delimiter=",", header=header, comments="", fmt="%.10g")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def check_command(command: Command, duration: float, phi_v_limit: float) -> None:
+    """Refuse a command whose pitch reaches the ``phi_v`` limit within the run.
+
+    Raises
+    ------
+    CommandError
+        If ``|r_v(t)| >= phi_v_limit`` for some sampled ``t`` in ``[0, duration]``.
+
+    """
+    ts = np.linspace(0.0, duration, 2001)
+    for t in ts:
+        r = command.r(float(t))
+        if not np.all(np.isfinite(r)):
+            raise CommandError(f"command is not finite at t={t:g} s")
+        if abs(r[0]) >= phi_v_limit:
+            raise CommandError(
+                f"command pitch {math.degrees(r[0]):.1f} deg at t={t:g} s reaches the "
+                f"phi_v limit of {math.degrees(phi_v_limit):.1f} deg (the Euler-angle model "
+                "is singular at 90 deg); command a smaller pitch"
+            )
+
+
+def simulate(
+    params: PlantParams,
+    *,
+    controller: str | Controller = "paper",
+    command: Command | None = None,
+    duration: float = 20.0,
+    x0: FloatArray | None = None,
+    dt: float = 1e-3,
+    output_dt: float = 0.01,
+    phi_v_limit: float = DEFAULT_PHI_V_LIMIT,
+) -> Result:
+    """Simulate the closed loop of ``params`` under ``controller``.
+
+    Parameters
+    ----------
+    params : PlantParams
+        The plant.
+    controller : str or Controller
+        ``"paper"``, ``"oracle"`` or another registered name, or an instance.
+    command : Command, optional
+        Reference; default :class:`~drrs.commands.Harmonic` (the paper's).
+    duration : float
+        Length of the run [s], positive.
+    x0 : (4,), optional
+        Initial state; default at rest at zero (the paper's).
+    dt : float
+        Integration step [s] (ETDRK4; 1 ms is accurate for ``gamma = 1e3``).
+    output_dt : float
+        Spacing of the returned samples [s], a multiple of ``dt``.
+    phi_v_limit : float
+        The run stops when ``|phi_v|`` reaches this [rad], in ``(0, pi/2)``.
+
+    Returns
+    -------
+    Result
+
+    Raises
+    ------
+    ConfigError, CommandError
+        For a non-positive duration or step, a limit outside ``(0, pi/2)``, an
+        unsafe initial state, or a command that reaches the pitch limit.
+
+    """
+    command = Harmonic() if command is None else command
+    for name, value in (("duration", duration), ("dt", dt), ("output_dt", output_dt)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ConfigError(f"{name}={value!r} must be a positive number of seconds")
+    if not (0 < phi_v_limit < math.pi / 2):
+        raise ConfigError(
+            f"phi_v_limit={phi_v_limit!r} rad must lie in (0, pi/2): the model is singular at pi/2"
+        )
+    if output_dt < dt:
+        raise ConfigError(f"output_dt={output_dt} must not be smaller than dt={dt}")
+    ctrl = make_controller(controller, params)
+    x0 = np.zeros(4) if x0 is None else np.asarray(x0, dtype=float)
+    if x0.shape != (4,) or not np.all(np.isfinite(x0)):
+        raise ConfigError("x0 must be four finite numbers [phi_v, phi_h, dphi_v, dphi_h]")
+    if abs(x0[0]) >= phi_v_limit:
+        raise ConfigError(f"initial pitch {x0[0]:g} rad is at or past the phi_v limit")
+    check_command(command, duration, phi_v_limit)
+
+    theta_p = theta_true(params)
+    z0 = ctrl.init(x0, command)
+    y = np.concatenate([x0, z0])
+    rates = np.concatenate([np.zeros(4), ctrl.linear_rates()])
+    co = ETDRK4Coefficients.build(rates, dt)
+    nx = 4
+
+    def nonlinear(t: float, yy: FloatArray) -> FloatArray:
+        x, z = yy[:nx], yy[nx:]
+        om = ctrl.control(t, x, z, command)
+        dd = accelerations(x, om, theta_p)
+        out = np.empty_like(yy)
+        out[0], out[1], out[2], out[3] = x[2], x[3], dd[0], dd[1]
+        out[nx:] = ctrl.derivative(t, x, z, om, command)
+        out -= rates * yy
+        return out
+
+    n_steps = round(duration / dt)
+    every = max(1, round(output_dt / dt))
+    rows_t: list[float] = []
+    rows_y: list[FloatArray] = []
+    rows_om: list[FloatArray] = []
+
+    def record(t: float, yy: FloatArray) -> bool:
+        om = ctrl.control(t, yy[:nx], yy[nx:], command)
+        if not np.all(np.isfinite(om)):
+            return False
+        rows_t.append(t)
+        rows_y.append(yy.copy())
+        rows_om.append(om)
+        return True
+
+    status, message = STATUS_OK, f"completed {duration:g} s"
+    if not record(0.0, y):
+        status, message = (
+            STATUS_NONFINITE,
+            "rotor input is not finite at t=0 (singular Theta2_hat?)",
+        )
+    else:
+        with np.errstate(all="ignore"):
+            for i in range(n_steps):
+                t = i * dt
+                y_new = etdrk4_step(nonlinear, t, y, dt, co)
+                t_new = (i + 1) * dt
+                if not np.all(np.isfinite(y_new)):
+                    status = STATUS_NONFINITE
+                    message = (
+                        f"state stopped being finite between t={t:.4f} s and {t_new:.4f} s "
+                        "(rotor input unbounded: the estimated input matrix may be singular)"
+                    )
+                    if not rows_t or rows_t[-1] != t:
+                        record(t, y)
+                    break
+                y = y_new
+                if abs(y[0]) >= phi_v_limit:
+                    status = STATUS_LIMIT
+                    message = (
+                        f"|phi_v| reached the limit of {math.degrees(phi_v_limit):.1f} deg "
+                        f"at t={t_new:.3f} s"
+                    )
+                    if not record(t_new, y):
+                        record(t, y)
+                    break
+                if (i + 1) % every == 0 and not record(t_new, y):
+                    status = STATUS_NONFINITE
+                    message = f"rotor input stopped being finite at t={t_new:.4f} s"
+                    break
+
+    ys = np.array(rows_y)
+    tt = np.array(rows_t)
+    return Result(
+        t=tt,
+        x=ys[:, :nx],
+        omega=rotor_speed(np.array(rows_om)),
+        theta_hat=np.array([ctrl.theta_hat(yy[nx:]) for yy in rows_y]),
+        r=np.array([command.r(float(ti)) for ti in tt]),
+        status=status,
+        message=message,
+        theta_true=theta_p,
+        controller=getattr(ctrl, "name", type(ctrl).__name__),
+        command=command.describe(),
+    )
