@@ -54,9 +54,9 @@ def parse_number(text: str, what: str) -> float:
     allowed = set("0123456789.e+-*/() pi")
     if t and set(t) <= allowed:
         try:
-            value = eval(t, {"__builtins__": {}}, {"pi": math.pi})  # noqa: S307 - filtered charset
+            value = eval(t, {"__builtins__": {}}, {"pi": math.pi})
             return float(value)
-        except Exception:  # noqa: BLE001 - any failure is a malformed number
+        except Exception:
             pass
     raise ConfigError(f"{what}: {text!r} is not a number (examples: 0.785, pi/4, -3*pi/4)")
 

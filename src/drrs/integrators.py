@@ -76,8 +76,19 @@ def etdrk4_step(
     y: FloatArray,
     h: float,
     co: ETDRK4Coefficients,
-) -> FloatArray:
-    """One ETDRK4 step of ``dy = L y + N(t, y)`` (``N`` = ``nonlinear``)."""
+) -> tuple[FloatArray, FloatArray]:
+    """One ETDRK4 step of ``dy = L y + N(t, y)`` (``N`` = ``nonlinear``).
+
+    Returns
+    -------
+    y_new : array
+        The fourth-order solution at ``t + h``.
+    err : array
+        ``y_new - y_low`` with ``y_low = y + h (N_1 + N_4)/2``, a second-order
+        (trapezoidal) solution from the same stages. It estimates the local
+        error where ``L = 0`` and is meaningful only there.
+
+    """
     nu = nonlinear(t, y)
     a = co.e2 * y + co.q * nu
     na = nonlinear(t + h / 2, a)
@@ -85,4 +96,82 @@ def etdrk4_step(
     nb = nonlinear(t + h / 2, b)
     c = co.e2 * a + co.q * (2 * nb - nu)
     nc = nonlinear(t + h, c)
-    return co.e * y + co.f1 * nu + 2 * co.f2 * (na + nb) + co.f3 * nc
+    y_new = co.e * y + co.f1 * nu + 2 * co.f2 * (na + nb) + co.f3 * nc
+    return y_new, y_new - (y + 0.5 * h * (nu + nc))
+
+
+class DyadicETDRK4:
+    """ETDRK4 over base intervals of length ``dt``, halving the step where needed.
+
+    Each interval is covered by steps ``dt / 2^k``. A step is accepted when the
+    error estimate of :func:`etdrk4_step` on the components ``check`` (which
+    must have ``L = 0``) satisfies ``|err| <= atol + rtol |y|`` and the result
+    is finite; otherwise it is redone as two half steps, down to
+    ``dt / 2^max_depth``. The next interval starts one level coarser than the
+    finest level the last one needed, so the step grows back after a stiff
+    transient. Where nothing is stiff this is plain ETDRK4 with step ``dt``.
+
+    This matters where the *closed loop* is stiff, e.g. when an adaptive law's
+    estimated input gain is orders of magnitude below the true one and the
+    loop's fast pole exceeds ``1/dt``; the filter stiffness itself is handled
+    exactly by the exponential coefficients at any step.
+    """
+
+    def __init__(
+        self,
+        nonlinear: Callable[[float, FloatArray], FloatArray],
+        rates: FloatArray,
+        dt: float,
+        *,
+        check: slice,
+        atol: float = 1e-7,
+        rtol: float = 1e-5,
+        max_depth: int = 14,
+    ) -> None:
+        self.nonlinear = nonlinear
+        self.rates = np.asarray(rates, dtype=float)
+        self.dt = dt
+        self.check = check
+        self.atol = atol
+        self.rtol = rtol
+        self.max_depth = max_depth
+        self._coeffs: dict[int, ETDRK4Coefficients] = {}
+        self.level = 0
+        self.finest_level = 0
+
+    def _co(self, depth: int) -> ETDRK4Coefficients:
+        co = self._coeffs.get(depth)
+        if co is None:
+            co = ETDRK4Coefficients.build(self.rates, self.dt / 2**depth)
+            self._coeffs[depth] = co
+        return co
+
+    def _advance(self, t: float, y: FloatArray, depth: int) -> tuple[FloatArray, int]:
+        h = self.dt / 2**depth
+        y_new, err = etdrk4_step(self.nonlinear, t, y, h, self._co(depth))
+        yc = y_new[self.check]
+        ok = bool(np.all(np.isfinite(y_new))) and bool(
+            np.all(np.abs(err[self.check]) <= self.atol + self.rtol * np.abs(yc))
+        )
+        if ok or depth >= self.max_depth:
+            return y_new, depth
+        y_mid, d1 = self._advance(t, y, depth + 1)
+        if not np.all(np.isfinite(y_mid)):
+            return y_mid, d1
+        y_end, d2 = self._advance(t + h / 2, y_mid, depth + 1)
+        return y_end, max(d1, d2)
+
+    def advance(self, t: float, y: FloatArray) -> FloatArray:
+        """Advance ``y`` from ``t`` to ``t + dt``; may return non-finite values."""
+        level = max(0, self.level - 1)
+        n = 2**level
+        h = self.dt / n
+        deepest = level
+        for j in range(n):
+            y, d = self._advance(t + j * h, y, level)
+            deepest = max(deepest, d)
+            if not np.all(np.isfinite(y)):
+                break
+        self.level = deepest
+        self.finest_level = max(self.finest_level, deepest)
+        return y

@@ -23,7 +23,7 @@ from drrs.commands import Command, Harmonic
 from drrs.control.base import Controller
 from drrs.control.designs import make_controller
 from drrs.errors import CommandError, ConfigError
-from drrs.integrators import ETDRK4Coefficients, etdrk4_step
+from drrs.integrators import DyadicETDRK4
 from drrs.model import accelerations, rotor_speed, theta_true
 from drrs.params import PlantParams
 
@@ -146,7 +146,8 @@ def simulate(
     x0 : (4,), optional
         Initial state; default at rest at zero (the paper's).
     dt : float
-        Integration step [s] (ETDRK4; 1 ms is accurate for ``gamma = 1e3``).
+        Base integration step [s]: ETDRK4, halved where the closed loop is stiff
+        (:class:`~drrs.integrators.DyadicETDRK4`); 1 ms is accurate for ``gamma = 1e3``.
     output_dt : float
         Spacing of the returned samples [s], a multiple of ``dt``.
     phi_v_limit : float
@@ -185,7 +186,6 @@ def simulate(
     z0 = ctrl.init(x0, command)
     y = np.concatenate([x0, z0])
     rates = np.concatenate([np.zeros(4), ctrl.linear_rates()])
-    co = ETDRK4Coefficients.build(rates, dt)
     nx = 4
 
     def nonlinear(t: float, yy: FloatArray) -> FloatArray:
@@ -198,6 +198,7 @@ def simulate(
         out -= rates * yy
         return out
 
+    stepper = DyadicETDRK4(nonlinear, rates, dt, check=slice(0, nx))
     n_steps = round(duration / dt)
     every = max(1, round(output_dt / dt))
     rows_t: list[float] = []
@@ -223,7 +224,7 @@ def simulate(
         with np.errstate(all="ignore"):
             for i in range(n_steps):
                 t = i * dt
-                y_new = etdrk4_step(nonlinear, t, y, dt, co)
+                y_new = stepper.advance(t, y)
                 t_new = (i + 1) * dt
                 if not np.all(np.isfinite(y_new)):
                     status = STATUS_NONFINITE
@@ -262,4 +263,5 @@ def simulate(
         theta_true=theta_p,
         controller=getattr(ctrl, "name", type(ctrl).__name__),
         command=command.describe(),
+        meta={"dt": dt, "smallest_step": dt / 2**stepper.finest_level},
     )

@@ -1,0 +1,221 @@
+"""The experiments of the paper's section 4, as data, and the ``drrs paper`` job.
+
+* ``step``: ``r = [pi/4, -pi/3]`` (sec. 4.1), Table 1 plant, ``paper`` controller;
+* ``harmonic``: ``r = pi/4 [sin(t/2), cos(t/2)]`` (sec. 4.2);
+* ``inertia_x*``: ``J1, J2, J3`` scaled by 0.1, 0.5, 1.5, 2 (sec. 4.3);
+* ``motor_x*``: ``kf, ktau`` scaled by 0.5, 10, 100, 1000;
+* ``beta_a_*``: ``beta_a`` in pi/8, pi/6, pi/4, pi/3 with ``beta_b = -beta_a``.
+
+The paper does not say which command its sweeps use; they use the step of
+sec. 4.1 here, the experiment whose figures they mirror. Gains and
+``Theta_hat(0)`` stay at the paper's values throughout, as in the paper.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import multiprocessing
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Iterable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drrs import metrics
+from drrs.commands import Command, Harmonic, Step
+from drrs.errors import ConfigError
+from drrs.params import PlantParams, preset
+from drrs.simulation import Result, simulate
+
+PAPER_STEP = Step([math.pi / 4, -math.pi / 3])
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One closed-loop run: a name, a plant, a command and a controller."""
+
+    name: str
+    params: PlantParams
+    command: Command
+    controller: str = "paper"
+    label: str = ""
+
+
+def paper_experiments(base: PlantParams | None = None) -> list[Experiment]:
+    """Every run of the paper's section 4, in figure order."""
+    p = preset("paper") if base is None else base
+    runs = [
+        Experiment("step", p, PAPER_STEP, label="Table 1"),
+        Experiment("harmonic", p, Harmonic(), label="Table 1"),
+    ]
+    for a in (0.1, 0.5, 1.5, 2.0):
+        q = dataclasses.replace(p, J1=a * p.J1, J2=a * p.J2, J3=a * p.J3)
+        runs.append(Experiment(f"inertia_x{a:g}", q, PAPER_STEP, label=f"alpha = {a:g}"))
+    for a in (0.5, 10.0, 100.0, 1000.0):
+        q = dataclasses.replace(p, kf=a * p.kf, ktau=a * p.ktau)
+        runs.append(Experiment(f"motor_x{a:g}", q, PAPER_STEP, label=f"alpha = {a:g}"))
+    for n in (8, 6, 4, 3):
+        b = math.pi / n
+        q = dataclasses.replace(p, beta_a=b, beta_b=-b)
+        runs.append(Experiment(f"beta_a_pi/{n}", q, PAPER_STEP, label=f"beta_a = pi/{n}"))
+    return runs
+
+
+#: Figures of the paper: file stem, title, and the runs each draws.
+FIGURES: tuple[tuple[str, str, str], ...] = (
+    ("step_response", "Step command: adaptive IOL (paper)", "step"),
+    ("step_estimates", "Step command: parameter estimates", "step"),
+    ("harmonic_response", "Harmonic command: adaptive IOL (paper)", "harmonic"),
+    ("harmonic_estimates", "Harmonic command: parameter estimates", "harmonic"),
+    ("sweep_inertia", "Inertia J1, J2, J3 scaled by alpha", "inertia_x"),
+    ("sweep_motor", "Rotor coefficients kf, ktau scaled by alpha", "motor_x"),
+    ("sweep_beta", "Rotor tilt beta_a, beta_b = -beta_a", "beta_a_"),
+)
+
+
+def _run(exp: Experiment, duration: float) -> Result:
+    return simulate(exp.params, controller=exp.controller, command=exp.command, duration=duration)
+
+
+def run_all(
+    experiments: Iterable[Experiment], *, duration: float, jobs: int = 0, progress: bool = True
+) -> dict[str, Result]:
+    """Run experiments in parallel worker processes; results keyed by name."""
+    exps = list(experiments)
+    jobs = (os.cpu_count() or 1) if jobs <= 0 else jobs
+    jobs = min(jobs, len(exps))
+    out: dict[str, Result] = {}
+    t0 = time.monotonic()
+
+    def report(name: str, res: Result) -> None:
+        if progress:
+            elapsed = time.monotonic() - t0
+            print(
+                f"[{len(out):2d}/{len(exps)}] {name:<14s} {res.status:<11s} "
+                f"({elapsed:5.1f} s elapsed)",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    if jobs <= 1:
+        for e in exps:
+            out[e.name] = _run(e, duration)
+            report(e.name, out[e.name])
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+            futures = {pool.submit(_run, e, duration): e.name for e in exps}
+            from concurrent.futures import as_completed
+
+            for fut in as_completed(futures):
+                name = futures[fut]
+                out[name] = fut.result()
+                report(name, out[name])
+    return {e.name: out[e.name] for e in exps}
+
+
+def _clean(a: np.ndarray | float) -> Any:
+    """JSON-safe: arrays to lists, nan to None."""
+    arr = np.asarray(a, dtype=float)
+    if arr.ndim == 0:
+        v = float(arr)
+        return v if math.isfinite(v) else None
+    return [_clean(v) for v in arr]
+
+
+def run_metrics(exp: Experiment, res: Result) -> dict[str, Any]:
+    """The metrics.json entry of one run (DESIGN.md sec. 4 schema, plus context)."""
+    entry: dict[str, Any] = {
+        "controller": exp.controller,
+        "command": exp.command.describe(),
+        "plant": dataclasses.asdict(exp.params),
+        "status": res.status,
+        "message": res.message,
+        "duration": float(res.t[-1]),
+        "final_error": _clean(metrics.final_error(res)),
+        "max_abs_rotor_speed": _clean(metrics.max_abs_rotor_speed(res)),
+        "theta_hat_final": _clean(res.theta_hat[-1]),
+        "theta_hat_initial": _clean(res.theta_hat[0]),
+        "theta_true": _clean(res.theta_true),
+        "theta_hat_moved": float(np.linalg.norm(res.theta_hat[-1] - res.theta_hat[0])),
+        "parameter_error": metrics.parameter_error(res),
+    }
+    if exp.command.constant:
+        entry["settling_time_2pct"] = _clean(metrics.settling_time(res))
+        entry["overshoot"] = _clean(metrics.overshoot(res))
+    else:
+        entry["rms_error_after_10s"] = _clean(metrics.rms_error(res, t_from=10.0))
+    return entry
+
+
+def _write_json_atomic(path: Path, data: Any) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh, indent=2, allow_nan=False)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_figures(out: Path, exps: list[Experiment], results: dict[str, Result]) -> list[Path]:
+    """Draw the seven figures of :data:`FIGURES` into ``out``."""
+    from drrs import plots
+
+    by_name = {e.name: e for e in exps}
+    written = []
+    for stem, title, key in FIGURES:
+        if stem.endswith("_estimates"):
+            fig = plots.plot_estimates(results[key], title=title)
+        else:
+            names = [
+                n for n in results if n == key or (key.endswith(("_x", "_")) and n.startswith(key))
+            ]
+            fig = plots.plot_response(
+                [(by_name[n].label or n, results[n]) for n in names], title=title
+            )
+        path = out / f"{stem}.png"
+        plots.save(fig, str(path))
+        written.append(path)
+    return written
+
+
+def run_paper(
+    out: Path, *, duration: float = 20.0, jobs: int = 0, progress: bool = True
+) -> dict[str, Any]:
+    """Run every experiment of section 4 and write the figures and ``metrics.json``.
+
+    Raises
+    ------
+    ConfigError
+        If ``out`` exists and is not a folder, or the duration is not positive.
+
+    """
+    if not (math.isfinite(duration) and duration > 0):
+        raise ConfigError(f"--duration {duration} must be a positive number of seconds")
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {str(out)!r} exists and is not a folder; choose a folder path")
+    exps = paper_experiments()
+    t0 = time.monotonic()
+    results = run_all(exps, duration=duration, jobs=jobs, progress=progress)
+    out.mkdir(parents=True, exist_ok=True)
+    write_figures(out, exps, results)
+    data = {
+        "runs": {e.name: run_metrics(e, results[e.name]) for e in exps},
+        "duration": duration,
+        "wall_time_s": round(time.monotonic() - t0, 2),
+    }
+    _write_json_atomic(out / "metrics.json", data)
+    if progress:
+        print(f"wrote {len(FIGURES)} figures and metrics.json to {out}", file=sys.stderr)
+    return data

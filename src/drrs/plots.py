@@ -1,0 +1,132 @@
+"""Figures with the paper's panels, each a function of results.
+
+Response figures have four panels: a) ``phi_v``, b) ``phi_h``, c) ``w_a``,
+d) ``w_b``; the command is drawn dashed. Estimate figures have one panel per
+entry of ``Theta_hat`` with the true value dotted.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from drrs.simulation import Result
+
+THETA_LABELS = (
+    r"$\hat\Theta_{1,1}$",
+    r"$\hat\Theta_{1,2}$",
+    r"$\hat\Theta_{2}(1,1)$",
+    r"$\hat\Theta_{2}(1,2)$",
+    r"$\hat\Theta_{2}(2,1)$",
+    r"$\hat\Theta_{2}(2,2)$",
+)
+
+
+def plot_response(runs: Sequence[tuple[str, Result]], *, title: str = "", fig: Any = None) -> Any:
+    """Four-panel response figure (angles and rotor speeds) of one or more runs.
+
+    Parameters
+    ----------
+    runs : sequence of (label, Result)
+        One line per run in each panel; labels appear in the legend when there
+        is more than one run.
+    title : str
+        Figure title.
+    fig : matplotlib Figure, optional
+        Drawn into if given.
+
+    Returns
+    -------
+    matplotlib Figure
+
+    """
+    fig = fig if fig is not None else plt.figure(figsize=(10, 7))
+    axes = fig.subplots(2, 2, sharex=True)
+    panels = [
+        (axes[0, 0], "a)", r"$\phi_v$ [rad]"),
+        (axes[0, 1], "b)", r"$\phi_h$ [rad]"),
+        (axes[1, 0], "c)", r"$\omega_a$ [rad/s]"),
+        (axes[1, 1], "d)", r"$\omega_b$ [rad/s]"),
+    ]
+    multi = len(runs) > 1
+    for idx, (label, res) in enumerate(runs):
+        color = f"C{idx % 10}"
+        for k in range(2):
+            ax = panels[k][0]
+            ax.plot(res.t, res.x[:, k], color=color, label=label if multi else "response")
+            ax.plot(
+                res.t,
+                res.r[:, k],
+                color=color if multi else "k",
+                ls="--",
+                lw=1,
+                label=None if multi else "command",
+            )
+            panels[2 + k][0].plot(res.t, res.omega[:, k], color=color, label=label)
+    for ax, tag, ylabel in panels:
+        ax.set_ylabel(ylabel)
+        ax.set_title(tag, loc="left")
+        ax.grid(True, alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("t [s]")
+    axes[0, 0].legend(loc="best", fontsize=8)
+    if multi:
+        axes[0, 0].text(
+            0.99,
+            0.02,
+            "dashed: command",
+            transform=axes[0, 0].transAxes,
+            ha="right",
+            va="bottom",
+            fontsize=8,
+        )
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_estimates(res: Result, *, title: str = "", fig: Any = None) -> Any:
+    """Six panels of ``Theta_hat(t)`` with the true values dotted."""
+    fig = fig if fig is not None else plt.figure(figsize=(10, 7))
+    axes = np.asarray(fig.subplots(3, 2, sharex=True)).ravel()
+    for i, ax in enumerate(axes):
+        ax.plot(res.t, res.theta_hat[:, i], label="estimate")
+        ax.axhline(res.theta_true[i], color="k", ls=":", lw=1, label="true")
+        ax.set_ylabel(
+            THETA_LABELS[i] + " [-]" if i < 2 else THETA_LABELS[i] + r" [s$^{-2}$/(rad/s)$^2$]",
+            fontsize=8,
+        )
+        ax.grid(True, alpha=0.3)
+    for ax in axes[-2:]:
+        ax.set_xlabel("t [s]")
+    axes[0].legend(loc="best", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def save(fig: Any, path: str) -> None:
+    """Save ``fig`` as PNG atomically and close it."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".png", dir=p.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110, format="png")
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
