@@ -1,0 +1,84 @@
+import math
+
+import numpy as np
+import pytest
+
+import drrs
+from drrs.control.base import Controller
+from drrs.control.iol import iol_input
+from drrs.estimation.finite_time import FiniteTimeEstimator, power_term
+from drrs.errors import ConfigError
+
+THETA0 = np.array([1.0, -1.0, 0.1, 0.0, 0.0, 0.1])
+
+
+def test_power_term_is_safe_at_zero():
+    np.testing.assert_array_equal(power_term(np.zeros(6), 0.5), np.zeros(6))
+    xi = np.array([3.0, 4.0, 0, 0, 0, 0])  # |xi| = 5
+    np.testing.assert_allclose(power_term(xi, 0.5), xi / math.sqrt(5.0))
+    np.testing.assert_allclose(power_term(xi, 1.5), xi * math.sqrt(5.0))
+
+
+def test_update_at_xi_zero_is_zero():
+    est = FiniteTimeEstimator()
+    np.testing.assert_array_equal(est.update(np.zeros(6)), np.zeros(6))
+
+
+def test_gains_are_validated():
+    with pytest.raises(ConfigError, match="gamma"):
+        FiniteTimeEstimator(gamma=-1.0)
+
+
+class ExcitedLoop(Controller):
+    """A stabilizing law with rich excitation, feeding an estimator it does not use."""
+
+    name = "excited"
+
+    def __init__(self, est, params, amp=3.0):
+        self.est = est
+        self.theta = drrs.theta_true(params)
+        self.amp = amp
+
+    def init(self, x0, command):
+        return self.est.init(THETA0, x0[2:4])
+
+    def control(self, t, x, z, command):
+        a = self.amp
+        dither = a * np.array(
+            [math.sin(1.1 * t) + 0.5 * math.sin(2.7 * t), math.cos(1.7 * t) + 0.5 * math.sin(0.6 * t + 1)]
+        )
+        return iol_input(x, self.theta, -4 * x[:2] - 3 * x[2:] + dither)
+
+    def derivative(self, t, x, z, om, command):
+        return self.est.derivative(z, x, om)
+
+    def linear_rates(self):
+        return self.est.linear_rates()
+
+    def theta_hat(self, z):
+        return self.est.theta(z)
+
+
+def _run(est, duration):
+    p = drrs.preset("paper")
+    return drrs.simulate(p, controller=ExcitedLoop(est, p), command=drrs.Step([0, 0]), duration=duration)
+
+
+def test_converges_to_theta_true_under_excitation():
+    # Scaled gains: a slower filter (gamma = 10) raises the data matrices by
+    # (1e3/10)^2 against the paper's; a2 > 1 as the paper's text asks.
+    est = FiniteTimeEstimator(gamma=10.0, lam=0.5, c1=20.0, c2=20.0, a1=0.5, a2=1.5)
+    res = _run(est, 20.0)
+    assert res.ok
+    err = np.linalg.norm(res.theta_hat[-1] - res.theta_true) / np.linalg.norm(res.theta_true)
+    assert err < 1e-3
+    start = np.linalg.norm(THETA0 - res.theta_true) / np.linalg.norm(res.theta_true)
+    assert start > 1.5  # it really had to travel
+
+
+def test_paper_gains_hardly_learn():
+    # DESIGN.md sec. 2: the DC gain of 1/(s + 1e3) is 1e-3, so Phibar ~ 1e-6 |Phi|^2 / lambda
+    # and dTheta_hat ~ c sqrt(|Xi|) stays tiny: the estimate moves by well under 1 %.
+    res = _run(FiniteTimeEstimator(), 10.0)
+    moved = np.linalg.norm(res.theta_hat[-1] - THETA0) / np.linalg.norm(THETA0)
+    assert moved < 0.01
