@@ -73,9 +73,22 @@ def control(x, theta, vdes):
     return np.linalg.solve(g @ t2, vdes - f1 - f2 @ theta[:2])
 
 
-def simulate(plant, *, adaptive, step=None, harmonic=False, duration=10.0, t_eval=None,
-             gamma=1e3, lam=0.8, c1=0.1, c2=0.1, a1=0.5, a2=0.5,
-             theta0=(1.0, -1.0, 0.1, 0.0, 0.0, 0.1)):
+def simulate(
+    plant,
+    *,
+    adaptive,
+    step=None,
+    harmonic=False,
+    duration=10.0,
+    t_eval=None,
+    gamma=1e3,
+    lam=0.8,
+    c1=0.1,
+    c2=0.1,
+    a1=0.5,
+    a2=0.5,
+    theta0=(1.0, -1.0, 0.1, 0.0, 0.0, 0.1),
+):
     """Return (t, x (n,4), theta_hat (n,6)) of the paper's loop."""
     th_true = plant_theta(*plant)
 
@@ -92,10 +105,7 @@ def simulate(plant, *, adaptive, step=None, harmonic=False, duration=10.0, t_eva
         x, q = y[:4], y[4:6]
         theta = y[64:70] if adaptive else th_true
         r, dr, ddr = ref(t)
-        if harmonic:
-            v = -K4 @ (x - np.concatenate([r, dr])) + ddr
-        else:
-            v = -K6 @ np.concatenate([x, q])
+        v = -K4 @ (x - np.concatenate([r, dr])) + ddr if harmonic else -K6 @ np.concatenate([x, q])
         return control(x, theta, v)
 
     def rhs(t, y):
@@ -126,8 +136,7 @@ def simulate(plant, *, adaptive, step=None, harmonic=False, duration=10.0, t_eva
 
     y0 = np.zeros(70)
     y0[64:70] = theta0
-    sol = solve_ivp(rhs, (0.0, duration), y0, method="LSODA", rtol=1e-10, atol=1e-12,
-                    t_eval=t_eval)
+    sol = solve_ivp(rhs, (0.0, duration), y0, method="LSODA", rtol=1e-10, atol=1e-12, t_eval=t_eval)
     assert sol.success, sol.message
     th = sol.y[64:70].T if adaptive else np.tile(th_true, (sol.t.size, 1))
     return sol.t, sol.y[:4].T, th

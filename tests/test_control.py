@@ -12,9 +12,7 @@ from drrs.control.outer import augmented_pair, servo_gain, tracking_gain
 
 
 def test_servo_gain_known_value():
-    expected = np.array(
-        [[6.333, 0, 4.761, 0, -3.162, 0], [0, 6.333, 0, 4.761, 0, -3.162]]
-    )
+    expected = np.array([[6.333, 0, 4.761, 0, -3.162, 0], [0, 6.333, 0, 4.761, 0, -3.162]])
     np.testing.assert_allclose(servo_gain(10.0, 1.0), expected, atol=5e-4)
 
 
@@ -40,12 +38,16 @@ def test_servo_closed_loop_is_hurwitz():
     assert np.all(eig.real < 0)
 
 
-state = st.tuples(
-    st.floats(-1.4, 1.4), st.floats(-3, 3), st.floats(-10, 10), st.floats(-10, 10)
+state = st.tuples(st.floats(-1.4, 1.4), st.floats(-3, 3), st.floats(-10, 10), st.floats(-10, 10))
+
+
+@given(
+    state,
+    st.floats(-50, 50),
+    st.floats(-50, 50),
+    st.floats(-math.pi, math.pi),
+    st.floats(-math.pi, math.pi),
 )
-
-
-@given(state, st.floats(-50, 50), st.floats(-50, 50), st.floats(-math.pi, math.pi), st.floats(-math.pi, math.pi))
 def test_iol_gives_ddxi_equal_v(x, v0, v1, ba, bb):
     if abs(math.sin(ba - bb)) < 0.05:
         return

@@ -6,8 +6,8 @@ import pytest
 import drrs
 from drrs.control.base import Controller
 from drrs.control.iol import iol_input
-from drrs.estimation.finite_time import FiniteTimeEstimator, power_term
 from drrs.errors import ConfigError
+from drrs.estimation.finite_time import FiniteTimeEstimator, power_term
 
 THETA0 = np.array([1.0, -1.0, 0.1, 0.0, 0.0, 0.1])
 
@@ -45,7 +45,10 @@ class ExcitedLoop(Controller):
     def control(self, t, x, z, command):
         a = self.amp
         dither = a * np.array(
-            [math.sin(1.1 * t) + 0.5 * math.sin(2.7 * t), math.cos(1.7 * t) + 0.5 * math.sin(0.6 * t + 1)]
+            [
+                math.sin(1.1 * t) + 0.5 * math.sin(2.7 * t),
+                math.cos(1.7 * t) + 0.5 * math.sin(0.6 * t + 1),
+            ]
         )
         return iol_input(x, self.theta, -4 * x[:2] - 3 * x[2:] + dither)
 
@@ -61,7 +64,9 @@ class ExcitedLoop(Controller):
 
 def _run(est, duration):
     p = drrs.preset("paper")
-    return drrs.simulate(p, controller=ExcitedLoop(est, p), command=drrs.Step([0, 0]), duration=duration)
+    return drrs.simulate(
+        p, controller=ExcitedLoop(est, p), command=drrs.Step([0, 0]), duration=duration
+    )
 
 
 def test_converges_to_theta_true_under_excitation():

@@ -6,10 +6,9 @@ import pytest
 import scipy.linalg
 
 import drrs
+import independent
 from drrs.control.outer import A_C, B_C, augmented_pair, servo_gain, tracking_gain
 from drrs.errors import CommandError, ConfigError
-
-import independent
 
 PAPER_STEP = drrs.Step([math.pi / 4, -math.pi / 3])
 
@@ -18,8 +17,9 @@ def test_oracle_servo_equals_linear_loop():
     # With the true Theta the IOL loop is exactly d[x;q] = (A6 - B6 K6)[x;q] + [0; r].
     x0 = np.array([0.1, -0.2, 0.3, -0.1])
     r = np.array([0.5, 0.8])
-    res = drrs.simulate(drrs.preset("paper"), controller="oracle", command=drrs.Step(r),
-                        duration=6.0, x0=x0)
+    res = drrs.simulate(
+        drrs.preset("paper"), controller="oracle", command=drrs.Step(r), duration=6.0, x0=x0
+    )
     a6, b6 = augmented_pair()
     acl = a6 - b6 @ servo_gain()
     # augment with the constant input: z = [x; q; r], dz = [[Acl, E], [0, 0]] z
@@ -66,9 +66,13 @@ def test_agrees_with_independent_implementation(plant, controller, harmonic):
     cmd = drrs.Harmonic() if harmonic else PAPER_STEP
     res = drrs.simulate(p, controller=controller, command=cmd, duration=duration)
     assert res.ok
-    t, x, th = independent.simulate(
-        _astuple(p), adaptive=controller == "paper", step=PAPER_STEP.value,
-        harmonic=harmonic, duration=duration, t_eval=res.t,
+    _t, x, th = independent.simulate(
+        _astuple(p),
+        adaptive=controller == "paper",
+        step=PAPER_STEP.value,
+        harmonic=harmonic,
+        duration=duration,
+        t_eval=res.t,
     )
     assert np.max(np.abs(res.x[:, :2] - x[:, :2])) < 1e-3
     assert np.max(np.abs(res.x[:, :2] - x[:, :2])) < 1e-5  # in fact far tighter
@@ -88,16 +92,25 @@ def test_diverging_run_stops_cleanly():
 
 def test_limit_is_configurable():
     p = dataclasses.replace(drrs.preset("paper"), beta_a=-math.pi / 4, beta_b=math.pi / 4)
-    res = drrs.simulate(p, controller="paper", command=drrs.Step([0.2, 0.0]), duration=10.0,
-                        phi_v_limit=math.radians(30))
+    res = drrs.simulate(
+        p,
+        controller="paper",
+        command=drrs.Step([0.2, 0.0]),
+        duration=10.0,
+        phi_v_limit=math.radians(30),
+    )
     if res.status == "phi_v_limit":
         assert abs(res.x[-1, 0]) >= math.radians(30)
         assert np.all(np.abs(res.x[:-1, 0]) < math.radians(30))
 
 
 def test_seeded_runs_are_deterministic():
-    a = drrs.simulate(drrs.preset("paper"), controller="paper", command=drrs.Harmonic(), duration=2.0)
-    b = drrs.simulate(drrs.preset("paper"), controller="paper", command=drrs.Harmonic(), duration=2.0)
+    a = drrs.simulate(
+        drrs.preset("paper"), controller="paper", command=drrs.Harmonic(), duration=2.0
+    )
+    b = drrs.simulate(
+        drrs.preset("paper"), controller="paper", command=drrs.Harmonic(), duration=2.0
+    )
     np.testing.assert_array_equal(a.table(), b.table())
 
 
@@ -105,7 +118,11 @@ def test_seeded_runs_are_deterministic():
     ("kwargs", "err", "match"),
     [
         ({"command": drrs.Step([1.5, 0.0])}, CommandError, "phi_v limit"),
-        ({"command": drrs.Harmonic(amplitude=(1.45, 0.2), phase=(1.5, 0))}, CommandError, "phi_v limit"),
+        (
+            {"command": drrs.Harmonic(amplitude=(1.45, 0.2), phase=(1.5, 0))},
+            CommandError,
+            "phi_v limit",
+        ),
         ({"duration": 0.0}, ConfigError, "duration"),
         ({"duration": -3.0}, ConfigError, "duration"),
         ({"duration": float("nan")}, ConfigError, "duration"),
