@@ -152,3 +152,25 @@ def test_paper_bad_duration(tmp_path, capsys):
     assert code == 2
     assert len(cap.err.strip().splitlines()) == 1
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("controller", ["paper", "oracle"])
+def test_cli_simulate_with_set_agrees_with_independent_implementation(tmp_path, capsys, controller):
+    import math
+
+    import independent
+
+    out = tmp_path / "run.csv"
+    sets = ["kf=1e-2", "ktau=2e-3", "J2=0.022", "J3=0.021", "beta_a=pi/5", "beta_b=-pi/3"]
+    args = ["simulate", "--controller", controller, "--command", "step:0.5,0.9", "--duration", "6"]
+    for s in sets:
+        args += ["--set", s]
+    code, _ = run([*args, "--out", str(out)], capsys)
+    assert code == 0
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    plant = (6.25e-4, 0.022, 0.021, 1e-2, 2e-3, 1.0, math.pi / 5, -math.pi / 3)
+    _, x, th = independent.simulate(
+        plant, adaptive=controller == "paper", step=[0.5, 0.9], duration=6.0, t_eval=data[:, 0]
+    )
+    assert np.max(np.abs(data[:, 1:3] - x[:, :2])) < 1e-3
+    np.testing.assert_allclose(data[:, 7:13], th, atol=1e-5)
