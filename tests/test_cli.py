@@ -161,14 +161,14 @@ def test_cli_simulate_with_set_agrees_with_independent_implementation(tmp_path, 
     import independent
 
     out = tmp_path / "run.csv"
-    sets = ["kf=1e-2", "ktau=2e-3", "J2=0.022", "J3=0.021", "beta_a=pi/5", "beta_b=-pi/3"]
+    sets = ["kf=1e-2", "ktau=2e-3", "J2=0.021", "J3=0.0215", "beta_a=pi/5", "beta_b=-pi/3"]
     args = ["simulate", "--controller", controller, "--command", "step:0.5,0.9", "--duration", "6"]
     for s in sets:
         args += ["--set", s]
     code, _ = run([*args, "--out", str(out)], capsys)
     assert code == 0
     data = np.loadtxt(out, delimiter=",", skiprows=1)
-    plant = (6.25e-4, 0.022, 0.021, 1e-2, 2e-3, 1.0, math.pi / 5, -math.pi / 3)
+    plant = (6.25e-4, 0.021, 0.0215, 1e-2, 2e-3, 1.0, math.pi / 5, -math.pi / 3)
     _, x, th = independent.simulate(
         plant, adaptive=controller == "paper", step=[0.5, 0.9], duration=6.0, t_eval=data[:, 0]
     )
