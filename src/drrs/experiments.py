@@ -105,6 +105,9 @@ def run_all(
                 flush=True,
             )
 
+    # Compile (or load from the on-disk cache) the fast kernels once here, so
+    # that worker processes only load them.
+    simulate(preset("paper"), controller="paper", command=PAPER_STEP, duration=0.01)
     if jobs <= 1:
         for e in exps:
             out[e.name] = _run(e, duration)

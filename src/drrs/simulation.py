@@ -107,10 +107,10 @@ def check_command(command: Command, duration: float, phi_v_limit: float) -> None
         If ``|r_v(t)| >= phi_v_limit`` for some sampled ``t`` in ``[0, duration]``.
 
     """
-    ts = np.linspace(0.0, duration, 2001)
+    ts = [0.0] if command.constant else np.linspace(0.0, duration, 2001).tolist()
     for t in ts:
-        r = command.r(float(t))
-        if not np.all(np.isfinite(r)):
+        r = command.r(t)
+        if not (math.isfinite(r[0]) and math.isfinite(r[1])):
             raise CommandError(f"command is not finite at t={t:g} s")
         if abs(r[0]) >= phi_v_limit:
             raise CommandError(
@@ -130,6 +130,7 @@ def simulate(
     dt: float = 1e-3,
     output_dt: float = 0.01,
     phi_v_limit: float = DEFAULT_PHI_V_LIMIT,
+    engine: str = "auto",
 ) -> Result:
     """Simulate the closed loop of ``params`` under ``controller``.
 
@@ -152,6 +153,11 @@ def simulate(
         Spacing of the returned samples [s], a multiple of ``dt``.
     phi_v_limit : float
         The run stops when ``|phi_v|`` reaches this [rad], in ``(0, pi/2)``.
+    engine : {"auto", "fast", "reference"}
+        ``"reference"``: the readable Python path. ``"fast"``: the compiled
+        kernels of :mod:`drrs.fast` (same equations and integrator, tested
+        equal). ``"auto"`` (default) takes the fast path where it covers the
+        controller and command, else the reference.
 
     Returns
     -------
@@ -181,6 +187,18 @@ def simulate(
     if abs(x0[0]) >= phi_v_limit:
         raise ConfigError(f"initial pitch {x0[0]:g} rad is at or past the phi_v limit")
     check_command(command, duration, phi_v_limit)
+    if engine not in ("auto", "fast", "reference"):
+        raise ConfigError(f"engine={engine!r}: choose auto, fast or reference")
+    if engine != "reference":
+        from drrs.fast import fast_supported
+
+        if fast_supported(ctrl, command):
+            return _simulate_fast(params, ctrl, command, duration, x0, dt, output_dt, phi_v_limit)
+        if engine == "fast":
+            raise ConfigError(
+                f"the fast path does not cover controller {ctrl.name!r} with "
+                f"{type(command).__name__}; use engine='reference'"
+            )
 
     theta_p = theta_true(params)
     z0 = ctrl.init(x0, command)
@@ -242,8 +260,7 @@ def simulate(
                         f"|phi_v| reached the limit of {math.degrees(phi_v_limit):.1f} deg "
                         f"at t={t_new:.3f} s"
                     )
-                    if not record(t_new, y):
-                        record(t, y)
+                    record(t_new, y)
                     break
                 if (i + 1) % every == 0 and not record(t_new, y):
                     status = STATUS_NONFINITE
@@ -263,5 +280,43 @@ def simulate(
         theta_true=theta_p,
         controller=getattr(ctrl, "name", type(ctrl).__name__),
         command=command.describe(),
-        meta={"dt": dt, "smallest_step": dt / 2**stepper.finest_level},
+        meta={"dt": dt, "smallest_step": dt / 2**stepper.finest_level, "engine": "reference"},
+    )
+
+
+def _simulate_fast(
+    params: PlantParams,
+    ctrl: Controller,
+    command: Command,
+    duration: float,
+    x0: FloatArray,
+    dt: float,
+    output_dt: float,
+    phi_v_limit: float,
+) -> Result:
+    from drrs.fast.engine import simulate_fast, status_message
+
+    t, x, omega, theta_hat, code, stop, finest = simulate_fast(
+        params,
+        ctrl,
+        command,
+        duration=duration,
+        x0=x0,
+        dt=dt,
+        output_dt=output_dt,
+        phi_v_limit=phi_v_limit,
+    )
+    status, message = status_message(code, stop, duration, phi_v_limit, dt)
+    return Result(
+        t=t,
+        x=x,
+        omega=omega,
+        theta_hat=theta_hat,
+        r=np.array([command.r(float(ti)) for ti in t]),
+        status=status,
+        message=message,
+        theta_true=theta_true(params),
+        controller=ctrl.name,
+        command=command.describe(),
+        meta={"dt": dt, "smallest_step": dt / 2**finest, "engine": "fast"},
     )

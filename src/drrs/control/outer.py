@@ -13,6 +13,8 @@ After input-output linearization each angle is a double integrator,
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
@@ -40,6 +42,7 @@ def augmented_pair() -> tuple[FloatArray, FloatArray]:
     return a6, b6
 
 
+@lru_cache(maxsize=64)
 def servo_gain(q_weight: float = 10.0, r_weight: float = 1.0) -> FloatArray:
     """``K6`` (2, 6) of the integral servo, LQR with ``Q = q I6``, ``R = r I2``.
 
@@ -47,13 +50,20 @@ def servo_gain(q_weight: float = 10.0, r_weight: float = 1.0) -> FloatArray:
     ``[[6.333, 0, 4.761, 0, -3.162, 0], [0, 6.333, 0, 4.761, 0, -3.162]]``.
     """
     a6, b6 = augmented_pair()
-    return lqr(a6, b6, q_weight * np.eye(6), r_weight * np.eye(2))
+    return _frozen(lqr(a6, b6, q_weight * np.eye(6), r_weight * np.eye(2)))
 
 
+@lru_cache(maxsize=64)
 def tracking_gain(q_weight: float = 10.0, r_weight: float = 1.0) -> FloatArray:
     """``K4`` (2, 4) of the tracking law, LQR of ``(A_c, B_c)``, ``Q = q I4``, ``R = r I2``.
 
     Per axis this is the double integrator, whose gain is known in closed form:
     ``[sqrt(q/r), sqrt(q/r + 2 sqrt(q/r))]``.
     """
-    return lqr(A_C, B_C, q_weight * np.eye(4), r_weight * np.eye(2))
+    return _frozen(lqr(A_C, B_C, q_weight * np.eye(4), r_weight * np.eye(2)))
+
+
+def _frozen(a: FloatArray) -> FloatArray:
+    # cached results are shared: make them read-only
+    a.setflags(write=False)
+    return a

@@ -1,0 +1,339 @@
+"""numba kernels: plant, IOL law, outer loops, estimator, ETDRK4 with step halving.
+
+Each function mirrors a reference function (named in its docstring); the
+equations are those of :mod:`drrs.model`, :mod:`drrs.control.iol`,
+:mod:`drrs.control.base`, :mod:`drrs.estimation.finite_time` and
+:mod:`drrs.integrators`. Compiled functions are cached on disk
+(``cache=True``), so the compilation cost is paid once per installation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# controller kinds
+ORACLE = 0
+PAPER = 1
+# command kinds
+STEP = 0
+HARMONIC = 1
+# status codes
+OK = 0
+LIMIT = 1
+NONFINITE = 2
+NONFINITE_AT_START = 3
+
+N_PAPER = 70
+N_ORACLE = 6
+
+
+@njit(cache=True)
+def reference(t, cmd, out):  # pragma: no cover - compiled
+    """``r, dr, ddr`` of a step or harmonic command into ``out`` (3, 2) (commands.py)."""
+    if cmd[0] == STEP:
+        for k in range(2):
+            out[0, k] = cmd[1 + k]
+            out[1, k] = 0.0
+            out[2, k] = 0.0
+    else:
+        w = cmd[3]
+        for k in range(2):
+            a = cmd[1 + k]
+            arg = w * t + cmd[4 + k]
+            out[0, k] = a * math.sin(arg)
+            out[1, k] = a * w * math.cos(arg)
+            out[2, k] = -a * w * w * math.sin(arg)
+
+
+@njit(cache=True)
+def iol(x, th, v0, v1, om):  # pragma: no cover - compiled
+    """IOL law into ``om`` (control/iol.py :func:`iol_input`)."""
+    s = math.sin(x[0])
+    c = math.cos(x[0])
+    tan_dvdh = s / c * x[2] * x[3]
+    w0 = v0 - th[0] * s * c * x[3] * x[3]
+    w1 = c * (v1 - tan_dvdh - th[1] * tan_dvdh)
+    det = th[2] * th[5] - th[3] * th[4]
+    if det == 0.0:
+        om[0] = math.inf
+        om[1] = math.inf
+    else:
+        om[0] = (th[5] * w0 - th[3] * w1) / det
+        om[1] = (th[2] * w1 - th[4] * w0) / det
+
+
+@njit(cache=True)
+def control(t, y, kind, theta_c, k6, k4, cmd, ref, om):  # pragma: no cover - compiled
+    """Rotor input of the closed loop (designs.py ``control``)."""
+    reference(t, cmd, ref)
+    if cmd[0] == STEP:
+        v0 = 0.0
+        v1 = 0.0
+        for j in range(4):
+            v0 -= k6[0, j] * y[j]
+            v1 -= k6[1, j] * y[j]
+        v0 -= k6[0, 4] * y[4] + k6[0, 5] * y[5]
+        v1 -= k6[1, 4] * y[4] + k6[1, 5] * y[5]
+    else:
+        e0 = y[0] - ref[0, 0]
+        e1 = y[1] - ref[0, 1]
+        e2 = y[2] - ref[1, 0]
+        e3 = y[3] - ref[1, 1]
+        v0 = -(k4[0, 0] * e0 + k4[0, 1] * e1 + k4[0, 2] * e2 + k4[0, 3] * e3) + ref[2, 0]
+        v1 = -(k4[1, 0] * e0 + k4[1, 1] * e1 + k4[1, 2] * e2 + k4[1, 3] * e3) + ref[2, 1]
+    if kind == PAPER:
+        iol(y, y[64:70], v0, v1, om)
+    else:
+        iol(y, theta_c, v0, v1, om)
+
+
+@njit(cache=True)
+def nonlinear(
+    t, y, kind, theta_p, theta_c, k6, k4, cmd, est, rates, out, ref, om
+):  # pragma: no cover
+    """``N(t, y) = f(t, y) - L y`` of the closed loop (simulation.py ``nonlinear``)."""
+    control(t, y, kind, theta_c, k6, k4, cmd, ref, om)
+    s = math.sin(y[0])
+    c = math.cos(y[0])
+    tn = s / c
+    dv = y[2]
+    dh = y[3]
+    u0 = theta_p[2] * om[0] + theta_p[3] * om[1]
+    u1 = theta_p[4] * om[0] + theta_p[5] * om[1]
+    out[0] = dv
+    out[1] = dh
+    out[2] = theta_p[0] * s * c * dh * dh + u0
+    out[3] = tn * dv * dh + theta_p[1] * tn * dv * dh + u1 / c
+    if cmd[0] == STEP:
+        out[4] = ref[0, 0] - y[0]
+        out[5] = ref[0, 1] - y[1]
+    else:
+        out[4] = 0.0
+        out[5] = 0.0
+    if kind == PAPER:
+        g = est[0]
+        lam = est[1]
+        # regressor Phi (2, 6), model.regressor
+        sec = 1.0 / c
+        p00 = s * c * dh * dh
+        p11 = s * sec * dv * dh
+        f1 = tn * dv * dh
+        # filters
+        xif0 = dv - g * y[6] - y[8]
+        xif1 = dh - g * y[7] - y[9]
+        out[6] = -g * y[6] + dv
+        out[7] = -g * y[7] + dh
+        out[8] = -g * y[8]
+        out[9] = -g * y[9] + f1
+        for j in range(12):
+            out[10 + j] = -g * y[10 + j]
+        out[10] += p00
+        out[12] += om[0]
+        out[13] += om[1]
+        out[17] += p11
+        out[20] += om[0] * sec
+        out[21] += om[1] * sec
+        # data matrices: Phi_f (2, 6) at y[10:22], row-major
+        for i in range(6):
+            a0 = y[10 + i]
+            a1 = y[16 + i]
+            out[22 + i] = -lam * y[22 + i] + a0 * xif0 + a1 * xif1
+            for j in range(6):
+                out[28 + 6 * i + j] = -lam * y[28 + 6 * i + j] + a0 * y[10 + j] + a1 * y[16 + j]
+        # finite-time update
+        nrm2 = 0.0
+        for i in range(6):
+            acc = -y[22 + i]
+            for j in range(6):
+                acc += y[28 + 6 * i + j] * y[64 + j]
+            out[64 + i] = acc  # Xi, scaled below
+            nrm2 += acc * acc
+        n = math.sqrt(nrm2)
+        f = 0.0 if n == 0.0 else -est[2] * n ** (est[4] - 1.0) - est[3] * n ** (est[5] - 1.0)
+        for i in range(6):
+            out[64 + i] *= f
+    for i in range(y.size):
+        out[i] -= rates[i] * y[i]
+
+
+@njit(cache=True)
+def etdrk4(
+    t, y, h, d, co, kind, theta_p, theta_c, k6, k4, cmd, est, rates, ynew, err, work, ref, om
+):  # pragma: no cover
+    """One ETDRK4 step at depth ``d`` (integrators.py :func:`etdrk4_step`)."""
+    e = co[0, d]
+    e2 = co[1, d]
+    q = co[2, d]
+    f1 = co[3, d]
+    f2 = co[4, d]
+    f3 = co[5, d]
+    nu = work[0]
+    na = work[1]
+    nb = work[2]
+    nc = work[3]
+    a = work[4]
+    b = work[5]
+    c = work[6]
+    nonlinear(t, y, kind, theta_p, theta_c, k6, k4, cmd, est, rates, nu, ref, om)
+    for i in range(y.size):
+        a[i] = e2[i] * y[i] + q[i] * nu[i]
+    nonlinear(t + h / 2, a, kind, theta_p, theta_c, k6, k4, cmd, est, rates, na, ref, om)
+    for i in range(y.size):
+        b[i] = e2[i] * y[i] + q[i] * na[i]
+    nonlinear(t + h / 2, b, kind, theta_p, theta_c, k6, k4, cmd, est, rates, nb, ref, om)
+    for i in range(y.size):
+        c[i] = e2[i] * a[i] + q[i] * (2 * nb[i] - nu[i])
+    nonlinear(t + h, c, kind, theta_p, theta_c, k6, k4, cmd, est, rates, nc, ref, om)
+    for i in range(y.size):
+        ynew[i] = e[i] * y[i] + f1[i] * nu[i] + 2 * f2[i] * (na[i] + nb[i]) + f3[i] * nc[i]
+        err[i] = ynew[i] - (y[i] + 0.5 * h * (nu[i] + nc[i]))
+
+
+@njit(cache=True)
+def run(
+    y0,
+    co,
+    dt,
+    n_steps,
+    every,
+    phi_lim,
+    atol,
+    rtol,
+    max_depth,
+    kind,
+    theta_p,
+    theta_c,
+    k6,
+    k4,
+    cmd,
+    est,
+    rates,
+):  # pragma: no cover - compiled
+    """The whole run (simulation.py :func:`simulate` with :class:`DyadicETDRK4`).
+
+    Returns ``(t_out, y_out, om_out, n_rows, status, stop_time, finest_level)``.
+    """
+    ny = y0.size
+    n_max = n_steps // every + 3
+    t_out = np.empty(n_max)
+    y_out = np.empty((n_max, ny))
+    om_out = np.empty((n_max, 2))
+    ref = np.empty((3, 2))
+    om = np.empty(2)
+    work = np.empty((7, ny))
+    ynew = np.empty(ny)
+    err = np.empty(ny)
+    y = y0.copy()
+    ycur = np.empty(ny)
+    rows = 0
+    finest = 0
+    level = 0
+    unit = 1 << max_depth
+
+    control(0.0, y, kind, theta_c, k6, k4, cmd, ref, om)
+    if not (math.isfinite(om[0]) and math.isfinite(om[1])):
+        return t_out, y_out, om_out, 0, NONFINITE_AT_START, 0.0, 0
+    t_out[0] = 0.0
+    y_out[0] = y
+    om_out[0] = om
+    rows = 1
+    status = OK
+    stop_time = n_steps * dt
+    for i in range(n_steps):
+        t = i * dt
+        # advance one base interval with step halving
+        start = level - 1 if level > 0 else 0
+        d = start
+        pos = 0
+        deepest = start
+        ycur[:] = y
+        finite = True
+        while pos < unit:
+            h = dt / (1 << d)
+            etdrk4(
+                t + pos * dt / unit,
+                ycur,
+                h,
+                d,
+                co,
+                kind,
+                theta_p,
+                theta_c,
+                k6,
+                k4,
+                cmd,
+                est,
+                rates,
+                ynew,
+                err,
+                work,
+                ref,
+                om,
+            )
+            ok = True
+            for j in range(ny):
+                if not math.isfinite(ynew[j]):
+                    ok = False
+                    break
+            if ok:
+                for j in range(4):
+                    if abs(err[j]) > atol + rtol * abs(ynew[j]):
+                        ok = False
+                        break
+            if ok or d >= max_depth:
+                ycur[:] = ynew
+                pos += 1 << (max_depth - d)
+                if d > deepest:
+                    deepest = d
+                fin = True
+                for j in range(ny):
+                    if not math.isfinite(ycur[j]):
+                        fin = False
+                        break
+                if not fin:
+                    finite = False
+                    break
+                while d > start and pos % (1 << (max_depth - d + 1)) == 0:
+                    d -= 1
+            else:
+                d += 1
+        level = deepest
+        if deepest > finest:
+            finest = deepest
+        t_new = (i + 1) * dt
+        if not finite:
+            status = NONFINITE
+            stop_time = t
+            if t_out[rows - 1] != t:
+                control(t, y, kind, theta_c, k6, k4, cmd, ref, om)
+                if math.isfinite(om[0]) and math.isfinite(om[1]):
+                    t_out[rows] = t
+                    y_out[rows] = y
+                    om_out[rows] = om
+                    rows += 1
+            break
+        y[:] = ycur
+        if abs(y[0]) >= phi_lim:
+            status = LIMIT
+            stop_time = t_new
+            control(t_new, y, kind, theta_c, k6, k4, cmd, ref, om)
+            if math.isfinite(om[0]) and math.isfinite(om[1]):
+                t_out[rows] = t_new
+                y_out[rows] = y
+                om_out[rows] = om
+                rows += 1
+            break
+        if (i + 1) % every == 0:
+            control(t_new, y, kind, theta_c, k6, k4, cmd, ref, om)
+            if not (math.isfinite(om[0]) and math.isfinite(om[1])):
+                status = NONFINITE
+                stop_time = t_new
+                break
+            t_out[rows] = t_new
+            y_out[rows] = y
+            om_out[rows] = om
+            rows += 1
+    return t_out, y_out, om_out, rows, status, stop_time, finest
