@@ -62,7 +62,7 @@ def test_dyadic_stepper_halves_on_stiff_closed_loop():
     def n(t, y):
         return np.array([-k * y[0]])
 
-    st = DyadicETDRK4(n, np.zeros(1), 1e-3, check=slice(0, 1), atol=1e-12, rtol=1e-6)
+    st = DyadicETDRK4(n, np.zeros(1), 1e-3, atol=1e-12, rtol=1e-6)
     y = np.array([1.0])
     for i in range(3):
         y = st.advance(i * 1e-3, y)

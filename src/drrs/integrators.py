@@ -104,9 +104,10 @@ class DyadicETDRK4:
     """ETDRK4 over base intervals of length ``dt``, halving the step where needed.
 
     Each interval is covered by steps ``dt / 2^k``. A step is accepted when the
-    error estimate of :func:`etdrk4_step` on the components ``check`` (which
-    must have ``L = 0``) satisfies ``|err| <= atol + rtol |y|`` and the result
-    is finite; otherwise it is redone as two half steps, down to
+    error estimate of :func:`etdrk4_step` on the components ``check`` (indices
+    of components with ``L = 0``; default all of them) satisfies
+    ``|err| <= atol + rtol |y|`` and the result is finite; otherwise it is
+    redone as two half steps, down to
     ``dt / 2^max_depth``. The next interval starts one level coarser than the
     finest level the last one needed, so the step grows back after a stiff
     transient. Where nothing is stiff this is plain ETDRK4 with step ``dt``.
@@ -123,7 +124,7 @@ class DyadicETDRK4:
         rates: FloatArray,
         dt: float,
         *,
-        check: slice,
+        check: NDArray[np.intp] | None = None,
         atol: float = 1e-7,
         rtol: float = 1e-5,
         max_depth: int = 14,
@@ -131,7 +132,7 @@ class DyadicETDRK4:
         self.nonlinear = nonlinear
         self.rates = np.asarray(rates, dtype=float)
         self.dt = dt
-        self.check = check
+        self.check = np.flatnonzero(self.rates == 0.0) if check is None else np.asarray(check)
         self.atol = atol
         self.rtol = rtol
         self.max_depth = max_depth

@@ -216,7 +216,7 @@ def simulate(
         out -= rates * yy
         return out
 
-    stepper = DyadicETDRK4(nonlinear, rates, dt, check=slice(0, nx))
+    stepper = DyadicETDRK4(nonlinear, rates, dt)
     n_steps = round(duration / dt)
     every = max(1, round(output_dt / dt))
     rows_t: list[float] = []

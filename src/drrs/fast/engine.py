@@ -92,6 +92,7 @@ def simulate_fast(
         ATOL,
         RTOL,
         MAX_DEPTH,
+        np.flatnonzero(rates == 0.0),
         kind,
         theta_p,
         theta_c,

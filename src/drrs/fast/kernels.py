@@ -203,6 +203,7 @@ def run(
     atol,
     rtol,
     max_depth,
+    check,
     kind,
     theta_p,
     theta_c,
@@ -279,7 +280,7 @@ def run(
                     ok = False
                     break
             if ok:
-                for j in range(4):
+                for j in check:
                     if abs(err[j]) > atol + rtol * abs(ynew[j]):
                         ok = False
                         break
