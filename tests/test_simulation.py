@@ -148,3 +148,22 @@ def test_csv_has_documented_header(tmp_path):
     data = np.loadtxt(out, delimiter=",", skiprows=1)
     assert data.shape == (51, 13)
     np.testing.assert_allclose(data[:, 0], np.arange(51) * 0.01, atol=1e-12)
+
+
+def test_nonfinite_input_at_start_gives_empty_clean_result():
+    from drrs.control.designs import OracleController
+
+    class Broken(OracleController):
+        def control(self, t, x, z, command):
+            return np.array([np.inf, 0.0])
+
+    res = drrs.simulate(
+        drrs.preset("paper"),
+        controller=Broken(drrs.preset("paper")),
+        command=PAPER_STEP,
+        duration=1.0,
+    )
+    assert res.status == "nonfinite"
+    assert "t=0" in res.message
+    assert res.x.shape == (0, 4)
+    assert res.theta_hat.shape == (0, 6)

@@ -98,6 +98,20 @@ def write_csv_atomic(path: str | Path, header: str, data: FloatArray) -> None:
         raise
 
 
+def status_message(status: str, stop: float, duration: float, phi_v_limit: float) -> str:
+    """Human-readable account of a run's ``status`` (``stop``: when it ended [s])."""
+    if status == STATUS_OK:
+        return f"completed {duration:g} s"
+    if status == STATUS_LIMIT:
+        return f"|phi_v| reached the limit of {math.degrees(phi_v_limit):.1f} deg at t={stop:.3f} s"
+    if stop == 0.0:
+        return "rotor input is not finite at t=0 (singular Theta2_hat?)"
+    return (
+        f"the loop stopped being finite after t={stop:.4f} s "
+        "(rotor input unbounded: the estimated input matrix may be singular)"
+    )
+
+
 def check_command(command: Command, duration: float, phi_v_limit: float) -> None:
     """Refuse a command whose pitch reaches the ``phi_v`` limit within the run.
 
@@ -232,12 +246,9 @@ def simulate(
         rows_om.append(om)
         return True
 
-    status, message = STATUS_OK, f"completed {duration:g} s"
+    status, stop = STATUS_OK, duration
     if not record(0.0, y):
-        status, message = (
-            STATUS_NONFINITE,
-            "rotor input is not finite at t=0 (singular Theta2_hat?)",
-        )
+        status, stop = STATUS_NONFINITE, 0.0
     else:
         with np.errstate(all="ignore"):
             for i in range(n_steps):
@@ -245,38 +256,29 @@ def simulate(
                 y_new = stepper.advance(t, y)
                 t_new = (i + 1) * dt
                 if not np.all(np.isfinite(y_new)):
-                    status = STATUS_NONFINITE
-                    message = (
-                        f"state stopped being finite between t={t:.4f} s and {t_new:.4f} s "
-                        "(rotor input unbounded: the estimated input matrix may be singular)"
-                    )
-                    if not rows_t or rows_t[-1] != t:
+                    status, stop = STATUS_NONFINITE, t
+                    if rows_t[-1] != t:
                         record(t, y)
                     break
                 y = y_new
                 if abs(y[0]) >= phi_v_limit:
-                    status = STATUS_LIMIT
-                    message = (
-                        f"|phi_v| reached the limit of {math.degrees(phi_v_limit):.1f} deg "
-                        f"at t={t_new:.3f} s"
-                    )
+                    status, stop = STATUS_LIMIT, t_new
                     record(t_new, y)
                     break
                 if (i + 1) % every == 0 and not record(t_new, y):
-                    status = STATUS_NONFINITE
-                    message = f"rotor input stopped being finite at t={t_new:.4f} s"
+                    status, stop = STATUS_NONFINITE, t_new
                     break
 
-    ys = np.array(rows_y)
+    ys = np.array(rows_y).reshape(-1, y.size)
     tt = np.array(rows_t)
     return Result(
         t=tt,
         x=ys[:, :nx],
-        omega=rotor_speed(np.array(rows_om)),
-        theta_hat=np.array([ctrl.theta_hat(yy[nx:]) for yy in rows_y]),
+        omega=rotor_speed(np.array(rows_om).reshape(-1, 2)),
+        theta_hat=np.array([ctrl.theta_hat(yy[nx:]) for yy in rows_y]).reshape(-1, 6),
         r=np.array([command.r(float(ti)) for ti in tt]),
         status=status,
-        message=message,
+        message=status_message(status, stop, duration, phi_v_limit),
         theta_true=theta_p,
         controller=getattr(ctrl, "name", type(ctrl).__name__),
         command=command.describe(),
@@ -294,9 +296,9 @@ def _simulate_fast(
     output_dt: float,
     phi_v_limit: float,
 ) -> Result:
-    from drrs.fast.engine import simulate_fast, status_message
+    from drrs.fast.engine import simulate_fast
 
-    t, x, omega, theta_hat, code, stop, finest = simulate_fast(
+    t, x, omega, theta_hat, status, stop, finest = simulate_fast(
         params,
         ctrl,
         command,
@@ -306,7 +308,6 @@ def _simulate_fast(
         output_dt=output_dt,
         phi_v_limit=phi_v_limit,
     )
-    status, message = status_message(code, stop, duration, phi_v_limit, dt)
     return Result(
         t=t,
         x=x,
@@ -314,7 +315,7 @@ def _simulate_fast(
         theta_hat=theta_hat,
         r=np.array([command.r(float(ti)) for ti in t]),
         status=status,
-        message=message,
+        message=status_message(status, stop, duration, phi_v_limit),
         theta_true=theta_true(params),
         controller=ctrl.name,
         command=command.describe(),

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -54,12 +52,13 @@ def simulate_fast(
     dt: float,
     output_dt: float,
     phi_v_limit: float,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, int, float, int]:
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, str, float, int]:
     """Run the compiled closed loop; inputs already validated by :func:`drrs.simulate`.
 
     Returns
     -------
-    t, x, omega, theta_hat, status code, stop time, finest step level
+    t, x, omega, theta_hat, status (as :attr:`drrs.Result.status`), stop time [s],
+    finest step level
 
     """
     from drrs.fast import kernels
@@ -104,24 +103,18 @@ def simulate_fast(
     )
     t, y, om = t[:rows], y[:rows], om[:rows]
     theta_hat = y[:, 64:70].copy() if kind == kernels.PAPER else np.tile(theta_c, (rows, 1))
-    return t, y[:, :4].copy(), rotor_speed(om), theta_hat, int(status), float(stop), int(finest)
-
-
-def status_message(
-    code: int, stop: float, duration: float, phi_v_limit: float, dt: float
-) -> tuple[str, str]:
-    """``(status, message)`` for a kernel status code."""
-    from drrs.fast import kernels
-
-    if code == kernels.OK:
-        return "ok", f"completed {duration:g} s"
-    if code == kernels.LIMIT:
-        return "phi_v_limit", (
-            f"|phi_v| reached the limit of {math.degrees(phi_v_limit):.1f} deg at t={stop:.3f} s"
-        )
-    if code == kernels.NONFINITE_AT_START:
-        return "nonfinite", "rotor input is not finite at t=0 (singular Theta2_hat?)"
-    return "nonfinite", (
-        f"state stopped being finite after t={stop:.4f} s "
-        "(rotor input unbounded: the estimated input matrix may be singular)"
+    names = {
+        kernels.OK: "ok",
+        kernels.LIMIT: "phi_v_limit",
+        kernels.NONFINITE: "nonfinite",
+        kernels.NONFINITE_AT_START: "nonfinite",
+    }
+    return (
+        t,
+        y[:, :4].copy(),
+        rotor_speed(om),
+        theta_hat,
+        names[int(status)],
+        float(stop),
+        int(finest),
     )
