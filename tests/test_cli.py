@@ -174,3 +174,10 @@ def test_cli_simulate_with_set_agrees_with_independent_implementation(tmp_path, 
     )
     assert np.max(np.abs(data[:, 1:3] - x[:, :2])) < 1e-3
     np.testing.assert_allclose(data[:, 7:13], th, atol=1e-5)
+
+
+def test_out_that_is_a_folder_is_refused(tmp_path, capsys):
+    code, cap = run(["simulate", "--duration", "0.1", "--out", str(tmp_path)], capsys)
+    assert code == 2
+    assert "is a folder" in cap.err
+    assert list(tmp_path.iterdir()) == []

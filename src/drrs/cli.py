@@ -62,6 +62,8 @@ def parse_number(text: str, what: str) -> float:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    if Path(args.out).is_dir():
+        raise ConfigError(f"--out {args.out!r} is a folder; give a CSV file path")
     params = with_overrides(preset(args.preset), parse_sets(args.set))
     command = parse_command(args.command) if args.command else Step()
     res = simulate(
@@ -144,6 +146,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return func(args)
     except DrrsError as exc:
         print(f"drrs {args.cmd}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(
+            f"drrs {args.cmd}: error: {exc.strerror or exc}: {exc.filename or ''}", file=sys.stderr
+        )
         return 2
     except KeyboardInterrupt:
         print(f"drrs {args.cmd}: interrupted", file=sys.stderr)
