@@ -144,7 +144,7 @@ def test_paper_end_to_end_short(tmp_path, capsys):
         else:
             assert len(entry["settling_time_2pct"]) == 2
             assert len(entry["overshoot"]) == 2
-    assert "[14/14]" in cap.err  # progress was shown
+    assert "14/14 experiments" in cap.err  # progress was shown
 
 
 def test_paper_bad_duration(tmp_path, capsys):

@@ -16,13 +16,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import multiprocessing
 import os
 import sys
 import tempfile
 import time
 from collections.abc import Iterable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from drrs import metrics
+from drrs.batch import run_batch
 from drrs.commands import Command, Harmonic, Step
 from drrs.errors import ConfigError
 from drrs.params import PlantParams, preset
@@ -81,48 +80,27 @@ FIGURES: tuple[tuple[str, str, str], ...] = (
 )
 
 
-def _run(exp: Experiment, duration: float) -> Result:
+def _run(job: tuple[Experiment, float]) -> Result:
+    exp, duration = job
     return simulate(exp.params, controller=exp.controller, command=exp.command, duration=duration)
 
 
 def run_all(
     experiments: Iterable[Experiment], *, duration: float, jobs: int = 0, progress: bool = True
 ) -> dict[str, Result]:
-    """Run experiments in parallel worker processes; results keyed by name."""
+    """Run experiments through :func:`drrs.batch.run_batch`; results keyed by name."""
     exps = list(experiments)
-    jobs = (os.cpu_count() or 1) if jobs <= 0 else jobs
-    jobs = min(jobs, len(exps))
-    out: dict[str, Result] = {}
-    t0 = time.monotonic()
-
-    def report(name: str, res: Result) -> None:
-        if progress:
-            elapsed = time.monotonic() - t0
-            print(
-                f"[{len(out):2d}/{len(exps)}] {name:<14s} {res.status:<11s} "
-                f"({elapsed:5.1f} s elapsed)",
-                file=sys.stderr,
-                flush=True,
-            )
-
     # Compile (or load from the on-disk cache) the fast kernels once here, so
     # that worker processes only load them.
     simulate(preset("paper"), controller="paper", command=PAPER_STEP, duration=0.01)
-    if jobs <= 1:
-        for e in exps:
-            out[e.name] = _run(e, duration)
-            report(e.name, out[e.name])
-    else:
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-            futures = {pool.submit(_run, e, duration): e.name for e in exps}
-            from concurrent.futures import as_completed
-
-            for fut in as_completed(futures):
-                name = futures[fut]
-                out[name] = fut.result()
-                report(name, out[name])
-    return {e.name: out[e.name] for e in exps}
+    results = run_batch(
+        _run,
+        [(e, duration) for e in exps],
+        jobs=min(jobs, len(exps)) if jobs > 0 else jobs,
+        progress=progress,
+        label="experiments",
+    )
+    return {e.name: r for e, r in zip(exps, results, strict=True)}
 
 
 def _clean(a: np.ndarray | float) -> Any:
@@ -222,3 +200,24 @@ def run_paper(
     if progress:
         print(f"wrote {len(FIGURES)} figures and metrics.json to {out}", file=sys.stderr)
     return data
+
+
+def record_run(payload: dict[str, Any]) -> dict[str, Any]:
+    """Run one closed loop described by plain data and return its metrics.
+
+    ``payload``: ``{"params": {J1..beta_b}, "controller": name,
+    "command": "step:RV,RH" | "harmonic" | ..., "duration": seconds}``; other
+    keys are ignored. The record is JSON-serializable, for
+    :class:`drrs.store.ResultStore` and :func:`drrs.batch.run_batch` sweeps.
+    """
+    from drrs.commands import parse_command
+    from drrs.params import PlantParams
+
+    exp = Experiment(
+        name=str(payload.get("name", "")),
+        params=PlantParams(**payload["params"]),
+        command=parse_command(payload["command"]),
+        controller=payload["controller"],
+    )
+    res = _run((exp, float(payload["duration"])))
+    return run_metrics(exp, res)

@@ -1,0 +1,110 @@
+"""Batch runs, the resumable store, and Dask."""
+
+import dataclasses
+import io
+import math
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+import drrs
+from drrs.batch import Progress, run_batch
+from drrs.errors import ConfigError
+from drrs.experiments import record_run
+from drrs.store import ResultStore
+
+
+def payloads(n=8):
+    base = dataclasses.asdict(drrs.preset("paper"))
+    out = []
+    for i in range(n):
+        p = dict(base, kf=base["kf"] * (1 + 0.25 * i), beta_a=math.pi / 4 - 0.05 * i)
+        out.append(
+            {
+                "params": p,
+                "controller": "oracle",
+                "command": f"step:{0.1 * i},-0.2",
+                "duration": 0.3,
+                "name": f"run{i}",
+            }
+        )
+    return out
+
+
+CONFIG = {"study": "test", "n": 8}
+
+
+def test_pool_equals_serial():
+    serial = run_batch(record_run, payloads(), jobs=1, progress=False)
+    pooled = run_batch(record_run, payloads(), jobs=2, progress=False)
+    assert serial == pooled
+    assert [r["command"] for r in serial] == [
+        drrs.commands.parse_command(p["command"]).describe() for p in payloads()
+    ]
+
+
+def test_interrupted_batch_resumes_without_loss_or_repetition(tmp_path):
+    full = run_batch(record_run, payloads(), jobs=1, progress=False)
+    store_path = tmp_path / "study.sqlite"
+    # a process that dies (os._exit: no clean-up) while running payload 5
+    script = textwrap.dedent(f"""
+        import os, sys
+        sys.path.insert(0, {str(__import__("pathlib").Path(__file__).parent)!r})
+        from test_batch import payloads, CONFIG
+        from drrs.batch import run_batch
+        from drrs.experiments import record_run
+        from drrs.store import ResultStore
+
+        def dying(p):
+            if p["name"] == "run5":
+                os._exit(3)
+            return record_run(p)
+
+        run_batch(dying, payloads(), jobs=1, progress=False,
+                  store=ResultStore({str(store_path)!r}, CONFIG))
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], check=False, capture_output=True)
+    assert proc.returncode == 3, proc.stderr.decode()
+    with ResultStore(store_path, CONFIG) as st:
+        assert st.done() == {0, 1, 2, 3, 4}
+        resumed = run_batch(record_run, payloads(), jobs=2, progress=False, store=st)
+        assert len(st) == 8
+    assert resumed == full
+
+
+def test_store_ignores_a_second_copy(tmp_path):
+    with ResultStore(tmp_path / "s.sqlite", CONFIG) as st:
+        st.add(0, {"a": 1})
+        st.add(0, {"a": 2})
+        assert st.records() == [{"a": 1}]
+
+
+def test_store_refuses_a_different_configuration(tmp_path):
+    path = tmp_path / "s.sqlite"
+    ResultStore(path, CONFIG).close()
+    with pytest.raises(ConfigError, match=r"different configuration \(differs in: n\)"):
+        ResultStore(path, {"study": "test", "n": 9})
+    bad = tmp_path / "not.sqlite"
+    bad.write_text("this is not a database" * 100)
+    with pytest.raises(ConfigError, match="not a drrs result store"):
+        ResultStore(bad, CONFIG)
+
+
+def test_local_dask_cluster_equals_in_process():
+    pytest.importorskip("dask.distributed")
+    local = run_batch(record_run, payloads(4), jobs=1, progress=False)
+    dask = run_batch(record_run, payloads(4), jobs=2, scheduler="local", progress=False)
+    assert dask == local
+
+
+def test_progress_line_has_rate_and_eta():
+    buf = io.StringIO()
+    bar = Progress(10, label="runs", stream=buf)
+    for _ in range(10):
+        bar.update()
+    line = buf.getvalue().strip().splitlines()[-1]
+    assert "10/10 runs" in line
+    assert "/s" in line
+    assert "ETA" in line
