@@ -112,6 +112,29 @@ _PRESETS: dict[str, PlantParams] = {
         beta_a=math.pi / 4,
         beta_b=-math.pi / 4,
     ),
+    # Quanser Aero 2 in helicopter mode (DESIGN.md sec. 5). Its rig effects
+    # (gravity, friction, rotor lag and limit, encoders) are
+    # drrs.effects.preset_effects("quanser_aero2").
+    "quanser_aero2": PlantParams(
+        # ASSUMED: J1, the inertia about the arm's own axis, is not published.
+        # 1e-3 kg m^2 is a slender arm with a rotor at each end; the triangle
+        # inequality J3 <= J1 + J2 asks for J1 >= 6e-4 kg m^2.
+        J1=1.0e-3,
+        # Pitch and yaw inertia: Aero 2 user manual, Table 2.2; Quanser CAD files.
+        J2=0.0232,
+        J3=0.0238,
+        # Thrust coefficient: experimental identification, 3.73e-6 to 4.03e-6
+        # N s^2/rad^2.
+        kf=3.8e-6,
+        # Reaction-torque coefficient: derived from motor data, uncertain.
+        ktau=4e-7,
+        # Thrust arm D_t: Aero 2 user manual.
+        ell=0.168,
+        # Helicopter mode: front rotor thrusting vertically, back rotor
+        # horizontally (configuration).
+        beta_a=0.0,
+        beta_b=math.pi / 2,
+    ),
 }
 
 
@@ -126,7 +149,8 @@ def preset(name: str = "paper") -> PlantParams:
     Parameters
     ----------
     name : str
-        ``"paper"``: Table 1 of the paper.
+        ``"paper"``: Table 1 of the paper. ``"quanser_aero2"``: the Quanser
+        Aero 2 in helicopter mode (DESIGN.md sec. 5; J1 assumed).
 
     Raises
     ------

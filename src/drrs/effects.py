@@ -1,0 +1,388 @@
+"""Non-ideal plant effects of a real rig, composable with the ideal model.
+
+The ideal plant is :func:`drrs.model.dynamics`. A rig adds, each optionally:
+
+* gravity from a centre-of-mass offset below the pivot (restoring in pitch);
+* viscous and Coulomb friction in pitch and yaw;
+* a constant disturbance torque;
+* a first-order lag of each rotor speed;
+* saturation of each rotor speed command (the amplifier's voltage limit);
+* encoder quantization and seeded measurement noise of the angles;
+* an input delay of a whole number of samples.
+
+The first four change the continuous dynamics and live in
+:func:`dynamics_with_effects`; the measurement effects are in :func:`measure`;
+the delay is a property of the sampled loop (:mod:`drrs.sampled`), stored here
+so that one :class:`RigEffects` describes a rig completely.
+
+Notes
+-----
+Extended plant state ``s = [phi_v, phi_h, dphi_v, dphi_h, w_a, w_b]`` [rad,
+rad/s]; ``w`` are the rotor speeds. The input is the rotor speed *command*
+``w_cmd`` [rad/s] (what a rig's amplifier is given), saturated to
+``|w_cmd| <= rotor_limit``. With a lag ``tau > 0``::
+
+    dw = (sat(w_cmd) - w) / tau
+
+The lag acts on the rotor speed ``w``, not on ``Omega = w|w|``: it is the
+mechanical time constant of the motor and propeller, a first-order system in
+speed (Aero 2 identification, DESIGN.md sec. 5). With ``tau = 0`` the rotors
+follow ``sat(w_cmd)`` at once and ``w`` in the state is unused.
+
+The effect torques enter Euler's equations of :mod:`drrs.model` as extra
+moments. Pitch torques act about the pitch axis ``j_C``::
+
+    tau_v = -M_b g D_m sin(phi_v) - b_v dphi_v - c_v sgn(dphi_v) + d_v
+    ddphi_v += tau_v / J2
+
+``phi_v = 0`` is the arm level with its centre of mass straight below the
+pivot, so gravity is restoring for either sign of ``phi_v``. Yaw torques act
+about the vertical yaw axis, whose component on ``k_C`` is ``cos(phi_v)``; the
+model's yaw equation divides the ``k_C`` moment by ``J3 cos(phi_v)``, so::
+
+    tau_h = -b_h dphi_h - c_h sgn(dphi_h) + d_h
+    ddphi_h += tau_h / J3
+
+``sgn`` is smoothed as ``tanh(v / coulomb_velocity)`` so that the right-hand
+side is Lipschitz and a fixed-step integrator stays accurate; below
+``coulomb_velocity`` the friction acts as a stiff viscous drag (a model of
+stiction).
+
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drrs.errors import ParameterError
+from drrs.model import accelerations, p, theta_true
+from drrs.params import PlantParams
+
+FloatArray = NDArray[np.float64]
+
+#: Standard gravity [m/s^2] (CGPM 1901).
+G_STANDARD = 9.80665
+
+#: Names accepted by :func:`effects_with_overrides` and ``--effect NAME=VALUE``.
+EFFECT_NAMES = (
+    "gravity_torque",
+    "viscous_v",
+    "viscous_h",
+    "coulomb_v",
+    "coulomb_h",
+    "coulomb_velocity",
+    "disturbance_v",
+    "disturbance_h",
+    "rotor_lag",
+    "rotor_limit",
+    "encoder_counts",
+    "noise_std",
+    "input_delay",
+)
+
+
+@dataclass(frozen=True)
+class RigEffects:
+    """Non-ideal effects of a rig; the defaults are the ideal plant.
+
+    Parameters
+    ----------
+    gravity_torque : float
+        ``M_b g D_m``, peak restoring gravity torque in pitch [N m], >= 0.
+    viscous_v, viscous_h : float
+        Viscous friction in pitch and yaw [N m s/rad], >= 0.
+    coulomb_v, coulomb_h : float
+        Kinetic Coulomb friction in pitch and yaw [N m], >= 0.
+    coulomb_velocity : float
+        Velocity scale of the smoothed sign of Coulomb friction [rad/s], > 0.
+    disturbance_v, disturbance_h : float
+        Constant disturbance torque about the pitch and yaw axes [N m].
+    rotor_lag : float
+        Time constant of the first-order rotor speed lag [s], >= 0 (0: none).
+    rotor_limit : float
+        Limit of ``|w_cmd|`` [rad/s], > 0 (``inf``: none).
+    encoder_counts : int
+        Encoder counts per revolution, >= 0 (0: no quantization). The
+        resolution is ``2 pi / encoder_counts`` [rad].
+    noise_std : float
+        Standard deviation of white Gaussian noise on each measured angle
+        [rad], >= 0, added before quantization.
+    input_delay : int
+        Samples between a command being computed and reaching the rotors, >= 0.
+
+    Raises
+    ------
+    ParameterError
+        If a value is not finite (``rotor_limit`` may be ``inf``), a magnitude
+        is negative, or a count is not a whole number.
+
+    """
+
+    gravity_torque: float = 0.0
+    viscous_v: float = 0.0
+    viscous_h: float = 0.0
+    coulomb_v: float = 0.0
+    coulomb_h: float = 0.0
+    coulomb_velocity: float = 5e-3
+    disturbance_v: float = 0.0
+    disturbance_h: float = 0.0
+    rotor_lag: float = 0.0
+    rotor_limit: float = math.inf
+    encoder_counts: int = 0
+    noise_std: float = 0.0
+    input_delay: int = 0
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                raise ParameterError(
+                    f"effect {f.name}={value!r} is not a number; give it in SI units"
+                ) from None
+            if math.isnan(number) or (math.isinf(number) and f.name != "rotor_limit"):
+                raise ParameterError(f"effect {f.name}={value} is not finite; give a finite value")
+            if f.name in ("encoder_counts", "input_delay"):
+                if number != int(number):
+                    raise ParameterError(
+                        f"effect {f.name}={value} must be a whole number of "
+                        f"{'counts per revolution' if f.name == 'encoder_counts' else 'samples'}"
+                    )
+                object.__setattr__(self, f.name, int(number))
+            else:
+                object.__setattr__(self, f.name, number)
+            if not f.name.startswith("disturbance") and number < 0:
+                raise ParameterError(
+                    f"effect {f.name}={value} must not be negative; it is a physical magnitude"
+                )
+        if self.coulomb_velocity <= 0:
+            raise ParameterError(
+                f"effect coulomb_velocity={self.coulomb_velocity} must be positive, e.g. 5e-3 rad/s"
+            )
+        if self.rotor_limit <= 0:
+            raise ParameterError(
+                f"effect rotor_limit={self.rotor_limit} must be positive (inf for no limit)"
+            )
+
+    @property
+    def resolution(self) -> float:
+        """Encoder resolution ``2 pi / encoder_counts`` [rad] (0 without quantization)."""
+        return 2.0 * math.pi / self.encoder_counts if self.encoder_counts else 0.0
+
+    @property
+    def ideal(self) -> bool:
+        """True when no effect is on (the plant is :func:`drrs.model.dynamics`)."""
+        return self == RigEffects()
+
+
+def effects_with_overrides(effects: RigEffects, overrides: dict[str, float]) -> RigEffects:
+    """Return ``effects`` with some fields replaced, validating names and values.
+
+    Raises
+    ------
+    ParameterError
+        If a name is not an effect, or the result is invalid.
+
+    """
+    for name in overrides:
+        if name not in EFFECT_NAMES:
+            raise ParameterError(
+                f"unknown effect {name!r}; settable names are {' '.join(EFFECT_NAMES)}"
+            )
+    return dataclasses.replace(effects, **overrides)  # type: ignore[arg-type]
+
+
+def saturate(w_cmd: FloatArray | Sequence[float], effects: RigEffects) -> FloatArray:
+    """The rotor speed command after the amplifier limit, ``clip(w_cmd, -lim, lim)`` [rad/s]."""
+    w = np.asarray(w_cmd, dtype=float)
+    if math.isinf(effects.rotor_limit):
+        return w
+    return np.clip(w, -effects.rotor_limit, effects.rotor_limit)
+
+
+def applied_rotor_speed(
+    s: FloatArray, w_cmd: FloatArray | Sequence[float], effects: RigEffects
+) -> FloatArray:
+    """The rotor speeds ``w`` (2,) acting on the arm in state ``s`` under ``w_cmd`` [rad/s]."""
+    if effects.rotor_lag > 0:
+        return np.asarray(s[4:6], dtype=float)
+    return saturate(w_cmd, effects)
+
+
+def effect_torques(x: FloatArray, effects: RigEffects) -> FloatArray:
+    """Pitch and yaw effect torques ``[tau_v, tau_h]`` (2,) [N m] (see the module notes)."""
+    e = effects
+    dv, dh = x[2], x[3]
+    cv = e.coulomb_velocity
+    tv = -e.gravity_torque * math.sin(x[0]) - e.viscous_v * dv + e.disturbance_v
+    th = -e.viscous_h * dh + e.disturbance_h
+    if e.coulomb_v:
+        tv -= e.coulomb_v * math.tanh(dv / cv)
+    if e.coulomb_h:
+        th -= e.coulomb_h * math.tanh(dh / cv)
+    return np.array([tv, th])
+
+
+def dynamics_with_effects(
+    s: FloatArray,
+    w_cmd: FloatArray | Sequence[float],
+    params: PlantParams,
+    effects: RigEffects,
+    *,
+    theta: FloatArray | None = None,
+) -> FloatArray:
+    """State derivative of the extended plant ``ds/dt = f(s, w_cmd)``.
+
+    Parameters
+    ----------
+    s : array (6,)
+        ``[phi_v, phi_h, dphi_v, dphi_h, w_a, w_b]`` [rad, rad/s].
+    w_cmd : array (2,)
+        Rotor speed command [rad/s], saturated here by ``effects.rotor_limit``.
+    params : PlantParams
+        The rigid body and rotors.
+    effects : RigEffects
+        The effects to include; ``RigEffects()`` gives :func:`drrs.model.dynamics`.
+    theta : array (6,), optional
+        ``theta_true(params)``, precomputed by a caller that evaluates this often.
+
+    Returns
+    -------
+    array (6,)
+        ``[dphi_v, dphi_h, ddphi_v, ddphi_h, dw_a, dw_b]``.
+
+    Notes
+    -----
+    Pure: no integration, clipping of the state, logging or randomness. The
+    equations are in the module notes.
+
+    """
+    th = theta_true(params) if theta is None else theta
+    x = s[:4]
+    w = applied_rotor_speed(s, w_cmd, effects)
+    dd = accelerations(x, p(w), th)
+    tau = effect_torques(x, effects)
+    out = np.empty(6)
+    out[0], out[1] = x[2], x[3]
+    out[2] = dd[0] + tau[0] / params.J2
+    out[3] = dd[1] + tau[1] / params.J3
+    if effects.rotor_lag > 0:
+        out[4:6] = (saturate(w_cmd, effects) - s[4:6]) / effects.rotor_lag
+    else:
+        out[4:6] = 0.0
+    return out
+
+
+def quantize(angles: FloatArray, effects: RigEffects) -> FloatArray:
+    """Round angles to the encoder grid, ``res * round(phi / res)`` [rad].
+
+    The error is at most half a count, ``res / 2``.
+    """
+    a = np.asarray(angles, dtype=float)
+    res = effects.resolution
+    if res == 0.0:
+        return a
+    return res * np.round(a / res)
+
+
+def measure(
+    x: FloatArray, effects: RigEffects, rng: np.random.Generator | None = None
+) -> FloatArray:
+    """What the encoders report for the state ``x``: noisy, quantized angles (2,) [rad].
+
+    Parameters
+    ----------
+    x : array (4,) or (6,)
+        Plant state; only the angles are read.
+    effects : RigEffects
+        Noise level and encoder resolution.
+    rng : numpy.random.Generator, optional
+        Source of the noise; required when ``effects.noise_std > 0``.
+
+    Raises
+    ------
+    ParameterError
+        If noise is on and no generator is given.
+
+    """
+    y = np.array(x[:2], dtype=float)
+    if effects.noise_std > 0:
+        if rng is None:
+            raise ParameterError("measurement noise is on: pass a numpy.random.Generator (seed)")
+        y = y + effects.noise_std * rng.standard_normal(2)
+    return quantize(y, effects)
+
+
+# ---------------------------------------------------------------------------
+# Presets
+# ---------------------------------------------------------------------------
+
+#: Quanser Aero 2 body mass M_b [kg] (Aero 2 user manual, Table 2.2).
+AERO2_BODY_MASS = 1.07
+#: Distance of the Aero 2 centre of mass below the pivot, D_m [m] (user manual,
+#: Table 2.2; Quanser CAD files).
+AERO2_CM_OFFSET = 0.0024
+
+_EFFECTS: dict[str, RigEffects] = {
+    "paper": RigEffects(),
+    "quanser_aero2": RigEffects(
+        # M_b g D_m = 1.07 * 9.80665 * 0.0024 = 0.0252 N m (DESIGN.md sec. 5;
+        # M_b and D_m from the Aero 2 user manual, Table 2.2).
+        gravity_torque=AERO2_BODY_MASS * G_STANDARD * AERO2_CM_OFFSET,
+        # Viscous damping: pitch 0.002 to 0.008 N m s/rad in identification
+        # reports, the middle taken; yaw about 0.0055 N m s/rad (same reports).
+        viscous_v=0.005,
+        viscous_h=0.0055,
+        # Yaw kinetic Coulomb friction about 0.003 N m (identification report).
+        # ASSUMED: no pitch Coulomb figure is published; a tenth of yaw's is used.
+        coulomb_v=0.0003,
+        coulomb_h=0.003,
+        # ASSUMED: a small constant disturbance (cable drag, residual imbalance),
+        # so that the integral servo has something to reject.
+        disturbance_v=0.002,
+        disturbance_h=-0.002,
+        # Rotor speed lag, first order, about 0.16 s (identification report and
+        # motor data sheet).
+        rotor_lag=0.16,
+        # Rotor speed at the +-24 V amplifier limit is about 270-410 rad/s; the
+        # lower, conservative end is used.
+        rotor_limit=270.0,
+        # 2048 counts per revolution (Quanser Aero 2 examples / encoder spec).
+        encoder_counts=2048,
+        # ASSUMED: encoders are noise-free apart from quantization; a small
+        # white noise stands for vibration of the arm on its mount.
+        noise_std=2e-4,
+        # ASSUMED: one sample of computation and output delay, typical of a
+        # HIL loop that writes the command computed from the previous read.
+        input_delay=1,
+    ),
+}
+
+
+def effects_preset_names() -> tuple[str, ...]:
+    """Names accepted by :func:`preset_effects`."""
+    return tuple(_EFFECTS)
+
+
+def preset_effects(name: str) -> RigEffects:
+    """The :class:`RigEffects` of a named preset (``"paper"``: none).
+
+    Raises
+    ------
+    ParameterError
+        If the name has no effects preset.
+
+    """
+    try:
+        return _EFFECTS[name]
+    except KeyError:
+        raise ParameterError(
+            f"unknown effects preset {name!r}; choose one of {', '.join(_EFFECTS)}"
+        ) from None

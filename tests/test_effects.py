@@ -1,0 +1,196 @@
+"""Each rig effect against a known answer from mathematics."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import drrs
+from drrs.effects import (
+    EFFECT_NAMES,
+    RigEffects,
+    dynamics_with_effects,
+    effects_with_overrides,
+    measure,
+    preset_effects,
+    quantize,
+)
+from drrs.errors import ParameterError
+from drrs.model import dynamics, p
+from drrs.sampled import advance_plant
+
+PAPER = drrs.preset("paper")
+AERO = drrs.preset("quanser_aero2")
+
+
+def _run(s0, w_cmd, t, effects, params=AERO, max_step=1e-3):
+    return advance_plant(
+        np.asarray(s0, float), np.asarray(w_cmd, float), t, params, effects, max_step=max_step
+    )
+
+
+def test_ideal_effects_are_the_ideal_model():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        x = rng.uniform(-1, 1, 4)
+        w = rng.uniform(-300, 300, 2)
+        s = np.concatenate([x, [0.0, 0.0]])
+        got = dynamics_with_effects(s, w, AERO, RigEffects())
+        np.testing.assert_allclose(got[:4], dynamics(x, p(w), AERO), rtol=1e-14, atol=1e-14)
+        np.testing.assert_array_equal(got[4:], 0.0)
+
+
+@pytest.mark.parametrize("b", [0.002, 0.008])
+def test_pitch_free_decay_under_viscous_damping(b):
+    # J2 ddphi = -b dphi  =>  dphi = v0 exp(-b t / J2), phi = v0 J2 / b (1 - exp(-b t / J2))
+    eff = RigEffects(viscous_v=b)
+    v0, j = 0.7, AERO.J2
+    for t in (0.5, 2.0, 5.0):
+        s = _run([0, 0, v0, 0, 0, 0], [0, 0], t, eff)
+        assert s[2] == pytest.approx(v0 * math.exp(-b * t / j), rel=1e-10)
+        assert s[0] == pytest.approx(v0 * j / b * (1 - math.exp(-b * t / j)), rel=1e-10)
+
+
+def test_yaw_free_decay_under_viscous_damping():
+    eff = RigEffects(viscous_h=0.0055)
+    v0, j = -1.2, AERO.J3
+    for t in (1.0, 4.0):
+        s = _run([0, 0, 0, v0, 0, 0], [0, 0], t, eff)
+        assert s[3] == pytest.approx(v0 * math.exp(-0.0055 * t / j), rel=1e-10)
+        assert s[0] == 0.0
+
+
+def test_small_angle_gravity_pendulum_period():
+    # J2 ddphi = -m g d sin(phi)  =>  T = 2 pi sqrt(J2 / (m g d)) for small phi
+    eff = preset_effects("quanser_aero2")
+    eff = RigEffects(gravity_torque=eff.gravity_torque)
+    mgd = eff.gravity_torque
+    period = 2 * math.pi * math.sqrt(AERO.J2 / mgd)
+    h, n = 0.01, int(2.2 * period / 0.01)
+    s = np.array([1e-3, 0, 0, 0, 0, 0])
+    ts, phis = [0.0], [s[0]]
+    for k in range(n):
+        s = _run(s, [0, 0], h, eff, max_step=h)
+        ts.append((k + 1) * h)
+        phis.append(s[0])
+    ph = np.array(phis)
+    idx = np.nonzero((ph[:-1] > 0) & (ph[1:] <= 0))[0]  # downward zero crossings
+    assert len(idx) >= 2
+    tc = [ts[i] + h * ph[i] / (ph[i] - ph[i + 1]) for i in idx]
+    assert tc[1] - tc[0] == pytest.approx(period, rel=1e-4)
+    # and the torque restores: pushes back towards 0 from either side
+    for phi in (0.2, -0.2):
+        d = dynamics_with_effects(np.array([phi, 0, 0, 0, 0, 0]), [0, 0], AERO, eff)
+        assert d[2] * phi < 0
+
+
+def test_coulomb_friction_decelerates_at_a_constant_rate():
+    # J3 ddphi_h = -c sgn(dphi_h): dphi_h = v0 - c t / J3 until it stops at t* = J3 v0 / c
+    c, v0, j = 0.003, 0.5, AERO.J3
+    eff = RigEffects(coulomb_h=c, coulomb_velocity=1e-3)
+    t_stop = j * v0 / c
+    for t in (0.5, 0.5 * t_stop, 0.9 * t_stop):
+        s = _run([0, 0, 0, v0, 0, 0], [0, 0], t, eff)
+        assert s[3] == pytest.approx(v0 - c * t / j, abs=1e-6)
+    s = _run([0, 0, 0, v0, 0, 0], [0, 0], t_stop + 0.5, eff)
+    assert abs(s[3]) < 1e-3
+    assert s[1] == pytest.approx(0.5 * v0 * t_stop, rel=1e-3)
+
+
+def test_constant_disturbance_accelerates_uniformly():
+    # one axis at a time (the axes couple through the gyroscopic terms)
+    t = 1.5
+    s = _run([0, 0, 0, 0, 0, 0], [0, 0], t, RigEffects(disturbance_v=0.002))
+    assert s[0] == pytest.approx(0.002 * t**2 / (2 * AERO.J2), rel=1e-10)
+    s = _run([0, 0, 0, 0, 0, 0], [0, 0], t, RigEffects(disturbance_h=-0.001))
+    assert s[1] == pytest.approx(-0.001 * t**2 / (2 * AERO.J3), rel=1e-10)
+    assert s[0] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("w_cmd", "limit", "expected"),
+    [(150.0, math.inf, 150.0), (900.0, 270.0, 270.0), (-900.0, 270.0, -270.0)],
+)
+def test_rotor_lag_step_response(w_cmd, limit, expected):
+    # tau dw = sat(w_cmd) - w  =>  w = sat(w_cmd) (1 - exp(-t / tau))
+    tau = 0.16
+    eff = RigEffects(rotor_lag=tau, rotor_limit=limit)
+    for t in (0.05, 0.16, 0.5):
+        s = _run([0, 0, 0, 0, 0, 0], [w_cmd, w_cmd], t, eff)
+        np.testing.assert_allclose(s[4:], expected * (1 - math.exp(-t / tau)), rtol=1e-9)
+
+
+def test_saturation_without_lag_clips_the_applied_speed():
+    eff = RigEffects(rotor_limit=100.0)
+    s = np.zeros(6)
+    d_sat = dynamics_with_effects(s, [500.0, -20.0], PAPER, eff)
+    d_ref = dynamics(s[:4], p(np.array([100.0, -20.0])), PAPER)
+    np.testing.assert_allclose(d_sat[:4], d_ref, rtol=1e-14)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-20.0, 20.0, allow_nan=False), st.sampled_from([256, 1024, 2048, 4096]))
+def test_quantization_error_is_at_most_half_a_count(angle, counts):
+    eff = RigEffects(encoder_counts=counts)
+    res = 2 * math.pi / counts
+    q = quantize(np.array([angle, -angle]), eff)
+    assert np.all(np.abs(q - [angle, -angle]) <= res / 2 * (1 + 1e-9))
+    np.testing.assert_allclose(q / res, np.round(q / res), atol=1e-6)
+
+
+def test_measurement_noise_is_seeded_with_the_given_std():
+    eff = RigEffects(noise_std=1e-3)
+    x = np.array([0.3, -0.2, 0, 0])
+    a = np.array([measure(x, eff, np.random.default_rng(5)) for _ in range(3)])
+    np.testing.assert_array_equal(a[0], a[1])
+    rng = np.random.default_rng(7)
+    ys = np.array([measure(x, eff, rng) for _ in range(20000)]) - x[:2]
+    assert np.mean(ys, axis=0) == pytest.approx([0, 0], abs=5 * 1e-3 / math.sqrt(20000))
+    assert np.std(ys, axis=0) == pytest.approx([1e-3, 1e-3], rel=0.03)
+    with pytest.raises(ParameterError, match="Generator"):
+        measure(x, eff)
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "match"),
+    [
+        ("viscous_v", -1.0, "negative"),
+        ("rotor_lag", math.nan, "finite"),
+        ("encoder_counts", 10.5, "whole"),
+        ("input_delay", 1.5, "whole"),
+        ("rotor_limit", 0.0, "positive"),
+        ("coulomb_velocity", 0.0, "positive"),
+        ("noise_std", "x", "not a number"),
+    ],
+)
+def test_bad_effects_are_refused(name, value, match):
+    with pytest.raises(ParameterError, match=match):
+        RigEffects(**{name: value})
+
+
+def test_unknown_effect_override_is_refused():
+    with pytest.raises(ParameterError, match="unknown effect"):
+        effects_with_overrides(RigEffects(), {"friction": 1.0})
+    assert effects_with_overrides(RigEffects(), {"input_delay": 2}).input_delay == 2
+
+
+def test_aero2_preset_has_every_effect_on():
+    eff = preset_effects("quanser_aero2")
+    default = RigEffects()
+    for name in EFFECT_NAMES:
+        if name == "coulomb_velocity":
+            continue
+        assert getattr(eff, name) != getattr(default, name), name
+    # M_b g D_m from the manual's M_b = 1.07 kg, D_m = 2.4 mm
+    assert eff.gravity_torque == pytest.approx(1.07 * 9.81 * 0.0024, rel=1e-3)
+    assert AERO.J1 + AERO.J2 >= AERO.J3
+    assert (AERO.beta_a, AERO.beta_b) == (0.0, math.pi / 2)
+    assert preset_effects("paper").ideal
+    with pytest.raises(ParameterError, match="unknown effects preset"):
+        preset_effects("nope")
+    assert dataclasses.replace(AERO, kf=AERO.kf * 1.3).kf > AERO.kf
