@@ -1,0 +1,624 @@
+"""Sampled-data control: the loop a lab runs on a rig.
+
+A :class:`SampledController` wraps any continuous-time
+:class:`~drrs.control.base.Controller` and runs it at a fixed rate from what a
+rig measures, the encoder angles:
+
+1. the rates are estimated from the angles by a :class:`RateEstimator`
+   (default :class:`FilteredDifferentiator`, discretized exactly);
+2. ``Omega`` is computed from the estimated state and turned into a rotor
+   speed command ``w = sign(Omega) sqrt(|Omega|)``, clipped to the rotor limit;
+3. the controller state ``z`` is advanced over one period with the estimated
+   state and the command held, by one ETDRK4 step that integrates the stiff
+   linear part ``linear_rates()`` exactly (filters and forgetting integrals
+   stay stable at any rate).
+
+:func:`simulate_sampled` closes the loop around the continuous plant with rig
+effects (:mod:`drrs.effects`), integrated between samples under zero-order
+hold, and returns the same :class:`~drrs.simulation.Result` as
+:func:`drrs.simulate`.
+
+Anti-windup
+-----------
+When a command saturates, the servo integrator is frozen for that period
+(conditional integration). The wrapper finds the integrator through a hook:
+a controller may declare ``servo_slice``, a :class:`slice` of ``z`` holding
+the integrator (``None``: it has none). Controllers that have no such
+attribute but carry an :class:`~drrs.control.base.OuterLoop` as ``outer``
+(``paper``, ``oracle``) keep the integrator ``q`` in ``z[0:2]``, which is
+used. ``servo_slice=`` on :class:`SampledController` overrides both.
+
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from abc import ABC, abstractmethod
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from drrs.commands import Command, Step
+from drrs.control.base import Controller, OuterLoop
+from drrs.control.designs import make_controller
+from drrs.effects import RigEffects, applied_rotor_speed, dynamics_with_effects, measure
+from drrs.errors import ConfigError
+from drrs.integrators import ETDRK4Coefficients, etdrk4_step
+from drrs.model import p, rotor_speed, theta_true
+from drrs.params import PlantParams
+from drrs.simulation import (
+    DEFAULT_PHI_V_LIMIT,
+    STATUS_LIMIT,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    Result,
+    check_command,
+)
+
+FloatArray = NDArray[np.float64]
+
+#: Default sample rate of a rig loop [Hz] (Quanser examples, DESIGN.md sec. 5).
+DEFAULT_RATE = 500.0
+
+
+def _check_positive(name: str, value: float, unit: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name}={value!r} is not a number; give it in {unit}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise ConfigError(f"{name}={value!r} must be a positive, finite number of {unit}")
+    return v
+
+
+# ---------------------------------------------------------------------------
+# Rate estimation
+# ---------------------------------------------------------------------------
+
+
+class RateEstimator(ABC):
+    """Estimates the state ``[phi_v, phi_h, dphi_v, dphi_h]`` from sampled measurements.
+
+    The estimator's state is an explicit vector: ``init(y0, h) -> e0`` and
+    ``update(e, y, h) -> (x_hat, e)``, ``h`` being the sample period [s].
+    """
+
+    #: True if the estimator needs the rates in the measurement (analysis only).
+    measures_rates: bool = False
+
+    @abstractmethod
+    def init(self, y0: FloatArray, h: float) -> FloatArray:
+        """Initial estimator state from the first measurement (plant assumed at rest)."""
+
+    @abstractmethod
+    def update(self, e: FloatArray, y: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
+        """Take the measurement ``y`` taken one period after the last; return ``(x_hat, e)``."""
+
+
+@functools.lru_cache(maxsize=32)
+def _foh_filter(bandwidth: float, damping: float, h: float) -> tuple[FloatArray, ...]:
+    """Exact first-order-hold discretization of the differentiator filter.
+
+    Returns ``(Ad, b0, b1)`` with ``s_k = Ad s_{k-1} + b0 y_{k-1} + b1 y_k``.
+    """
+    w, zeta = bandwidth, damping
+    a = np.array([[0.0, 1.0], [-(w**2), -2.0 * zeta * w]])
+    b = np.array([0.0, w**2])
+    # Augmented state [s, u, du/dt] with u linear over the period.
+    m = np.zeros((4, 4))
+    m[:2, :2] = a
+    m[:2, 2] = b
+    m[2, 3] = 1.0
+    e = scipy.linalg.expm(m * h)
+    ad = e[:2, :2]
+    g0 = e[:2, 2]
+    g1 = e[:2, 3] / h
+    return ad, g0 - g1, g1
+
+
+@dataclass(frozen=True)
+class FilteredDifferentiator(RateEstimator):
+    """Second-order filtered differentiation of each encoder angle.
+
+    Parameters
+    ----------
+    bandwidth : float
+        Natural frequency ``wf`` of the filter [rad/s].
+    damping : float
+        Damping ratio ``zeta`` of the filter [-].
+
+    Notes
+    -----
+    Per angle, the continuous filter ``dp = v``, ``dv = wf^2 (y - p) - 2 zeta wf v``
+    gives ``v = s wf^2 / (s^2 + 2 zeta wf s + wf^2) y``: the derivative of ``y``
+    low-passed at ``wf``, unit gain at DC, so a ramp's slope is recovered
+    exactly once the transient has decayed. It is discretized exactly under a
+    first-order hold of the samples (``y`` linear between samples), via the
+    matrix exponential of the augmented system, so it is stable at any sample
+    rate and ``v_k`` already uses ``y_k``. The position fed to the controller
+    is the measured angle itself (no filter lag on position).
+
+    """
+
+    bandwidth: float = 60.0
+    damping: float = 0.9
+
+    def __post_init__(self) -> None:
+        _check_positive("differentiator bandwidth", self.bandwidth, "rad/s")
+        _check_positive("differentiator damping", self.damping, "(dimensionless)")
+
+    def init(self, y0: FloatArray, h: float) -> FloatArray:  # noqa: D102
+        y0 = np.asarray(y0, dtype=float)
+        return np.array([y0[0], 0.0, y0[1], 0.0, y0[0], y0[1]])
+
+    def update(self, e: FloatArray, y: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:  # noqa: D102
+        ad, b0, b1 = _foh_filter(float(self.bandwidth), float(self.damping), float(h))
+        y = np.asarray(y, dtype=float)
+        out = np.empty(6)
+        out[0:2] = ad @ e[0:2] + b0 * e[4] + b1 * y[0]
+        out[2:4] = ad @ e[2:4] + b0 * e[5] + b1 * y[1]
+        out[4:6] = y[:2]
+        return np.array([y[0], y[1], out[1], out[3]]), out
+
+
+@dataclass(frozen=True)
+class MeasuredRates(RateEstimator):
+    """The rates are measured: ``y`` is the full state (4,). For analysis only.
+
+    A rig measures only the angles; this estimator isolates the effect of
+    sampling and hold from that of rate estimation (e.g. in convergence tests).
+    """
+
+    measures_rates: bool = dataclasses.field(default=True, init=False)
+
+    def init(self, y0: FloatArray, h: float) -> FloatArray:  # noqa: D102
+        return np.zeros(0)
+
+    def update(self, e: FloatArray, y: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:  # noqa: D102
+        y = np.asarray(y, dtype=float)
+        if y.shape != (4,):
+            raise ConfigError("MeasuredRates needs the full state (4,) as measurement")
+        return y.copy(), e
+
+
+# ---------------------------------------------------------------------------
+# The sampled-data controller
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SampledState:
+    """State of a :class:`SampledController` between samples.
+
+    Attributes
+    ----------
+    est : rate-estimator state
+    z : continuous controller state
+    x_hat : (4,) last estimated plant state [rad, rad/s]
+    omega : (2,) last commanded ``Omega`` [rad^2/s^2] (after the rotor limit)
+    saturated : whether the last command hit the rotor limit
+    k : number of samples taken
+
+    """
+
+    est: FloatArray
+    z: FloatArray
+    x_hat: FloatArray
+    omega: FloatArray
+    saturated: bool
+    k: int
+
+
+class _Auto:
+    """Marker: find the servo integrator through the controller's hook."""
+
+
+AUTO = _Auto()
+
+
+def find_servo_slice(controller: Controller) -> slice | None:
+    """The slice of ``z`` holding the servo integrator (see the module's Anti-windup)."""
+    if hasattr(controller, "servo_slice"):
+        sl = controller.servo_slice
+        if sl is not None and not isinstance(sl, slice):
+            raise ConfigError("controller.servo_slice must be a slice of z or None")
+        return sl
+    if isinstance(getattr(controller, "outer", None), OuterLoop):
+        return slice(0, 2)
+    return None
+
+
+class SampledController:
+    """Run a continuous-time controller at a fixed rate from encoder angles.
+
+    Parameters
+    ----------
+    controller : Controller
+        Any controller of the :mod:`drrs.control.base` contract.
+    command : Command
+        The reference.
+    rate : float
+        Sample rate [Hz], default 500.
+    estimator : RateEstimator, optional
+        Default :class:`FilteredDifferentiator`.
+    rotor_limit : float
+        Limit of the rotor speed command [rad/s] (``inf``: none).
+    anti_windup : bool
+        Freeze the servo integrator while a command saturates.
+    servo_slice : slice or None, optional
+        Where the integrator sits in ``z``; default found by
+        :func:`find_servo_slice`.
+
+    Notes
+    -----
+    ``init(y0) -> state``; ``step(t, y, state) -> (w_cmd, state)`` with ``w_cmd``
+    the rotor speed command (2,) [rad/s], to be held for one period. A
+    non-finite ``Omega`` (singular estimate) is returned as a non-finite
+    command, for the caller's supervisor to act on.
+
+    """
+
+    def __init__(
+        self,
+        controller: Controller,
+        command: Command,
+        *,
+        rate: float = DEFAULT_RATE,
+        estimator: RateEstimator | None = None,
+        rotor_limit: float = math.inf,
+        anti_windup: bool = True,
+        servo_slice: slice | _Auto | None = AUTO,
+    ) -> None:
+        self.controller = controller
+        self.command = command
+        self.rate = _check_positive("rate", rate, "Hz")
+        self.h = 1.0 / self.rate
+        self.estimator = FilteredDifferentiator() if estimator is None else estimator
+        if not (rotor_limit > 0):
+            raise ConfigError(f"rotor_limit={rotor_limit!r} must be positive (inf for none)")
+        self.rotor_limit = float(rotor_limit)
+        self.anti_windup = bool(anti_windup)
+        self.servo_slice = (
+            find_servo_slice(controller) if isinstance(servo_slice, _Auto) else servo_slice
+        )
+        self._rates = np.asarray(controller.linear_rates(), dtype=float)
+        self._co = ETDRK4Coefficients.build(self._rates, self.h)
+
+    def init(self, y0: FloatArray) -> SampledState:
+        """State before the first sample; ``y0`` is the first measurement."""
+        y0 = np.asarray(y0, dtype=float)
+        at_rest = np.array([y0[0], y0[1], 0.0, 0.0])
+        x0 = y0.copy() if self.estimator.measures_rates else at_rest
+        z0 = np.asarray(self.controller.init(x0, self.command), dtype=float)
+        return SampledState(
+            est=self.estimator.init(y0, self.h),
+            z=z0,
+            x_hat=x0,
+            omega=np.zeros(2),
+            saturated=False,
+            k=0,
+        )
+
+    def step(self, t: float, y: FloatArray, state: SampledState) -> tuple[FloatArray, SampledState]:
+        """One sample: estimate, command, and advance ``z`` to ``t + h``.
+
+        Parameters
+        ----------
+        t : float
+            Time of the sample [s] (the nominal ``k h`` of a fixed-rate loop).
+        y : array (2,)
+            Measured angles [rad] ((4,) state for :class:`MeasuredRates`).
+        state : SampledState
+            From :meth:`init` or the previous :meth:`step`.
+
+        Returns
+        -------
+        (w_cmd (2,) [rad/s], state)
+
+        """
+        ctrl, cmd = self.controller, self.command
+        if state.k == 0:
+            # The first sample starts the estimator (plant assumed at rest).
+            y = np.asarray(y, dtype=float)
+            est = self.estimator.init(y, self.h)
+            x_hat = y.copy() if self.estimator.measures_rates else np.array([y[0], y[1], 0.0, 0.0])
+        else:
+            x_hat, est = self.estimator.update(state.est, y, self.h)
+        omega = np.asarray(ctrl.control(t, x_hat, state.z, cmd), dtype=float)
+        if not np.all(np.isfinite(omega)):
+            bad = np.full(2, math.nan)
+            return bad, dataclasses.replace(state, est=est, x_hat=x_hat, k=state.k + 1)
+        w_unsat = rotor_speed(omega)
+        saturated = bool(np.any(np.abs(w_unsat) > self.rotor_limit))
+        w_cmd = np.clip(w_unsat, -self.rotor_limit, self.rotor_limit) if saturated else w_unsat
+        omega_c = p(w_cmd)
+        freeze = self.servo_slice if (saturated and self.anti_windup) else None
+        rates = self._rates
+
+        def nonlinear(tt: float, zz: FloatArray) -> FloatArray:
+            dz = np.asarray(ctrl.derivative(tt, x_hat, zz, omega_c, cmd), dtype=float) - rates * zz
+            if freeze is not None:
+                dz[freeze] = 0.0
+            return dz
+
+        z_new = etdrk4_step(nonlinear, t, state.z, self.h, self._co) if state.z.size else state.z
+        return w_cmd, SampledState(
+            est=est, z=z_new, x_hat=x_hat, omega=omega_c, saturated=saturated, k=state.k + 1
+        )
+
+    def theta_hat(self, state: SampledState) -> FloatArray:
+        """The ``Theta`` (6,) the law is using in ``state``."""
+        return np.asarray(self.controller.theta_hat(state.z), dtype=float)
+
+
+# ---------------------------------------------------------------------------
+# The plant between samples
+# ---------------------------------------------------------------------------
+
+
+def advance_plant(
+    s: FloatArray,
+    w_cmd: FloatArray,
+    duration: float,
+    params: PlantParams,
+    effects: RigEffects,
+    *,
+    theta: FloatArray | None = None,
+    max_step: float = 1e-3,
+) -> FloatArray:
+    """Integrate the extended plant over ``duration`` with ``w_cmd`` held (ZOH).
+
+    Classical RK4 with ``ceil(duration / max_step)`` equal substeps; the right-
+    hand side is smooth between samples (Coulomb friction is smoothed), so the
+    error is ``O(max_step^4)``.
+
+    Parameters
+    ----------
+    s : array (6,)
+        Extended state (:func:`drrs.effects.dynamics_with_effects`).
+    w_cmd : array (2,)
+        Rotor speed command [rad/s], held.
+    duration : float
+        Interval [s], >= 0.
+    params, effects
+        The plant.
+    theta : array (6,), optional
+        ``theta_true(params)``, precomputed.
+    max_step : float
+        Largest substep [s].
+
+    """
+    th = theta_true(params) if theta is None else theta
+    if duration <= 0:
+        return np.array(s, dtype=float)
+    n = max(1, math.ceil(duration / max_step - 1e-9))
+    dt = duration / n
+    y = np.array(s, dtype=float)
+    w = np.asarray(w_cmd, dtype=float)
+
+    def f(yy: FloatArray) -> FloatArray:
+        return dynamics_with_effects(yy, w, params, effects, theta=th)
+
+    for _ in range(n):
+        k1 = f(y)
+        k2 = f(y + 0.5 * dt * k1)
+        k3 = f(y + 0.5 * dt * k2)
+        k4 = f(y + dt * k3)
+        y = y + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return y
+
+
+# ---------------------------------------------------------------------------
+# Sampled-data simulation
+# ---------------------------------------------------------------------------
+
+
+def simulate_sampled(
+    params: PlantParams,
+    *,
+    controller: str | Controller = "oracle",
+    command: Command | None = None,
+    duration: float = 20.0,
+    rate: float = DEFAULT_RATE,
+    effects: RigEffects | None = None,
+    controller_params: PlantParams | None = None,
+    estimator: RateEstimator | None = None,
+    anti_windup: bool = True,
+    x0: FloatArray | None = None,
+    seed: int | np.random.Generator = 0,
+    output_dt: float | None = None,
+    max_substep: float = 1e-3,
+    phi_v_limit: float = DEFAULT_PHI_V_LIMIT,
+) -> Result:
+    """Simulate the sampled-data loop: continuous plant, controller at ``rate``.
+
+    Parameters
+    ----------
+    params : PlantParams
+        The true plant.
+    controller : str or Controller
+        A registered name or an instance (continuous-time contract).
+    command : Command, optional
+        Default the paper's :class:`~drrs.commands.Step`.
+    duration : float
+        Length of the run [s]; ``round(duration * rate)`` periods are run.
+    rate : float
+        Sample rate [Hz].
+    effects : RigEffects, optional
+        Rig effects; default none (the ideal plant).
+    controller_params : PlantParams, optional
+        What the controller believes the plant is (``oracle`` uses it);
+        default ``params``. Use it to study model error.
+    estimator : RateEstimator, optional
+        Default :class:`FilteredDifferentiator`.
+    anti_windup : bool
+        Conditional integration of the servo while a command saturates.
+    x0 : (4,), optional
+        Initial plant state, default at rest at zero; the rotors start at rest.
+    seed : int or numpy.random.Generator
+        Source of the measurement noise.
+    output_dt : float, optional
+        Spacing of the returned rows [s], a multiple of ``1/rate``; default every
+        sample.
+    max_substep : float
+        Largest RK4 substep of the plant between samples [s].
+    phi_v_limit : float
+        The run stops when ``|phi_v|`` reaches this [rad].
+
+    Returns
+    -------
+    Result
+        Rows at the sample instants: true state, rotor speeds acting on the arm,
+        ``theta_hat``. ``meta`` holds ``rate``, ``effects`` and, for every
+        returned row, the measured angles ``y`` and the command ``w_cmd``.
+
+    Raises
+    ------
+    ConfigError, CommandError
+        For a non-positive rate, duration or step, an ``output_dt`` that is not
+        a multiple of the period, or an unsafe initial state or command.
+
+    Notes
+    -----
+    At sample ``k`` (``t_k = k h``) the encoders are read, the controller
+    computes ``w_cmd``, and the command computed ``input_delay`` samples
+    earlier is held on the rotors over ``[t_k, t_{k+1})`` (rotors at rest
+    before the first command arrives). The plant, with its effects, is
+    integrated between samples by :func:`advance_plant`.
+
+    """
+    command = Step() if command is None else command
+    effects = RigEffects() if effects is None else effects
+    rate = _check_positive("rate", rate, "Hz")
+    duration = _check_positive("duration", duration, "seconds")
+    max_substep = _check_positive("max_substep", max_substep, "seconds")
+    if not (0 < phi_v_limit < math.pi / 2):
+        raise ConfigError(
+            f"phi_v_limit={phi_v_limit!r} rad must lie in (0, pi/2): the model is singular at pi/2"
+        )
+    h = 1.0 / rate
+    n = round(duration * rate)
+    if n < 1:
+        raise ConfigError(f"duration={duration} s is shorter than one period at {rate:g} Hz")
+    if output_dt is None:
+        every = 1
+    else:
+        output_dt = _check_positive("output_dt", output_dt, "seconds")
+        every = max(1, round(output_dt * rate))
+        if abs(every * h - output_dt) > 1e-9 * max(1.0, output_dt):
+            raise ConfigError(
+                f"output_dt={output_dt} s is not a multiple of the sample period {h:g} s; "
+                "choose a multiple"
+            )
+    ctrl = make_controller(controller, params if controller_params is None else controller_params)
+    x0 = np.zeros(4) if x0 is None else np.asarray(x0, dtype=float)
+    if x0.shape != (4,) or not np.all(np.isfinite(x0)):
+        raise ConfigError("x0 must be four finite numbers [phi_v, phi_h, dphi_v, dphi_h]")
+    if abs(x0[0]) >= phi_v_limit:
+        raise ConfigError(f"initial pitch {x0[0]:g} rad is at or past the phi_v limit")
+    check_command(command, duration, phi_v_limit)
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+
+    sc = SampledController(
+        ctrl,
+        command,
+        rate=rate,
+        estimator=estimator,
+        rotor_limit=effects.rotor_limit,
+        anti_windup=anti_windup,
+    )
+    theta_p = theta_true(params)
+    s = np.concatenate([x0, np.zeros(2)])
+    pending: deque[FloatArray] = deque(np.zeros(2) for _ in range(effects.input_delay))
+
+    def measurement(ss: FloatArray) -> FloatArray:
+        y = measure(ss, effects, rng)
+        if sc.estimator.measures_rates:
+            return np.concatenate([y, ss[2:4]])
+        return y
+
+    rows_t: list[float] = []
+    rows_x: list[FloatArray] = []
+    rows_w: list[FloatArray] = []
+    rows_th: list[FloatArray] = []
+    rows_y: list[FloatArray] = []
+    rows_cmd: list[FloatArray] = []
+    status, message = STATUS_OK, f"completed {n * h:g} s at {rate:g} Hz"
+    y = measurement(s)
+    st = sc.init(y)
+    with np.errstate(all="ignore"):
+        for k in range(n + 1):
+            t = k * h
+            if k > 0:
+                y = measurement(s)
+            w_cmd, st = sc.step(t, y, st)
+            if not np.all(np.isfinite(w_cmd)):
+                status = STATUS_NONFINITE
+                message = f"rotor command stopped being finite at t={t:.4f} s (singular estimate?)"
+                break
+            if effects.input_delay:
+                pending.append(w_cmd)
+                w_applied = pending.popleft()
+            else:
+                w_applied = w_cmd
+            if k % every == 0 or k == n:
+                rows_t.append(t)
+                rows_x.append(s[:4].copy())
+                rows_w.append(applied_rotor_speed(s, w_applied, effects))
+                rows_th.append(sc.theta_hat(st))
+                rows_y.append(np.asarray(y[:2], dtype=float))
+                rows_cmd.append(w_cmd)
+            if k == n:
+                break
+            s_new = advance_plant(
+                s, w_applied, h, params, effects, theta=theta_p, max_step=max_substep
+            )
+            if not np.all(np.isfinite(s_new)):
+                status = STATUS_NONFINITE
+                message = f"plant state stopped being finite after t={t:.4f} s"
+                break
+            s = s_new
+            if abs(s[0]) >= phi_v_limit:
+                status = STATUS_LIMIT
+                message = (
+                    f"|phi_v| reached the limit of {math.degrees(phi_v_limit):.1f} deg "
+                    f"at t={t + h:.3f} s"
+                )
+                rows_t.append(t + h)
+                rows_x.append(s[:4].copy())
+                rows_w.append(applied_rotor_speed(s, w_applied, effects))
+                rows_th.append(sc.theta_hat(st))
+                rows_y.append(measure(s, effects, rng))
+                rows_cmd.append(w_cmd)
+                break
+    if not rows_t:
+        rows_t.append(0.0)
+        rows_x.append(s[:4].copy())
+        rows_w.append(np.zeros(2))
+        rows_th.append(sc.theta_hat(st))
+        rows_y.append(np.asarray(y[:2], dtype=float))
+        rows_cmd.append(np.zeros(2))
+    tt = np.array(rows_t)
+    return Result(
+        t=tt,
+        x=np.array(rows_x),
+        omega=np.array(rows_w),
+        theta_hat=np.array(rows_th),
+        r=np.array([command.r(float(ti)) for ti in tt]),
+        status=status,
+        message=message,
+        theta_true=theta_p,
+        controller=getattr(ctrl, "name", type(ctrl).__name__),
+        command=command.describe(),
+        meta={
+            "rate": rate,
+            "effects": dataclasses.asdict(effects),
+            "y": np.array(rows_y),
+            "w_cmd": np.array(rows_cmd),
+        },
+    )

@@ -1,0 +1,271 @@
+"""Sampled-data loop: rate estimation, exact filter updates, hold, delay, anti-windup."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import drrs
+from drrs.commands import Command, Step
+from drrs.control.base import Controller
+from drrs.control.designs import OracleController
+from drrs.effects import RigEffects, preset_effects
+from drrs.errors import ConfigError
+from drrs.metrics import overshoot, rms_error
+from drrs.sampled import (
+    FilteredDifferentiator,
+    MeasuredRates,
+    SampledController,
+    _foh_filter,
+    find_servo_slice,
+    simulate_sampled,
+)
+from drrs.simulation import CSV_HEADER, simulate
+
+PAPER = drrs.preset("paper")
+AERO = drrs.preset("quanser_aero2")
+
+
+def _diff_run(fd, ys, h):
+    e = fd.init(ys[0], h)
+    out = [np.array([ys[0][0], ys[0][1], 0.0, 0.0])]
+    for y in ys[1:]:
+        x_hat, e = fd.update(e, y, h)
+        out.append(x_hat)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("rate", [20.0, 500.0, 5000.0])
+def test_differentiator_recovers_a_ramp_slope_exactly(rate):
+    # v = s wf^2/(s^2 + 2 zeta wf s + wf^2) y has unit DC gain on dy/dt, and the
+    # first-order hold reproduces a ramp exactly: after the transient, v = slope.
+    h = 1.0 / rate
+    t = np.arange(0, 2.0 + h / 2, h)
+    ys = np.column_stack([0.1 + 0.7 * t, -0.3 * t])
+    x = _diff_run(FilteredDifferentiator(bandwidth=40.0), ys, h)
+    np.testing.assert_allclose(x[-1, 2:], [0.7, -0.3], rtol=1e-9)
+    np.testing.assert_array_equal(x[:, :2], ys)
+
+
+def test_differentiator_matches_its_frequency_response_on_a_sinusoid():
+    wf, zeta, w, h = 60.0, 0.9, 3.0, 1e-3
+    t = np.arange(0, 4.0 + h / 2, h)
+    ys = np.column_stack([np.sin(w * t), np.zeros_like(t)])
+    x = _diff_run(FilteredDifferentiator(bandwidth=wf, damping=zeta), ys, h)
+    hj = wf**2 / ((1j * w) ** 2 + 2 * zeta * wf * 1j * w + wf**2)
+    expected = np.abs(hj) * w * np.cos(w * t + np.angle(hj))
+    tail = t > 2.0
+    np.testing.assert_allclose(x[tail, 2], expected[tail], atol=1e-5 * w)
+
+
+@pytest.mark.parametrize("rate", [1.0, 10.0, 100.0, 1e4])
+def test_differentiator_update_is_stable_at_any_rate(rate):
+    ad, _, _ = _foh_filter(60.0, 0.9, 1.0 / rate)
+    assert max(abs(np.linalg.eigvals(ad))) < 1.0
+
+
+class _LinearFilter(Controller):
+    """dz = -g z + phi_v: a stiff linear filter, nothing else."""
+
+    name = "filter"
+
+    def __init__(self, g):
+        self.g = g
+        self.servo_slice = None
+
+    def init(self, x0, command):
+        return np.zeros(1)
+
+    def control(self, t, x, z, command):
+        return np.zeros(2)
+
+    def derivative(self, t, x, z, omega_in, command):
+        return -self.g * z + x[0]
+
+    def linear_rates(self):
+        return np.array([-self.g])
+
+    def theta_hat(self, z):
+        return np.zeros(6)
+
+
+@pytest.mark.parametrize("gh", [0.01, 1.0, 50.0])
+def test_controller_filter_is_advanced_exactly(gh):
+    # with phi_v held at y: z(h) = e^{-g h} z(0) + (1 - e^{-g h}) y / g, for any g h
+    g, rate = 1e3, 1e3 / gh
+    sc = SampledController(_LinearFilter(g), Step([0.0, 0.0]), rate=rate, estimator=MeasuredRates())
+    st = sc.init(np.array([0.4, 0, 0, 0]))
+    st = dataclasses.replace(st, z=np.array([2.0]))
+    _, st = sc.step(0.0, np.array([0.4, 0, 0, 0]), st)
+    h = 1.0 / rate
+    assert st.z[0] == pytest.approx(
+        math.exp(-g * h) * 2.0 + (1 - math.exp(-g * h)) * 0.4 / g, rel=1e-12
+    )
+
+
+@pytest.mark.parametrize("controller", ["oracle", "paper"])
+def test_sampled_loop_converges_to_the_continuous_one_with_order_one(controller):
+    # zero-order hold: the error of the sampled loop is O(h)
+    cmd = Step([math.pi / 4, -math.pi / 3])
+    ref = simulate(PAPER, controller=controller, command=cmd, duration=2.0, dt=1e-3, output_dt=0.01)
+    errs = []
+    rates = [200.0, 400.0, 800.0, 1600.0]
+    for rate in rates:
+        res = simulate_sampled(
+            PAPER,
+            controller=controller,
+            command=cmd,
+            duration=2.0,
+            rate=rate,
+            estimator=MeasuredRates(),
+            output_dt=0.01,
+            max_substep=2.5e-4,
+        )
+        assert res.ok
+        np.testing.assert_allclose(res.t, ref.t, atol=1e-12)
+        errs.append(np.max(np.abs(res.x - ref.x)))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert errs[-1] < 1e-2
+    assert np.all((orders > 0.85) & (orders < 1.15)), (errs, orders)
+
+
+def test_input_delay_shifts_the_applied_command_by_k_samples():
+    k = 3
+    res = simulate_sampled(
+        AERO,
+        controller="oracle",
+        command=Step([0.2, 0.3]),
+        duration=0.2,
+        rate=100.0,
+        effects=RigEffects(input_delay=k),
+    )
+    w_cmd = res.meta["w_cmd"]
+    np.testing.assert_array_equal(res.omega[:k], 0.0)
+    np.testing.assert_array_equal(res.omega[k:], w_cmd[:-k])
+    assert np.any(w_cmd != 0)
+
+
+def test_conditional_integration_freezes_the_servo_while_saturated():
+    r = np.array([0.3, 1.0])
+    h = 1e-2
+    for aw, expected in ((True, np.zeros(2)), (False, h * r)):
+        sc = SampledController(
+            OracleController(AERO), Step(r), rate=1 / h, rotor_limit=1.0, anti_windup=aw
+        )
+        st = sc.init(np.zeros(2))
+        st = dataclasses.replace(st, z=np.zeros(2))
+        # away from the reference the command saturates the 1 rad/s limit
+        w, st = sc.step(0.0, np.array([-0.5, 0.0]), st)
+        assert st.saturated
+        assert np.max(np.abs(w)) == pytest.approx(1.0)
+        np.testing.assert_allclose(
+            st.z, expected + (0 if aw else h * np.array([0.5, 0.0])), rtol=1e-12
+        )
+
+
+def test_servo_slice_hook():
+    assert find_servo_slice(OracleController(AERO)) == slice(0, 2)
+    assert find_servo_slice(_LinearFilter(1.0)) is None
+
+    class Bad(_LinearFilter):
+        def __init__(self):
+            super().__init__(1.0)
+            self.servo_slice = 3
+
+    with pytest.raises(ConfigError, match="servo_slice"):
+        find_servo_slice(Bad())
+
+
+def test_anti_windup_avoids_the_overshoot_of_a_saturated_servo():
+    eff = dataclasses.replace(preset_effects("quanser_aero2"), rotor_limit=100.0)
+    cmd = Step([0.3, 1.0])
+    with_aw = simulate_sampled(
+        AERO,
+        controller="oracle",
+        command=cmd,
+        duration=20.0,
+        rate=100.0,
+        effects=eff,
+        output_dt=0.05,
+    )
+    without = simulate_sampled(
+        AERO,
+        controller="oracle",
+        command=cmd,
+        duration=20.0,
+        rate=100.0,
+        effects=eff,
+        anti_windup=False,
+        output_dt=0.05,
+    )
+    assert np.max(np.abs(with_aw.meta["w_cmd"])) == pytest.approx(100.0)
+    assert overshoot(with_aw)[1] < 0.05 < 0.1 < overshoot(without)[1]
+
+
+@pytest.mark.parametrize("rate", [500.0, 100.0])
+def test_oracle_holds_the_aero2_step_with_every_effect_on(rate):
+    res = simulate_sampled(
+        AERO,
+        controller="oracle",
+        command=Step([0.3, 1.0]),
+        duration=20.0,
+        rate=rate,
+        effects=preset_effects("quanser_aero2"),
+        seed=3,
+    )
+    assert res.ok, res.message
+    assert np.all(rms_error(res, t_from=15.0) < 0.02)
+    assert np.all(np.isfinite(res.x))
+
+
+def test_sampled_run_is_seeded_and_deterministic(tmp_path):
+    eff = RigEffects(noise_std=1e-3, encoder_counts=2048)
+    kw = dict(controller="oracle", command=Step([0.2, 0.2]), duration=0.5, rate=200.0, effects=eff)
+    a = simulate_sampled(AERO, seed=1, **kw)
+    b = simulate_sampled(AERO, seed=1, **kw)
+    c = simulate_sampled(AERO, seed=2, **kw)
+    np.testing.assert_array_equal(a.x, b.x)
+    assert not np.array_equal(a.meta["y"], c.meta["y"])
+    a.to_csv(tmp_path / "a.csv")
+    lines = (tmp_path / "a.csv").read_text().splitlines()
+    assert lines[0] == CSV_HEADER
+    assert len(lines) == len(a.t) + 1
+
+
+def test_paper_controller_stays_stable_at_a_slow_rate():
+    # gamma = 1e3 at 50 Hz is gamma h = 20: only an exact filter update survives it
+    res = simulate_sampled(
+        PAPER, controller="paper", command=Step(), duration=5.0, rate=50.0, output_dt=0.1
+    )
+    assert res.ok
+    assert np.all(np.abs(res.x[-1, :2] - [math.pi / 4, -math.pi / 3]) < 0.05)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"rate": 0.0}, "rate"),
+        ({"rate": math.nan}, "rate"),
+        ({"duration": -1.0}, "duration"),
+        ({"rate": 300.0, "output_dt": 0.0125}, "multiple"),
+        ({"x0": [0, 0, 0]}, "x0"),
+        ({"rate": 10.0, "duration": 0.01}, "shorter"),
+    ],
+)
+def test_bad_sampled_configuration_is_refused(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        simulate_sampled(AERO, **kwargs)
+
+
+def test_nonfinite_command_stops_the_run_with_a_reason():
+    class Singular(OracleController):
+        def control(self, t, x, z, command: Command):
+            return np.array([math.inf, 0.0])
+
+    res = simulate_sampled(AERO, controller=Singular(AERO), duration=0.1, rate=100.0)
+    assert res.status == "nonfinite"
+    assert "finite" in res.message
+    assert np.all(np.isfinite(res.x))
