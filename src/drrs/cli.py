@@ -15,6 +15,7 @@ from typing import NoReturn
 
 from drrs.commands import Step, parse_command
 from drrs.control.designs import controller_names
+from drrs.effects import EFFECT_NAMES, RigEffects, effects_with_overrides, preset_effects
 from drrs.errors import ConfigError, DrrsError
 from drrs.params import PARAMETER_NAMES, preset, preset_names, with_overrides
 from drrs.simulation import DEFAULT_PHI_V_LIMIT, simulate
@@ -62,6 +63,8 @@ def parse_number(text: str, what: str) -> float:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    if args.rate is not None or args.effects is not None or args.effect:
+        return _cmd_simulate_sampled(args)
     params = with_overrides(preset(args.preset), parse_sets(args.set))
     command = parse_command(args.command) if args.command else Step()
     res = simulate(
@@ -92,6 +95,196 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     return 0
+
+
+# --- Sampled-data loop and rigs -------------------------------------------------
+
+
+def _add_sampled_options(s: argparse.ArgumentParser, *, rate_default: float | None) -> None:
+    s.add_argument(
+        "--rate",
+        type=float,
+        default=rate_default,
+        metavar="HZ",
+        help="run the controller sampled at this rate [Hz] from encoder angles, on the "
+        "plant with rig effects" + ("" if rate_default is None else f" (default {rate_default:g})"),
+    )
+    s.add_argument(
+        "--effects",
+        choices=("preset", "none"),
+        default=None,
+        help="rig effects: the preset's (default with --rate) or none (the ideal plant)",
+    )
+    s.add_argument(
+        "--effect",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help=f"override a rig effect ({' '.join(EFFECT_NAMES)}); repeatable",
+    )
+    s.add_argument("--seed", type=int, default=0, help="seed of the measurement noise")
+
+
+def _effects_from_args(args: argparse.Namespace) -> RigEffects:
+    base = RigEffects() if args.effects == "none" else preset_effects(args.preset)
+    overrides: dict[str, float] = {}
+    for item in args.effect:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise ConfigError(
+                f"--effect {item!r}: expected NAME=VALUE, e.g. --effect rotor_lag=0.1"
+            )
+        overrides[name] = parse_number(text, f"--effect {name}")
+    return effects_with_overrides(base, overrides)
+
+
+def _cmd_simulate_sampled(args: argparse.Namespace) -> int:
+    from drrs.sampled import simulate_sampled
+
+    if args.rate is None:
+        raise ConfigError(
+            "--effects and --effect apply to the sampled loop: give --rate HZ too (e.g. --rate 500)"
+        )
+    params = with_overrides(preset(args.preset), parse_sets(args.set))
+    command = parse_command(args.command) if args.command else Step()
+    effects = _effects_from_args(args)
+    res = simulate_sampled(
+        params,
+        controller=args.controller,
+        command=command,
+        duration=args.duration,
+        rate=args.rate,
+        effects=effects,
+        seed=args.seed,
+        output_dt=args.output_dt,
+        max_substep=args.dt,
+        phi_v_limit=math.radians(args.phi_v_limit),
+    )
+    res.to_csv(args.out)
+    print(
+        f"{res.controller}, {res.command}, sampled: {res.status} ({res.message}); "
+        f"{len(res.t)} rows written to {args.out}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    import dataclasses
+    import signal
+
+    from drrs.control.designs import make_controller
+    from drrs.rig import SafetyLimits, SimulatedRig, Supervisor, run_realtime
+    from drrs.sampled import SampledController
+
+    params = with_overrides(preset(args.preset), parse_sets(args.set))
+    command = parse_command(args.command) if args.command else Step([0.3, 1.0])
+    effects = _effects_from_args(args)
+    if args.rig != "simulated":
+        raise ConfigError(f"unknown rig {args.rig!r}; the command line knows 'simulated'")
+    rotor_limit = effects.rotor_limit if args.rotor_limit is None else args.rotor_limit
+    limits = SafetyLimits(
+        pitch_limit=math.radians(args.pitch_limit),
+        yaw_limit=math.radians(args.yaw_limit) if args.yaw_limit else math.inf,
+        rotor_limit=rotor_limit,
+    )
+    ctrl = SampledController(
+        make_controller(args.controller, params),
+        command,
+        rate=args.rate,
+        rotor_limit=rotor_limit,
+    )
+    meta: dict[str, object] = {
+        "rig": args.rig,
+        "preset": args.preset,
+        "sets": parse_sets(args.set),
+        "command_spec": args.command or "step:0.3,1.0",
+        "effects": dataclasses.asdict(effects),
+        "seed": args.seed,
+    }
+
+    def _terminate(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _terminate)
+    rig = SimulatedRig(params, effects, seed=args.seed)
+    report = run_realtime(
+        rig,
+        ctrl,
+        duration=args.duration,
+        record=args.record,
+        meta=meta,
+        supervisor=Supervisor(limits),
+        priority=args.priority,
+        fsync_every=args.fsync_every,
+    )
+    print(f"drrs run: {report.summary()}; recorded to {args.record}", file=sys.stderr)
+    if report.status == "interrupted":
+        return 130
+    return 0 if report.status == "completed" else 1
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from drrs.rig import read_recording, replay_model
+
+    rec = read_recording(args.record)
+    meta_effects = rec.meta.get("effects")
+    if args.effects is None and not args.effect and isinstance(meta_effects, dict):
+        effects = RigEffects(**meta_effects)
+    else:
+        effects = _effects_from_args(args)
+    params = with_overrides(preset(args.preset), parse_sets(args.set))
+    fit = replay_model(rec, params, effects)
+    state = "complete" if rec.complete else "cut short (no end mark)"
+    print(
+        f"drrs replay: {len(fit.t)} samples, recording {state}; model minus record: "
+        f"RMS [{fit.residual_rms[0]:.3g}, {fit.residual_rms[1]:.3g}] rad, "
+        f"max [{fit.residual_max[0]:.3g}, {fit.residual_max[1]:.3g}] rad"
+    )
+    return 0
+
+
+def _add_rig_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
+    r = sub.add_parser("run", help="run a controller in real time on a rig, recording each sample")
+    r.add_argument("--rig", default="simulated", help="the rig: simulated (default)")
+    r.add_argument("--preset", default="quanser_aero2", choices=preset_names(), help="plant")
+    r.add_argument(
+        "--set", action="append", default=[], metavar="NAME=VALUE", help="override a parameter"
+    )
+    r.add_argument("--controller", default="oracle", help=f"one of {', '.join(controller_names())}")
+    r.add_argument("--command", default=None, help="as for simulate (default step:0.3,1.0)")
+    r.add_argument("--duration", type=float, default=5.0, help="length of the run [s]")
+    r.add_argument("--record", required=True, help="recording file, appended sample by sample")
+    r.add_argument("--pitch-limit", type=float, default=60.0, help="safety |phi_v| limit [deg]")
+    r.add_argument(
+        "--yaw-limit", type=float, default=0.0, help="safety |phi_h| limit [deg], 0: none"
+    )
+    r.add_argument(
+        "--rotor-limit", type=float, default=None, help="rotor speed limit [rad/s] (default: rig's)"
+    )
+    r.add_argument("--priority", type=int, default=None, help="SCHED_FIFO priority (Linux)")
+    r.add_argument("--fsync-every", type=int, default=0, help="force to disk every N samples")
+    _add_sampled_options(r, rate_default=500.0)
+    r.set_defaults(func=_cmd_run)
+
+    q = sub.add_parser("replay", help="replay a recorded run through the model")
+    q.add_argument("--record", required=True, help="recording file")
+    q.add_argument("--preset", default="quanser_aero2", choices=preset_names(), help="model")
+    q.add_argument(
+        "--set", action="append", default=[], metavar="NAME=VALUE", help="override a parameter"
+    )
+    q.add_argument(
+        "--effects",
+        choices=("preset", "none"),
+        default=None,
+        help="model effects (default: those in the recording)",
+    )
+    q.add_argument("--effect", action="append", default=[], metavar="NAME=VALUE")
+    q.set_defaults(func=_cmd_replay)
+
+
+# -------------------------------------------------------------------------------
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -131,7 +324,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="stop when |phi_v| reaches this [deg]",
     )
     s.add_argument("--out", required=True, help="CSV file to write")
+    _add_sampled_options(s, rate_default=None)
     s.set_defaults(func=_cmd_simulate)
+    _add_rig_parsers(sub)
     return parser
 
 
