@@ -368,3 +368,40 @@ def test_a_recording_survives_a_kill(tmp_path):
     np.testing.assert_array_equal(rec.column("k"), np.arange(n))
     assert np.all(np.isfinite(rec.column("phi_v")))
     assert rec.meta["rate"] == 200.0
+
+
+def test_cli_run_and_replay(tmp_path, capsys):
+    from drrs.cli import main
+
+    path = tmp_path / "run.csv"
+    rc = main(
+        ["run", "--rig", "simulated", "--rate", "100", "--duration", "0.3", "--record", str(path)]
+    )
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    assert "completed" in err
+    rec = read_recording(path)
+    assert rec.complete
+    assert rec.data.shape[0] == 30
+    assert rec.meta["preset"] == "quanser_aero2"
+    assert main(["replay", "--record", str(path)]) == 0
+    assert "30 samples" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--pitch-limit", "0"], "pitch_limit"),
+        (["--rig", "quanser"], "unknown rig"),
+        (["--rate", "-5"], "rate"),
+    ],
+)
+def test_cli_run_bad_options_fail_in_one_line(tmp_path, capsys, extra, match):
+    from drrs.cli import main
+
+    path = tmp_path / "run.csv"
+    assert main(["run", "--duration", "0.1", "--record", str(path), *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert match in err
+    assert not path.exists()

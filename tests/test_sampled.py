@@ -269,3 +269,63 @@ def test_nonfinite_command_stops_the_run_with_a_reason():
     assert res.status == "nonfinite"
     assert "finite" in res.message
     assert np.all(np.isfinite(res.x))
+
+
+def test_cli_simulate_with_rate_writes_the_same_csv(tmp_path, capsys):
+    from drrs.cli import main
+
+    out = tmp_path / "aero.csv"
+    rc = main(
+        [
+            "simulate",
+            "--preset",
+            "quanser_aero2",
+            "--rate",
+            "100",
+            "--controller",
+            "oracle",
+            "--command",
+            "step:0.3,1.0",
+            "--duration",
+            "1",
+            "--out",
+            str(out),
+        ]
+    )
+    assert rc == 0
+    lines = out.read_text().splitlines()
+    assert lines[0] == CSV_HEADER
+    assert len(lines) == 1 + 101
+    assert "sampled" in capsys.readouterr().err
+
+
+def test_cli_simulate_without_rate_is_unchanged(tmp_path):
+    from drrs.cli import main
+
+    out = tmp_path / "c.csv"
+    assert main(["simulate", "--duration", "1", "--out", str(out)]) == 0
+    got = np.loadtxt(out, delimiter=",", skiprows=1)
+    ref = simulate(PAPER, controller="paper", command=Step(), duration=1.0)
+    np.testing.assert_allclose(got, ref.table(), rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--effect", "rotor_lag=0.1"], "give --rate"),
+        (["--rate", "100", "--effect", "friction=1"], "unknown effect"),
+        (["--rate", "100", "--effect", "rotor_lag"], "NAME=VALUE"),
+        (["--rate", "100", "--effect", "noise_std=-1"], "negative"),
+        (["--rate", "0"], "rate"),
+        (["--rate", "300", "--output-dt", "0.0125"], "multiple"),
+    ],
+)
+def test_cli_simulate_bad_sampled_options_fail_in_one_line(tmp_path, capsys, extra, match):
+    from drrs.cli import main
+
+    out = tmp_path / "x.csv"
+    assert main(["simulate", "--duration", "0.5", "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert match in err
+    assert not out.exists()
