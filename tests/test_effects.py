@@ -194,3 +194,24 @@ def test_aero2_preset_has_every_effect_on():
     with pytest.raises(ParameterError, match="unknown effects preset"):
         preset_effects("nope")
     assert dataclasses.replace(AERO, kf=AERO.kf * 1.3).kf > AERO.kf
+
+
+@pytest.mark.parametrize(
+    "effects",
+    [
+        RigEffects(),
+        preset_effects("quanser_aero2"),
+        RigEffects(rotor_limit=100.0, coulomb_h=0.003, coulomb_v=0.001, rotor_lag=0.05),
+    ],
+)
+def test_fast_plant_step_equals_the_reference(effects):
+    from drrs.sampled import advance_plant_reference
+
+    rng = np.random.default_rng(11)
+    for _ in range(30):
+        s = np.concatenate([rng.uniform(-1, 1, 4), rng.uniform(-200, 200, 2)])
+        w = rng.uniform(-400, 400, 2)
+        h = float(rng.uniform(1e-4, 0.02))
+        fast = advance_plant(s, w, h, AERO, effects)
+        ref = advance_plant_reference(s, w, h, AERO, effects)
+        np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
