@@ -173,6 +173,7 @@ def _cmd_simulate_sampled(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     import dataclasses
     import signal
+    import threading
 
     from drrs.control.designs import make_controller
     from drrs.rig import SafetyLimits, SimulatedRig, Supervisor, run_realtime
@@ -207,18 +208,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
     def _terminate(signum: int, frame: object) -> None:
         raise KeyboardInterrupt
 
-    signal.signal(signal.SIGTERM, _terminate)
-    rig = SimulatedRig(params, effects, seed=args.seed)
-    report = run_realtime(
-        rig,
-        ctrl,
-        duration=args.duration,
-        record=args.record,
-        meta=meta,
-        supervisor=Supervisor(limits),
-        priority=args.priority,
-        fsync_every=args.fsync_every,
-    )
+    # SIGTERM ends the run like Ctrl-C: motors stopped, recording closed.
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if in_main else None
+    try:
+        rig = SimulatedRig(params, effects, seed=args.seed)
+        report = run_realtime(
+            rig,
+            ctrl,
+            duration=args.duration,
+            record=args.record,
+            meta=meta,
+            supervisor=Supervisor(limits),
+            priority=args.priority,
+            fsync_every=args.fsync_every,
+        )
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
     print(f"drrs run: {report.summary()}; recorded to {args.record}", file=sys.stderr)
     if report.status == "interrupted":
         return 130

@@ -492,7 +492,7 @@ def advance_plant_reference(
 def simulate_sampled(
     params: PlantParams,
     *,
-    controller: str | Controller = "oracle",
+    controller: str | Controller = "paper",
     command: Command | None = None,
     duration: float = 20.0,
     rate: float = DEFAULT_RATE,
