@@ -52,13 +52,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threshold", type=float, default=0.02, help="target RMS [rad]")
     ap.add_argument("--mismatch", type=float, default=0.3, help="relative error of kf, J")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--actuator-lag",
+        type=float,
+        default=None,
+        help="rotor time constant the controller is told [s] (default: the preset's)",
+    )
     args = ap.parse_args(argv)
 
     nominal = drrs.preset("quanser_aero2")
     effects = preset_effects("quanser_aero2")
     command = drrs.Step([0.3, 1.0])
     rates = [float(r) for r in args.rates.split(",")]
-    print(f"controller {args.controller}; quanser_aero2, every effect on; {command.describe()}")
+    lag = effects.rotor_lag if args.actuator_lag is None else args.actuator_lag
+    print(
+        f"controller {args.controller}; quanser_aero2, every effect on; {command.describe()}; "
+        f"controller told rotor lag {lag:g} s"
+    )
     print(
         f"target: RMS error over the last {args.window:g} s of {args.duration:g} s "
         f"< {args.threshold:g} rad\n"
@@ -81,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
                 rate=rate,
                 effects=effects,
                 seed=args.seed,
+                actuator_lag=args.actuator_lag,
             )
             el = time.perf_counter() - t0
             rms = rms_error(res, t_from=args.duration - args.window)

@@ -329,3 +329,40 @@ def test_cli_simulate_bad_sampled_options_fail_in_one_line(tmp_path, capsys, ext
     assert len(err.splitlines()) == 1
     assert match in err
     assert not out.exists()
+
+
+class _OmegaIntegrator(_LinearFilter):
+    """Constant command Omega = [w_c^2, 0]; dz = Omega_a as given to the state update."""
+
+    def __init__(self, w_c):
+        super().__init__(0.0)
+        self.w_c = w_c
+
+    def control(self, t, x, z, command):
+        return np.array([self.w_c**2, 0.0])
+
+    def derivative(self, t, x, z, omega_in, command):
+        return np.array([omega_in[0]])
+
+    def linear_rates(self):
+        return np.zeros(1)
+
+
+def test_actuator_model_gives_the_estimator_the_lagged_rotor_input():
+    # tau dw = w_c - w from w(0) = 0: w(h) = w_c (1 - e^{-h/tau}) and the mean
+    # over the period is w_c (1 - tau/h (1 - e^{-h/tau})); Omega = mean^2
+    w_c, tau, h = 100.0, 0.16, 0.01
+    sc = SampledController(_OmegaIntegrator(w_c), Step([0.0, 0.0]), rate=1 / h, actuator_lag=tau)
+    st = sc.init(np.zeros(2))
+    w, st = sc.step(0.0, np.zeros(2), st)
+    np.testing.assert_allclose(w, [w_c, 0.0], rtol=1e-12)
+    e = math.exp(-h / tau)
+    assert st.w_model[0] == pytest.approx(w_c * (1 - e), rel=1e-12)
+    mean = w_c * (1 - tau / h * (1 - e))
+    assert st.z[0] == pytest.approx(h * mean**2, rel=1e-12)
+    # without the model the state update sees the command itself
+    sc0 = SampledController(_OmegaIntegrator(w_c), Step([0.0, 0.0]), rate=1 / h)
+    _, st0 = sc0.step(0.0, np.zeros(2), sc0.init(np.zeros(2)))
+    assert st0.z[0] == pytest.approx(h * w_c**2, rel=1e-12)
+    with pytest.raises(ConfigError, match="actuator_lag"):
+        SampledController(_OmegaIntegrator(w_c), Step([0.0, 0.0]), actuator_lag=-1.0)

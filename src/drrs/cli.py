@@ -123,6 +123,14 @@ def _add_sampled_options(s: argparse.ArgumentParser, *, rate_default: float | No
         help=f"override a rig effect ({' '.join(EFFECT_NAMES)}); repeatable",
     )
     s.add_argument("--seed", type=int, default=0, help="seed of the measurement noise")
+    s.add_argument(
+        "--actuator-lag",
+        type=float,
+        default=None,
+        metavar="S",
+        help="rotor time constant the controller is told [s] (default: the rig's rotor_lag; "
+        "0: none)",
+    )
 
 
 def _effects_from_args(args: argparse.Namespace) -> RigEffects:
@@ -157,6 +165,7 @@ def _cmd_simulate_sampled(args: argparse.Namespace) -> int:
         rate=args.rate,
         effects=effects,
         seed=args.seed,
+        actuator_lag=args.actuator_lag,
         output_dt=args.output_dt,
         max_substep=args.dt,
         phi_v_limit=math.radians(args.phi_v_limit),
@@ -195,6 +204,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         command,
         rate=args.rate,
         rotor_limit=rotor_limit,
+        actuator_lag=effects.rotor_lag if args.actuator_lag is None else args.actuator_lag,
     )
     meta: dict[str, object] = {
         "rig": args.rig,

@@ -200,9 +200,12 @@ class SampledState:
     est : rate-estimator state
     z : continuous controller state
     x_hat : (4,) last estimated plant state [rad, rad/s]
-    omega : (2,) last commanded ``Omega`` [rad^2/s^2] (after the rotor limit)
+    omega : (2,) ``Omega`` [rad^2/s^2] given to the controller's state update
+        over the last period (the command after the rotor limit, or its
+        lagged value under ``actuator_lag``)
     saturated : whether the last command hit the rotor limit
     k : number of samples taken
+    w_model : (2,) rotor speeds [rad/s] of the actuator model at the next sample
 
     """
 
@@ -212,6 +215,7 @@ class SampledState:
     omega: FloatArray
     saturated: bool
     k: int
+    w_model: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(2))
 
 
 class _Auto:
@@ -253,6 +257,11 @@ class SampledController:
     servo_slice : slice or None, optional
         Where the integrator sits in ``z``; default found by
         :func:`find_servo_slice`.
+    actuator_lag : float
+        Time constant of the rotors [s], if known (0: rotors follow the command
+        at once). The controller's state update (its estimator) is then given
+        the ``Omega`` of the lagged rotors, averaged over the period, instead
+        of the command; the command itself is unchanged.
 
     Notes
     -----
@@ -273,6 +282,7 @@ class SampledController:
         rotor_limit: float = math.inf,
         anti_windup: bool = True,
         servo_slice: slice | _Auto | None = AUTO,
+        actuator_lag: float = 0.0,
     ) -> None:
         self.controller = controller
         self.command = command
@@ -286,6 +296,9 @@ class SampledController:
         self.servo_slice = (
             find_servo_slice(controller) if isinstance(servo_slice, _Auto) else servo_slice
         )
+        if not (actuator_lag >= 0 and math.isfinite(actuator_lag)):
+            raise ConfigError(f"actuator_lag={actuator_lag!r} must be >= 0 seconds")
+        self.actuator_lag = float(actuator_lag)
         self._rates = np.asarray(controller.linear_rates(), dtype=float)
         self._co = ETDRK4Coefficients.build(self._rates, self.h)
 
@@ -336,7 +349,15 @@ class SampledController:
         w_unsat = rotor_speed(omega)
         saturated = bool(np.any(np.abs(w_unsat) > self.rotor_limit))
         w_cmd = np.clip(w_unsat, -self.rotor_limit, self.rotor_limit) if saturated else w_unsat
-        omega_c = p(w_cmd)
+        if self.actuator_lag > 0:
+            # tau dw = w_cmd - w over the period, exactly: end value and mean.
+            decay = math.exp(-self.h / self.actuator_lag)
+            gap = state.w_model - w_cmd
+            w_model = w_cmd + gap * decay
+            omega_c = p(w_cmd + gap * (self.actuator_lag / self.h) * (1.0 - decay))
+        else:
+            w_model = w_cmd
+            omega_c = p(w_cmd)
         freeze = self.servo_slice if (saturated and self.anti_windup) else None
         rates = self._rates
 
@@ -348,7 +369,13 @@ class SampledController:
 
         z_new = etdrk4_step(nonlinear, t, state.z, self.h, self._co) if state.z.size else state.z
         return w_cmd, SampledState(
-            est=est, z=z_new, x_hat=x_hat, omega=omega_c, saturated=saturated, k=state.k + 1
+            est=est,
+            z=z_new,
+            x_hat=x_hat,
+            omega=omega_c,
+            saturated=saturated,
+            k=state.k + 1,
+            w_model=w_model,
         )
 
     def theta_hat(self, state: SampledState) -> FloatArray:
@@ -500,6 +527,7 @@ def simulate_sampled(
     controller_params: PlantParams | None = None,
     estimator: RateEstimator | None = None,
     anti_windup: bool = True,
+    actuator_lag: float | None = None,
     x0: FloatArray | None = None,
     seed: int | np.random.Generator = 0,
     output_dt: float | None = None,
@@ -529,6 +557,10 @@ def simulate_sampled(
         Default :class:`FilteredDifferentiator`.
     anti_windup : bool
         Conditional integration of the servo while a command saturates.
+    actuator_lag : float, optional
+        Rotor time constant the controller is told [s] (see
+        :class:`SampledController`); default ``effects.rotor_lag`` (a lab
+        identifies it, DESIGN.md sec. 5); 0: the controller ignores the lag.
     x0 : (4,), optional
         Initial plant state, default at rest at zero; the rotors start at rest.
     seed : int or numpy.random.Generator
@@ -602,6 +634,7 @@ def simulate_sampled(
         estimator=estimator,
         rotor_limit=effects.rotor_limit,
         anti_windup=anti_windup,
+        actuator_lag=effects.rotor_lag if actuator_lag is None else actuator_lag,
     )
     theta_p = theta_true(params)
     s = np.concatenate([x0, np.zeros(2)])
