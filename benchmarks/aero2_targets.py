@@ -23,7 +23,7 @@ import numpy as np
 import drrs
 from drrs.effects import preset_effects
 from drrs.metrics import max_abs_rotor_speed, rms_error
-from drrs.sampled import simulate_sampled
+from drrs.sampled import FilteredDifferentiator, simulate_sampled
 
 
 def cases(params: drrs.PlantParams, m: float) -> list[tuple[str, drrs.PlantParams]]:
@@ -58,7 +58,14 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="rotor time constant the controller is told [s] (default: the preset's)",
     )
+    ap.add_argument(
+        "--bandwidth",
+        type=float,
+        default=None,
+        help="bandwidth of the rate filter [rad/s] (default: FilteredDifferentiator's)",
+    )
     args = ap.parse_args(argv)
+    estimator = None if args.bandwidth is None else FilteredDifferentiator(bandwidth=args.bandwidth)
 
     nominal = drrs.preset("quanser_aero2")
     effects = preset_effects("quanser_aero2")
@@ -67,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     lag = effects.rotor_lag if args.actuator_lag is None else args.actuator_lag
     print(
         f"controller {args.controller}; quanser_aero2, every effect on; {command.describe()}; "
-        f"controller told rotor lag {lag:g} s"
+        f"controller told rotor lag {lag:g} s; rate filter "
+        f"{(estimator or FilteredDifferentiator()).bandwidth:g} rad/s"
     )
     print(
         f"target: RMS error over the last {args.window:g} s of {args.duration:g} s "
@@ -92,6 +100,7 @@ def main(argv: list[str] | None = None) -> int:
                 effects=effects,
                 seed=args.seed,
                 actuator_lag=args.actuator_lag,
+                estimator=estimator,
             )
             el = time.perf_counter() - t0
             rms = rms_error(res, t_from=args.duration - args.window)
