@@ -18,12 +18,35 @@ import argparse
 import os
 import sys
 import tempfile
+import time
+
+import numpy as np
 
 import drrs
 from drrs.control.designs import make_controller
 from drrs.effects import preset_effects
 from drrs.rig import SimulatedRig, read_recording, run_realtime
 from drrs.sampled import SampledController
+
+
+def idle_loop(rate: float, duration: float) -> tuple[float, float, float]:
+    """The same schedule with no work: the machine's own stalls.
+
+    Returns the fraction of periods whose wake-up came a full period late
+    (a miss even for a loop that does nothing), the p99 and the max lateness [s].
+    """
+    h = 1.0 / rate
+    n = round(duration * rate)
+    late = np.zeros(n)
+    t0 = time.monotonic()
+    for k in range(n):
+        due = t0 + k * h
+        now = time.monotonic()
+        if now < due:
+            time.sleep(due - now)
+            now = time.monotonic()
+        late[k] = now - due
+    return float(np.mean(late > h)), float(np.percentile(late, 99)), float(np.max(late))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -45,6 +68,11 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.rate:g} Hz for {args.duration:g} s, "
         f"{sched}; "
         f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"
+    )
+    idle_miss, idle_p99, idle_max = idle_loop(args.rate, args.duration)
+    print(
+        f"idle loop (no work, same schedule): {100 * idle_miss:.2f} % of periods woke a full "
+        f"period late; lateness p99 {idle_p99 * 1e6:.0f} us, max {idle_max * 1e6:.0f} us"
     )
     rates = []
     with tempfile.TemporaryDirectory() as tmp:

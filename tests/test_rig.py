@@ -405,3 +405,22 @@ def test_cli_run_bad_options_fail_in_one_line(tmp_path, capsys, extra, match):
     assert len(err.splitlines()) == 1
     assert match in err
     assert not path.exists()
+
+
+def test_an_existing_recording_is_not_overwritten(tmp_path, capsys):
+    from drrs.cli import main
+
+    path = tmp_path / "keep.csv"
+    path.write_text("precious\n")
+    clock = FakeClock()
+    with pytest.raises(ConfigError, match="already exists"):
+        _run(SimulatedRig(AERO, EFF, clock=clock), clock, duration=0.1, record=path)
+    assert path.read_text() == "precious\n"
+    assert main(["run", "--duration", "0.05", "--record", str(path)]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert path.read_text() == "precious\n"
+    report = _run(
+        SimulatedRig(AERO, EFF, clock=clock), clock, duration=0.1, record=path, overwrite=True
+    )
+    assert report.status == "completed"
+    assert read_recording(path).data.shape[0] == 10

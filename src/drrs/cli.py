@@ -232,6 +232,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             supervisor=Supervisor(limits),
             priority=args.priority,
             fsync_every=args.fsync_every,
+            overwrite=args.overwrite,
         )
     finally:
         if in_main:
@@ -282,6 +283,7 @@ def _add_rig_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     )
     r.add_argument("--priority", type=int, default=None, help="SCHED_FIFO priority (Linux)")
     r.add_argument("--fsync-every", type=int, default=0, help="force to disk every N samples")
+    r.add_argument("--overwrite", action="store_true", help="replace an existing recording")
     _add_sampled_options(r, rate_default=500.0)
     r.set_defaults(func=_cmd_run)
 

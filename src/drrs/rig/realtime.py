@@ -31,7 +31,7 @@ import numpy as np
 
 from drrs.errors import ConfigError
 from drrs.rig.interface import Rig
-from drrs.rig.recorder import Recorder
+from drrs.rig.recorder import Recorder, check_record_path
 from drrs.rig.supervisor import Supervisor
 from drrs.sampled import SampledController
 
@@ -124,6 +124,7 @@ def run_realtime(
     sleep: Callable[[float], None] = time.sleep,
     max_lateness: float = 0.1,
     fsync_every: int = 0,
+    overwrite: bool = False,
     priority: int | None = None,
 ) -> LoopReport:
     """Run ``controller`` on ``rig`` for ``duration`` seconds in real time.
@@ -151,6 +152,8 @@ def run_realtime(
         cannot act unsupervised for long.
     fsync_every : int
         Force the recording to disk every this many samples (0: never).
+    overwrite : bool
+        Replace an existing recording file (default: refuse).
     priority : int, optional
         Run the loop under Linux ``SCHED_FIFO`` at this priority (1-99), as a
         rig computer would; needs ``CAP_SYS_NICE``. Default: normal scheduling.
@@ -171,6 +174,8 @@ def run_realtime(
         raise ConfigError(f"duration={duration!r} must be a positive number of seconds")
     if not (isinstance(max_lateness, (int, float)) and max_lateness > 0):
         raise ConfigError(f"max_lateness={max_lateness!r} must be a positive number of seconds")
+    if record is not None:
+        check_record_path(record, overwrite=overwrite)
     if supervisor is None:
         from drrs.rig.supervisor import SafetyLimits
 
@@ -187,7 +192,7 @@ def run_realtime(
                 "rotor_limit": controller.rotor_limit,
             }
             info.update(meta or {})
-            rec = Recorder(record, info, fsync_every=fsync_every)
+            rec = Recorder(record, info, fsync_every=fsync_every, overwrite=overwrite)
         lateness = np.zeros(n)
         compute = np.zeros(n)
         misses = 0

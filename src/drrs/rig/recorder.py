@@ -43,28 +43,57 @@ RECORD_COLUMNS = (
 _MAGIC = "# drrs-recording "
 
 
+def check_record_path(path: str | Path, *, overwrite: bool = False) -> None:
+    """Refuse to record over an existing file unless ``overwrite``.
+
+    Raises
+    ------
+    ConfigError
+        If ``path`` exists (and ``overwrite`` is false) or is a folder.
+
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"recording path {str(path)!r} is a folder; give a file name")
+    if path.exists() and not overwrite:
+        raise ConfigError(
+            f"recording {str(path)!r} already exists; choose another name or allow overwriting"
+        )
+
+
 class Recorder:
     """Append samples to a recording file, flushing each one.
 
     Parameters
     ----------
     path : str or Path
-        The file; created (with its folder), or replaced if it exists.
+        The file, created with its folder.
     meta : dict
         JSON-serializable metadata of the run (rate, controller, command, ...).
     fsync_every : int
         Also force the data to disk every this many samples (0: never).
+    overwrite : bool
+        Replace an existing file; by default an existing recording is kept and
+        :class:`~drrs.errors.ConfigError` raised.
 
     """
 
-    def __init__(self, path: str | Path, meta: dict[str, object], *, fsync_every: int = 0) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        meta: dict[str, object],
+        *,
+        fsync_every: int = 0,
+        overwrite: bool = False,
+    ) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        check_record_path(self.path, overwrite=overwrite)
         try:
             header = _MAGIC + json.dumps(meta, sort_keys=True)
         except TypeError as exc:
             raise ConfigError(f"recording metadata is not JSON-serializable: {exc}") from None
-        self._fh: IO[str] = self.path.open("w", encoding="ascii")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._fh: IO[str] = self.path.open("w" if overwrite else "x", encoding="ascii")
         self._fsync_every = int(fsync_every)
         self._n = 0
         self._fh.write(header + "\n" + ",".join(RECORD_COLUMNS) + "\n")
