@@ -366,3 +366,26 @@ def test_actuator_model_gives_the_estimator_the_lagged_rotor_input():
     assert st0.z[0] == pytest.approx(h * w_c**2, rel=1e-12)
     with pytest.raises(ConfigError, match="actuator_lag"):
         SampledController(_OmegaIntegrator(w_c), Step([0.0, 0.0]), actuator_lag=-1.0)
+
+
+@pytest.mark.parametrize("name", drrs.controller_names())
+def test_every_registered_controller_runs_sampled(name):
+    # the wrapper needs nothing but the continuous-time contract
+    res = simulate_sampled(
+        PAPER,
+        controller=name,
+        command=Step([0.3, -0.3]),
+        duration=1.0,
+        rate=200.0,
+        effects=RigEffects(encoder_counts=2048, input_delay=1),
+    )
+    assert res.ok, res.message
+    assert res.x.shape == (201, 4)
+    assert np.all(np.isfinite(res.omega))
+    assert np.all(np.isfinite(res.theta_hat))
+    sc = SampledController(drrs.make_controller(name, PAPER), Step([0.3, -0.3]), rate=200.0)
+    st = sc.init(np.zeros(2))
+    w, st2 = sc.step(0.0, np.zeros(2), st)
+    assert w.shape == (2,)
+    assert st2.k == 1
+    assert st.k == 0  # states are values: stepping does not change the old one
