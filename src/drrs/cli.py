@@ -97,6 +97,49 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def build_parser() -> argparse.ArgumentParser:
+    """The ``drrs`` argument parser."""
+    parser = _Parser(prog="drrs", description="Adaptive control of dual-rotor rotational systems.")
+    sub = parser.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+    _add_rig_parsers(sub)
+
+    p = sub.add_parser("paper", help="reproduce every experiment of the paper's section 4")
+    p.add_argument("--out", required=True, help="output folder for figures and metrics.json")
+    p.add_argument("--duration", type=float, default=20.0, help="length of each run [s]")
+    p.add_argument("--jobs", type=int, default=0, help="worker processes (0: one per core)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=_cmd_paper)
+
+    s = sub.add_parser("simulate", help="simulate one closed-loop run and write it as CSV")
+    s.add_argument("--preset", default="paper", choices=preset_names(), help="base plant")
+    s.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help=f"override a plant parameter ({' '.join(PARAMETER_NAMES)}); repeatable",
+    )
+    s.add_argument("--controller", default="paper", help=f"one of {', '.join(controller_names())}")
+    s.add_argument(
+        "--command",
+        default=None,
+        help="step:RV,RH | harmonic | harmonic:A,W | csv:PATH (default: the paper's step)",
+    )
+    s.add_argument("--duration", type=float, default=20.0, help="length of the run [s]")
+    s.add_argument("--dt", type=float, default=1e-3, help="integration step [s]")
+    s.add_argument("--output-dt", type=float, default=0.01, help="CSV row spacing [s]")
+    s.add_argument(
+        "--phi-v-limit",
+        type=float,
+        default=math.degrees(DEFAULT_PHI_V_LIMIT),
+        help="stop when |phi_v| reaches this [deg]",
+    )
+    s.add_argument("--out", required=True, help="CSV file to write")
+    _add_sampled_options(s, rate_default=None)
+    s.set_defaults(func=_cmd_simulate)
+    return parser
+
+
 # --- Sampled-data loop and rigs -------------------------------------------------
 
 
@@ -304,49 +347,6 @@ def _add_rig_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
 
 
 # -------------------------------------------------------------------------------
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The ``drrs`` argument parser."""
-    parser = _Parser(prog="drrs", description="Adaptive control of dual-rotor rotational systems.")
-    sub = parser.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
-
-    p = sub.add_parser("paper", help="reproduce every experiment of the paper's section 4")
-    p.add_argument("--out", required=True, help="output folder for figures and metrics.json")
-    p.add_argument("--duration", type=float, default=20.0, help="length of each run [s]")
-    p.add_argument("--jobs", type=int, default=0, help="worker processes (0: one per core)")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
-    p.set_defaults(func=_cmd_paper)
-
-    s = sub.add_parser("simulate", help="simulate one closed-loop run and write it as CSV")
-    s.add_argument("--preset", default="paper", choices=preset_names(), help="base plant")
-    s.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help=f"override a plant parameter ({' '.join(PARAMETER_NAMES)}); repeatable",
-    )
-    s.add_argument("--controller", default="paper", help=f"one of {', '.join(controller_names())}")
-    s.add_argument(
-        "--command",
-        default=None,
-        help="step:RV,RH | harmonic | harmonic:A,W | csv:PATH (default: the paper's step)",
-    )
-    s.add_argument("--duration", type=float, default=20.0, help="length of the run [s]")
-    s.add_argument("--dt", type=float, default=1e-3, help="integration step [s]")
-    s.add_argument("--output-dt", type=float, default=0.01, help="CSV row spacing [s]")
-    s.add_argument(
-        "--phi-v-limit",
-        type=float,
-        default=math.degrees(DEFAULT_PHI_V_LIMIT),
-        help="stop when |phi_v| reaches this [deg]",
-    )
-    s.add_argument("--out", required=True, help="CSV file to write")
-    _add_sampled_options(s, rate_default=None)
-    s.set_defaults(func=_cmd_simulate)
-    _add_rig_parsers(sub)
-    return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
