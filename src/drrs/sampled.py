@@ -37,6 +37,7 @@ import functools
 import math
 from abc import ABC, abstractmethod
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,7 +49,7 @@ from drrs.control.base import Controller, OuterLoop
 from drrs.control.designs import make_controller
 from drrs.effects import RigEffects, applied_rotor_speed, dynamics_with_effects, measure
 from drrs.errors import ConfigError
-from drrs.integrators import ETDRK4Coefficients, etdrk4_step
+from drrs.integrators import ETDRK4Coefficients
 from drrs.model import p, rotor_speed, theta_true
 from drrs.params import PlantParams
 from drrs.simulation import (
@@ -74,6 +75,28 @@ def _check_positive(name: str, value: float, unit: str) -> float:
     if not (math.isfinite(v) and v > 0):
         raise ConfigError(f"{name}={value!r} must be a positive, finite number of {unit}")
     return v
+
+
+def _etd_step(
+    nonlinear: Callable[[float, FloatArray], FloatArray],
+    t: float,
+    y: FloatArray,
+    h: float,
+    co: ETDRK4Coefficients,
+) -> FloatArray:
+    """One ETDRK4 step (Cox-Matthews) of ``dy = L y + N(t, y)``, coefficients ``co``.
+
+    The same scheme as :func:`drrs.integrators.etdrk4_step`, kept here so that
+    the sampled controller depends only on the coefficients.
+    """
+    nu = nonlinear(t, y)
+    a = co.e2 * y + co.q * nu
+    na = nonlinear(t + h / 2, a)
+    b = co.e2 * y + co.q * na
+    nb = nonlinear(t + h / 2, b)
+    c = co.e2 * a + co.q * (2 * nb - nu)
+    nc = nonlinear(t + h, c)
+    return co.e * y + co.f1 * nu + 2 * co.f2 * (na + nb) + co.f3 * nc
 
 
 # ---------------------------------------------------------------------------
@@ -367,7 +390,7 @@ class SampledController:
                 dz[freeze] = 0.0
             return dz
 
-        z_new = etdrk4_step(nonlinear, t, state.z, self.h, self._co) if state.z.size else state.z
+        z_new = _etd_step(nonlinear, t, state.z, self.h, self._co) if state.z.size else state.z
         return w_cmd, SampledState(
             est=est,
             z=z_new,

@@ -182,6 +182,11 @@ def run_realtime(
         supervisor = Supervisor(SafetyLimits(rotor_limit=controller.rotor_limit))
     h = controller.h
     n = max(1, round(duration * controller.rate))
+    # Warm the controller up (caches, first-call costs) outside the timed loop;
+    # a controller that cannot step fails here, before anything is started.
+    warm = controller.init(np.zeros(2))
+    for i in range(3):
+        _, warm = controller.step(i * h, np.zeros(2), warm)
     with _realtime_priority(priority):
         rec = None
         if record is not None:
@@ -199,10 +204,6 @@ def run_realtime(
         k = 0
         status, reason = STATUS_COMPLETED, f"ran {n} samples"
         state = None
-        # Warm the controller up (caches, first-call costs) outside the timed loop.
-        warm = controller.init(np.zeros(2))
-        for i in range(3):
-            _, warm = controller.step(i * h, np.zeros(2), warm)
         gc.collect()
         gc_was_enabled = gc.isenabled()
         gc.disable()  # a collection pause inside the loop would be a missed deadline
