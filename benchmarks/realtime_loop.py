@@ -90,6 +90,11 @@ def main(argv: list[str] | None = None) -> int:
             )
             rec = read_recording(path)
             print(f"run {i + 1}: {rep.summary()}")
+            comp = rec.column("compute")
+            print(
+                f"       compute: median {np.median(comp) * 1e6:.0f} us, "
+                f"{100 * np.mean(comp > 1 / args.rate):.2f} % of samples over one period"
+            )
             print(
                 f"       miss rate {rep.miss_rate:.4f} (target < {args.target:g}); "
                 f"recorded {rec.data.shape[0]} samples; compute/period "
