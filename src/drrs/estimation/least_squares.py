@@ -1,0 +1,285 @@
+"""Scale-invariant least-squares estimator on the paper's filtered data matrices.
+
+The regression of paper sec. 3.2, ``xi_f = Phi_f Theta``, splits into two
+independent rows, one per angle::
+
+    row v:  xi_f,v = Phi_f,v [Theta1_1, Theta2_11, Theta2_12]
+    row h:  xi_f,h = Phi_f,h [Theta1_2, Theta2_21, Theta2_22]
+
+with ``Phi_v = [s c dphi_h^2, Omega_1, Omega_2]`` and
+``Phi_h = [tan(phi_v) dphi_v dphi_h, Omega_1 sec(phi_v), Omega_2 sec(phi_v)]``
+filtered by ``R(s) = 1/(s + gamma)``, exactly as in the paper. Each row keeps
+its own data matrices, the paper's ``Phibar``, ``xibar``, and in addition the
+energy ``E`` of its filtered output::
+
+    dPhibar_k = -lam_k Phibar_k + phi_k phi_k^T
+    dxibar_k  = -lam_k xibar_k  + phi_k xi_f,k
+    dE_k      = -lam_k E_k      + xi_f,k^2
+
+Instead of the paper's gradient-type finite-time update, whose speed depends on
+the size of ``Phibar`` (DESIGN.md sec. 2), the estimate follows the
+least-squares solution of the same data, which does not depend on the scale of
+the rotor coefficients or inertias.
+
+Notes
+-----
+*Least squares on the data matrices.* ``Theta_LS`` solves the regularized
+normal equations ``(Phibar_k + D_k) theta_k = xibar_k`` with
+``D_k = diag(eps1 E_k, mu Phibar_k[1,1], mu Phibar_k[2,2])``. The ridge on
+``Theta1`` is measured in the row's own output energy, so ``Theta1_k`` leaves
+its prior 0 only when its regressor explains more than a fraction ``eps1`` of
+the measured acceleration energy; the ridge on the input columns is relative
+to their own excitation. Both are invariant under any rescaling of the inputs,
+outputs, inertias or rotor coefficients. Once the input block of ``Phibar_k``
+is invertible the solution is exact (noise-free data): this is the finite-time
+identification of Adetola and Guay (2008) built from the same data matrices.
+
+*Projection.* ``|Theta1_i| <= 1`` follows from the rigid-body triangle
+inequalities (``|J1 - J3| <= J2``, ``|J2 - J1| <= J3``); the solution is
+projected onto that box, and ``Theta2`` re-solved with ``Theta1`` fixed. A
+least-squares ``Theta2`` whose reciprocal condition number falls below
+``rcond_min``, or whose input data are not yet informative (normalized
+determinant of the input block below ``info_min``), is not accepted: the
+estimate then stays where it is, so the estimated input matrix stays invertible
+and well conditioned (a gated form of the parameter projection of Ioannou and
+Sun, 1996, sec. 4.4 and 8.5; the admissible set here is not convex, hence the
+gate).
+
+*Forgetting.* ``lam_k = lam min(1, q_k / (renew_min lam tr Phibar_k))`` with
+``q_k = |phi_k|^2``: old data are forgotten at rate ``lam`` while new
+information keeps arriving at a rate of at least ``renew_min`` of what is
+stored, and more slowly when it does not (the stored information then never
+falls below ``q_k / (renew_min lam)``). Without excitation (a step at rest
+needs no rotor input, so ``Phi -> 0``) the data are kept, not forgotten to
+nothing, while a plant change under excitation is forgotten at rate ``lam``
+(forgetting only the part of the information that is renewed: Kulhavy and
+Zarrop, 1993; Ljung and Soderstrom, 1983, ch. 5).
+
+*Estimate dynamics.* ``dTheta_hat = kappa (Theta_LS - Theta_hat)`` while the
+solution is accepted, ``0`` otherwise: a smooth, exponentially convergent
+(rate ``kappa``) follower of the least-squares solution.
+
+References
+----------
+V. Adetola and M. Guay, "Finite-time parameter estimation in adaptive control
+of nonlinear systems", IEEE Trans. Autom. Control 53(3), 2008, 807-811.
+P. A. Ioannou and J. Sun, *Robust Adaptive Control*, Prentice Hall, 1996
+(least squares with forgetting, ch. 4; projection, sec. 4.4, 8.5).
+R. Kulhavy and M. B. Zarrop, "On a general concept of forgetting", Int. J.
+Control 58(4), 1993, 905-924.
+L. Ljung and T. Soderstrom, *Theory and Practice of Recursive
+Identification*, MIT Press, 1983.
+
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drrs.errors import ConfigError
+
+FloatArray = NDArray[np.float64]
+
+# Layout of the estimator state vector.
+_Z1 = slice(0, 2)  # s/(s+gamma) xi2 helper
+_Z2 = slice(2, 4)  # 1/(s+gamma) F1
+_PHIF = slice(4, 10)  # filtered regressors, row v (3) then row h (3)
+_XIBAR = slice(10, 16)  # xibar, row v (3) then row h (3)
+_PHIBAR = slice(16, 34)  # Phibar, row v (3x3) then row h (3x3)
+_ENERGY = slice(34, 36)  # E, row v then row h
+_THETA = slice(36, 42)  # Theta_hat in the paper's order
+N_STATES = 42
+
+
+def reciprocal_condition_2x2(m: FloatArray) -> float:
+    """``sigma_min / sigma_max`` of a 2x2 matrix (0 for the zero matrix).
+
+    Uses ``sigma_max^2 + sigma_min^2 = |M|_F^2`` and ``sigma_max sigma_min = |det M|``.
+    """
+    f = float(m[0, 0] ** 2 + m[0, 1] ** 2 + m[1, 0] ** 2 + m[1, 1] ** 2)
+    d = abs(float(m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]))
+    if f == 0.0:
+        return 0.0
+    smax2 = 0.5 * (f + math.sqrt(max(f * f - 4.0 * d * d, 0.0)))
+    return d / smax2
+
+
+@dataclass(frozen=True)
+class LeastSquaresEstimator:
+    """Gains of the least-squares estimator; the state is an explicit vector.
+
+    Parameters
+    ----------
+    gamma : float
+        Filter pole of ``R(s) = 1/(s + gamma)`` [1/s]. Slow against the
+        integration step (``gamma dt << 1``), so steps of a few ms are accurate.
+    lam : float
+        Forgetting rate of the data under excitation [1/s].
+    kappa : float
+        Rate at which ``Theta_hat`` follows the least-squares solution [1/s].
+    eps1 : float
+        Fraction of the output energy below which ``Theta1`` stays at 0 [-].
+    mu : float
+        Relative ridge on the input columns [-] (numerical safety only).
+    info_min : float
+        Smallest normalized determinant ``det / (P11 P22)`` of the input block
+        of each row's data for the solution to be used [-] (1 - correlation^2).
+    rcond_min : float
+        Smallest ``sigma_min / sigma_max`` of an accepted ``Theta2`` [-].
+    renew_min : float
+        Relative information rate below which forgetting slows down [-].
+
+    """
+
+    gamma: float = 50.0
+    lam: float = 1.0
+    kappa: float = 150.0
+    eps1: float = 1e-4
+    mu: float = 1e-9
+    info_min: float = 1e-4
+    rcond_min: float = 1e-3
+    renew_min: float = 1e-3
+
+    def __post_init__(self) -> None:
+        for name in (
+            "gamma",
+            "lam",
+            "kappa",
+            "eps1",
+            "mu",
+            "info_min",
+            "rcond_min",
+            "renew_min",
+        ):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"estimator gain {name}={v!r} must be positive and finite")
+        if self.info_min >= 1.0 or self.rcond_min >= 1.0:
+            raise ConfigError("info_min and rcond_min are fractions and must be below 1")
+
+    n_states = N_STATES
+
+    def init(self, theta0: FloatArray, xi2_0: FloatArray) -> FloatArray:
+        """Initial state: filters at rest (``xi_f(0) = 0``), no data, ``Theta_hat(0) = theta0``."""
+        z = np.zeros(N_STATES)
+        z[_Z1] = np.asarray(xi2_0, dtype=float) / self.gamma
+        z[_THETA] = theta0
+        return z
+
+    def linear_rates(self) -> FloatArray:
+        """Diagonal of the linear part of :meth:`derivative` (the filters)."""
+        rates = np.zeros(N_STATES)
+        rates[_Z1] = rates[_Z2] = rates[_PHIF] = -self.gamma
+        return rates
+
+    @staticmethod
+    def theta(z: FloatArray) -> FloatArray:
+        """``Theta_hat`` (6,) held in the state ``z``."""
+        return z[_THETA]
+
+    @staticmethod
+    def data(z: FloatArray, row: int) -> tuple[FloatArray, FloatArray, float]:
+        """``(Phibar (3, 3), xibar (3,), E)`` of row ``row`` (0: pitch, 1: yaw)."""
+        pb = z[_PHIBAR].reshape(2, 3, 3)[row]
+        xb = z[_XIBAR].reshape(2, 3)[row]
+        return pb, xb, float(z[_ENERGY][row])
+
+    def informative(self, z: FloatArray) -> bool:
+        """True when both rows have informative input data (see ``info_min``)."""
+        for row in (0, 1):
+            pb, _, _ = self.data(z, row)
+            p11, p22, p12 = pb[1, 1], pb[2, 2], pb[1, 2]
+            if not (p11 > 0.0 and p22 > 0.0):
+                return False
+            if (p11 * p22 - p12 * p12) < self.info_min * p11 * p22:
+                return False
+        return True
+
+    def solve_row(self, z: FloatArray, row: int) -> FloatArray | None:
+        """Regularized, projected least-squares ``[Theta1_k, Theta2_k1, Theta2_k2]``.
+
+        Returns ``None`` if the normal equations are singular.
+        """
+        pb, xb, e = self.data(z, row)
+        h = pb.copy()
+        h[0, 0] += self.eps1 * e + 1e-300
+        h[1, 1] *= 1.0 + self.mu
+        h[2, 2] *= 1.0 + self.mu
+        try:
+            sol = np.linalg.solve(h, xb)
+        except np.linalg.LinAlgError:
+            return None
+        if abs(sol[0]) > 1.0:
+            t1 = math.copysign(1.0, sol[0])
+            try:
+                rest = np.linalg.solve(h[1:, 1:], xb[1:] - pb[1:, 0] * t1)
+            except np.linalg.LinAlgError:
+                return None
+            sol = np.array([t1, rest[0], rest[1]])
+        if not np.all(np.isfinite(sol)):
+            return None
+        return np.asarray(sol, dtype=float)
+
+    def target(self, z: FloatArray) -> FloatArray | None:
+        """The accepted least-squares ``Theta`` (6,), or ``None`` while it is not usable."""
+        if not self.informative(z):
+            return None
+        rv = self.solve_row(z, 0)
+        rh = self.solve_row(z, 1)
+        if rv is None or rh is None:
+            return None
+        th2 = np.array([[rv[1], rv[2]], [rh[1], rh[2]]])
+        if reciprocal_condition_2x2(th2) < self.rcond_min:
+            return None
+        return np.array([rv[0], rh[0], rv[1], rv[2], rh[1], rh[2]])
+
+    def derivative(
+        self, z: FloatArray, x: FloatArray, omega_in: FloatArray
+    ) -> tuple[FloatArray, FloatArray | None]:
+        """``dz/dt`` and the accepted target, given the plant state ``x`` and input ``Omega``."""
+        g = self.gamma
+        s, c = math.sin(x[0]), math.cos(x[0])
+        tvh = s / c * x[2] * x[3]
+        sec = 1.0 / c
+        phi = np.array(
+            [
+                s * c * x[3] * x[3],
+                omega_in[0],
+                omega_in[1],
+                tvh,
+                omega_in[0] * sec,
+                omega_in[1] * sec,
+            ]
+        )
+        z1, z2 = z[_Z1], z[_Z2]
+        phif = z[_PHIF]
+        xi_f = x[2:4] - g * z1 - z2
+        dz = np.empty(N_STATES)
+        dz[_Z1] = -g * z1 + x[2:4]
+        dz[_Z2] = -g * z2
+        dz[3] += tvh
+        dz[_PHIF] = -g * phif + phi
+        pbs = z[_PHIBAR].reshape(2, 3, 3)
+        xbs = z[_XIBAR].reshape(2, 3)
+        dpb = np.empty((2, 3, 3))
+        dxb = np.empty((2, 3))
+        for k in (0, 1):
+            f = phif[3 * k : 3 * k + 3]
+            q = float(f @ f)
+            tr = float(pbs[k, 0, 0] + pbs[k, 1, 1] + pbs[k, 2, 2])
+            lam = self.lam if self.renew_min * self.lam * tr <= q else q / (self.renew_min * tr)
+            dpb[k] = -lam * pbs[k] + np.outer(f, f)
+            dxb[k] = -lam * xbs[k] + f * xi_f[k]
+            dz[_ENERGY.start + k] = -lam * z[_ENERGY.start + k] + xi_f[k] * xi_f[k]
+        dz[_PHIBAR] = dpb.ravel()
+        dz[_XIBAR] = dxb.ravel()
+        target = self.target(z)
+        if target is None:
+            dz[_THETA] = 0.0
+        else:
+            dz[_THETA] = self.kappa * (target - z[_THETA])
+        return dz, target
