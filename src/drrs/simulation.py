@@ -98,6 +98,46 @@ def write_csv_atomic(path: str | Path, header: str, data: FloatArray) -> None:
         raise
 
 
+@dataclass(frozen=True)
+class PlantChange:
+    """A change of the plant during a run (e.g. a damaged rotor).
+
+    From ``t`` on, the plant is ``params`` (default: the run's plant) with the
+    reaction and thrust of each rotor scaled by ``rotor_gain``: column ``j`` of
+    the allocation matrix ``C``, hence of ``Theta2``, is multiplied by
+    ``rotor_gain[j]``.
+
+    Parameters
+    ----------
+    t : float
+        Time of the change [s], non-negative.
+    params : PlantParams, optional
+        The plant after the change; default the run's plant.
+    rotor_gain : (2,)
+        Factor on rotor ``a``'s and rotor ``b``'s coefficients ``kf, ktau`` [-],
+        positive; ``(0.5, 1.0)`` halves rotor ``a``.
+
+    """
+
+    t: float
+    params: PlantParams | None = None
+    rotor_gain: tuple[float, float] = (1.0, 1.0)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.t) and self.t >= 0):
+            raise ConfigError(f"plant change time t={self.t!r} must be a non-negative number")
+        g = tuple(float(v) for v in self.rotor_gain)
+        if len(g) != 2 or not all(math.isfinite(v) and v > 0 for v in g):
+            raise ConfigError(f"rotor_gain={self.rotor_gain!r} must be two positive numbers")
+        object.__setattr__(self, "rotor_gain", g)
+
+    def theta(self, params: PlantParams) -> FloatArray:
+        """``Theta`` (6,) of the plant after the change (``params``: the run's plant)."""
+        th = theta_true(self.params if self.params is not None else params).copy()
+        th[2:] = (th[2:].reshape(2, 2) * np.asarray(self.rotor_gain)[None, :]).ravel()
+        return th
+
+
 def check_command(command: Command, duration: float, phi_v_limit: float) -> None:
     """Refuse a command whose pitch reaches the ``phi_v`` limit within the run.
 
@@ -130,6 +170,7 @@ def simulate(
     dt: float = 1e-3,
     output_dt: float = 0.01,
     phi_v_limit: float = DEFAULT_PHI_V_LIMIT,
+    plant_change: PlantChange | None = None,
 ) -> Result:
     """Simulate the closed loop of ``params`` under ``controller``.
 
@@ -151,6 +192,9 @@ def simulate(
         Spacing of the returned samples [s], a multiple of ``dt``.
     phi_v_limit : float
         The run stops when ``|phi_v|`` reaches this [rad], in ``(0, pi/2)``.
+    plant_change : PlantChange, optional
+        A change of the plant during the run; ``Result.theta_true`` stays the
+        initial plant's, ``Result.meta["theta_true_after_change"]`` holds the new.
 
     Returns
     -------
@@ -182,6 +226,8 @@ def simulate(
     check_command(command, duration, phi_v_limit)
 
     theta_p = theta_true(params)
+    theta_after = theta_p if plant_change is None else plant_change.theta(params)
+    t_change = math.inf if plant_change is None else plant_change.t
     z0 = ctrl.init(x0, command)
     y = np.concatenate([x0, z0])
     rates = np.concatenate([np.zeros(4), ctrl.linear_rates()])
@@ -191,7 +237,7 @@ def simulate(
     def nonlinear(t: float, yy: FloatArray) -> FloatArray:
         x, z = yy[:nx], yy[nx:]
         om = ctrl.control(t, x, z, command)
-        dd = accelerations(x, om, theta_p)
+        dd = accelerations(x, om, theta_p if t < t_change else theta_after)
         out = np.empty_like(yy)
         out[0], out[1], out[2], out[3] = x[2], x[3], dd[0], dd[1]
         out[nx:] = ctrl.derivative(t, x, z, om, command)
@@ -262,4 +308,5 @@ def simulate(
         theta_true=theta_p,
         controller=getattr(ctrl, "name", type(ctrl).__name__),
         command=command.describe(),
+        meta={} if plant_change is None else {"theta_true_after_change": theta_after},
     )
