@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from drrs.commands import Command
 from drrs.control.base import Controller, OuterLoop
 from drrs.control.iol import iol_input
+from drrs.control.robust import make_robust
 from drrs.errors import ConfigError
 from drrs.estimation.finite_time import FiniteTimeEstimator
 from drrs.model import theta_true
@@ -120,6 +121,7 @@ class PaperController(Controller):
 _REGISTRY: dict[str, Callable[[PlantParams], Controller]] = {
     "paper": lambda params: PaperController(),
     "oracle": lambda params: OracleController(params),
+    "robust": make_robust,
 }
 
 
