@@ -94,6 +94,41 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from drrs.montecarlo import plot_geometry, run_study, write_json_atomic
+
+    if args.controller not in controller_names():
+        raise ConfigError(
+            f"unknown controller {args.controller!r}; choose one of {', '.join(controller_names())}"
+        )
+    out = Path(args.out)
+    if out.suffix.lower() != ".json":
+        raise ConfigError(f"--out {args.out!r} must name a .json file")
+
+    def progress(done: int, total: int) -> None:
+        if not args.quiet and (done % 50 == 0 or done == total):
+            print(f"montecarlo {args.controller}: {done}/{total} runs", file=sys.stderr)
+
+    report = run_study(
+        controller=args.controller,
+        n=args.n,
+        seed=args.seed,
+        dt=args.dt,
+        jobs=args.jobs,
+        progress=progress,
+    )
+    write_json_atomic(out, report)
+    plot_geometry(report, out.with_suffix(".png"))
+    lo, hi = report["ci95"]
+    print(
+        f"{args.controller}: success {report['successes']}/{report['n']} = "
+        f"{100 * report['success_rate']:.1f} % (95 % CI {100 * lo:.1f}-{100 * hi:.1f} %); "
+        f"wrote {out} and {out.with_suffix('.png')}",
+        file=sys.stderr,
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``drrs`` argument parser."""
     parser = _Parser(prog="drrs", description="Adaptive control of dual-rotor rotational systems.")
@@ -132,6 +167,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--out", required=True, help="CSV file to write")
     s.set_defaults(func=_cmd_simulate)
+
+    m = sub.add_parser(
+        "montecarlo", help="success rate of a controller over random plants (JSON and PNG)"
+    )
+    m.add_argument("--controller", default="robust", help=f"one of {', '.join(controller_names())}")
+    m.add_argument("--n", type=int, default=500, help="number of random plants")
+    m.add_argument("--seed", type=int, default=0, help="seed of the draws")
+    m.add_argument("--dt", type=float, default=5e-3, help="integration step [s]")
+    m.add_argument("--jobs", type=int, default=2, help="worker processes")
+    m.add_argument("--quiet", action="store_true", help="no progress output")
+    m.add_argument("--out", required=True, help="JSON file to write (the PNG goes next to it)")
+    m.set_defaults(func=_cmd_montecarlo)
     return parser
 
 

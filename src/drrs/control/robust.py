@@ -27,7 +27,7 @@ literal design only works near its own Table 1 (DESIGN.md sec. 2):
 What it assumes (the documented bounds)
 ----------------------------------------
 * The geometry is non-degenerate: ``Theta2`` has ``sigma_min / sigma_max``
-  above ``rcond_min`` of the estimator (default 1e-3).
+  above ``rcond_min`` of the estimator (default 1e-6).
 * Scale: the input gain ``g = |Theta2|_2`` [s^-2 per rad^2/s^2] lies in
   ``[rate_measurable w / a_max, rate_measurable w / a_start]``, with the
   defaults ``[4e-10, 4e3]``; the amplitude then reaches the measurable level
@@ -74,7 +74,7 @@ _LOGA = 4
 _EST = 5
 
 
-def check_geometry(params: PlantParams, *, rcond_min: float = 1e-3) -> None:
+def check_geometry(params: PlantParams, *, rcond_min: float = 1e-6) -> None:
     """Refuse a plant whose input matrix is too close to singular for ``robust``.
 
     Raises
@@ -219,6 +219,12 @@ class RobustController(Controller):
 
 
 def make_robust(params: PlantParams) -> RobustController:
-    """Registry factory: the plant is not used (only ``oracle`` reads it)."""
-    del params
-    return RobustController()
+    """Registry factory.
+
+    The controller never reads the plant; the factory only refuses, with a
+    clear message, a plant outside the controller's assumption (see
+    :func:`check_geometry`), which no controller could handle.
+    """
+    ctrl = RobustController()
+    check_geometry(params, rcond_min=ctrl.estimator.rcond_min)
+    return ctrl

@@ -92,7 +92,8 @@ _XIBAR = slice(10, 16)  # xibar, row v (3) then row h (3)
 _PHIBAR = slice(16, 34)  # Phibar, row v (3x3) then row h (3x3)
 _ENERGY = slice(34, 36)  # E, row v then row h
 _THETA = slice(36, 42)  # Theta_hat in the paper's order
-N_STATES = 42
+_ANCHOR = slice(42, 48)  # last estimate from well-conditioned data
+N_STATES = 48
 
 
 def reciprocal_condition_2x2(m: FloatArray) -> float:
@@ -106,6 +107,27 @@ def reciprocal_condition_2x2(m: FloatArray) -> float:
         return 0.0
     smax2 = 0.5 * (f + math.sqrt(max(f * f - 4.0 * d * d, 0.0)))
     return d / smax2
+
+
+def _solve3(m: list[list[float]], b: list[float]) -> list[float] | None:
+    """Solve a 3x3 system by Cramer's rule (``None`` if singular)."""
+    c00 = m[1][1] * m[2][2] - m[1][2] * m[2][1]
+    c01 = m[1][2] * m[2][0] - m[1][0] * m[2][2]
+    c02 = m[1][0] * m[2][1] - m[1][1] * m[2][0]
+    det = m[0][0] * c00 + m[0][1] * c01 + m[0][2] * c02
+    if det == 0.0 or not math.isfinite(det):
+        return None
+    c10 = m[0][2] * m[2][1] - m[0][1] * m[2][2]
+    c11 = m[0][0] * m[2][2] - m[0][2] * m[2][0]
+    c12 = m[0][1] * m[2][0] - m[0][0] * m[2][1]
+    c20 = m[0][1] * m[1][2] - m[0][2] * m[1][1]
+    c21 = m[0][2] * m[1][0] - m[0][0] * m[1][2]
+    c22 = m[0][0] * m[1][1] - m[0][1] * m[1][0]
+    return [
+        (c00 * b[0] + c10 * b[1] + c20 * b[2]) / det,
+        (c01 * b[0] + c11 * b[1] + c21 * b[2]) / det,
+        (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det,
+    ]
 
 
 @dataclass(frozen=True)
@@ -127,7 +149,10 @@ class LeastSquaresEstimator:
         Relative ridge on the input columns [-] (numerical safety only).
     info_min : float
         Smallest normalized determinant ``det / (P11 P22)`` of the input block
-        of each row's data for the solution to be used [-] (1 - correlation^2).
+        of each row's data for the anchor to be updated [-] (1 - correlation^2).
+    delta : float
+        Relative weight of the pull towards the anchor [-]: directions whose
+        normalized information is below it stay near the anchor.
     rcond_min : float
         Smallest ``sigma_min / sigma_max`` of an accepted ``Theta2`` [-].
     renew_min : float
@@ -140,8 +165,9 @@ class LeastSquaresEstimator:
     kappa: float = 150.0
     eps1: float = 1e-4
     mu: float = 1e-9
-    info_min: float = 1e-4
-    rcond_min: float = 1e-3
+    info_min: float = 1e-2
+    delta: float = 1e-3
+    rcond_min: float = 1e-6
     renew_min: float = 1e-3
 
     def __post_init__(self) -> None:
@@ -152,6 +178,7 @@ class LeastSquaresEstimator:
             "eps1",
             "mu",
             "info_min",
+            "delta",
             "rcond_min",
             "renew_min",
         ):
@@ -168,6 +195,7 @@ class LeastSquaresEstimator:
         z = np.zeros(N_STATES)
         z[_Z1] = np.asarray(xi2_0, dtype=float) / self.gamma
         z[_THETA] = theta0
+        z[_ANCHOR] = theta0
         return z
 
     def linear_rates(self) -> FloatArray:
@@ -199,43 +227,79 @@ class LeastSquaresEstimator:
                 return False
         return True
 
-    def solve_row(self, z: FloatArray, row: int) -> FloatArray | None:
+    def solve_row(self, z: FloatArray, row: int, anchor: FloatArray | None) -> FloatArray | None:
         """Regularized, projected least-squares ``[Theta1_k, Theta2_k1, Theta2_k2]``.
 
+        Without ``anchor`` the ridge pulls ``Theta1_k`` to 0 (weight
+        ``eps1 E_k``) and the input columns by the relative ``mu``; with it,
+        every column is pulled towards ``anchor`` (3,) with weight ``delta``
+        relative to its own excitation (plus ``eps1 E_k`` on ``Theta1_k``).
         Returns ``None`` if the normal equations are singular.
         """
         pb, xb, e = self.data(z, row)
-        h = pb.copy()
-        h[0, 0] += self.eps1 * e + 1e-300
-        h[1, 1] *= 1.0 + self.mu
-        h[2, 2] *= 1.0 + self.mu
-        try:
-            sol = np.linalg.solve(h, xb)
-        except np.linalg.LinAlgError:
+        h = pb.tolist()
+        rhs = xb.tolist()
+        if anchor is None:
+            ridge = [self.eps1 * e, self.mu * h[1][1], self.mu * h[2][2]]
+        else:
+            ridge = [
+                self.delta * h[0][0] + self.eps1 * e,
+                self.delta * h[1][1],
+                self.delta * h[2][2],
+            ]
+            rhs = [rhs[i] + ridge[i] * float(anchor[i]) for i in range(3)]
+        for i in range(3):
+            h[i][i] += ridge[i]
+        # Jacobi scaling: the columns differ by many decades (rate products
+        # against rotor inputs), which an unscaled elimination would not survive.
+        if not (h[0][0] > 0.0 and h[1][1] > 0.0 and h[2][2] > 0.0):
             return None
+        d = [math.sqrt(h[i][i]) for i in range(3)]
+        m = [[h[i][j] / (d[i] * d[j]) for j in range(3)] for i in range(3)]
+        bb = [rhs[i] / d[i] for i in range(3)]
+        y = _solve3(m, bb)
+        if y is None:
+            return None
+        sol = [y[i] / d[i] for i in range(3)]
         if abs(sol[0]) > 1.0:
             t1 = math.copysign(1.0, sol[0])
-            try:
-                rest = np.linalg.solve(h[1:, 1:], xb[1:] - pb[1:, 0] * t1)
-            except np.linalg.LinAlgError:
+            b1 = bb[1] - m[1][0] * t1 * d[0]
+            b2 = bb[2] - m[2][0] * t1 * d[0]
+            det = m[1][1] * m[2][2] - m[1][2] * m[2][1]
+            if det == 0.0:
                 return None
-            sol = np.array([t1, rest[0], rest[1]])
-        if not np.all(np.isfinite(sol)):
+            sol = [
+                t1,
+                (m[2][2] * b1 - m[1][2] * b2) / det / d[1],
+                (m[1][1] * b2 - m[2][1] * b1) / det / d[2],
+            ]
+        out = np.array(sol)
+        if not np.all(np.isfinite(out)):
             return None
-        return np.asarray(sol, dtype=float)
+        return out
 
-    def target(self, z: FloatArray) -> FloatArray | None:
-        """The accepted least-squares ``Theta`` (6,), or ``None`` while it is not usable."""
-        if not self.informative(z):
-            return None
-        rv = self.solve_row(z, 0)
-        rh = self.solve_row(z, 1)
+    def _solve(self, z: FloatArray, anchor: FloatArray | None) -> FloatArray | None:
+        rv = self.solve_row(z, 0, None if anchor is None else anchor[[0, 2, 3]])
+        rh = self.solve_row(z, 1, None if anchor is None else anchor[[1, 4, 5]])
         if rv is None or rh is None:
             return None
         th2 = np.array([[rv[1], rv[2]], [rh[1], rh[2]]])
         if reciprocal_condition_2x2(th2) < self.rcond_min:
             return None
         return np.array([rv[0], rh[0], rv[1], rv[2], rh[1], rh[2]])
+
+    def anchor_target(self, z: FloatArray) -> FloatArray | None:
+        """Least squares from well-conditioned data only, or ``None`` (see ``info_min``)."""
+        if not self.informative(z):
+            return None
+        return self._solve(z, None)
+
+    def target(self, z: FloatArray) -> FloatArray | None:
+        """The accepted ``Theta`` (6,) that ``Theta_hat`` follows, or ``None`` while unusable."""
+        anchor = z[_ANCHOR]
+        if reciprocal_condition_2x2(anchor[2:].reshape(2, 2)) < self.rcond_min:
+            return None
+        return self._solve(z, anchor)
 
     def derivative(
         self, z: FloatArray, x: FloatArray, omega_in: FloatArray
@@ -277,6 +341,11 @@ class LeastSquaresEstimator:
             dz[_ENERGY.start + k] = -lam * z[_ENERGY.start + k] + xi_f[k] * xi_f[k]
         dz[_PHIBAR] = dpb.ravel()
         dz[_XIBAR] = dxb.ravel()
+        anchor = self.anchor_target(z)
+        if anchor is None:
+            dz[_ANCHOR] = 0.0
+        else:
+            dz[_ANCHOR] = self.kappa * (anchor - z[_ANCHOR])
         target = self.target(z)
         if target is None:
             dz[_THETA] = 0.0
