@@ -23,27 +23,41 @@ the rotor coefficients or inertias.
 
 Notes
 -----
-*Least squares on the data matrices.* ``Theta_LS`` solves the regularized
-normal equations ``(Phibar_k + D_k) theta_k = xibar_k`` with
-``D_k = diag(eps1 E_k, mu Phibar_k[1,1], mu Phibar_k[2,2])``. The ridge on
-``Theta1`` is measured in the row's own output energy, so ``Theta1_k`` leaves
-its prior 0 only when its regressor explains more than a fraction ``eps1`` of
-the measured acceleration energy; the ridge on the input columns is relative
-to their own excitation. Both are invariant under any rescaling of the inputs,
-outputs, inertias or rotor coefficients. Once the input block of ``Phibar_k``
-is invertible the solution is exact (noise-free data): this is the finite-time
-identification of Adetola and Guay (2008) built from the same data matrices.
+*Least squares on the data matrices.* The rows are solved separately, after
+Jacobi scaling (the columns differ by many decades). Two solutions are kept:
+
+* the *anchor* ``Theta_A`` solves ``(Phibar_k + D_k) theta_k = xibar_k`` with
+  ``D_k = diag(eps1 E_k, mu Phibar_k[1,1], mu Phibar_k[2,2])``, and is updated
+  only while the input data are informative (normalized determinant of the
+  input block of ``Phibar_k`` at least ``info_min``, i.e. the two rotor inputs
+  not collinear over the forgetting window). The ridge on ``Theta1`` is
+  measured in the row's own output energy, so ``Theta1_k`` leaves its prior 0
+  only when its regressor explains more than a fraction ``eps1`` of the
+  measured acceleration energy. Once the input block is invertible the
+  solution is exact (noise-free data): the finite-time identification of
+  Adetola and Guay (2008) on the same data matrices.
+* the *estimate's target* solves ``(Phibar_k + R_k) theta_k = xibar_k + R_k
+  Theta_A`` with ``R_k = delta diag(Phibar_k) + diag(eps1 E_k, 0, 0)``: least
+  squares pulled towards the anchor. Directions the recent data excite well
+  (normalized information above ``delta``) are learnt from the data; the
+  others stay at the last well-conditioned estimate. This matters in closed
+  loop, where the rotor inputs are functions of the state and can be nearly
+  collinear with the ``Theta1`` regressor (the classical closed-loop
+  identifiability problem; Ljung, *System Identification*, 2nd ed., 1999,
+  ch. 13), and it is the Levenberg-Marquardt / prior-weighted form of least
+  squares (Ioannou and Sun, 1996, sec. 4.3).
+
+All weights are relative to the data's own size, so the estimate is invariant
+under any rescaling of the inputs, outputs, inertias or rotor coefficients.
 
 *Projection.* ``|Theta1_i| <= 1`` follows from the rigid-body triangle
-inequalities (``|J1 - J3| <= J2``, ``|J2 - J1| <= J3``); the solution is
+inequalities (``|J1 - J3| <= J2``, ``|J2 - J1| <= J3``); a solution outside is
 projected onto that box, and ``Theta2`` re-solved with ``Theta1`` fixed. A
-least-squares ``Theta2`` whose reciprocal condition number falls below
-``rcond_min``, or whose input data are not yet informative (normalized
-determinant of the input block below ``info_min``), is not accepted: the
-estimate then stays where it is, so the estimated input matrix stays invertible
-and well conditioned (a gated form of the parameter projection of Ioannou and
-Sun, 1996, sec. 4.4 and 8.5; the admissible set here is not convex, hence the
-gate).
+solution whose ``Theta2`` has a reciprocal condition number below
+``rcond_min`` is not accepted, and the estimate stays where it is, so the
+estimated input matrix stays invertible and well conditioned (a gated form of
+the parameter projection of Ioannou and Sun, 1996, sec. 4.4 and 8.5; the
+admissible set is not convex, hence the gate).
 
 *Forgetting.* ``lam_k = lam min(1, q_k / (renew_min lam tr Phibar_k))`` with
 ``q_k = |phi_k|^2``: old data are forgotten at rate ``lam`` while new
@@ -55,9 +69,13 @@ nothing, while a plant change under excitation is forgotten at rate ``lam``
 (forgetting only the part of the information that is renewed: Kulhavy and
 Zarrop, 1993; Ljung and Soderstrom, 1983, ch. 5).
 
-*Estimate dynamics.* ``dTheta_hat = kappa (Theta_LS - Theta_hat)`` while the
-solution is accepted, ``0`` otherwise: a smooth, exponentially convergent
-(rate ``kappa``) follower of the least-squares solution.
+*Estimate dynamics.* ``dTheta_A = kappa (anchor solution - Theta_A)`` and
+``dTheta_hat = kappa (target - Theta_hat)`` while the respective solution is
+accepted, ``0`` otherwise: smooth, exponentially convergent (rate ``kappa``)
+followers of the least-squares solutions. With informative noise-free data
+from ``t_i`` on, ``|Theta_hat(t) - Theta| <= (1 + kappa (t - t_i))
+e^{-kappa (t - t_i)} |Theta_hat(t_i) - Theta|`` (two first-order stages in
+series).
 
 References
 ----------
@@ -67,6 +85,8 @@ P. A. Ioannou and J. Sun, *Robust Adaptive Control*, Prentice Hall, 1996
 (least squares with forgetting, ch. 4; projection, sec. 4.4, 8.5).
 R. Kulhavy and M. B. Zarrop, "On a general concept of forgetting", Int. J.
 Control 58(4), 1993, 905-924.
+L. Ljung, *System Identification: Theory for the User*, 2nd ed., Prentice
+Hall, 1999.
 L. Ljung and T. Soderstrom, *Theory and Practice of Recursive
 Identification*, MIT Press, 1983.
 
