@@ -275,6 +275,7 @@ def write_json_atomic(path: str | Path, data: dict[str, Any]) -> None:
     try:
         with os.fdopen(fd, "w") as fh:
             json.dump(data, fh, indent=1)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -317,3 +318,55 @@ def plot_geometry(report: dict[str, Any], path: str | Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def table1_cases() -> dict[str, tuple[PlantParams, Command]]:
+    """The paper's section-4 experiments as ``{name: (plant, command)}``.
+
+    The step and harmonic runs on Table 1 and the three sweeps (inertia, rotor
+    coefficients, rotor tilt), each under the paper's step.
+    """
+    import dataclasses
+
+    from drrs.params import preset
+
+    p = preset("paper")
+    step = Step((math.pi / 4, -math.pi / 3))
+    cases: dict[str, tuple[PlantParams, Command]] = {"step": (p, step), "harmonic": (p, Harmonic())}
+    for a in (0.1, 0.5, 1.5, 2.0):
+        cases[f"inertia_x{a:g}"] = (
+            dataclasses.replace(p, J1=a * p.J1, J2=a * p.J2, J3=a * p.J3),
+            step,
+        )
+    for a in (0.5, 10.0, 100.0, 1000.0):
+        cases[f"motor_x{a:g}"] = (dataclasses.replace(p, kf=a * p.kf, ktau=a * p.ktau), step)
+    for label, b in (
+        ("pi/8", math.pi / 8),
+        ("pi/6", math.pi / 6),
+        ("pi/4", math.pi / 4),
+        ("pi/3", math.pi / 3),
+    ):
+        cases[f"beta_a_{label}"] = (dataclasses.replace(p, beta_a=b, beta_b=-b), step)
+    return cases
+
+
+def compare_table1(controllers: Sequence[str], *, dt: float = 1e-3) -> dict[str, Any]:
+    """Metrics of each controller on each :func:`table1_cases` run (JSON-ready)."""
+    out: dict[str, Any] = {}
+    for name, (params, command) in table1_cases().items():
+        row: dict[str, Any] = {}
+        for ctrl in controllers:
+            res = simulate(params, controller=ctrl, command=command, duration=DURATION, dt=dt)
+            th = theta_true(params)
+            row[ctrl] = {
+                "status": res.status,
+                "final_error": _finite_list(final_error(res)),
+                "settling_time_2pct": _finite_list(settling_time(res)),
+                "rms_error_after_10s": _finite_list(rms_error(res, t_from=RMS_FROM)),
+                "theta2_relative_error": float(
+                    np.linalg.norm(res.theta_hat[-1, 2:] - th[2:]) / np.linalg.norm(th[2:])
+                ),
+                "max_abs_rotor_speed": _finite_list(max_abs_rotor_speed(res)),
+            }
+        out[name] = row
+    return out
