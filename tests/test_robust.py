@@ -1,0 +1,241 @@
+"""The least-squares estimator and the robust controller.
+
+Known answers: Theta of Table 1 (DESIGN.md sec. 1), the closed form of the
+reciprocal condition number of the allocation matrix, the exponential rate of
+the estimate follower, and the oracle (exact IOL) as the reference response.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from drrs import Harmonic, ParameterError, PlantParams, Step, preset, simulate
+from drrs.commands import Command
+from drrs.control.designs import make_controller
+from drrs.control.robust import RobustController, check_geometry
+from drrs.errors import ConfigError
+from drrs.estimation.least_squares import LeastSquaresEstimator, reciprocal_condition_2x2
+from drrs.integrators import ETDRK4Coefficients, etdrk4_step
+from drrs.metrics import rms_error, settling_time
+from drrs.model import accelerations, theta2, theta_true
+from drrs.simulation import PlantChange
+
+# Table 1 of the paper, DESIGN.md sec. 1.
+THETA_TABLE1 = np.array([-0.96875, 0.96875, 0.114905, -0.167938, 0.167938, 0.114905])
+PAPER_STEP = Step([math.pi / 4, -math.pi / 3])
+
+
+def rel_err2(theta_hat: np.ndarray, theta: np.ndarray) -> float:
+    return float(np.linalg.norm(theta_hat[2:] - theta[2:]) / np.linalg.norm(theta[2:]))
+
+
+# --- estimator --------------------------------------------------------------------------
+
+
+def run_open_loop(
+    params: PlantParams,
+    est: LeastSquaresEstimator,
+    amplitude: float,
+    duration: float,
+    second_rotor: float = 1.0,
+) -> tuple[np.ndarray, list[np.ndarray], list[bool]]:
+    """Excite the plant open loop with ``A [cos 7t, b sin 11t]`` and run the estimator."""
+    theta = theta_true(params)
+    dt = 2e-3
+    rates = np.concatenate([np.zeros(4), est.linear_rates()])
+    co = ETDRK4Coefficients.build(rates, dt)
+
+    def omega(t: float) -> np.ndarray:
+        return amplitude * np.array([math.cos(7.0 * t), second_rotor * math.sin(11.0 * t)])
+
+    def nonlinear(t: float, y: np.ndarray) -> np.ndarray:
+        x, z = y[:4], y[4:]
+        om = omega(t)
+        dd = accelerations(x, om, theta)
+        dz, _ = est.derivative(z, x, om)
+        return np.concatenate([[x[2], x[3], dd[0], dd[1]], dz]) - rates * y
+
+    y = np.concatenate([np.zeros(4), est.init(np.zeros(6), np.zeros(2))])
+    ts, thetas, informative = [], [], []
+    for i in range(round(duration / dt)):
+        y = etdrk4_step(nonlinear, i * dt, y, dt, co)
+        ts.append((i + 1) * dt)
+        thetas.append(est.theta(y[4:]).copy())
+        informative.append(est.informative(y[4:]))
+    return np.array(ts), thetas, informative
+
+
+def test_estimator_converges_at_the_follower_rate():
+    """Once the data are informative the LS solution is exact and Theta_hat follows it
+    at rate kappa (two filter stages: anchor, then estimate), so after t_i + 12/kappa
+    the error is below (1 + 12) e^-12 of the initial one plus the LS error."""
+    params = preset("paper")
+    est = LeastSquaresEstimator()
+    t, thetas, informative = run_open_loop(params, est, amplitude=2.0, duration=0.8)
+    t_i = t[informative.index(True)]
+    assert t_i < 0.5  # two rotating inputs at 7 and 11 rad/s are independent within 0.5 s
+    k = int(np.searchsorted(t, t_i + 12.0 / est.kappa))
+    assert rel_err2(thetas[k], THETA_TABLE1) < 2e-3  # THETA_TABLE1 is rounded to 6 digits
+
+
+def test_estimator_never_accepts_collinear_inputs():
+    """One rotor alone cannot reveal Theta2: the data never become informative and
+    the estimate never leaves its initial value (no singular Theta2_hat is produced)."""
+    est = LeastSquaresEstimator()
+    _, thetas, informative = run_open_loop(
+        preset("paper"), est, amplitude=2.0, duration=0.5, second_rotor=0.0
+    )
+    assert not any(informative)
+    assert all(np.all(th == 0.0) for th in thetas)
+
+
+def test_estimator_is_scale_invariant():
+    """Scaling kf and ktau by 1e-4 and the input by 1e4 gives the same information time
+    and the same relative error: least squares on the data matrices does not care."""
+    p1 = preset("paper")
+    p2 = dataclasses.replace(p1, kf=p1.kf * 1e-4, ktau=p1.ktau * 1e-4)
+    est = LeastSquaresEstimator()
+    _, th1, inf1 = run_open_loop(p1, est, 2.0, 0.8)
+    _, th2, inf2 = run_open_loop(p2, est, 2.0e4, 0.8)
+    assert inf1.index(True) == inf2.index(True)
+    e1 = rel_err2(th1[-1], theta_true(p1))
+    e2 = rel_err2(th2[-1], theta_true(p2))
+    assert e1 < 1e-4
+    assert e2 == pytest.approx(e1, abs=1e-9)
+
+
+def test_reciprocal_condition_closed_form():
+    """For J2 = J3 the columns of C are of equal length at angle beta_a - beta_b + pi, so
+    sigma_min / sigma_max = |tan((beta_a - beta_b) / 2)| for |beta_a - beta_b| <= pi/2."""
+    for delta in (0.01, 0.3, 1.0, math.pi / 2):
+        p = dataclasses.replace(preset("paper"), beta_a=0.2 + delta, beta_b=0.2)
+        assert reciprocal_condition_2x2(theta2(p)) == pytest.approx(math.tan(delta / 2), rel=1e-9)
+    assert reciprocal_condition_2x2(np.zeros((2, 2))) == 0.0
+
+
+# --- singular geometry ------------------------------------------------------------------
+
+
+def test_singular_geometry_is_refused():
+    with pytest.raises(ParameterError, match="singular rotor geometry"):
+        dataclasses.replace(preset("paper"), beta_a=0.4, beta_b=0.4)
+    near = dataclasses.replace(preset("paper"), beta_a=0.31, beta_b=0.3)
+    with pytest.raises(ConfigError, match="singular geometry for the robust controller"):
+        check_geometry(near, rcond_min=0.01)
+    # rows 1000x apart and |sin| = 1.5e-3: below the controller's own assumption
+    bad = PlantParams(
+        J1=1.0, J2=1e-3, J3=1.0, kf=4e-3, ktau=7.5e-4, ell=1.0, beta_a=1.5e-3, beta_b=0.0
+    )
+    assert reciprocal_condition_2x2(theta2(bad)) < RobustController().estimator.rcond_min
+    with pytest.raises(ConfigError, match="singular geometry"):
+        make_controller("robust", bad)
+
+
+def test_invalid_configuration_is_refused():
+    with pytest.raises(ConfigError):
+        RobustController(a_start=-1.0)
+    with pytest.raises(ConfigError):
+        RobustController(a_start=1e3, a_max=1.0)
+    with pytest.raises(ConfigError):
+        LeastSquaresEstimator(info_min=2.0)
+
+
+# --- closed loop --------------------------------------------------------------------------
+
+HARD = [(0.0, math.pi / 2), (-math.pi / 4, math.pi / 4), (3 * math.pi / 4, math.pi / 4)]
+
+
+def run(params: PlantParams, command: Command, **kw: object):
+    return simulate(params, controller="robust", command=command, duration=20.0, dt=5e-3, **kw)
+
+
+@pytest.mark.parametrize(("beta_a", "beta_b"), HARD)
+def test_hard_geometry_step(beta_a: float, beta_b: float):
+    p = dataclasses.replace(preset("paper"), beta_a=beta_a, beta_b=beta_b)
+    res = run(p, PAPER_STEP)
+    assert res.ok
+    assert np.all(np.abs(res.r[-1] - res.x[-1, :2]) < 1e-3)
+    assert np.max(np.abs(res.x[:, 0])) < math.pi / 4 * 1.05
+
+
+@pytest.mark.parametrize(("beta_a", "beta_b"), HARD)
+def test_hard_geometry_harmonic_learns_theta2(beta_a: float, beta_b: float):
+    p = dataclasses.replace(preset("paper"), beta_a=beta_a, beta_b=beta_b)
+    res = run(p, Harmonic())
+    assert res.ok
+    assert np.all(rms_error(res, t_from=10.0) < 1e-3)
+    assert rel_err2(res.theta_hat[-1], theta_true(p)) < 0.02
+
+
+EXTREMES = {
+    # weakest input of the Monte-Carlo distribution: smallest kf, ktau, ell, largest J
+    "weak": PlantParams(
+        J1=1.0, J2=1.0, J3=1.0, kf=4e-6, ktau=4e-7, ell=0.1, beta_a=0.3, beta_b=-1.2
+    ),
+    # strongest: largest kf, ktau, ell, smallest J
+    "strong": PlantParams(
+        J1=1e-3, J2=1e-3, J3=1e-3, kf=4e-3, ktau=4e-4, ell=1.0, beta_a=2.5, beta_b=0.9
+    ),
+    # rows three decades apart (J2 >> J3, a thin plate)
+    "skewed": PlantParams(
+        J1=0.9995, J2=1.0, J3=1e-3, kf=4e-4, ktau=4e-5, ell=0.5, beta_a=-2.0, beta_b=0.5
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(EXTREMES))
+def test_scale_extremes(name: str):
+    p = EXTREMES[name]
+    step = run(p, Step([0.5, -1.0]))
+    assert step.ok
+    assert np.all(np.abs(step.r[-1] - step.x[-1, :2]) < 0.01)
+    harm = run(p, Harmonic())
+    assert harm.ok
+    assert np.all(rms_error(harm, t_from=10.0) < 0.01)
+    assert rel_err2(harm.theta_hat[-1], theta_true(p)) < 0.02
+
+
+def test_step_tracking_matches_the_oracle():
+    """After the short identification the loop is the oracle's linear loop: the same
+    2 % settling time within 6 % and the same final error."""
+    p = preset("paper")
+    robust = run(p, PAPER_STEP)
+    oracle = simulate(p, controller="oracle", command=PAPER_STEP, duration=20.0, dt=5e-3)
+    ts_r, ts_o = settling_time(robust), settling_time(oracle)
+    assert np.all(np.isfinite(ts_r))
+    assert np.all(ts_r <= 1.06 * ts_o)
+    assert np.all(np.abs(robust.r[-1] - robust.x[-1, :2]) < 1e-4)
+
+
+def test_recovers_after_rotor_loss():
+    """Rotor a's coefficients halve at t = 10 s: the estimate follows the new Theta2 and
+    the tracking error returns below the success threshold."""
+    p = dataclasses.replace(preset("paper"), beta_a=0.0, beta_b=math.pi / 2)
+    change = PlantChange(10.0, rotor_gain=(0.5, 1.0))
+    res = run(p, Harmonic(), plant_change=change)
+    assert res.ok
+    th_new = res.meta["theta_true_after_change"]
+    assert isinstance(th_new, np.ndarray)
+    assert th_new[2] == pytest.approx(0.5 * theta_true(p)[2])
+    assert rel_err2(res.theta_hat[-1], th_new) < 0.02
+    assert rel_err2(res.theta_hat[-1], theta_true(p)) > 0.2  # it did relearn
+    assert np.all(rms_error(res, t_from=15.0) < 0.01)
+
+
+def test_identification_stays_at_safe_angles():
+    p = preset("paper")
+    res = simulate(p, controller="robust", command=PAPER_STEP, duration=0.3, dt=5e-3)
+    assert res.ok
+    # in 0.3 s the loop may have just closed; the excursion during learning is tiny
+    assert np.max(np.abs(res.x[:, :2])) < RobustController().angle_safe
+
+
+def test_plant_change_validation():
+    with pytest.raises(ConfigError):
+        PlantChange(-1.0)
+    with pytest.raises(ConfigError):
+        PlantChange(1.0, rotor_gain=(0.0, 1.0))
