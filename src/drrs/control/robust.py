@@ -30,8 +30,8 @@ What it assumes (the documented bounds)
   above ``rcond_min`` of the estimator (default 1e-6).
 * Scale: the input gain ``g = |Theta2|_2`` [s^-2 per rad^2/s^2] lies in
   ``[rate_measurable w / a_max, rate_measurable w / a_start]``, with the
-  defaults ``[4e-10, 4e3]``; the amplitude then reaches the measurable level
-  within ``ln(a_max / a_start) / rho``, at most 0.45 s, and the loop closes
+  defaults ``[4e-10, 40]``; the amplitude then reaches the measurable level
+  within ``ln(a_max / a_start) / rho``, at most 0.19 s, and the loop closes
   about ``t_hold`` plus a few ``1 / kappa`` later. Nothing else about
   ``J1..J3, kf, ktau, ell, beta_a, beta_b`` is used.
 * The run starts at (or near) rest, as all the paper's runs do.
@@ -132,13 +132,13 @@ class RobustController(Controller):
     """
 
     estimator: LeastSquaresEstimator = field(default_factory=LeastSquaresEstimator)
-    a_start: float = 1e-4
+    a_start: float = 1e-2
     a_max: float = 1e9
-    rho: float = 3.0 * math.log(10.0) / 0.1
+    rho: float = 6.0 * math.log(10.0) / 0.1
     frequency: float = 40.0
     rate_measurable: float = 1e-2
     angle_safe: float = 0.1
-    t_hold: float = 0.05
+    t_hold: float = 0.02
     settle_tol: float = 1e-2
     q_weight: float = 10.0
     r_weight: float = 1.0

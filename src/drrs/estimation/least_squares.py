@@ -182,7 +182,7 @@ class LeastSquaresEstimator:
 
     gamma: float = 50.0
     lam: float = 1.0
-    kappa: float = 150.0
+    kappa: float = 400.0
     eps1: float = 1e-4
     mu: float = 1e-9
     info_min: float = 1e-2
@@ -219,9 +219,12 @@ class LeastSquaresEstimator:
         return z
 
     def linear_rates(self) -> FloatArray:
-        """Diagonal of the linear part of :meth:`derivative` (the filters)."""
+        """Diagonal of the stiff linear part of :meth:`derivative` (filters, followers)."""
         rates = np.zeros(N_STATES)
         rates[_Z1] = rates[_Z2] = rates[_PHIF] = -self.gamma
+        # The followers are linear (rate kappa) while their solution is accepted
+        # and at rest otherwise; treating -kappa exactly keeps them stable at any step.
+        rates[_THETA] = rates[_ANCHOR] = -self.kappa
         return rates
 
     @staticmethod
