@@ -30,7 +30,7 @@ What it assumes (the documented bounds)
   above ``rcond_min`` of the estimator (default 1e-6).
 * Scale: the input gain ``g = |Theta2|_2`` [s^-2 per rad^2/s^2] lies in
   ``[rate_measurable w / a_max, rate_measurable w / a_start]``, with the
-  defaults ``[4e-10, 40]``; the amplitude then reaches the measurable level
+  defaults ``[1.6e-10, 16]``; the amplitude then reaches the measurable level
   within ``ln(a_max / a_start) / rho``, at most 0.19 s, and the loop closes
   about ``t_hold`` plus a few ``1 / kappa`` later. Nothing else about
   ``J1..J3, kf, ktau, ell, beta_a, beta_b`` is used.
@@ -136,7 +136,7 @@ class RobustController(Controller):
     a_max: float = 1e9
     rho: float = 6.0 * math.log(10.0) / 0.1
     frequency: float = 40.0
-    rate_measurable: float = 1e-2
+    rate_measurable: float = 4e-3
     angle_safe: float = 0.1
     t_hold: float = 0.02
     settle_tol: float = 1e-2
