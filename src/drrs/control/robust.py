@@ -38,10 +38,11 @@ What it assumes (the documented bounds)
 
 References
 ----------
-Excitation of growing amplitude until the response is measurable: the relay /
-amplitude-adaptive experiments of K. J. Astrom and T. Hagglund, "Automatic
-tuning of simple regulators with specifications on phase and amplitude
-margins", Automatica 20(5), 1984, 645-651; certainty equivalence after an
+Excitation whose amplitude is set by the measured response: related to the
+relay experiment of K. J. Astrom and T. Hagglund, "Automatic tuning of simple
+regulators with specifications on phase and amplitude margins", Automatica
+20(5), 1984, 645-651, which likewise lets the plant fix the size of its own
+test signal; certainty equivalence after an
 identification phase: K. J. Astrom and B. Wittenmark, *Adaptive Control*, 2nd
 ed., Addison-Wesley, 1995, ch. 3 and 4. Least squares, projection and
 forgetting: see :mod:`drrs.estimation.least_squares`.
