@@ -340,6 +340,8 @@ def test_a_recording_survives_a_kill(tmp_path):
             "200",
             "--duration",
             "120",
+            "--max-lateness",
+            "10",  # a loaded test machine may stall; this test is about the recording
             "--record",
             str(path),
         ],

@@ -91,7 +91,7 @@ def simulate_fast(
         ATOL,
         RTOL,
         MAX_DEPTH,
-        np.flatnonzero(rates == 0.0),
+        np.arange(4),  # the plant state, as in drrs.simulation
         kind,
         theta_p,
         theta_c,
