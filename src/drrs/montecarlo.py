@@ -324,30 +324,12 @@ def table1_cases() -> dict[str, tuple[PlantParams, Command]]:
     """The paper's section-4 experiments as ``{name: (plant, command)}``.
 
     The step and harmonic runs on Table 1 and the three sweeps (inertia, rotor
-    coefficients, rotor tilt), each under the paper's step.
+    coefficients, rotor tilt), each under the paper's step: the runs of
+    :func:`drrs.experiments.paper_experiments`.
     """
-    import dataclasses
+    from drrs.experiments import paper_experiments
 
-    from drrs.params import preset
-
-    p = preset("paper")
-    step = Step((math.pi / 4, -math.pi / 3))
-    cases: dict[str, tuple[PlantParams, Command]] = {"step": (p, step), "harmonic": (p, Harmonic())}
-    for a in (0.1, 0.5, 1.5, 2.0):
-        cases[f"inertia_x{a:g}"] = (
-            dataclasses.replace(p, J1=a * p.J1, J2=a * p.J2, J3=a * p.J3),
-            step,
-        )
-    for a in (0.5, 10.0, 100.0, 1000.0):
-        cases[f"motor_x{a:g}"] = (dataclasses.replace(p, kf=a * p.kf, ktau=a * p.ktau), step)
-    for label, b in (
-        ("pi/8", math.pi / 8),
-        ("pi/6", math.pi / 6),
-        ("pi/4", math.pi / 4),
-        ("pi/3", math.pi / 3),
-    ):
-        cases[f"beta_a_{label}"] = (dataclasses.replace(p, beta_a=b, beta_b=-b), step)
-    return cases
+    return {e.name: (e.params, e.command) for e in paper_experiments()}
 
 
 def compare_table1(controllers: Sequence[str], *, dt: float = 1e-3) -> dict[str, Any]:
