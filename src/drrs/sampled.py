@@ -57,7 +57,7 @@ from drrs.simulation import (
     STATUS_NONFINITE,
     STATUS_OK,
     Result,
-    check_command,
+    check_start,
 )
 
 FloatArray = NDArray[np.float64]
@@ -619,12 +619,7 @@ def simulate_sampled(
                 "choose a multiple"
             )
     ctrl = make_controller(controller, params if controller_params is None else controller_params)
-    x0 = np.zeros(4) if x0 is None else np.asarray(x0, dtype=float)
-    if x0.shape != (4,) or not np.all(np.isfinite(x0)):
-        raise ConfigError("x0 must be four finite numbers [phi_v, phi_h, dphi_v, dphi_h]")
-    if abs(x0[0]) >= phi_v_limit:
-        raise ConfigError(f"initial pitch {x0[0]:g} rad is at or past the phi_v limit")
-    check_command(command, duration, phi_v_limit)
+    x0 = check_start(x0, command, duration, phi_v_limit)
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
     sc = SampledController(

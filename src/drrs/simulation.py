@@ -152,6 +152,25 @@ class PlantChange:
         return th
 
 
+def check_start(
+    x0: FloatArray | None, command: Command, duration: float, phi_v_limit: float
+) -> FloatArray:
+    """Validate the initial state (default: at rest at zero) and the command; return ``x0``.
+
+    Raises
+    ------
+    ConfigError, CommandError
+        For a malformed or unsafe initial state, or a command past the pitch limit.
+    """
+    x = np.zeros(4) if x0 is None else np.asarray(x0, dtype=float)
+    if x.shape != (4,) or not np.all(np.isfinite(x)):
+        raise ConfigError("x0 must be four finite numbers [phi_v, phi_h, dphi_v, dphi_h]")
+    if abs(x[0]) >= phi_v_limit:
+        raise ConfigError(f"initial pitch {x[0]:g} rad is at or past the phi_v limit")
+    check_command(command, duration, phi_v_limit)
+    return x
+
+
 def check_command(command: Command, duration: float, phi_v_limit: float) -> None:
     """Refuse a command whose pitch reaches the ``phi_v`` limit within the run.
 
@@ -239,12 +258,7 @@ def simulate(
     if output_dt < dt:
         raise ConfigError(f"output_dt={output_dt} must not be smaller than dt={dt}")
     ctrl = make_controller(controller, params)
-    x0 = np.zeros(4) if x0 is None else np.asarray(x0, dtype=float)
-    if x0.shape != (4,) or not np.all(np.isfinite(x0)):
-        raise ConfigError("x0 must be four finite numbers [phi_v, phi_h, dphi_v, dphi_h]")
-    if abs(x0[0]) >= phi_v_limit:
-        raise ConfigError(f"initial pitch {x0[0]:g} rad is at or past the phi_v limit")
-    check_command(command, duration, phi_v_limit)
+    x0 = check_start(x0, command, duration, phi_v_limit)
     if engine not in ("auto", "fast", "reference"):
         raise ConfigError(f"engine={engine!r}: choose auto, fast or reference")
     if engine != "reference":
