@@ -13,12 +13,12 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
-from drrs.commands import Step, parse_command
+from drrs.commands import Command, Step, parse_command
 from drrs.control.designs import controller_names
 from drrs.effects import EFFECT_NAMES, RigEffects, effects_with_overrides, preset_effects
 from drrs.errors import ConfigError, DrrsError
-from drrs.params import PARAMETER_NAMES, preset, preset_names, with_overrides
-from drrs.simulation import DEFAULT_PHI_V_LIMIT, simulate
+from drrs.params import PARAMETER_NAMES, PlantParams, preset, preset_names, with_overrides
+from drrs.simulation import DEFAULT_PHI_V_LIMIT, Result, simulate
 
 
 class _Parser(argparse.ArgumentParser):
@@ -62,13 +62,29 @@ def parse_number(text: str, what: str) -> float:
     raise ConfigError(f"{what}: {text!r} is not a number (examples: 0.785, pi/4, -3*pi/4)")
 
 
+def _plant_and_command(args: argparse.Namespace) -> tuple[PlantParams, Command]:
+    """The plant (``--preset`` with ``--set``) and command (default the paper's step)."""
+    params = with_overrides(preset(args.preset), parse_sets(args.set))
+    return params, parse_command(args.command) if args.command else Step()
+
+
+def _write_run(res: Result, out: str, label: str) -> int:
+    """Write ``res`` as CSV and report it in one line on standard error."""
+    res.to_csv(out)
+    print(
+        f"{res.controller}, {res.command}{label}: {res.status} ({res.message}); "
+        f"{len(res.t)} rows written to {out}",
+        file=sys.stderr,
+    )
+    return 0
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     if Path(args.out).is_dir():
         raise ConfigError(f"--out {args.out!r} is a folder; give a CSV file path")
     if args.rate is not None or args.effects is not None or args.effect:
         return _cmd_simulate_sampled(args)
-    params = with_overrides(preset(args.preset), parse_sets(args.set))
-    command = parse_command(args.command) if args.command else Step()
+    params, command = _plant_and_command(args)
     res = simulate(
         params,
         controller=args.controller,
@@ -78,13 +94,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         output_dt=args.output_dt,
         phi_v_limit=math.radians(args.phi_v_limit),
     )
-    res.to_csv(args.out)
-    print(
-        f"{res.controller}, {res.command}: {res.status} ({res.message}); "
-        f"{len(res.t)} rows written to {args.out}",
-        file=sys.stderr,
-    )
-    return 0
+    return _write_run(res, args.out, "")
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
@@ -246,8 +256,7 @@ def _cmd_simulate_sampled(args: argparse.Namespace) -> int:
         raise ConfigError(
             "--effects and --effect apply to the sampled loop: give --rate HZ too (e.g. --rate 500)"
         )
-    params = with_overrides(preset(args.preset), parse_sets(args.set))
-    command = parse_command(args.command) if args.command else Step()
+    params, command = _plant_and_command(args)
     effects = _effects_from_args(args)
     res = simulate_sampled(
         params,
@@ -262,13 +271,7 @@ def _cmd_simulate_sampled(args: argparse.Namespace) -> int:
         max_substep=args.dt,
         phi_v_limit=math.radians(args.phi_v_limit),
     )
-    res.to_csv(args.out)
-    print(
-        f"{res.controller}, {res.command}, sampled: {res.status} ({res.message}); "
-        f"{len(res.t)} rows written to {args.out}",
-        file=sys.stderr,
-    )
-    return 0
+    return _write_run(res, args.out, ", sampled")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
