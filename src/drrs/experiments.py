@@ -14,11 +14,8 @@ sec. 4.1 here, the experiment whose figures they mirror. Gains and
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
-import os
 import sys
-import tempfile
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -28,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from drrs import metrics
+from drrs.atomic import write_json
 from drrs.batch import run_batch
 from drrs.commands import Command, Harmonic, Step
 from drrs.errors import ConfigError
@@ -137,18 +135,6 @@ def run_metrics(exp: Experiment, res: Result) -> dict[str, Any]:
     return entry
 
 
-def _write_json_atomic(path: Path, data: Any) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=2, allow_nan=False)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_figures(out: Path, exps: list[Experiment], results: dict[str, Result]) -> list[Path]:
     """Draw the seven figures of :data:`FIGURES` into ``out``."""
     from drrs import plots
@@ -196,7 +182,7 @@ def run_paper(
         "duration": duration,
         "wall_time_s": round(time.monotonic() - t0, 2),
     }
-    _write_json_atomic(out / "metrics.json", data)
+    write_json(out / "metrics.json", data)
     if progress:
         print(f"wrote {len(FIGURES)} figures and metrics.json to {out}", file=sys.stderr)
     return data

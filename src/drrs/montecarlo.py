@@ -32,10 +32,7 @@ collected in draw order whatever the number of workers.
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import tempfile
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
@@ -45,6 +42,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.atomic import write_json
 from drrs.commands import Command, Harmonic, Step
 from drrs.errors import ConfigError
 from drrs.metrics import (
@@ -269,17 +267,7 @@ def run_study(
 
 def write_json_atomic(path: str | Path, data: dict[str, Any]) -> None:
     """Write ``data`` as JSON via a temporary file and rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=1)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_json(path, data, indent=1, allow_nan=True)
 
 
 def plot_geometry(report: dict[str, Any], path: str | Path) -> None:

@@ -115,18 +115,9 @@ def plot_estimates(res: Result, *, title: str = "", fig: Any = None) -> Any:
 
 def save(fig: Any, path: str) -> None:
     """Save ``fig`` as PNG atomically and close it."""
-    import os
-    import tempfile
-    from pathlib import Path
+    from drrs.atomic import atomic_write
 
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".png", dir=p.parent)
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110, format="png")
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     finally:
         plt.close(fig)

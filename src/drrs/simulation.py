@@ -11,14 +11,13 @@ are never produced, so a :class:`Result` holds no NaN.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.atomic import atomic_write
 from drrs.commands import Command, Harmonic
 from drrs.control.base import Controller
 from drrs.control.designs import make_controller
@@ -86,16 +85,10 @@ class Result:
 
 def write_csv_atomic(path: str | Path, header: str, data: FloatArray) -> None:
     """Write ``data`` under ``header`` to ``path`` via a temporary file and rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            np.savetxt(fh, data, delimiter=",", header=header, comments="", fmt="%.10g")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(
+        path,
+        lambda tmp: np.savetxt(tmp, data, delimiter=",", header=header, comments="", fmt="%.10g"),
+    )
 
 
 def status_message(status: str, stop: float, duration: float, phi_v_limit: float) -> str:
