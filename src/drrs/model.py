@@ -1,4 +1,4 @@
-"""The Newton-Euler model of the DRRS in strict-feedback form.
+"""The plant: the physical gimbal model and the paper's printed model of the DRRS.
 
 State ``x = [phi_v, phi_h, dphi_v, dphi_h]`` [rad, rad, rad/s, rad/s]; input
 ``Omega = [p(w_a), p(w_b)]`` with ``p(w) = w|w|`` [rad^2/s^2].
@@ -22,6 +22,38 @@ The paper prints ``F1`` without ``dphi_v`` (a typo: the term comes from
 angular acceleration; both are corrected here and checked symbolically in the
 tests.
 
+Two plants
+----------
+The equations above are the paper's *as printed* (``plant="paper"``). They
+are not those of a mechanism: the paper keeps the ``j_C`` and ``k_C`` rows of
+Euler's equation and takes the joint's reaction torque along the arm
+``i_C``. The arm turns only about the vertical ``k_A`` (yaw) and about
+``j_C`` (pitch), so an ideal joint's reaction torque is perpendicular to both,
+along ``i_B = c i_C + s k_C``, and has a ``k_C`` part the paper's yaw row
+leaves out. With no input the paper's model neither conserves the kinetic
+energy nor the yaw momentum (measured in the tests).
+
+The physical plant (``plant="gimbal"``, the default) follows from Lagrange's
+equations with the kinetic energy of the gimbal::
+
+    T = 1/2 [J2 dphi_v^2 + (J1 s^2 + J3 c^2) dphi_h^2]
+
+and the generalized forces of the rotors' moment ``M = M_v j_C + M_h k_C``
+(no ``i_C`` part): ``Q_v = M . j_C = M_v`` and ``Q_h = M . k_A = c M_h``::
+
+    J2 ddphi_v + (J3 - J1) s c dphi_h^2 = M_v                  (the paper's row)
+    d/dt[(J1 s^2 + J3 c^2) dphi_h]      = c M_h                (yaw momentum)
+
+Its parameter vector, also six numbers, is ``Theta = [theta_v, rho, Theta2]``
+with ``theta_v = (J1 - J3)/J2``, ``rho = J1/J3`` and the paper's
+``Theta2 = diag(1/J2, 1/J3) C``::
+
+    ddphi_v = theta_v s c dphi_h^2 + Theta2[0] Omega
+    ddphi_h = [c Theta2[1] Omega - 2 (rho - 1) s c dphi_v dphi_h] / (c^2 + rho s^2)
+
+The two plants agree at ``phi_v = 0`` and for a thin rod (``J1 -> 0``,
+``J2 = J3``); the paper's Table 1 (``J1 << J2 = J3``) is close to the latter.
+
 """
 
 from __future__ import annotations
@@ -31,9 +63,32 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.errors import ConfigError
 from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
+
+#: Names of the plant models: the physical gimbal and the paper's printed equations.
+PLANTS = ("gimbal", "paper")
+#: The plant every entry point uses unless told otherwise.
+DEFAULT_PLANT = "gimbal"
+
+
+def check_plant(plant: object) -> str:
+    """Return ``plant`` if it names a plant model, else raise a clear error.
+
+    Raises
+    ------
+    ConfigError
+        If ``plant`` is not one of :data:`PLANTS`.
+
+    """
+    if not isinstance(plant, str) or plant not in PLANTS:
+        raise ConfigError(
+            f"unknown plant {plant!r}; choose 'gimbal' (the physical model) or "
+            "'paper' (the paper's printed equations)"
+        )
+    return plant
 
 
 def p(w: FloatArray | float) -> FloatArray:
@@ -81,12 +136,21 @@ def theta2(params: PlantParams) -> FloatArray:
     return allocation_matrix(params) / np.array([[params.J2], [params.J3]])
 
 
-def theta_true(params: PlantParams) -> FloatArray:
-    """The paper's parameter vector ``Theta`` (6,) for these parameters.
+def theta_gimbal(params: PlantParams) -> FloatArray:
+    """Inertia parameters of the gimbal, ``[theta_v, rho] = [(J1 - J3)/J2, J1/J3]`` [-]."""
+    return np.array([(params.J1 - params.J3) / params.J2, params.J1 / params.J3])
 
-    ``Theta = [Theta1_1, Theta1_2, Theta2_11, Theta2_12, Theta2_21, Theta2_22]``.
+
+def theta_true(params: PlantParams, plant: str = DEFAULT_PLANT) -> FloatArray:
+    """The parameter vector ``Theta`` (6,) of ``plant`` for these parameters.
+
+    ``plant="gimbal"`` (default): ``[theta_v, rho, Theta2_11, Theta2_12,
+    Theta2_21, Theta2_22]``; ``plant="paper"``: the paper's
+    ``[Theta1_1, Theta1_2, Theta2_11, ..., Theta2_22]``. The first entry and
+    ``Theta2`` are the same in both.
     """
-    return np.concatenate([theta1(params), theta2(params).ravel()])
+    head = theta1(params) if check_plant(plant) == "paper" else theta_gimbal(params)
+    return np.concatenate([head, theta2(params).ravel()])
 
 
 def split_theta(theta: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -96,7 +160,7 @@ def split_theta(theta: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 
 def F1(x: FloatArray) -> FloatArray:
-    """Known drift ``F1 = [0, tan(phi_v) dphi_v dphi_h]`` [rad/s^2]."""
+    """Known drift ``F1 = [0, tan(phi_v) dphi_v dphi_h]`` of the paper's model [rad/s^2]."""
     return np.array([0.0, math.tan(x[0]) * x[2] * x[3]])
 
 
@@ -123,26 +187,40 @@ def regressor(x: FloatArray, omega_in: FloatArray) -> FloatArray:
     )
 
 
-def accelerations(x: FloatArray, omega_in: FloatArray, theta: FloatArray) -> FloatArray:
-    """Angular accelerations ``ddxi = F1 + F2 Theta1 + G Theta2 Omega`` [rad/s^2].
+def yaw_inertia_ratio(phi_v: float, rho: float) -> float:
+    """``(J1 s^2 + J3 c^2) / J3 = c^2 + rho s^2`` of the gimbal [-]."""
+    s, c = math.sin(phi_v), math.cos(phi_v)
+    return c * c + rho * s * s
 
-    Pure function of the state, the input and the parameter vector ``Theta``.
+
+def accelerations(
+    x: FloatArray, omega_in: FloatArray, theta: FloatArray, plant: str = DEFAULT_PLANT
+) -> FloatArray:
+    """Angular accelerations ``ddxi`` [rad/s^2] of ``plant`` with parameter vector ``theta``.
+
+    Pure function of the state, the input and ``Theta`` (see the module notes:
+    ``theta`` is the gimbal's ``[theta_v, rho, Theta2]`` or the paper's
+    ``[Theta1, Theta2]``).
     """
     s, c = math.sin(x[0]), math.cos(x[0])
-    t = s / c
     dv, dh = x[2], x[3]
     th = theta
     u0 = th[2] * omega_in[0] + th[3] * omega_in[1]
     u1 = th[4] * omega_in[0] + th[5] * omega_in[1]
-    return np.array(
-        [
-            th[0] * s * c * dh * dh + u0,
-            t * dv * dh + th[1] * t * dv * dh + u1 / c,
-        ]
-    )
+    ddv = th[0] * s * c * dh * dh + u0
+    if plant == "gimbal":
+        ddh = (c * u1 - 2.0 * (th[1] - 1.0) * s * c * dv * dh) / (c * c + th[1] * s * s)
+    elif plant == "paper":
+        t = s / c
+        ddh = t * dv * dh + th[1] * t * dv * dh + u1 / c
+    else:
+        check_plant(plant)
+    return np.array([ddv, ddh])
 
 
-def dynamics(x: FloatArray, omega_in: FloatArray, params: PlantParams) -> FloatArray:
+def dynamics(
+    x: FloatArray, omega_in: FloatArray, params: PlantParams, plant: str = DEFAULT_PLANT
+) -> FloatArray:
     """State derivative ``dx/dt = f(x, Omega)`` of the ideal plant.
 
     Parameters
@@ -153,6 +231,8 @@ def dynamics(x: FloatArray, omega_in: FloatArray, params: PlantParams) -> FloatA
         ``Omega = [p(w_a), p(w_b)]`` [rad^2/s^2].
     params : PlantParams
         The plant.
+    plant : {"gimbal", "paper"}
+        The physical gimbal (default) or the paper's printed equations.
 
     Returns
     -------
@@ -160,5 +240,19 @@ def dynamics(x: FloatArray, omega_in: FloatArray, params: PlantParams) -> FloatA
         ``[dphi_v, dphi_h, ddphi_v, ddphi_h]``.
 
     """
-    dd = accelerations(x, omega_in, theta_true(params))
+    dd = accelerations(x, omega_in, theta_true(params, plant), plant)
     return np.array([x[2], x[3], dd[0], dd[1]])
+
+
+def kinetic_energy(x: FloatArray, params: PlantParams) -> float:
+    """Kinetic energy ``T = 1/2 [J2 dphi_v^2 + (J1 s^2 + J3 c^2) dphi_h^2]`` of the arm [J]."""
+    s, c = math.sin(x[0]), math.cos(x[0])
+    return 0.5 * (
+        params.J2 * x[2] ** 2 + (params.J1 * s * s + params.J3 * c * c) * x[3] ** 2
+    )
+
+
+def yaw_momentum(x: FloatArray, params: PlantParams) -> float:
+    """Angular momentum about the vertical yaw axis ``(J1 s^2 + J3 c^2) dphi_h`` [kg m^2/s]."""
+    s, c = math.sin(x[0]), math.cos(x[0])
+    return (params.J1 * s * s + params.J3 * c * c) * x[3]
