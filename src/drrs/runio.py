@@ -1,0 +1,223 @@
+"""Reading a run back into arrays: a ``drrs simulate`` CSV or a ``drrs run`` recording.
+
+Both files become one :class:`Run`, the common input of ``drrs plot`` and
+``drrs animate``:
+
+* a simulate CSV (:data:`drrs.simulation.CSV_HEADER`): true angles and rates,
+  the rotor speeds acting on the arm and ``theta_hat``; it holds no reference,
+  which the caller may supply as a command;
+* a recording (:data:`drrs.rig.recorder.RECORD_COLUMNS`, first line
+  ``# drrs-recording {json}``): measured angles, estimated rates and the rotor
+  speed *command*; the reference is rebuilt from the metadata's
+  ``command_spec`` where it can be.
+
+Columns are found by name, so a CSV with extra columns (or a reference
+``r_v, r_h``) is read as well.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drrs.commands import Command
+from drrs.errors import ConfigError, DrrsError
+from drrs.simulation import Result
+
+FloatArray = NDArray[np.float64]
+
+_MAGIC = "# drrs-recording "
+#: Columns a simulate CSV must have; the others are used where present.
+REQUIRED_COLUMNS = ("t", "phi_v", "phi_h")
+
+
+@dataclass(frozen=True)
+class Run:
+    """A trajectory read from a file or taken from a :class:`~drrs.simulation.Result`.
+
+    Attributes
+    ----------
+    t : (n,) time [s], increasing
+    phi : (n, 2) angles ``[phi_v, phi_h]`` [rad] (measured ones for a recording)
+    dphi : (n, 2) or None, rates [rad/s] (estimated ones for a recording)
+    omega : (n, 2) or None, rotor speeds [rad/s] (the command for a recording)
+    theta_hat : (n, 6) or None, the estimate the controller used
+    r : (n, 2) or None, the reference [rad]
+    kind : ``"simulation"`` or ``"recording"``
+    label : a short description (file name, controller, command)
+    meta : the recording's metadata (empty for a CSV)
+    theta_true : (6,) or None
+
+    """
+
+    t: FloatArray
+    phi: FloatArray
+    dphi: FloatArray | None = None
+    omega: FloatArray | None = None
+    theta_hat: FloatArray | None = None
+    r: FloatArray | None = None
+    kind: str = "simulation"
+    label: str = ""
+    meta: dict[str, object] = field(default_factory=dict)
+    theta_true: FloatArray | None = None
+    controller: str = ""
+    command: str = ""
+
+    @property
+    def omega_label(self) -> str:
+        """What :attr:`omega` holds, for an axis label."""
+        return "rotor speed command" if self.kind == "recording" else "rotor speed"
+
+    def with_command(self, command: Command) -> Run:
+        """The run with its reference taken from ``command``."""
+        import dataclasses
+
+        return dataclasses.replace(self, r=command.r_many(self.t), command=command.describe())
+
+    @classmethod
+    def from_result(cls, res: Result, *, label: str = "") -> Run:
+        """The :class:`Run` of a simulation result (with its reference)."""
+        return cls(
+            t=np.asarray(res.t, dtype=float),
+            phi=np.asarray(res.x[:, :2], dtype=float),
+            dphi=np.asarray(res.x[:, 2:4], dtype=float),
+            omega=np.asarray(res.omega, dtype=float),
+            theta_hat=np.asarray(res.theta_hat, dtype=float),
+            r=np.asarray(res.r, dtype=float),
+            kind="simulation",
+            label=label or res.controller,
+            theta_true=np.asarray(res.theta_true, dtype=float),
+            controller=res.controller,
+            command=res.command,
+        )
+
+
+def _check_input(path: Path) -> None:
+    if path.is_dir():
+        raise ConfigError(f"{str(path)!r} is a folder; give a run CSV or a recording")
+    if not path.is_file():
+        raise ConfigError(f"run file {str(path)!r} does not exist")
+
+
+def _read_text(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file (expected a run CSV or a recording)") from None
+
+
+def read_run(path: str | Path) -> Run:
+    """Read a simulate CSV or a ``drrs run`` recording.
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing, a folder, not text, lacks the columns
+        ``t, phi_v, phi_h``, holds a malformed or non-finite value, has no
+        rows, or its times do not increase.
+
+    """
+    path = Path(path)
+    _check_input(path)
+    text = _read_text(path)
+    if text.startswith(_MAGIC):
+        return _read_recording(path)
+    return _read_csv(path, text)
+
+
+def _read_recording(path: Path) -> Run:
+    from drrs.rig.recorder import read_recording
+
+    rec = read_recording(path)
+    if rec.data.shape[0] == 0:
+        raise ConfigError(f"{path}: the recording holds no samples")
+    t = rec.column("t")
+    _check_times(path, t)
+    r = None
+    command = ""
+    spec = rec.meta.get("command_spec")
+    if isinstance(spec, str):
+        from drrs.commands import parse_command
+
+        try:
+            cmd = parse_command(spec)
+        except (DrrsError, OSError):
+            cmd = None  # e.g. csv:PATH whose file is gone: draw no reference
+        if cmd is not None:
+            r = cmd.r_many(t)
+            command = cmd.describe()
+    return Run(
+        t=t,
+        phi=np.column_stack([rec.column("phi_v"), rec.column("phi_h")]),
+        dphi=np.column_stack([rec.column("dphi_v_hat"), rec.column("dphi_h_hat")]),
+        omega=np.column_stack([rec.column("w_cmd_a"), rec.column("w_cmd_b")]),
+        r=r,
+        kind="recording",
+        label=path.name,
+        meta=dict(rec.meta),
+        controller=str(rec.meta.get("controller", "")),
+        command=command,
+    )
+
+
+def _read_csv(path: Path, text: str) -> Run:
+    lines = text.splitlines()
+    if not lines:
+        raise ConfigError(f"{path}: empty file; expected a run CSV (drrs simulate) or a recording")
+    names = [c.strip() for c in lines[0].split(",")]
+    missing = [c for c in REQUIRED_COLUMNS if c not in names]
+    if missing:
+        raise ConfigError(
+            f"{path}:1: not a drrs run CSV: missing column(s) {', '.join(missing)} "
+            f"(expected a header like t,phi_v,phi_h,dphi_v,dphi_h,omega_a,omega_b,"
+            "theta_hat_1..6)"
+        )
+    if len(set(names)) != len(names):
+        raise ConfigError(f"{path}:1: repeated column name in the header")
+    rows: list[list[float]] = []
+    for lineno, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        parts = line.split(",")
+        if len(parts) != len(names):
+            raise ConfigError(f"{path}:{lineno}: {len(parts)} values for {len(names)} columns")
+        try:
+            vals = [float(v) for v in parts]
+        except ValueError:
+            raise ConfigError(f"{path}:{lineno}: malformed number in {line[:60]!r}") from None
+        if not all(math.isfinite(v) for v in vals):
+            raise ConfigError(f"{path}:{lineno}: value is not finite in {line[:60]!r}")
+        rows.append(vals)
+    if not rows:
+        raise ConfigError(f"{path}: the CSV has a header but no rows")
+    data = np.array(rows, dtype=float)
+    col = {n: data[:, i] for i, n in enumerate(names)}
+    _check_times(path, col["t"])
+
+    def pair(a: str, b: str) -> FloatArray | None:
+        return np.column_stack([col[a], col[b]]) if a in col and b in col else None
+
+    th_names = [f"theta_hat_{i}" for i in range(1, 7)]
+    theta_hat = (
+        np.column_stack([col[n] for n in th_names]) if all(n in col for n in th_names) else None
+    )
+    return Run(
+        t=col["t"],
+        phi=np.column_stack([col["phi_v"], col["phi_h"]]),
+        dphi=pair("dphi_v", "dphi_h"),
+        omega=pair("omega_a", "omega_b"),
+        theta_hat=theta_hat,
+        r=pair("r_v", "r_h"),
+        kind="simulation",
+        label=path.name,
+    )
+
+
+def _check_times(path: Path, t: FloatArray) -> None:
+    if t.size > 1 and np.any(np.diff(t) <= 0):
+        i = int(np.argmax(np.diff(t) <= 0))
+        raise ConfigError(f"{path}: times must increase (row {i + 2} does not)")
