@@ -148,6 +148,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="drrs", description="Adaptive control of dual-rotor rotational systems.")
     sub = parser.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
     _add_rig_parsers(sub)
+    # Figures, animations and scenario files: each module adds its subcommand,
+    # whose handler is its main(args).
+    from drrs import animate, plots, scenario
+
+    for module in (plots, animate, scenario):
+        module.add_parser(sub)
 
     p = sub.add_parser("paper", help="reproduce every experiment of the paper's section 4")
     p.add_argument("--out", required=True, help="output folder for figures and metrics.json")

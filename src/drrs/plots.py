@@ -23,10 +23,6 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import NDArray
 
@@ -34,6 +30,17 @@ from drrs.runio import Run
 from drrs.simulation import Result
 
 FloatArray = NDArray[np.float64]
+
+
+def _plt() -> Any:
+    """``matplotlib.pyplot`` on the Agg backend, imported on first use."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
 
 #: Labels of the six entries of the estimate, one notation throughout.
 THETA_LABELS = tuple(rf"$\hat\Theta_{i}$" for i in range(1, 7))
@@ -122,7 +129,7 @@ def _color(idx: int, multi: bool) -> str:
     return f"C{idx % 10}" if multi else "C0"
 
 
-def _draw_angles(axes: Sequence[Any], runs: Sequence[tuple[str, Run]], multi: bool) -> None:
+def _draw_angles(axes: Any, runs: Sequence[tuple[str, Run]], multi: bool) -> None:
     for idx, (label, run) in enumerate(runs):
         c = _color(idx, multi)
         for k in range(2):
@@ -139,7 +146,7 @@ def _draw_angles(axes: Sequence[Any], runs: Sequence[tuple[str, Run]], multi: bo
 
 
 def _draw_errors(
-    axes: Sequence[Any], runs: Sequence[tuple[str, Run]], multi: bool, scale: str
+    axes: Any, runs: Sequence[tuple[str, Run]], multi: bool, scale: str
 ) -> None:
     traces: list[FloatArray] = []
     for idx, (label, run) in enumerate(runs):
@@ -159,7 +166,7 @@ def _draw_errors(
 
 
 def _draw_rotors(
-    axes: Sequence[Any], runs: Sequence[tuple[str, Run]], multi: bool, scale: str
+    axes: Any, runs: Sequence[tuple[str, Run]], multi: bool, scale: str
 ) -> str:
     traces = [run.omega[:, k] for _, run in runs if run.omega is not None for k in range(2)]
     if scale == "auto":
@@ -230,7 +237,9 @@ def plot_response(
     multi = len(rs) > 1
     with_errors = errors and any(r.r is not None for _, r in rs)
     nrows = 3 if with_errors else 2
-    fig = fig if fig is not None else plt.figure(figsize=(10, 3.0 * nrows + (0.4 if note else 0)))
+    fig = (
+        fig if fig is not None else _plt().figure(figsize=(10, 3.0 * nrows + (0.4 if note else 0)))
+    )
     axes = np.asarray(fig.subplots(nrows, 2, sharex=True))
     _draw_angles(axes[0], rs, multi)
     specs = [(r"$\phi_v$ [rad]", "pitch"), (r"$\phi_h$ [rad]", "yaw")]
@@ -281,7 +290,7 @@ def plot_estimates(
     ``plant`` names the plant model in the title.
     """
     run = _as_run(res)
-    fig = fig if fig is not None else plt.figure(figsize=(10, 7))
+    fig = fig if fig is not None else _plt().figure(figsize=(10, 7))
     axes = np.asarray(fig.subplots(3, 2, sharex=True)).ravel()
     _draw_estimates(list(axes), run)
     for ax in axes[-2:]:
@@ -325,7 +334,7 @@ def plot_run(
     if run.theta_hat is not None:
         groups.append("estimates")
     nrows = len(groups)
-    fig = fig if fig is not None else plt.figure(figsize=(11, 2.6 * nrows + 0.6))
+    fig = fig if fig is not None else _plt().figure(figsize=(11, 2.6 * nrows + 0.6))
     axes = np.asarray(fig.subplots(nrows, 2, sharex=True)).reshape(nrows, 2)
     rs = [(run.label, run)]
     specs: list[tuple[str, str]] = []
@@ -421,7 +430,7 @@ def plot_comparison(
 
     """
     rs = [(label, _as_run(res, label)) for label, res in results.items()]
-    fig = fig if fig is not None else plt.figure(figsize=(11, 11))
+    fig = fig if fig is not None else _plt().figure(figsize=(11, 11))
     axes = np.asarray(fig.subplots(4, 2))
     for row in axes[:3]:
         row[1].sharex(row[0])
@@ -535,7 +544,7 @@ def plot_montecarlo(
     bb = np.array([runs[2 * i]["plant"]["beta_b"] for i in range(n)])
     ok = np.array(report["plant_success"], dtype=bool)
     reasons = [plant_failure_reason(runs[2 * i : 2 * i + 2]) for i in range(n)]
-    fig = fig if fig is not None else plt.figure(figsize=(7.8, 5.6))
+    fig = fig if fig is not None else _plt().figure(figsize=(7.8, 5.6))
     ax = fig.subplots()
     g = np.linspace(-math.pi, math.pi, 361)
     ga, gb = np.meshgrid(g, g)
@@ -602,4 +611,77 @@ def save(fig: Any, path: str | Path, *, dpi: int = 110, format: str | None = Non
     try:
         atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt))
     finally:
-        plt.close(fig)
+        _plt().close(fig)
+
+
+# --- drrs plot ------------------------------------------------------------------
+
+
+def check_output(path: str | Path, suffixes: Sequence[str], what: str) -> Path:
+    """Refuse an output path that is a folder or has an unknown suffix.
+
+    Raises
+    ------
+    ConfigError
+        If ``path`` is a folder, or its suffix is not one of ``suffixes``.
+
+    """
+    from drrs.errors import ConfigError
+
+    out = Path(path)
+    if out.is_dir():
+        raise ConfigError(f"--out {str(out)!r} is a folder; give a {what} file path")
+    if out.suffix.lower() not in suffixes:
+        raise ConfigError(
+            f"--out {str(out)!r}: give a file ending in {', '.join(suffixes)} for the {what}"
+        )
+    return out
+
+
+def add_parser(subparsers: Any) -> Any:
+    """Add the ``drrs plot`` subcommand to ``subparsers`` (an argparse subparsers action)."""
+    p = subparsers.add_parser(
+        "plot",
+        help="draw a run (a drrs simulate CSV or a drrs run recording) as PNG, SVG or PDF",
+        description="Draw the standard panels of a run: angles against the command, tracking "
+        "error (when the command is known), rates, rotor speeds and the estimates.",
+    )
+    p.add_argument("run", metavar="RUN", help="a drrs simulate CSV or a drrs run recording")
+    p.add_argument(
+        "--command",
+        default=None,
+        help="the run's command, to draw the reference and the error: step:RV,RH | harmonic | "
+        "harmonic:A,W | csv:PATH (a recording's own command is used by default)",
+    )
+    p.add_argument(
+        "--rotor-scale",
+        choices=("auto", "linear", "symlog", "log"),
+        default="auto",
+        help="axis of the rotor speeds (auto: symlog when they span more than a decade)",
+    )
+    p.add_argument("--plant", default=None, help="plant model to name in the title")
+    p.add_argument("--title", default="", help="figure title (default: file and command)")
+    p.add_argument("--dpi", type=int, default=110, help="resolution of a PNG [dots per inch]")
+    p.add_argument("--out", required=True, help="figure file: .png, .svg or .pdf")
+    p.set_defaults(func=main)
+    return p
+
+
+def main(args: Any) -> int:
+    """Handler of ``drrs plot``: read the run, draw it, write the figure atomically."""
+    import sys
+
+    from drrs.commands import parse_command
+    from drrs.errors import ConfigError
+    from drrs.runio import read_run
+
+    out = check_output(args.out, tuple(FORMATS), "figure")
+    if not (0 < args.dpi <= 1200):
+        raise ConfigError(f"--dpi {args.dpi} must lie in 1..1200")
+    run = read_run(args.run)
+    if args.command:
+        run = run.with_command(parse_command(args.command))
+    fig = plot_run(run, title=args.title, plant=args.plant, rotor_scale=args.rotor_scale)
+    save(fig, out, dpi=args.dpi)
+    print(f"drrs plot: {len(run.t)} rows of {args.run} drawn to {out}", file=sys.stderr)
+    return 0
