@@ -1,0 +1,167 @@
+"""Scenario files: every example runs; errors name the key and its line."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drrs.cli import main
+from drrs.control.designs import PaperController
+from drrs.control.robust import RobustController
+from drrs.errors import CommandError, ConfigError
+from drrs.scenario import StepSequence, line_of, load_scenario, parse_set
+
+EXAMPLES = sorted((Path(__file__).parent.parent / "examples").glob("*.toml"))
+#: Shorter runs for the test (the files themselves are run as written otherwise).
+SHORT = {
+    "paper_step.toml": ["duration=2"],
+    "aero2_robust.toml": ["duration=1"],
+    "step_sequence.toml": ["duration=3", "command.steps=[[0, 0.3, 0.5], [1.5, -0.2, 1.0]]"],
+    "montecarlo_small.toml": ["n=2", "jobs=1"],
+}
+
+
+def test_every_example_is_tested():
+    assert {p.name for p in EXAMPLES} == set(SHORT)
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
+def test_example_runs(path, tmp_path, capsys):
+    sets = [a for s in SHORT[path.name] for a in ("--set", s)]
+    assert main(["run-scenario", str(path), *sets, "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    written = sorted(p.name for p in tmp_path.iterdir())
+    stem = path.stem
+    if "montecarlo" in stem:
+        assert written == [f"{stem}.json", f"{stem}.png"]
+        assert "success" in err
+    else:
+        assert written == [f"{stem}.csv", f"{stem}.png"]
+        data = np.loadtxt(tmp_path / f"{stem}.csv", delimiter=",", skiprows=1)
+        assert data.shape[1] == 13
+        assert ": ok (" in err
+
+
+def _write(tmp_path, text):
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("duration = 2\n[plant]\nmass = 3\n", ":3: plant.mass: unknown key in [plant]"),
+        ('duration = "long"\n', ":1: duration: expected a number"),
+        ("duration = -1\n", ":1: duration: -1 must be positive"),
+        ("phi_v_limit_deg = 95\n", ":1: phi_v_limit_deg: 95 must lie in (0, 90)"),
+        ("color = 1\n", ":1: color: unknown key in the top level"),
+        ('[controller]\nname = "magic"\n', ":2: controller.name: 'magic' is not one of"),
+        ('[controller]\nname = "oracle"\ngamma = 3\n', ":3: controller.gamma: unknown key"),
+        (
+            '[controller]\nname = "paper"\n[controller.estimator]\ngamma = -3\n',
+            ":4: controller.estimator.gamma: -3 must be positive",
+        ),
+        ('[command]\nkind = "ramp"\n', ":2: command.kind: 'ramp' is not one of"),
+        ("[command]\nvalue = [1, 2, 3]\n", ":2: command.value: expected a list of 2 numbers"),
+        (
+            '[command]\nkind = "steps"\nsteps = [[1, 0, 0], [0.5, 0, 0]]\n',
+            "command: step times must be non-negative and increasing",
+        ),
+        ('[plant]\nbeta_b = "pi/4"\n', ":2: plant.beta_b: singular rotor geometry"),
+        ('[plant]\nJ1 = "x"\n', ":2: plant.J1: 'x' is not a number"),
+        ("[effects]\nrotor_lag = 0.1\n", "effects: applies to the sampled loop only"),
+        ("rate = 500\n[effects]\nrotor_lagg = 0.1\n", ":3: effects.rotor_lagg: unknown key"),
+        ('[output]\ncsv = "run.txt"\n', ":2: output.csv: 'run.txt' must end in .csv"),
+        ('kind = "montecarlo"\nn = 0\n', ":2: n: 0 must be at least 1"),
+        ('kind = "montecarlo"\nduration = 5\n', ":2: duration: 5 s must exceed 10 s"),
+        (
+            'kind = "montecarlo"\n[controller]\nname = "robust"\nq_weight = 1\n',
+            ":4: controller.q_weight: unknown key",
+        ),
+        ("duration = \n", "not valid TOML"),
+    ],
+)
+def test_errors_name_key_and_line(tmp_path, capsys, text, needle):
+    path = _write(tmp_path, text)
+    assert main(["run-scenario", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert needle in err
+    assert err.count("\n") == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_set_overrides_and_their_errors(tmp_path, capsys):
+    path = _write(tmp_path, '[command]\nkind = "step"\nvalue = [0.1, 0.2]\n')
+    sc = load_scenario(path, ["duration=3", "command.value=[0.3, 0.4]", "plant.beta_a=pi/3"])
+    assert sc.settings["duration"] == 3.0
+    assert sc.settings["command"].value == (0.3, 0.4)
+    assert sc.settings["params"].beta_a == pytest.approx(np.pi / 3)
+    assert main(["run-scenario", str(path), "--set", "duration=abc"]) == 2
+    assert "--set duration: expected a number" in capsys.readouterr().err
+    assert main(["run-scenario", str(path), "--set", "duration"]) == 2
+    assert "expected KEY=VALUE" in capsys.readouterr().err
+    assert parse_set("controller.name=robust") == (["controller", "name"], "robust")
+    assert parse_set("n=20") == (["n"], 20)
+
+
+def test_missing_file(tmp_path, capsys):
+    assert main(["run-scenario", str(tmp_path / "none.toml")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_controller_settings_build_instances(tmp_path):
+    path = _write(
+        tmp_path,
+        '[controller]\nname = "paper"\nq_weight = 5.0\n'
+        "theta0 = [1, -1, 0.2, 0, 0, 0.2]\n[controller.estimator]\ngamma = 500.0\n",
+    )
+    ctrl = load_scenario(path).settings["controller"]
+    assert isinstance(ctrl, PaperController)
+    assert ctrl.estimator.gamma == 500.0
+    np.testing.assert_allclose(ctrl.theta0, [1, -1, 0.2, 0, 0, 0.2])
+    path = _write(tmp_path, '[controller]\nname = "robust"\nfrequency = 20.0\n')
+    ctrl = load_scenario(path).settings["controller"]
+    assert isinstance(ctrl, RobustController)
+    assert ctrl.frequency == 20.0
+    path = _write(tmp_path, '[controller]\nname = "robust"\n')
+    assert load_scenario(path).settings["controller"] == "robust"
+
+
+def test_step_sequence():
+    cmd = StepSequence([[0.0, 0.1, 0.2], [1.0, 0.5, -0.5], [2.0, -0.3, 0.0]])
+    assert cmd.constant
+    np.testing.assert_allclose(cmd.r(0.5), [0.1, 0.2])
+    np.testing.assert_allclose(cmd.r(1.0), [0.5, -0.5])
+    np.testing.assert_allclose(cmd.r_many([0.0, 1.5, 9.0]), [[0.1, 0.2], [0.5, -0.5], [-0.3, 0]])
+    assert cmd.pitch_peak(1.5) == (1.0, 0.5)
+    assert cmd.pitch_peak(0.5) == (0.0, 0.1)
+    np.testing.assert_allclose(cmd.dr(0.3), 0.0)
+    with pytest.raises(CommandError):
+        StepSequence([])
+    with pytest.raises(CommandError):
+        StepSequence([[0, 1]])
+
+
+def test_step_sequence_past_the_pitch_limit_is_refused(tmp_path, capsys):
+    path = _write(tmp_path, '[command]\nkind = "steps"\nsteps = [[0, 0.1, 0], [1, 1.5, 0]]\n')
+    assert main(["run-scenario", str(path), "--set", "duration=2"]) == 2
+    assert "phi_v limit" in capsys.readouterr().err
+
+
+def test_line_of():
+    text = "a = 1\n[plant]\nbeta_a = 2\n[controller.estimator]\ngamma = 3\n[x]\ny.z = 1\n"
+    assert line_of(text, ["a"]) == 1
+    assert line_of(text, ["plant"]) == 2
+    assert line_of(text, ["plant", "beta_a"]) == 3
+    assert line_of(text, ["controller", "estimator", "gamma"]) == 5
+    assert line_of(text, ["nothing"]) is None
+
+
+def test_run_refuses_a_file_as_output_folder(tmp_path, capsys):
+    path = _write(tmp_path, "duration = 1\n")
+    (tmp_path / "f").write_text("")
+    assert main(["run-scenario", str(path), "--out", str(tmp_path / "f")]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    with pytest.raises(ConfigError):
+        load_scenario(tmp_path)
