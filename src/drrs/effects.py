@@ -29,19 +29,28 @@ mechanical time constant of the motor and propeller, a first-order system in
 speed (Aero 2 identification, DESIGN.md sec. 5). With ``tau = 0`` the rotors
 follow ``sat(w_cmd)`` at once and ``w`` in the state is unused.
 
-The effect torques enter Euler's equations of :mod:`drrs.model` as extra
-moments. Pitch torques act about the pitch axis ``j_C``::
+The effect torques are generalized torques on the two joints, added to the
+plant's equations of :mod:`drrs.model`. Pitch torques act about the pitch
+axis ``j_C``::
 
     tau_v = -M_b g D_m sin(phi_v) - b_v dphi_v - c_v sgn(dphi_v) + d_v
     ddphi_v += tau_v / J2
 
 ``phi_v = 0`` is the arm level with its centre of mass straight below the
 pivot, so gravity is restoring for either sign of ``phi_v``. Yaw torques act
-about the vertical yaw axis, whose component on ``k_C`` is ``cos(phi_v)``; the
-model's yaw equation divides the ``k_C`` moment by ``J3 cos(phi_v)``, so::
+about the vertical yaw shaft::
 
     tau_h = -b_h dphi_h - c_h sgn(dphi_h) + d_h
-    ddphi_h += tau_h / J3
+
+On the physical gimbal they enter the yaw momentum balance, through the yaw
+inertia about the shaft::
+
+    d/dt[(J1 s^2 + J3 c^2) dphi_h] = c M_h + tau_h,
+    i.e. ddphi_h += tau_h / (J1 s^2 + J3 c^2)
+
+On the paper's model (``plant="paper"``, kept for reproduction) a yaw torque
+counts as a ``k_C`` moment ``tau_h cos(phi_v)``, which its yaw row divides
+by ``J3 cos(phi_v)``: ``ddphi_h += tau_h / J3``.
 
 ``sgn`` is smoothed as ``tanh(v / coulomb_velocity)`` so that the right-hand
 side is Lipschitz and a fixed-step integrator stays accurate; below
@@ -61,7 +70,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.errors import ParameterError
-from drrs.model import accelerations, p, theta_true
+from drrs.model import DEFAULT_PLANT, accelerations, p, theta_true
 from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
@@ -237,6 +246,7 @@ def dynamics_with_effects(
     effects: RigEffects,
     *,
     theta: FloatArray | None = None,
+    plant: str = DEFAULT_PLANT,
 ) -> FloatArray:
     """State derivative of the extended plant ``ds/dt = f(s, w_cmd)``.
 
@@ -251,7 +261,9 @@ def dynamics_with_effects(
     effects : RigEffects
         The effects to include; ``RigEffects()`` gives :func:`drrs.model.dynamics`.
     theta : array (6,), optional
-        ``theta_true(params)``, precomputed by a caller that evaluates this often.
+        ``theta_true(params, plant)``, precomputed by a caller that evaluates this often.
+    plant : {"gimbal", "paper"}
+        The plant model (:mod:`drrs.model`); default the physical gimbal.
 
     Returns
     -------
@@ -264,15 +276,19 @@ def dynamics_with_effects(
     equations are in the module notes.
 
     """
-    th = theta_true(params) if theta is None else theta
+    th = theta_true(params, plant) if theta is None else theta
     x = s[:4]
     w = applied_rotor_speed(s, w_cmd, effects)
-    dd = accelerations(x, p(w), th)
+    dd = accelerations(x, p(w), th, plant)
     tau = effect_torques(x, effects)
     out = np.empty(6)
     out[0], out[1] = x[2], x[3]
     out[2] = dd[0] + tau[0] / params.J2
-    out[3] = dd[1] + tau[1] / params.J3
+    if plant == "gimbal":
+        sv, c = math.sin(x[0]), math.cos(x[0])
+        out[3] = dd[1] + tau[1] / (params.J1 * sv * sv + params.J3 * c * c)
+    else:
+        out[3] = dd[1] + tau[1] / params.J3
     if effects.rotor_lag > 0:
         out[4:6] = (saturate(w_cmd, effects) - s[4:6]) / effects.rotor_lag
     else:

@@ -65,7 +65,7 @@ from drrs.metrics import (
     rms_error,
     settling_time,
 )
-from drrs.model import theta_true
+from drrs.model import DEFAULT_PLANT, check_plant, theta_true
 from drrs.params import PlantParams
 from drrs.simulation import simulate
 from drrs.store import ResultStore, canonical
@@ -102,7 +102,7 @@ DISTRIBUTION = {
 }
 
 #: Version of the run records; bump it when :func:`run_one` changes what it records.
-RECORD_SCHEMA = 1
+RECORD_SCHEMA = 2
 
 #: Most plants bundled into one payload (see :func:`plants_per_chunk`).
 MAX_PLANTS_PER_CHUNK = 8
@@ -184,9 +184,14 @@ def criteria(duration: float = DURATION) -> dict[str, str]:
 
 
 def run_one(
-    draw: Draw, controller: str, kind: str, dt: float, duration: float = DURATION
+    draw: Draw,
+    controller: str,
+    kind: str,
+    dt: float,
+    duration: float = DURATION,
+    plant: str = DEFAULT_PLANT,
 ) -> dict[str, Any]:
-    """Run one plant under one command and judge it.
+    """Run one plant (on the plant model ``plant``) under one command and judge it.
 
     Returns a JSON-ready record: plain ``bool``, ``int``, ``str``, lists, and
     floats that are finite or ``None`` (so it can be stored with
@@ -202,8 +207,9 @@ def run_one(
         output_dt=max(1, round(0.05 / dt)) * dt,
         atol=STEP_ATOL,
         rtol=STEP_RTOL,
+        plant=plant,
     )
-    th = theta_true(draw.params)
+    th = theta_true(draw.params, plant)
     finite = bool(np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.omega)))
     ran = bool(res.ok and finite and res.t[-1] >= duration - 1e-9)
     fe = final_error(res)
@@ -220,6 +226,7 @@ def run_one(
         "index": int(draw.index),
         "controller": str(controller),
         "command": str(kind),
+        "plant_model": str(plant),
         "step": [float(v) for v in draw.step] if kind == "step" else None,
         "plant": {k: float(v) for k, v in asdict(draw.params).items()},
         "status": str(res.status),
@@ -236,8 +243,8 @@ def run_one(
     }
 
 
-#: One run: ``(draw, controller, kind, dt, duration)``, the arguments of :func:`run_one`.
-Task = tuple[Draw, str, str, float, float]
+#: One run: ``(draw, controller, kind, dt, duration, plant)``, the arguments of :func:`run_one`.
+Task = tuple[Draw, str, str, float, float, str]
 
 
 def _run_chunk(tasks: Sequence[Task]) -> dict[str, Any]:
@@ -271,17 +278,25 @@ def distribution_version() -> str:
 
 
 def study_config(
-    *, controller: str, n: int, seed: int, dt: float, duration: float = DURATION
+    *,
+    controller: str,
+    n: int,
+    seed: int,
+    dt: float,
+    duration: float = DURATION,
+    plant: str = DEFAULT_PLANT,
 ) -> dict[str, Any]:
     """The configuration a study's result store is keyed on.
 
-    Everything the records depend on: controller, number of plants, seed, step
-    and duration, the chunk size, and :func:`distribution_version`.
+    Everything the records depend on: controller, plant model, number of
+    plants, seed, step and duration, the chunk size, and
+    :func:`distribution_version`.
     """
     return {
         "study": "drrs.montecarlo",
         "distribution": distribution_version(),
         "controller": controller,
+        "plant": plant,
         "n": int(n),
         "seed": int(seed),
         "dt": float(dt),
@@ -300,7 +315,7 @@ def wilson_interval(k: int, n: int) -> tuple[float, float]:
     return float(ci.low), float(ci.high)
 
 
-def warm_up(controller: str, draw: Draw, dt: float) -> None:
+def warm_up(controller: str, draw: Draw, dt: float, plant: str = DEFAULT_PLANT) -> None:
     """Compile (or load from the on-disk cache) the kernels once, before workers start."""
     for command in (Step(draw.step), Harmonic()):
         simulate(
@@ -310,6 +325,7 @@ def warm_up(controller: str, draw: Draw, dt: float) -> None:
             duration=2 * dt,
             dt=dt,
             output_dt=dt,
+            plant=plant,
         )
 
 
@@ -324,6 +340,7 @@ def run_study(
     store: str | Path | ResultStore | None = None,
     progress: bool = False,
     duration: float = DURATION,
+    plant: str = DEFAULT_PLANT,
 ) -> dict[str, Any]:
     """Run the study and return the JSON-ready report.
 
@@ -352,8 +369,12 @@ def run_study(
         Progress bar of the runs (rate and ETA) on standard error.
     duration : float
         Length of each run [s], more than the start of the RMS window (10 s).
+    plant : {"gimbal", "paper"}
+        The plant model every run uses (:mod:`drrs.model`); default the
+        physical gimbal.
 
     """
+    check_plant(plant)
     if controller not in controller_names():
         raise ConfigError(
             f"unknown controller {controller!r}; choose one of {', '.join(controller_names())}"
@@ -366,11 +387,13 @@ def run_study(
         raise ConfigError(f"dt={dt} must be positive and below the duration")
     draws = sample_draws(n, seed)
     tasks: list[Task] = [
-        (d, controller, kind, dt, duration) for d in draws for kind in ("step", "harmonic")
+        (d, controller, kind, dt, duration, plant) for d in draws for kind in ("step", "harmonic")
     ]
     per = 2 * plants_per_chunk(n)
     payloads = [tasks[i : i + per] for i in range(0, len(tasks), per)]
-    config = study_config(controller=controller, n=n, seed=seed, dt=dt, duration=duration)
+    config = study_config(
+        controller=controller, n=n, seed=seed, dt=dt, duration=duration, plant=plant
+    )
     if isinstance(store, ResultStore):
         differ = sorted(
             k for k in set(store.config) | set(config) if store.config.get(k) != config.get(k)
@@ -386,7 +409,7 @@ def run_study(
         st = opened = None if store is None else ResultStore(store, config)
     try:
         if jobs > 1 or scheduler is not None:
-            warm_up(controller, draws[0], dt)
+            warm_up(controller, draws[0], dt, plant)
         chunks = run_batch(
             _run_chunk,
             payloads,
@@ -403,7 +426,9 @@ def run_study(
     records: list[dict[str, Any]] = [r for c in chunks for r in c["runs"]]
     if len(records) != len(tasks):
         raise ConfigError(f"the store holds {len(records)} runs for a study of {len(tasks)}")
-    return build_report(records, controller=controller, n=n, seed=seed, dt=dt, duration=duration)
+    return build_report(
+        records, controller=controller, n=n, seed=seed, dt=dt, duration=duration, plant=plant
+    )
 
 
 def build_report(
@@ -414,6 +439,7 @@ def build_report(
     seed: int,
     dt: float,
     duration: float = DURATION,
+    plant: str = DEFAULT_PLANT,
 ) -> dict[str, Any]:
     """The study's report from its run records in task order (step, harmonic per plant)."""
     by_plant = [records[2 * i]["success"] and records[2 * i + 1]["success"] for i in range(n)]
@@ -428,6 +454,7 @@ def build_report(
         }
     return {
         "controller": controller,
+        "plant": plant,
         "n": n,
         "seed": seed,
         "dt": dt,
@@ -498,14 +525,18 @@ def table1_cases() -> dict[str, tuple[PlantParams, Command]]:
     return {e.name: (e.params, e.command) for e in paper_experiments()}
 
 
-def compare_table1(controllers: Sequence[str], *, dt: float = 1e-3) -> dict[str, Any]:
-    """Metrics of each controller on each :func:`table1_cases` run (JSON-ready)."""
+def compare_table1(
+    controllers: Sequence[str], *, dt: float = 1e-3, plant: str = DEFAULT_PLANT
+) -> dict[str, Any]:
+    """Metrics of each controller on each :func:`table1_cases` run on ``plant`` (JSON-ready)."""
     out: dict[str, Any] = {}
     for name, (params, command) in table1_cases().items():
         row: dict[str, Any] = {}
         for ctrl in controllers:
-            res = simulate(params, controller=ctrl, command=command, duration=DURATION, dt=dt)
-            th = theta_true(params)
+            res = simulate(
+                params, controller=ctrl, command=command, duration=DURATION, dt=dt, plant=plant
+            )
+            th = theta_true(params, plant)
             row[ctrl] = {
                 "status": res.status,
                 "final_error": _finite_list(final_error(res)),

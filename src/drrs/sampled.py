@@ -49,7 +49,7 @@ from drrs.control.designs import make_controller
 from drrs.effects import RigEffects, applied_rotor_speed, dynamics_with_effects, measure
 from drrs.errors import ConfigError
 from drrs.integrators import ETDRK4Coefficients, etdrk4_step
-from drrs.model import p, rotor_speed, theta_true
+from drrs.model import DEFAULT_PLANT, check_plant, p, rotor_speed, theta_true
 from drrs.params import PlantParams
 from drrs.simulation import (
     DEFAULT_PHI_V_LIMIT,
@@ -564,7 +564,7 @@ class _CompiledStep:
         ctrl = sc.controller
         est = sc.estimator
         assert isinstance(est, FilteredDifferentiator)
-        self.kind, self.g, self.theta_c, outer = pack_controller(ctrl)
+        self.kind, self.law, self.g, self.theta_c, outer = pack_controller(ctrl)
         self._fn = sampled_step
         self.h = sc.h
         ad, b0, b1 = _foh_filter(float(est.bandwidth), float(est.damping), float(sc.h))
@@ -599,6 +599,7 @@ class _CompiledStep:
         e, e2, q, f1, f2, f3 = self.co
         finite, saturated, head = self._fn(
             self.kind,
+            self.law,
             float(t),
             np.asarray(y, dtype=float),
             fs.k == 0,
@@ -662,7 +663,9 @@ class PlantIntegrator:
     params, effects
         The plant.
     theta : array (6,), optional
-        ``theta_true(params)`` (default), or another ``Theta`` to integrate with.
+        ``theta_true(params, plant)`` (default), or another ``Theta`` to integrate with.
+    plant : {"gimbal", "paper"}
+        The plant model (:mod:`drrs.model`); default the physical gimbal.
     max_step : float
         Largest substep [s].
 
@@ -681,10 +684,13 @@ class PlantIntegrator:
         effects: RigEffects,
         *,
         theta: FloatArray | None = None,
+        plant: str = DEFAULT_PLANT,
         max_step: float = 1e-3,
     ) -> None:
         from drrs.fast import plant_kernels as pk
+        from drrs.fast.engine import plant_code
 
+        self.plant = check_plant(plant)
         self.max_step = _check_positive("max_step", max_step, "seconds")
         e = effects
         c = np.empty(pk.N_EFFECTS)
@@ -700,8 +706,9 @@ class PlantIntegrator:
         c[pk.E_LIMIT] = e.rotor_limit
         c[pk.E_INV_J2] = 1.0 / params.J2
         c[pk.E_INV_J3] = 1.0 / params.J3
+        c[pk.E_PLANT] = plant_code(plant)
         self._consts = c
-        th = theta_true(params) if theta is None else theta
+        th = theta_true(params, plant) if theta is None else theta
         self._theta = np.array(th, dtype=float)
         if self._theta.shape != (6,) or not np.all(np.isfinite(self._theta)):
             raise ConfigError("theta must be six finite numbers (the plant's Theta)")
@@ -733,6 +740,7 @@ def advance_plant(
     effects: RigEffects,
     *,
     theta: FloatArray | None = None,
+    plant: str = DEFAULT_PLANT,
     max_step: float = 1e-3,
 ) -> FloatArray:
     """Integrate the extended plant over ``duration`` with ``w_cmd`` held (ZOH).
@@ -751,12 +759,14 @@ def advance_plant(
     params, effects
         The plant.
     theta : array (6,), optional
-        ``theta_true(params)``, precomputed.
+        ``theta_true(params, plant)``, precomputed.
+    plant : {"gimbal", "paper"}
+        The plant model; default the physical gimbal.
     max_step : float
         Largest substep [s].
 
     """
-    integrator = PlantIntegrator(params, effects, theta=theta, max_step=max_step)
+    integrator = PlantIntegrator(params, effects, theta=theta, plant=plant, max_step=max_step)
     return integrator.advance(s, w_cmd, duration)
 
 
@@ -767,19 +777,20 @@ def advance_plant_reference(
     params: PlantParams,
     effects: RigEffects,
     *,
+    plant: str = DEFAULT_PLANT,
     max_step: float = 1e-3,
 ) -> FloatArray:
     """Readable reference of :func:`advance_plant`: RK4 on ``dynamics_with_effects``."""
     if duration <= 0:
         return np.array(s, dtype=float)
-    th = theta_true(params)
+    th = theta_true(params, plant)
     n = max(1, math.ceil(duration / max_step - 1e-9))
     dt = duration / n
     y = np.array(s, dtype=float)
     w = np.asarray(w_cmd, dtype=float)
 
     def f(yy: FloatArray) -> FloatArray:
-        return dynamics_with_effects(yy, w, params, effects, theta=th)
+        return dynamics_with_effects(yy, w, params, effects, theta=th, plant=plant)
 
     for _ in range(n):
         k1 = f(y)
@@ -813,6 +824,7 @@ def simulate_sampled(
     max_substep: float = 1e-3,
     phi_v_limit: float = DEFAULT_PHI_V_LIMIT,
     engine: str = "auto",
+    plant: str = DEFAULT_PLANT,
 ) -> Result:
     """Simulate the sampled-data loop: continuous plant, controller at ``rate``.
 
@@ -854,6 +866,9 @@ def simulate_sampled(
         The run stops when ``|phi_v|`` reaches this [rad].
     engine : {"auto", "compiled", "reference"}
         The controller's step (see :class:`SampledController`).
+    plant : {"gimbal", "paper"}
+        The plant model (:mod:`drrs.model`): the physical gimbal (default) or
+        the paper's printed equations; a controller given by name is built for it.
 
     Returns
     -------
@@ -900,7 +915,10 @@ def simulate_sampled(
                 f"output_dt={output_dt} s is not a multiple of the sample period {h:g} s; "
                 "choose a multiple"
             )
-    ctrl = make_controller(controller, params if controller_params is None else controller_params)
+    check_plant(plant)
+    ctrl = make_controller(
+        controller, params if controller_params is None else controller_params, plant=plant
+    )
     x0 = check_start(x0, command, duration, phi_v_limit)
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
@@ -916,8 +934,8 @@ def simulate_sampled(
         angle_error=angle_error_bound(effects),
         engine=engine,
     )
-    theta_p = theta_true(params)
-    plant = PlantIntegrator(params, effects, theta=theta_p, max_step=max_substep)
+    theta_p = theta_true(params, plant)
+    integrator = PlantIntegrator(params, effects, theta=theta_p, plant=plant, max_step=max_substep)
     s = np.concatenate([x0, np.zeros(2)])
     pending: deque[FloatArray] = deque(np.zeros(2) for _ in range(effects.input_delay))
 
@@ -960,7 +978,7 @@ def simulate_sampled(
                 rows_cmd.append(w_cmd)
             if k == n:
                 break
-            s_new = plant.advance(s, w_applied, h)
+            s_new = integrator.advance(s, w_applied, h)
             if not np.all(np.isfinite(s_new)):
                 status = STATUS_NONFINITE
                 message = f"plant state stopped being finite after t={t:.4f} s"
@@ -1004,4 +1022,5 @@ def simulate_sampled(
             "y": np.array(rows_y),
             "w_cmd": np.array(rows_cmd),
         },
+        plant=plant,
     )

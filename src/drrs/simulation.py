@@ -23,7 +23,7 @@ from drrs.control.base import Controller
 from drrs.control.designs import make_controller
 from drrs.errors import CommandError, ConfigError
 from drrs.integrators import DyadicETDRK4
-from drrs.model import accelerations, rotor_speed, theta_true
+from drrs.model import DEFAULT_PLANT, accelerations, check_plant, rotor_speed, theta_true
 from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
@@ -54,8 +54,9 @@ class Result:
     r : (n, 2) commanded angles [rad]
     status : ``"ok"``, ``"phi_v_limit"`` or ``"nonfinite"``
     message : human-readable account of ``status``
-    theta_true : (6,) the plant's true ``Theta``
+    theta_true : (6,) the plant's true ``Theta`` (in the parameters of ``plant``)
     controller, command : labels
+    plant : the plant model that ran, ``"gimbal"`` or ``"paper"``
 
     """
 
@@ -70,6 +71,7 @@ class Result:
     controller: str = ""
     command: str = ""
     meta: dict[str, object] = field(default_factory=dict)
+    plant: str = DEFAULT_PLANT
 
     @property
     def ok(self) -> bool:
@@ -140,9 +142,9 @@ class PlantChange:
             raise ConfigError(f"rotor_gain={self.rotor_gain!r} must be two positive numbers")
         object.__setattr__(self, "rotor_gain", g)
 
-    def theta(self, params: PlantParams) -> FloatArray:
+    def theta(self, params: PlantParams, plant: str = DEFAULT_PLANT) -> FloatArray:
         """``Theta`` (6,) of the plant after the change (``params``: the run's plant)."""
-        th = theta_true(self.params if self.params is not None else params).copy()
+        th = theta_true(self.params if self.params is not None else params, plant).copy()
         th[2:] = (th[2:].reshape(2, 2) * np.asarray(self.rotor_gain)[None, :]).ravel()
         return th
 
@@ -209,6 +211,7 @@ def simulate(
     plant_change: PlantChange | None = None,
     atol: float = STEP_ATOL,
     rtol: float = STEP_RTOL,
+    plant: str = DEFAULT_PLANT,
 ) -> Result:
     """Simulate the closed loop of ``params`` under ``controller``.
 
@@ -242,6 +245,10 @@ def simulate(
     atol, rtol : float
         Step halving: a step is accepted when its error estimate on the plant
         state is at most ``atol + rtol |x|`` (default ``1e-7``, ``1e-5``).
+    plant : {"gimbal", "paper"}
+        The plant model: the physical gimbal (default) or the paper's printed
+        equations (:mod:`drrs.model`). A controller given by name is built for
+        it (the ``oracle`` inverts that model).
 
     Returns
     -------
@@ -267,7 +274,8 @@ def simulate(
     for name, value in (("atol", atol), ("rtol", rtol)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ConfigError(f"{name}={value!r} must be a positive tolerance")
-    ctrl = make_controller(controller, params)
+    check_plant(plant)
+    ctrl = make_controller(controller, params, plant=plant)
     x0 = check_start(x0, command, duration, phi_v_limit)
     if engine not in ("auto", "fast", "reference"):
         raise ConfigError(f"engine={engine!r}: choose auto, fast or reference")
@@ -276,7 +284,7 @@ def simulate(
 
         if plant_change is None and fast_supported(ctrl, command):
             return _simulate_fast(
-                params, ctrl, command, duration, x0, dt, output_dt, phi_v_limit, atol, rtol
+                params, ctrl, command, duration, x0, dt, output_dt, phi_v_limit, atol, rtol, plant
             )
         if engine == "fast":
             raise ConfigError(
@@ -286,8 +294,8 @@ def simulate(
                 "use engine='reference'"
             )
 
-    theta_p = theta_true(params)
-    theta_after = theta_p if plant_change is None else plant_change.theta(params)
+    theta_p = theta_true(params, plant)
+    theta_after = theta_p if plant_change is None else plant_change.theta(params, plant)
     t_change = math.inf if plant_change is None else plant_change.t
     z0 = ctrl.init(x0, command)
     y = np.concatenate([x0, z0])
@@ -297,7 +305,7 @@ def simulate(
     def nonlinear(t: float, yy: FloatArray) -> FloatArray:
         x, z = yy[:nx], yy[nx:]
         om = ctrl.control(t, x, z, command)
-        dd = accelerations(x, om, theta_p if t < t_change else theta_after)
+        dd = accelerations(x, om, theta_p if t < t_change else theta_after, plant)
         out = np.empty_like(yy)
         out[0], out[1], out[2], out[3] = x[2], x[3], dd[0], dd[1]
         out[nx:] = ctrl.derivative(t, x, z, om, command)
@@ -366,6 +374,7 @@ def simulate(
             "engine": "reference",
             **({} if plant_change is None else {"theta_true_after_change": theta_after}),
         },
+        plant=plant,
     )
 
 
@@ -380,6 +389,7 @@ def _simulate_fast(
     phi_v_limit: float,
     atol: float,
     rtol: float,
+    plant: str,
 ) -> Result:
     from drrs.fast.engine import simulate_fast
 
@@ -394,6 +404,7 @@ def _simulate_fast(
         phi_v_limit=phi_v_limit,
         atol=atol,
         rtol=rtol,
+        plant=plant,
     )
     return Result(
         t=t,
@@ -403,7 +414,7 @@ def _simulate_fast(
         r=command.r_many(t),
         status=status,
         message=status_message(status, stop, duration, phi_v_limit),
-        theta_true=theta_true(params),
+        theta_true=theta_true(params, plant),
         controller=ctrl.name,
         command=command.describe(),
         meta={
@@ -413,4 +424,5 @@ def _simulate_fast(
             "rtol": rtol,
             "engine": "fast",
         },
+        plant=plant,
     )

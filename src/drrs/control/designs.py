@@ -8,6 +8,7 @@ gains and ``Theta_hat(0) = [1, -1, 0.1, 0, 0, 0.1]`` (sec. 4.1).
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 
 import numpy as np
@@ -19,7 +20,7 @@ from drrs.control.iol import iol_input
 from drrs.control.robust import make_robust
 from drrs.errors import ConfigError
 from drrs.estimation.finite_time import FiniteTimeEstimator
-from drrs.model import theta_true
+from drrs.model import DEFAULT_PLANT, check_plant, theta_true
 from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
@@ -35,6 +36,9 @@ class OracleController(Controller):
     ----------
     params : PlantParams
         The plant, whose ``Theta`` the law uses.
+    plant : {"gimbal", "paper"}
+        The plant model the law inverts: the oracle knows the structure and
+        the parameters of the plant it runs on, so ``ddxi = v`` exactly there.
     q_weight, r_weight : float
         LQR weights of the outer loop (``Q = q I``, ``R = r I``).
 
@@ -42,15 +46,23 @@ class OracleController(Controller):
 
     name = "oracle"
 
-    def __init__(self, params: PlantParams, *, q_weight: float = 10.0, r_weight: float = 1.0):
-        self.theta = theta_true(params)
+    def __init__(
+        self,
+        params: PlantParams,
+        *,
+        plant: str = DEFAULT_PLANT,
+        q_weight: float = 10.0,
+        r_weight: float = 1.0,
+    ):
+        self.structure = check_plant(plant)
+        self.theta = theta_true(params, plant)
         self.outer = OuterLoop(q_weight=q_weight, r_weight=r_weight)
 
     def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         return np.zeros(2)
 
     def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
-        return iol_input(x, self.theta, self.outer.v(t, x, z, command))
+        return iol_input(x, self.theta, self.outer.v(t, x, z, command), self.structure)
 
     def derivative(  # noqa: D102
         self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
@@ -67,6 +79,10 @@ class OracleController(Controller):
 class PaperController(Controller):
     """The paper's adaptive IOL controller (eq. adaptive_IOL_control_law).
 
+    It is the paper's design on any plant: the law and the estimator assume
+    the paper's printed model (``Theta = [Theta1, Theta2]``), also when the
+    plant it runs on is the physical gimbal.
+
     Parameters
     ----------
     estimator : FiniteTimeEstimator, optional
@@ -79,6 +95,7 @@ class PaperController(Controller):
     """
 
     name = "paper"
+    structure = "paper"
 
     def __init__(
         self,
@@ -102,7 +119,7 @@ class PaperController(Controller):
 
     def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         theta = self.estimator.theta(z[2:])
-        return iol_input(x, theta, self.outer.v(t, x, z[:2], command))
+        return iol_input(x, theta, self.outer.v(t, x, z[:2], command), "paper")
 
     def derivative(  # noqa: D102
         self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
@@ -118,9 +135,12 @@ class PaperController(Controller):
         return self.estimator.theta(z[2:])
 
 
-_REGISTRY: dict[str, Callable[[PlantParams], Controller]] = {
-    "paper": lambda params: PaperController(),
-    "oracle": lambda params: OracleController(params),
+#: ``factory(params, plant) -> Controller``; ``plant`` names the model it runs on.
+ControllerFactory = Callable[..., Controller]
+
+_REGISTRY: dict[str, ControllerFactory] = {
+    "paper": lambda params, plant=DEFAULT_PLANT: PaperController(),
+    "oracle": lambda params, plant=DEFAULT_PLANT: OracleController(params, plant=plant),
     "robust": make_robust,
 }
 
@@ -130,26 +150,42 @@ def controller_names() -> tuple[str, ...]:
     return tuple(_REGISTRY)
 
 
-def register_controller(name: str, factory: Callable[[PlantParams], Controller]) -> None:
-    """Add a named controller factory ``factory(params) -> Controller``."""
+def register_controller(name: str, factory: ControllerFactory) -> None:
+    """Add a named controller factory.
+
+    ``factory(params, plant=...)`` or ``factory(params)``: ``params`` is the
+    plant the controller may know (only an oracle reads it), ``plant`` the
+    model it runs on (``"gimbal"`` or ``"paper"``), passed when the factory
+    takes a ``plant`` argument.
+    """
     _REGISTRY[name] = factory
 
 
-def make_controller(name: str | Controller, params: PlantParams) -> Controller:
-    """Build a controller by name (``params`` is used only by ``oracle``).
+def _takes_plant(factory: ControllerFactory) -> bool:
+    try:
+        return "plant" in inspect.signature(factory).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def make_controller(
+    name: str | Controller, params: PlantParams, *, plant: str = DEFAULT_PLANT
+) -> Controller:
+    """Build a controller by name for a run on ``plant`` (an instance is returned as is).
 
     Raises
     ------
     ConfigError
-        If the name is unknown.
+        If the name or the plant is unknown.
 
     """
+    check_plant(plant)
     if isinstance(name, Controller):
         return name
     try:
         factory = _REGISTRY[name]
-    except KeyError:
+    except (KeyError, TypeError):
         raise ConfigError(
             f"unknown controller {name!r}; choose one of {', '.join(_REGISTRY)}"
         ) from None
-    return factory(params)
+    return factory(params, plant=plant) if _takes_plant(factory) else factory(params)

@@ -1,5 +1,16 @@
 """The input-output linearizing (IOL) law (paper sec. 3.1, eq. IOL_control_law).
 
+The law is written for either plant model of :mod:`drrs.model`: the paper's
+structure (``Theta = [Theta1, Theta2]``) or the physical gimbal's
+(``Theta = [theta_v, rho, Theta2]``), whose yaw row is a momentum balance::
+
+    paper:  Theta2 Omega = [v_v - Theta1_1 s c dphi_h^2,
+                            c (v_h - (1 + Theta1_2) tan(phi_v) dphi_v dphi_h)]
+    gimbal: Theta2 Omega = [v_v - theta_v s c dphi_h^2,
+                            ((c^2 + rho s^2) v_h + 2 (rho - 1) s c dphi_v dphi_h) / c]
+
+Both give ``ddxi = v`` exactly on their plant with its true ``Theta``.
+
 Convention: ``v`` is the *desired* angular acceleration. The law
 
     Omega = (G Theta2)^-1 (v - F1 - F2 Theta1)
@@ -20,7 +31,9 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 
-def iol_input(x: FloatArray, theta: FloatArray, v: FloatArray) -> FloatArray:
+def iol_input(
+    x: FloatArray, theta: FloatArray, v: FloatArray, structure: str = "gimbal"
+) -> FloatArray:
     """Rotor input ``Omega`` (2,) that makes ``ddxi = v`` for parameters ``theta``.
 
     Parameters
@@ -31,6 +44,8 @@ def iol_input(x: FloatArray, theta: FloatArray, v: FloatArray) -> FloatArray:
         Parameter vector (true or estimated).
     v : array (2,)
         Desired angular accelerations [rad/s^2].
+    structure : {"gimbal", "paper"}
+        The plant model the law inverts (and the meaning of ``theta[1]``).
 
     Returns
     -------
@@ -39,10 +54,14 @@ def iol_input(x: FloatArray, theta: FloatArray, v: FloatArray) -> FloatArray:
 
     """
     s, c = math.sin(x[0]), math.cos(x[0])
-    tan_dvdh = s / c * x[2] * x[3]
-    # w = G^-1 (v - F1 - F2 Theta1), G^-1 = diag(1, cos(phi_v))
     w0 = v[0] - theta[0] * s * c * x[3] * x[3]
-    w1 = c * (v[1] - tan_dvdh - theta[1] * tan_dvdh)
+    if structure == "paper":
+        # w = G^-1 (v - F1 - F2 Theta1), G^-1 = diag(1, cos(phi_v))
+        tan_dvdh = s / c * x[2] * x[3]
+        w1 = c * (v[1] - tan_dvdh - theta[1] * tan_dvdh)
+    else:
+        rho = theta[1]
+        w1 = ((c * c + rho * s * s) * v[1] + 2.0 * (rho - 1.0) * s * c * x[2] * x[3]) / c
     a, b, cc, d = theta[2], theta[3], theta[4], theta[5]
     det = a * d - b * cc
     if det == 0.0:

@@ -24,6 +24,14 @@ literal design only works near its own Table 1 (DESIGN.md sec. 2):
 3. **No windup before the switch.** The servo integrator starts only with the
    closed loop.
 
+The law and the regression follow the structure of the plant model it runs
+on (``estimator.structure``): by default the physical gimbal, whose
+parameters are ``[theta_v, rho, Theta2]`` and whose yaw row is a momentum
+balance identified without accelerations (:mod:`drrs.control.iol`,
+:mod:`drrs.estimation.least_squares`); or the paper's printed model. The
+structure is physics, the same for every rig of the kind; no parameter of the
+plant is known.
+
 What it assumes (the documented bounds)
 ----------------------------------------
 * The geometry is non-degenerate: ``Theta2`` has ``sigma_min / sigma_max``
@@ -179,6 +187,11 @@ class RobustController(Controller):
         object.__setattr__(self, "_outer", outer)
 
     @property
+    def structure(self) -> str:
+        """The plant model the law and the estimator assume (``estimator.structure``)."""
+        return self.estimator.structure
+
+    @property
     def outer(self) -> OuterLoop:
         """The LQR outer loop."""
         out: OuterLoop = self.__dict__["_outer"]
@@ -246,7 +259,9 @@ class RobustController(Controller):
     # --- contract -----------------------------------------------------------------------
     def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         head = np.array([0.0, 0.0, 0.0, 0.0, math.log(self.a_start)])
-        return np.concatenate([head, self.estimator.init(np.zeros(6), x0[2:4])])
+        return np.concatenate(
+            [head, self.estimator.init(np.zeros(6), x0[2:4], float(x0[0]))]
+        )
 
     @staticmethod
     def closed(z: FloatArray) -> bool:
@@ -256,7 +271,7 @@ class RobustController(Controller):
     def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         if z[_RUN] > 0.0:
             theta = self.estimator.theta(z[_EST:])
-            return iol_input(x, theta, self.outer.v(t, x, z[_Q], command))
+            return iol_input(x, theta, self.outer.v(t, x, z[_Q], command), self.structure)
         a = math.exp(min(z[_LOGA], math.log(self.a_max)))
         wt = self.frequency * t
         return np.array([a * math.cos(wt), a * math.sin(wt)])
@@ -283,7 +298,7 @@ class RobustController(Controller):
         if measured:
             head[_MEAS] = 1.0
         if z[_MEAS] >= self.t_hold and target is not None:
-            th = self.estimator.theta(z[_EST:])
+            th = self.estimator.raw(z[_EST:])
             err = float(np.linalg.norm(th[2:] - target[2:]))
             if err <= self.settle_tol * float(np.linalg.norm(target[2:])):
                 head[_RUN] = 1.0
@@ -296,13 +311,13 @@ class RobustController(Controller):
         return self.estimator.theta(z[_EST:])
 
 
-def make_robust(params: PlantParams) -> RobustController:
-    """Registry factory.
+def make_robust(params: PlantParams, plant: str = "gimbal") -> RobustController:
+    """Registry factory for a run on ``plant`` (the model's structure, not its parameters).
 
-    The controller never reads the plant; the factory only refuses, with a
-    clear message, a plant outside the controller's assumption (see
-    :func:`check_geometry`), which no controller could handle.
+    The controller never reads the plant's parameters; the factory only
+    refuses, with a clear message, a plant outside the controller's
+    assumption (see :func:`check_geometry`), which no controller could handle.
     """
-    ctrl = RobustController()
+    ctrl = RobustController(estimator=LeastSquaresEstimator(structure=plant))
     check_geometry(params, rcond_min=ctrl.estimator.rcond_min)
     return ctrl

@@ -3,12 +3,43 @@
 The regression of paper sec. 3.2, ``xi_f = Phi_f Theta``, splits into two
 independent rows, one per angle::
 
-    row v:  xi_f,v = Phi_f,v [Theta1_1, Theta2_11, Theta2_12]
-    row h:  xi_f,h = Phi_f,h [Theta1_2, Theta2_21, Theta2_22]
+    row v:  xi_f,v = Phi_f,v [Theta_1, Theta2_11, Theta2_12]
+    row h:  xi_f,h = Phi_f,h [Theta_2, Theta2_21, Theta2_22]
 
-with ``Phi_v = [s c dphi_h^2, Omega_1, Omega_2]`` and
-``Phi_h = [tan(phi_v) dphi_v dphi_h, Omega_1 sec(phi_v), Omega_2 sec(phi_v)]``
-filtered by ``R(s) = 1/(s + gamma)``, exactly as in the paper. Each row keeps
+The pitch row is the same on both plant models of :mod:`drrs.model`:
+``Phi_v = [s c dphi_h^2, Omega_1, Omega_2]`` filtered by ``R(s) = 1/(s +
+gamma)``, output ``xi_f,v = s/(s + gamma) dphi_v``. The yaw row depends on the
+model (``structure``):
+
+* ``"paper"``: the paper's ``Phi_h = [tan(phi_v) dphi_v dphi_h, Omega_1
+  sec(phi_v), Omega_2 sec(phi_v)]`` filtered by ``R(s)``, output
+  ``s/(s + gamma) dphi_h - R(s) F1`` (``Theta_2 = Theta1_2``), exactly as in
+  the paper;
+* ``"gimbal"`` (default): the yaw momentum balance of the physical plant,
+  ``d/dt[(J1 s^2 + J3 c^2) dphi_h] = c M_h``. Divided by ``(J1 + J3)/2`` it
+  is linear in a *bounded* parameter ``mu = (J1 - J3)/(J1 + J3)`` in
+  ``[-1, 1]``, with no acceleration measured::
+
+      d/dt(dphi_h) = mu d/dt(cos(2 phi_v) dphi_h) + c Theta2t[1] Omega,
+      Theta2t[1] = 2 C[1] / (J1 + J3) = (1 - mu) Theta2[1]
+
+  (``(c^2 + rho s^2)/(1 + rho) = (1 - mu cos 2phi_v)/2``, ``rho = J1/J3 =
+  (1 + mu)/(1 - mu)``): output ``s/(s + gamma) dphi_h``, regressor
+  ``[s/(s + gamma)[cos(2 phi_v) dphi_h], R(s)[c Omega_1], R(s)[c Omega_2]]``.
+  The estimator works in these coordinates ``[theta_v, mu, Theta2_11,
+  Theta2_12, Theta2t_21, Theta2t_22]`` (:meth:`LeastSquaresEstimator.raw`)
+  and reports the gimbal's ``[theta_v, rho, Theta2]``
+  (:meth:`LeastSquaresEstimator.theta`, :func:`gimbal_from_estimate`). The
+  plain ``rho`` form, ``d/dt(c^2 dphi_h) = -rho d/dt(s^2 dphi_h) + c
+  Theta2[1] Omega``, is exact too, but ``rho`` is unbounded (up to about
+  1000 on the Monte-Carlo plants), so the ridge that keeps an unexcited first
+  parameter at its prior (relative to the output energy, see below) would
+  outweigh its data; ``mu`` is bounded like the paper's ``Theta1``.
+
+  Each filter starts so that its output is 0 at ``t = 0``, where the filtered
+  regression then holds exactly.
+
+Each row keeps
 its own data matrices, the paper's ``Phibar``, ``xibar``, and in addition the
 energy ``E`` of its filtered output::
 
@@ -51,8 +82,10 @@ All weights are relative to the data's own size, so the estimate is invariant
 under any rescaling of the inputs, outputs, inertias or rotor coefficients.
 
 *Projection.* ``|Theta1_i| <= 1`` follows from the rigid-body triangle
-inequalities (``|J1 - J3| <= J2``, ``|J2 - J1| <= J3``); a solution outside is
-projected onto that box, and ``Theta2`` re-solved with ``Theta1`` fixed. A
+inequalities (``|J1 - J3| <= J2``, ``|J2 - J1| <= J3``), and the gimbal's
+``|mu| < 1`` from ``J1, J3 > 0``; a solution outside is projected onto that
+box (``[-1, 1]`` for the paper's ``Theta1_i`` and ``theta_v``, ``[-1,
+MU_MAX]`` for ``mu``), and ``Theta2`` re-solved with the first entry fixed. A
 solution whose ``Theta2`` has a reciprocal condition number below
 ``rcond_min`` is not accepted, and the estimate stays where it is, so the
 estimated input matrix stays invertible and well conditioned (a gated form of
@@ -106,14 +139,35 @@ FloatArray = NDArray[np.float64]
 
 # Layout of the estimator state vector.
 _Z1 = slice(0, 2)  # s/(s+gamma) xi2 helper
-_Z2 = slice(2, 4)  # 1/(s+gamma) F1
-_PHIF = slice(4, 10)  # filtered regressors, row v (3) then row h (3)
+_Z2 = slice(2, 4)  # 1/(s+gamma) F1 (paper's structure; 0 for the gimbal)
+_PHIF = slice(4, 10)  # filtered regressors, row v (3) then row h (3); see derivative
 _XIBAR = slice(10, 16)  # xibar, row v (3) then row h (3)
 _PHIBAR = slice(16, 34)  # Phibar, row v (3x3) then row h (3x3)
 _ENERGY = slice(34, 36)  # E, row v then row h
 _THETA = slice(36, 42)  # Theta_hat in the paper's order
 _ANCHOR = slice(42, 48)  # last estimate from well-conditioned data
 N_STATES = 48
+
+#: Plant structures the estimator's yaw row can assume (see the module notes).
+STRUCTURES = ("gimbal", "paper")
+#: Largest gimbal ``mu = (J1 - J3)/(J1 + J3)`` accepted (``rho = J1/J3`` up to 2e6).
+MU_MAX = 1.0 - 1e-6
+
+
+def gimbal_from_estimate(raw: FloatArray) -> FloatArray:
+    """The gimbal's ``[theta_v, rho, Theta2]`` from the estimator's coordinates.
+
+    ``raw = [theta_v, mu, Theta2_11, Theta2_12, Theta2t_21, Theta2t_22]``
+    (see the module notes): ``rho = (1 + mu)/(1 - mu)``,
+    ``Theta2[1] = Theta2t[1] / (1 - mu)``. Works on (6,) and (n, 6) arrays.
+    """
+    raw = np.asarray(raw, dtype=float)
+    out = raw.copy()
+    den = 1.0 - raw[..., 1]
+    out[..., 1] = (1.0 + raw[..., 1]) / den
+    out[..., 4] = raw[..., 4] / den
+    out[..., 5] = raw[..., 5] / den
+    return out
 
 
 def reciprocal_condition_2x2(m: FloatArray) -> float:
@@ -177,6 +231,8 @@ class LeastSquaresEstimator:
         Smallest ``sigma_min / sigma_max`` of an accepted ``Theta2`` [-].
     renew_min : float
         Relative information rate below which forgetting slows down [-].
+    structure : {"gimbal", "paper"}
+        The plant model of the yaw row (see the module notes).
 
     """
 
@@ -189,8 +245,13 @@ class LeastSquaresEstimator:
     delta: float = 1e-3
     rcond_min: float = 1e-6
     renew_min: float = 1e-3
+    structure: str = "gimbal"
 
     def __post_init__(self) -> None:
+        if self.structure not in STRUCTURES:
+            raise ConfigError(
+                f"estimator structure={self.structure!r}: choose 'gimbal' or 'paper'"
+            )
         for name in (
             "gamma",
             "lam",
@@ -210,10 +271,26 @@ class LeastSquaresEstimator:
 
     n_states = N_STATES
 
-    def init(self, theta0: FloatArray, xi2_0: FloatArray) -> FloatArray:
-        """Initial state: filters at rest (``xi_f(0) = 0``), no data, ``Theta_hat(0) = theta0``."""
+    @property
+    def gimbal(self) -> bool:
+        """True when the yaw row is the gimbal's momentum balance."""
+        return self.structure == "gimbal"
+
+    def bounds(self, row: int) -> tuple[float, float]:
+        """Admissible interval of the first parameter of ``row`` (see *Projection*)."""
+        return (-1.0, MU_MAX) if (row == 1 and self.gimbal) else (-1.0, 1.0)
+
+    def init(self, theta0: FloatArray, xi2_0: FloatArray, phi_v0: float = 0.0) -> FloatArray:
+        """Initial state: filters at rest (``xi_f(0) = 0``), no data, ``Theta_hat(0) = theta0``.
+
+        ``xi2_0`` are the initial rates [rad/s], ``phi_v0`` the initial pitch [rad].
+        """
         z = np.zeros(N_STATES)
-        z[_Z1] = np.asarray(xi2_0, dtype=float) / self.gamma
+        rates = np.asarray(xi2_0, dtype=float)
+        z[_Z1] = rates / self.gamma
+        if self.gimbal:
+            s, c = math.sin(phi_v0), math.cos(phi_v0)
+            z[_PHIF.start + 3] = (c * c - s * s) * rates[1] / self.gamma
         z[_THETA] = theta0
         z[_ANCHOR] = theta0
         return z
@@ -244,8 +321,14 @@ class LeastSquaresEstimator:
         return float(z[_ENERGY][0]), float(z[_ENERGY][1])
 
     @staticmethod
-    def theta(z: FloatArray) -> FloatArray:
-        """``Theta_hat`` (6,) held in the state ``z``."""
+    def raw(z: FloatArray) -> FloatArray:
+        """``Theta_hat`` (6,) held in ``z``, in the estimator's coordinates (module notes)."""
+        return z[_THETA]
+
+    def theta(self, z: FloatArray) -> FloatArray:
+        """``Theta_hat`` (6,) of the plant model: the paper's, or the gimbal's ``[theta_v, rho, Theta2]``."""
+        if self.gimbal:
+            return gimbal_from_estimate(z[_THETA])
         return z[_THETA]
 
     @staticmethod
@@ -300,8 +383,9 @@ class LeastSquaresEstimator:
         if y is None:
             return None
         sol = [y[i] / d[i] for i in range(3)]
-        if abs(sol[0]) > 1.0:
-            t1 = math.copysign(1.0, sol[0])
+        lo, hi = self.bounds(row)
+        if sol[0] < lo or sol[0] > hi:
+            t1 = min(max(sol[0], lo), hi)
             b1 = bb[1] - m[1][0] * t1 * d[0]
             b2 = bb[2] - m[2][0] * t1 * d[0]
             det = m[1][1] * m[2][2] - m[1][2] * m[2][1]
@@ -346,32 +430,40 @@ class LeastSquaresEstimator:
         """``dz/dt`` and the accepted target, given the plant state ``x`` and input ``Omega``."""
         g = self.gamma
         s, c = math.sin(x[0]), math.cos(x[0])
-        tvh = s / c * x[2] * x[3]
-        sec = 1.0 / c
-        phi = np.array(
-            [
-                s * c * x[3] * x[3],
-                omega_in[0],
-                omega_in[1],
-                tvh,
-                omega_in[0] * sec,
-                omega_in[1] * sec,
-            ]
-        )
         z1, z2 = z[_Z1], z[_Z2]
         phif = z[_PHIF]
-        xi_f = x[2:4] - g * z1 - z2
         dz = np.empty(N_STATES)
-        dz[_Z1] = -g * z1 + x[2:4]
         dz[_Z2] = -g * z2
-        dz[3] += tvh
+        if self.gimbal:
+            c2dh = (c * c - s * s) * x[3]
+            phi = np.array(
+                [s * c * x[3] * x[3], omega_in[0], omega_in[1], c2dh, c * omega_in[0], c * omega_in[1]]
+            )
+            yaw_out = x[3]
+            xi_f = x[2:4] - g * z1 - z2
+            # regressor of mu: s/(s+gamma)[cos(2 phi_v) dphi_h] = cos(2 phi_v) dphi_h - gamma w
+            freg = phif.copy()
+            freg[3] = c2dh - g * phif[3]
+        else:
+            tvh = s / c * x[2] * x[3]
+            sec = 1.0 / c
+            phi = np.array(
+                [s * c * x[3] * x[3], omega_in[0], omega_in[1], tvh, omega_in[0] * sec,
+                 omega_in[1] * sec]
+            )
+            yaw_out = x[3]
+            xi_f = x[2:4] - g * z1 - z2
+            dz[3] += tvh
+            freg = phif
+        dz[_Z1.start] = -g * z1[0] + x[2]
+        dz[_Z1.start + 1] = -g * z1[1] + yaw_out
         dz[_PHIF] = -g * phif + phi
         pbs = z[_PHIBAR].reshape(2, 3, 3)
         xbs = z[_XIBAR].reshape(2, 3)
         dpb = np.empty((2, 3, 3))
         dxb = np.empty((2, 3))
         for k in (0, 1):
-            f = phif[3 * k : 3 * k + 3]
+            f = freg[3 * k : 3 * k + 3]
             q = float(f @ f)
             tr = float(pbs[k, 0, 0] + pbs[k, 1, 1] + pbs[k, 2, 2])
             lam = self.lam if self.renew_min * self.lam * tr <= q else q / (self.renew_min * tr)

@@ -12,6 +12,7 @@ from drrs.commands import Command, Harmonic, Step
 from drrs.control.base import Controller, OuterLoop
 from drrs.control.designs import OracleController, PaperController
 from drrs.control.robust import RobustController
+from drrs.estimation.least_squares import gimbal_from_estimate
 from drrs.integrators import ETDRK4Coefficients
 from drrs.model import rotor_speed, theta_true
 from drrs.params import PlantParams
@@ -57,13 +58,22 @@ def robust_gains(ctrl: RobustController) -> FloatArray:
     g[rk.G_T_HOLD] = ctrl.t_hold
     g[rk.G_SETTLE_TOL] = ctrl.settle_tol
     g[rk.G_NOISE_ENERGY] = ctrl.noise_energy
+    g[rk.G_STRUCTURE] = plant_code(ctrl.structure)
     return g
 
 
-def pack_controller(ctrl: Controller) -> tuple[int, FloatArray, FloatArray, OuterLoop]:
-    """``(kind, est, theta_c, outer)`` of a covered controller for the kernels.
+def plant_code(plant: str) -> int:
+    """The kernels' code of a plant model or law structure (``"gimbal"``, ``"paper"``)."""
+    from drrs.fast import kernels
 
-    ``kind`` is the controller code of :mod:`drrs.fast.kernels`; ``est`` its
+    return kernels.PLANT_PAPER if plant == "paper" else kernels.PLANT_GIMBAL
+
+
+def pack_controller(ctrl: Controller) -> tuple[int, int, FloatArray, FloatArray, OuterLoop]:
+    """``(kind, law, est, theta_c, outer)`` of a covered controller for the kernels.
+
+    ``kind`` is the controller code of :mod:`drrs.fast.kernels`; ``law`` the
+    code of the plant structure its IOL law inverts (:func:`plant_code`); ``est`` its
     gains (the paper estimator's ``[gamma, lambda, c1, c2, a1, a2]``, or
     :func:`robust_gains`); ``theta_c`` the fixed ``Theta`` of the law (the
     oracle's, the paper's ``Theta_hat(0)``; unused by ``robust``, whose law
@@ -74,11 +84,14 @@ def pack_controller(ctrl: Controller) -> tuple[int, FloatArray, FloatArray, Oute
     if isinstance(ctrl, PaperController):
         e = ctrl.estimator
         est = np.array([e.gamma, e.lam, e.c1, e.c2, e.a1, e.a2], dtype=float)
-        return kernels.PAPER, est, np.array(ctrl.theta0, dtype=float), ctrl.outer
+        law = plant_code("paper")
+        return kernels.PAPER, law, est, np.array(ctrl.theta0, dtype=float), ctrl.outer
     if isinstance(ctrl, RobustController):
-        return kernels.ROBUST, robust_gains(ctrl), np.zeros(6), ctrl.outer
+        law = plant_code(ctrl.structure)
+        return kernels.ROBUST, law, robust_gains(ctrl), np.zeros(6), ctrl.outer
     assert isinstance(ctrl, OracleController)
-    return kernels.ORACLE, np.zeros(6), np.array(ctrl.theta, dtype=float), ctrl.outer
+    law = plant_code(ctrl.structure)
+    return kernels.ORACLE, law, np.zeros(6), np.array(ctrl.theta, dtype=float), ctrl.outer
 
 
 def _encode_command(command: Command) -> FloatArray:
@@ -120,6 +133,7 @@ def simulate_fast(
     phi_v_limit: float,
     atol: float = 1e-7,
     rtol: float = 1e-5,
+    plant: str = "gimbal",
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, str, float, int]:
     """Run the compiled closed loop; inputs already validated by :func:`drrs.simulate`.
 
@@ -131,11 +145,11 @@ def simulate_fast(
     """
     from drrs.fast import kernels, robust_kernels
 
-    theta_p = theta_true(params)
+    theta_p = theta_true(params, plant)
     z0 = ctrl.init(x0, command)
     y0 = np.concatenate([x0, z0])
     rates = np.concatenate([np.zeros(4), ctrl.linear_rates()])
-    kind, est, theta_c, outer = pack_controller(ctrl)
+    kind, law, est, theta_c, outer = pack_controller(ctrl)
     assert kind != kernels.ROBUST or y0.size == robust_kernels.N_ROBUST
     n_steps = round(duration / dt)
     every = max(1, round(output_dt / dt))
@@ -151,6 +165,8 @@ def simulate_fast(
         MAX_DEPTH,
         np.arange(4),  # the plant state, as in drrs.simulation
         kind,
+        law,
+        plant_code(plant),
         theta_p,
         theta_c,
         np.ascontiguousarray(outer.k6),
@@ -164,7 +180,10 @@ def simulate_fast(
         theta_hat = y[:, 64:70].copy()
     elif kind == kernels.ROBUST:
         th = robust_kernels.THETA
+        assert isinstance(ctrl, RobustController)
         theta_hat = y[:, th : th + 6].copy()
+        if ctrl.estimator.gimbal:
+            theta_hat = gimbal_from_estimate(theta_hat)
     else:
         theta_hat = np.tile(theta_c, (rows, 1))
     names = {

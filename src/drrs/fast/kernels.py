@@ -18,6 +18,7 @@ from numba import njit
 from drrs.fast.robust_kernels import THETA as ROBUST_THETA
 from drrs.fast.robust_kernels import derivative as robust_derivative
 from drrs.fast.robust_kernels import excitation as robust_excitation
+from drrs.fast.robust_kernels import public_theta as robust_public
 
 # controller kinds
 ORACLE = 0
@@ -26,6 +27,9 @@ ROBUST = 2
 # command kinds
 STEP = 0
 HARMONIC = 1
+# plant models and law structures (drrs.model.PLANTS)
+PLANT_GIMBAL = 0
+PLANT_PAPER = 1
 # status codes
 OK = 0
 LIMIT = 1
@@ -55,25 +59,43 @@ def reference(t, cmd, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def iol(x, th, v0, v1, om):  # pragma: no cover - compiled
-    """IOL law into ``om`` (control/iol.py :func:`iol_input`)."""
+def yaw_acceleration(plant, th1, s, c, dv, dh, u1):  # pragma: no cover - compiled
+    """``ddphi_h`` of the plant model ``plant`` for ``u1 = Theta2[1] Omega`` (model.py)."""
+    if plant == PLANT_GIMBAL:
+        return (c * u1 - 2.0 * (th1 - 1.0) * s * c * dv * dh) / (c * c + th1 * s * s)
+    tn = s / c
+    return tn * dv * dh + th1 * tn * dv * dh + u1 / c
+
+
+@njit(cache=True)
+def iol(x, th, v0, v1, om, law):  # pragma: no cover - compiled
+    """IOL law of structure ``law`` into ``om`` (control/iol.py :func:`iol_input`)."""
+    iol6(x, th[0], th[1], th[2], th[3], th[4], th[5], v0, v1, om, law)
+
+
+@njit(cache=True)
+def iol6(x, t0, t1, a, b, cc, d, v0, v1, om, law):  # pragma: no cover - compiled
+    """:func:`iol` with ``Theta = [t0, t1, a, b, cc, d]`` given entry by entry."""
     s = math.sin(x[0])
     c = math.cos(x[0])
-    tan_dvdh = s / c * x[2] * x[3]
-    w0 = v0 - th[0] * s * c * x[3] * x[3]
-    w1 = c * (v1 - tan_dvdh - th[1] * tan_dvdh)
-    det = th[2] * th[5] - th[3] * th[4]
+    w0 = v0 - t0 * s * c * x[3] * x[3]
+    if law == PLANT_PAPER:
+        tan_dvdh = s / c * x[2] * x[3]
+        w1 = c * (v1 - tan_dvdh - t1 * tan_dvdh)
+    else:
+        w1 = ((c * c + t1 * s * s) * v1 + 2.0 * (t1 - 1.0) * s * c * x[2] * x[3]) / c
+    det = a * d - b * cc
     if det == 0.0:
         om[0] = math.inf
         om[1] = math.inf
     else:
-        om[0] = (th[5] * w0 - th[3] * w1) / det
-        om[1] = (th[2] * w1 - th[4] * w0) / det
+        om[0] = (d * w0 - b * w1) / det
+        om[1] = (a * w1 - cc * w0) / det
 
 
 @njit(cache=True)
-def control(t, y, kind, theta_c, k6, k4, cmd, est, ref, om):  # pragma: no cover - compiled
-    """Rotor input of the closed loop (designs.py, robust.py ``control``)."""
+def control(t, y, kind, law, theta_c, k6, k4, cmd, est, ref, om):  # pragma: no cover - compiled
+    """Rotor input of the closed loop (designs.py, robust.py ``control``); ``law``: structure."""
     if kind == ROBUST and not (y[6] > 0.0):
         robust_excitation(t, y, est, om)  # identification phase
         return
@@ -94,11 +116,27 @@ def control(t, y, kind, theta_c, k6, k4, cmd, est, ref, om):  # pragma: no cover
         v0 = -(k4[0, 0] * e0 + k4[0, 1] * e1 + k4[0, 2] * e2 + k4[0, 3] * e3) + ref[2, 0]
         v1 = -(k4[1, 0] * e0 + k4[1, 1] * e1 + k4[1, 2] * e2 + k4[1, 3] * e3) + ref[2, 1]
     if kind == PAPER:
-        iol(y, y[64:70], v0, v1, om)
+        iol(y, y[64:70], v0, v1, om, law)
     elif kind == ROBUST:
-        iol(y, y[ROBUST_THETA : ROBUST_THETA + 6], v0, v1, om)
+        if law == PLANT_GIMBAL:
+            # the estimator's coordinates -> the gimbal's [theta_v, rho, Theta2]
+            iol6(
+                y,
+                robust_public(y, 0),
+                robust_public(y, 1),
+                robust_public(y, 2),
+                robust_public(y, 3),
+                robust_public(y, 4),
+                robust_public(y, 5),
+                v0,
+                v1,
+                om,
+                law,
+            )
+        else:
+            iol(y, y[ROBUST_THETA : ROBUST_THETA + 6], v0, v1, om, law)
     else:
-        iol(y, theta_c, v0, v1, om)
+        iol(y, theta_c, v0, v1, om, law)
 
 
 @njit(cache=True)
@@ -169,13 +207,12 @@ def _paper_derivative(y, om, est, out, s, c):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def nonlinear(
-    t, y, kind, theta_p, theta_c, k6, k4, cmd, est, rates, out, ref, om
+    t, y, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, out, ref, om
 ):  # pragma: no cover
     """``N(t, y) = f(t, y) - L y`` of the closed loop (simulation.py ``nonlinear``)."""
-    control(t, y, kind, theta_c, k6, k4, cmd, est, ref, om)
+    control(t, y, kind, law, theta_c, k6, k4, cmd, est, ref, om)
     s = math.sin(y[0])
     c = math.cos(y[0])
-    tn = s / c
     dv = y[2]
     dh = y[3]
     u0 = theta_p[2] * om[0] + theta_p[3] * om[1]
@@ -183,7 +220,7 @@ def nonlinear(
     out[0] = dv
     out[1] = dh
     out[2] = theta_p[0] * s * c * dh * dh + u0
-    out[3] = tn * dv * dh + theta_p[1] * tn * dv * dh + u1 / c
+    out[3] = yaw_acceleration(plant, theta_p[1], s, c, dv, dh, u1)
     if cmd[0] == STEP:
         out[4] = ref[0, 0] - y[0]
         out[5] = ref[0, 1] - y[1]
@@ -221,7 +258,8 @@ def etd_combine(e, f1, f2, f3, y, nu, na, nb, nc, out):  # pragma: no cover - co
 
 @njit(cache=True)
 def etdrk4(
-    t, y, h, d, co, kind, theta_p, theta_c, k6, k4, cmd, est, rates, ynew, err, work, ref, om
+    t, y, h, d, co, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, ynew, err, work,
+    ref, om
 ):  # pragma: no cover
     """One ETDRK4 step at depth ``d`` (integrators.py :func:`etdrk4_step`)."""
     e = co[0, d]
@@ -237,13 +275,13 @@ def etdrk4(
     a = work[4]
     b = work[5]
     c = work[6]
-    nonlinear(t, y, kind, theta_p, theta_c, k6, k4, cmd, est, rates, nu, ref, om)
+    nonlinear(t, y, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, nu, ref, om)
     etd_stage(e2, q, y, nu, a)
-    nonlinear(t + h / 2, a, kind, theta_p, theta_c, k6, k4, cmd, est, rates, na, ref, om)
+    nonlinear(t + h / 2, a, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, na, ref, om)
     etd_stage(e2, q, y, na, b)
-    nonlinear(t + h / 2, b, kind, theta_p, theta_c, k6, k4, cmd, est, rates, nb, ref, om)
+    nonlinear(t + h / 2, b, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, nb, ref, om)
     etd_stage_c(e2, q, a, nu, nb, c)
-    nonlinear(t + h, c, kind, theta_p, theta_c, k6, k4, cmd, est, rates, nc, ref, om)
+    nonlinear(t + h, c, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, nc, ref, om)
     etd_combine(e, f1, f2, f3, y, nu, na, nb, nc, ynew)
     for i in range(y.size):
         err[i] = ynew[i] - (y[i] + 0.5 * h * (nu[i] + nc[i]))
@@ -262,6 +300,8 @@ def run(
     max_depth,
     check,
     kind,
+    law,
+    plant,
     theta_p,
     theta_c,
     k6,
@@ -291,7 +331,7 @@ def run(
     level = 0
     unit = 1 << max_depth
 
-    control(0.0, y, kind, theta_c, k6, k4, cmd, est, ref, om)
+    control(0.0, y, kind, law, theta_c, k6, k4, cmd, est, ref, om)
     if not (math.isfinite(om[0]) and math.isfinite(om[1])):
         return t_out, y_out, om_out, 0, NONFINITE_AT_START, 0.0, 0
     t_out[0] = 0.0
@@ -318,6 +358,8 @@ def run(
                 d,
                 co,
                 kind,
+                law,
+                plant,
                 theta_p,
                 theta_c,
                 k6,
@@ -366,7 +408,7 @@ def run(
             status = NONFINITE
             stop_time = t
             if t_out[rows - 1] != t:
-                control(t, y, kind, theta_c, k6, k4, cmd, est, ref, om)
+                control(t, y, kind, law, theta_c, k6, k4, cmd, est, ref, om)
                 if math.isfinite(om[0]) and math.isfinite(om[1]):
                     t_out[rows] = t
                     y_out[rows] = y
@@ -377,7 +419,7 @@ def run(
         if abs(y[0]) >= phi_lim:
             status = LIMIT
             stop_time = t_new
-            control(t_new, y, kind, theta_c, k6, k4, cmd, est, ref, om)
+            control(t_new, y, kind, law, theta_c, k6, k4, cmd, est, ref, om)
             if math.isfinite(om[0]) and math.isfinite(om[1]):
                 t_out[rows] = t_new
                 y_out[rows] = y
@@ -385,7 +427,7 @@ def run(
                 rows += 1
             break
         if (i + 1) % every == 0:
-            control(t_new, y, kind, theta_c, k6, k4, cmd, est, ref, om)
+            control(t_new, y, kind, law, theta_c, k6, k4, cmd, est, ref, om)
             if not (math.isfinite(om[0]) and math.isfinite(om[1])):
                 status = NONFINITE
                 stop_time = t_new

@@ -14,6 +14,8 @@ import math
 
 from numba import njit
 
+from drrs.fast.kernels import PLANT_GIMBAL, yaw_acceleration
+
 E_GRAVITY = 0
 E_VISCOUS_V = 1
 E_VISCOUS_H = 2
@@ -26,7 +28,8 @@ E_LAG = 8
 E_LIMIT = 9
 E_INV_J2 = 10
 E_INV_J3 = 11
-N_EFFECTS = 12
+E_PLANT = 12  # kernels.PLANT_GIMBAL or kernels.PLANT_PAPER
+N_EFFECTS = 13
 
 
 @njit(cache=True)
@@ -40,7 +43,6 @@ def _f(pv, dv, dh, wa, wb, wa_c, wb_c, th, e):  # pragma: no cover - compiled
     ob = wb * abs(wb)
     sv = math.sin(pv)
     c = math.cos(pv)
-    tn = sv / c
     tv = -e[E_GRAVITY] * sv - e[E_VISCOUS_V] * dv + e[E_DISTURBANCE_V]
     tq = -e[E_VISCOUS_H] * dh + e[E_DISTURBANCE_H]
     if e[E_COULOMB_V] != 0.0:
@@ -48,7 +50,13 @@ def _f(pv, dv, dh, wa, wb, wa_c, wb_c, th, e):  # pragma: no cover - compiled
     if e[E_COULOMB_H] != 0.0:
         tq -= e[E_COULOMB_H] * math.tanh(dh * e[E_INV_COULOMB_VELOCITY])
     ddv = th[0] * sv * c * dh * dh + th[2] * oa + th[3] * ob + tv * e[E_INV_J2]
-    ddh = (1.0 + th[1]) * tn * dv * dh + (th[4] * oa + th[5] * ob) / c + tq * e[E_INV_J3]
+    plant = e[E_PLANT]
+    ddh = yaw_acceleration(plant, th[1], sv, c, dv, dh, th[4] * oa + th[5] * ob)
+    if plant == PLANT_GIMBAL:
+        # a yaw torque acts through the yaw inertia J1 s^2 + J3 c^2 = J3 (c^2 + rho s^2)
+        ddh += tq * e[E_INV_J3] / (c * c + th[1] * sv * sv)
+    else:
+        ddh += tq * e[E_INV_J3]
     if lag > 0:
         return ddv, ddh, (wa_c - wa) / lag, (wb_c - wb) / lag
     return ddv, ddh, 0.0, 0.0

@@ -60,7 +60,11 @@ G_ANGLE_SAFE = 13
 G_T_HOLD = 14
 G_SETTLE_TOL = 15
 G_NOISE_ENERGY = 16
-N_GAINS = 17
+G_STRUCTURE = 17  # 0: gimbal, 1: paper (kernels.PLANT_*)
+N_GAINS = 18
+
+#: least_squares.py MU_MAX
+MU_MAX = 1.0 - 1e-6
 
 
 @njit(cache=True)
@@ -70,6 +74,20 @@ def excitation(t, y, g, om):  # pragma: no cover - compiled
     wt = g[G_FREQUENCY] * t
     om[0] = a * math.cos(wt)
     om[1] = a * math.sin(wt)
+
+
+@njit(cache=True)
+def public_theta(y, i):  # pragma: no cover - compiled
+    """Entry ``i`` of the gimbal's ``[theta_v, rho, Theta2]`` from the estimate in ``y``.
+
+    least_squares.py ``gimbal_from_estimate``.
+    """
+    v = y[THETA + i]
+    if i == 1:
+        return (1.0 + v) / (1.0 - y[THETA + 1])
+    if i >= 4:
+        return v / (1.0 - y[THETA + 1])
+    return v
 
 
 @njit(cache=True)
@@ -168,9 +186,13 @@ def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
     s0 = (c00 * b0 + c10 * b1 + c20 * b2) / det / d0
     s1 = (c01 * b0 + c11 * b1 + c21 * b2) / det / d1
     s2 = (c02 * b0 + c12 * b1 + c22 * b2) / det / d2
-    # projection onto |Theta1_k| <= 1, Theta2 re-solved
-    if abs(s0) > 1.0:
-        t1 = math.copysign(1.0, s0)
+    # projection onto the first parameter's interval, Theta2 re-solved
+    lo = -1.0
+    hi = 1.0
+    if row == 1 and g[G_STRUCTURE] == 0.0:
+        hi = MU_MAX  # the gimbal's mu = (J1 - J3)/(J1 + J3)
+    if s0 < lo or s0 > hi:
+        t1 = min(max(s0, lo), hi)
         p1 = b1 - m10 * t1 * d0
         p2 = b2 - m20 * t1 * d0
         det2 = m11 * m22 - m12 * m21
@@ -213,21 +235,31 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     gam = g[G_GAMMA]
     s = math.sin(y[0])
     c = math.cos(y[0])
-    tvh = s / c * y[2] * y[3]
-    sec = 1.0 / c
+    gimbal = g[G_STRUCTURE] == 0.0
     phi0 = s * c * y[3] * y[3]
     phi1 = om[0]
     phi2 = om[1]
-    phi3 = tvh
-    phi4 = om[0] * sec
-    phi5 = om[1] * sec
-    xi0 = y[2] - gam * y[Z1] - y[Z2]
-    xi1 = y[3] - gam * y[Z1 + 1] - y[Z2 + 1]
-    out[Z1] = -gam * y[Z1] + y[2]
-    out[Z1 + 1] = -gam * y[Z1 + 1] + y[3]
     out[Z2] = -gam * y[Z2]
     out[Z2 + 1] = -gam * y[Z2 + 1]
-    out[Z2 + 1] += tvh
+    xi0 = y[2] - gam * y[Z1] - y[Z2]
+    xi1 = y[3] - gam * y[Z1 + 1] - y[Z2 + 1]
+    if gimbal:
+        c2dh = (c * c - s * s) * y[3]
+        phi3 = c2dh
+        phi4 = c * om[0]
+        phi5 = c * om[1]
+        # regressor of mu: s/(s+gamma)[cos(2 phi_v) dphi_h]
+        f3 = c2dh - gam * y[PHIF + 3]
+    else:
+        tvh = s / c * y[2] * y[3]
+        sec = 1.0 / c
+        phi3 = tvh
+        phi4 = om[0] * sec
+        phi5 = om[1] * sec
+        out[Z2 + 1] += tvh
+        f3 = y[PHIF + 3]
+    out[Z1] = -gam * y[Z1] + y[2]
+    out[Z1 + 1] = -gam * y[Z1 + 1] + y[3]
     out[PHIF + 0] = -gam * y[PHIF + 0] + phi0
     out[PHIF + 1] = -gam * y[PHIF + 1] + phi1
     out[PHIF + 2] = -gam * y[PHIF + 2] + phi2
@@ -237,18 +269,21 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     lam0 = g[G_LAM]
     rn = g[G_RENEW_MIN]
     for k in range(2):
-        f0 = y[PHIF + 3 * k]
-        f1 = y[PHIF + 3 * k + 1]
-        f2 = y[PHIF + 3 * k + 2]
-        q = f0 * f0 + f1 * f1 + f2 * f2
+        o = PHIF + 3 * k
+        fa = y[o]
+        fb = y[o + 1]
+        fc = y[o + 2]
+        if k == 1:
+            fa = f3
+        q = fa * fa + fb * fb + fc * fc
         pb = PHIBAR + 9 * k
         tr = y[pb] + y[pb + 4] + y[pb + 8]
         lam = lam0 if rn * lam0 * tr <= q else q / (rn * tr)
         xik = xi0 if k == 0 else xi1
         for i in range(3):
-            fi = y[PHIF + 3 * k + i]
+            fi = fa if i == 0 else (fb if i == 1 else fc)
             for j in range(3):
-                fj = y[PHIF + 3 * k + j]
+                fj = fa if j == 0 else (fb if j == 1 else fc)
                 out[pb + 3 * i + j] = -lam * y[pb + 3 * i + j] + fi * fj
             xb = XIBAR + 3 * k + i
             out[xb] = -lam * y[xb] + fi * xik

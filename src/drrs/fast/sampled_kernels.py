@@ -87,6 +87,7 @@ def _nonlinear(
 @njit(cache=True)
 def sampled_step(
     kind,
+    law,
     t,
     y,
     first,
@@ -123,6 +124,7 @@ def sampled_step(
     """One sample (sampled.py ``SampledController.step``); state arrays updated in place.
 
     ``kind`` is the controller (``kernels.ROBUST``, ``PAPER`` or ``ORACLE``),
+    ``law`` the plant structure its IOL law inverts (``kernels.PLANT_*``),
     ``g`` its gains (:func:`drrs.fast.engine.robust_gains`, the paper
     estimator's ``[gamma, lambda, c1, c2, a1, a2]``, unused for ``oracle``)
     and ``theta_c`` the ``Theta`` of ``oracle``'s law (unused otherwise).
@@ -157,7 +159,7 @@ def sampled_step(
     # --- the law ---
     ref = work[9, :6].reshape((3, 2))
     om = work[9, 6:8]
-    control(t, xz, kind, theta_c, k6, k4, cmd, g, ref, om)
+    control(t, xz, kind, law, theta_c, k6, k4, cmd, g, ref, om)
     if not (math.isfinite(om[0]) and math.isfinite(om[1])):
         w_cmd[0] = math.nan
         w_cmd[1] = math.nan
