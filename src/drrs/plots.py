@@ -125,29 +125,41 @@ def _set_scale(ax: Any, scale: str, traces: Sequence[FloatArray], floor: float) 
         raise ConfigError(f"axis scale {scale!r}: choose linear, log or symlog")
 
 
+def _scale_note(scale: str) -> str:
+    """What a panel title adds for a non-linear rotor axis."""
+    return {"symlog": " (symlog axis)", "log": " (magnitude, log axis)"}.get(scale, "")
+
+
+def _omega_label(rotor: str, scale: str) -> str:
+    """Axis label of rotor ``rotor``'s speed (its magnitude on a log axis)."""
+    w = rf"\omega_{rotor}"
+    return rf"$|{w}|$ [rad/s]" if scale == "log" else rf"${w}$ [rad/s]"
+
+
 def _color(idx: int, multi: bool) -> str:
     return f"C{idx % 10}" if multi else "C0"
 
 
-def _draw_angles(axes: Any, runs: Sequence[tuple[str, Run]], multi: bool) -> None:
+def _draw_angles(
+    axes: Any, runs: Sequence[tuple[str, Run]], multi: bool, *, shared_reference: bool = False
+) -> None:
+    """Angles of each run; the reference dashed (once, in black, if ``shared_reference``)."""
     for idx, (label, run) in enumerate(runs):
         c = _color(idx, multi)
         for k in range(2):
             axes[k].plot(run.t, run.phi[:, k], color=c, label=label if multi else "response")
-            if run.r is not None:
+            if run.r is not None and not (shared_reference and idx > 0):
                 axes[k].plot(
                     run.t,
                     run.r[:, k],
-                    color=c if multi else "k",
+                    color=c if multi and not shared_reference else "k",
                     ls="--",
                     lw=1,
                     label=None if multi else "command",
                 )
 
 
-def _draw_errors(
-    axes: Any, runs: Sequence[tuple[str, Run]], multi: bool, scale: str
-) -> None:
+def _draw_errors(axes: Any, runs: Sequence[tuple[str, Run]], multi: bool, scale: str) -> None:
     traces: list[FloatArray] = []
     for idx, (label, run) in enumerate(runs):
         if run.r is None:
@@ -165,9 +177,7 @@ def _draw_errors(
             _set_scale(ax, scale, traces, 1e-3)
 
 
-def _draw_rotors(
-    axes: Any, runs: Sequence[tuple[str, Run]], multi: bool, scale: str
-) -> str:
+def _draw_rotors(axes: Any, runs: Sequence[tuple[str, Run]], multi: bool, scale: str) -> str:
     traces = [run.omega[:, k] for _, run in runs if run.omega is not None for k in range(2)]
     if scale == "auto":
         scale = rotor_scale_for(traces)
@@ -175,8 +185,12 @@ def _draw_rotors(
         if run.omega is None:
             continue
         for k in range(2):
-            axes[k].plot(run.t, run.omega[:, k], color=_color(idx, multi), label=label)
+            # a log axis shows the magnitude |w| (a rotor may turn either way)
+            w = np.abs(run.omega[:, k]) if scale == "log" else run.omega[:, k]
+            axes[k].plot(run.t, w, color=_color(idx, multi), label=label)
     for ax in axes:
+        if scale == "log" and not any(line.get_ydata().size for line in ax.lines):
+            continue
         _set_scale(ax, scale, traces, 1e-3)
     return scale
 
@@ -185,7 +199,7 @@ def _finish(axes: Sequence[Any], specs: Sequence[tuple[str, str]]) -> None:
     for i, (ax, (ylabel, name)) in enumerate(zip(axes, specs, strict=True)):
         ax.set_ylabel(ylabel, fontsize=9)
         ax.set_title(f"{chr(ord('a') + i)}) {name}", loc="left", fontsize=9)
-        ax.grid(True, alpha=0.3, which="both" if ax.get_yscale() != "linear" else "major")
+        ax.grid(True, alpha=0.3)
 
 
 def _note(fig: Any, note: str) -> None:
@@ -247,11 +261,11 @@ def plot_response(
         _draw_errors(axes[1], rs, multi, error_scale)
         specs += [(r"$r_v - \phi_v$ [rad]", "pitch error"), (r"$r_h - \phi_h$ [rad]", "yaw error")]
     used = _draw_rotors(axes[-1], rs, multi, rotor_scale)
-    tail = " (symlog axis)" if used == "symlog" else ""
+    tail = _scale_note(used)
     what = rs[0][1].omega_label if rs else "rotor speed"
     specs += [
-        (r"$\omega_a$ [rad/s]", f"{what} a{tail}"),
-        (r"$\omega_b$ [rad/s]", f"{what} b{tail}"),
+        (_omega_label("a", used), f"{what} a{tail}"),
+        (_omega_label("b", used), f"{what} b{tail}"),
     ]
     _finish(list(axes.ravel()), specs)
     for ax in axes[-1]:
@@ -363,10 +377,10 @@ def plot_run(
             ]
         elif g == "rotors":
             used = _draw_rotors(row, rs, False, rotor_scale)
-            tail = " (symlog axis)" if used == "symlog" else ""
+            tail = _scale_note(used)
             specs += [
-                (r"$\omega_a$ [rad/s]", f"{run.omega_label} a{tail}"),
-                (r"$\omega_b$ [rad/s]", f"{run.omega_label} b{tail}"),
+                (_omega_label("a", used), f"{run.omega_label} a{tail}"),
+                (_omega_label("b", used), f"{run.omega_label} b{tail}"),
             ]
         else:
             assert run.theta_hat is not None
@@ -434,7 +448,7 @@ def plot_comparison(
     axes = np.asarray(fig.subplots(4, 2))
     for row in axes[:3]:
         row[1].sharex(row[0])
-    _draw_angles(axes[0], rs, True)
+    _draw_angles(axes[0], rs, True, shared_reference=True)
     _draw_errors(axes[1], rs, True, "symlog")
     used = _draw_rotors(axes[2], rs, True, rotor_scale)
     exact = []
@@ -455,10 +469,11 @@ def plot_comparison(
             ax.set_yscale("log")
         if exact:
             ax.text(
-                0.99, 0.97, f"exact (uses the true Theta): {', '.join(exact)}",
-                transform=ax.transAxes, ha="right", va="top", fontsize=8,
+                0.01, 0.03, f"exact (uses the true Theta): {', '.join(exact)}",
+                transform=ax.transAxes, ha="left", va="bottom", fontsize=8,
+                bbox={"fc": "white", "ec": "0.7", "alpha": 0.9},
             )  # fmt: skip
-    tail = " (symlog axis)" if used == "symlog" else ""
+    tail = _scale_note(used)
     _finish(
         list(axes.ravel()),
         [
@@ -466,8 +481,8 @@ def plot_comparison(
             (r"$\phi_h$ [rad]", "yaw (dashed: command)"),
             (r"$r_v - \phi_v$ [rad]", "pitch error"),
             (r"$r_h - \phi_h$ [rad]", "yaw error"),
-            (r"$\omega_a$ [rad/s]", f"rotor speed a{tail}"),
-            (r"$\omega_b$ [rad/s]", f"rotor speed b{tail}"),
+            (_omega_label("a", used), f"rotor speed a{tail}"),
+            (_omega_label("b", used), f"rotor speed b{tail}"),
             (
                 r"relative error [-]",
                 r"estimate error $\hat\Theta_1, \hat\Theta_2$ (inertia ratios)",
@@ -531,13 +546,14 @@ def plot_montecarlo(
     title : str
         Figure title (default: controller, success rate with its 95 % interval, n).
     plant : str, optional
-        The plant model, for the title.
+        The plant model, for the title (default the report's ``plant``, if any).
     fig : matplotlib Figure, optional
         Drawn into if given.
 
     """
     from drrs.montecarlo import MIN_GEOMETRY_SINE
 
+    plant = plant or report.get("plant")
     runs = report["runs"]
     n = int(report["n"])
     ba = np.array([runs[2 * i]["plant"]["beta_a"] for i in range(n)])
