@@ -165,3 +165,16 @@ def test_run_refuses_a_file_as_output_folder(tmp_path, capsys):
     assert "is not a folder" in capsys.readouterr().err
     with pytest.raises(ConfigError):
         load_scenario(tmp_path)
+
+
+def test_plant_model_reaches_the_run(tmp_path):
+    path = _write(tmp_path, '[plant]\nmodel = "paper"\n[controller]\nname = "oracle"\n')
+    from drrs.scenario import run_scenario
+
+    res = run_scenario(load_scenario(path, ["duration=0.5"]), tmp_path)["result"]
+    assert res.plant == "paper"
+    path = _write(tmp_path, '[plant]\nmodel = "rod"\n')
+    with pytest.raises(ConfigError, match=r":2: plant.model: 'rod' is not one of"):
+        load_scenario(path)
+    path = _write(tmp_path, 'kind = "montecarlo"\n[plant]\nmodel = "paper"\n')
+    assert load_scenario(path).settings["extra"] == {"plant": "paper"}

@@ -35,8 +35,9 @@ A ``run`` scenario (the default kind)::
     figure = "run.png"
 
 A ``montecarlo`` scenario runs :func:`drrs.montecarlo.run_study`: top-level
-``n``, ``seed``, ``dt``, ``duration``, ``jobs``, ``scheduler``, ``store``,
-``[controller] name``, and ``[output] json`` and ``figure``.
+``n``, ``seed``, ``dt``, ``duration``, ``jobs``, ``scheduler``, ``store``
+(relative to the output folder), ``[controller] name``, ``[plant] model``, and
+``[output] json`` and ``figure``.
 
 Every key is checked: an unknown key, a value of the wrong type or out of
 range is reported with the key and its line in the file. ``--set KEY=VALUE``
@@ -263,6 +264,7 @@ RUN_KEYS = (
     "phi_v_limit_deg", "actuator_lag", "plant", "effects", "controller", "command", "output",
 )  # fmt: skip
 MONTECARLO_KEYS = (
+    "plant",
     "kind", "name", "description", "n", "seed", "dt", "duration", "jobs", "scheduler",
     "store", "rate", "effects", "controller", "output",
 )  # fmt: skip
@@ -625,6 +627,15 @@ def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
                 ["effects"], "this version of drrs.montecarlo.run_study has no rig effects"
             )
         extra["effects"] = _effects(ctx, data["effects"], "paper")
+    if "plant" in data:
+        from drrs.model import PLANTS
+
+        t = _table(ctx, ["plant"], data["plant"])
+        _only(ctx, ["plant"], t, ("model",))
+        if "model" in t:
+            if "plant" not in accepted:
+                raise ctx.fail(["plant", "model"], "this drrs.montecarlo.run_study has no plant=")
+            extra["plant"] = _str(ctx, ["plant", "model"], t["model"], tuple(PLANTS))
     s["extra"] = extra
     s["output"] = _output(
         ctx,
@@ -697,10 +708,12 @@ def run_scenario(scenario: Scenario, out_dir: str | Path = ".") -> dict[str, Any
     if "figure" in s["output"]:
         path = out / s["output"]["figure"]
         sampled = f", sampled at {s['rate']:g} Hz" if s["rate"] else ""
+        from drrs.model import DEFAULT_PLANT
+
         fig = plots.plot_response(
             [(s["controller_name"], res)],
             title=f"{scenario.name}: {res.command}{sampled}",
-            plant=s["model"],
+            plant=s["model"] or DEFAULT_PLANT,
         )
         plots.save(fig, path)
         written.append(path)
@@ -712,6 +725,10 @@ def _run_montecarlo(scenario: Scenario, out: Path) -> dict[str, Any]:
     from drrs.montecarlo import run_study, write_json_atomic
 
     s = scenario.settings
+    store = s["store"]
+    if store is not None and not Path(store).is_absolute():
+        store = str(out / store)
+        out.mkdir(parents=True, exist_ok=True)
     report = run_study(
         controller=s["controller"],
         n=s["n"],
@@ -719,7 +736,7 @@ def _run_montecarlo(scenario: Scenario, out: Path) -> dict[str, Any]:
         dt=s["dt"],
         jobs=s["jobs"],
         scheduler=s["scheduler"],
-        store=s["store"],
+        store=store,
         duration=s["duration"],
         **s["extra"],
     )
