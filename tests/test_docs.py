@@ -86,15 +86,13 @@ def _requirement_met(req):
     if req == "gymnasium-env":
         if importlib.util.find_spec("gymnasium") is None:
             return False
+        try:
+            import drrs.envs  # registers drrs/DRRS-v0
+        except ImportError:
+            return False
         import gymnasium
 
-        import drrs
-
-        try:
-            gymnasium.spec("drrs/DRRS-v0")
-        except gymnasium.error.Error:
-            return False
-        return True
+        return "drrs/DRRS-v0" in gymnasium.registry
     raise AssertionError(f"unknown requirement {req!r}")
 
 

@@ -178,3 +178,11 @@ def test_plant_model_reaches_the_run(tmp_path):
         load_scenario(path)
     path = _write(tmp_path, 'kind = "montecarlo"\n[plant]\nmodel = "paper"\n')
     assert load_scenario(path).settings["extra"] == {"plant": "paper"}
+
+
+def test_controller_with_settings_is_built_for_the_plant_model(tmp_path):
+    path = _write(
+        tmp_path, '[plant]\nmodel = "paper"\n[controller]\nname = "robust"\nfrequency = 20.0\n'
+    )
+    ctrl = load_scenario(path).settings["controller"]
+    assert ctrl.structure == "paper"

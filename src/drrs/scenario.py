@@ -345,7 +345,7 @@ def _controller_settings() -> dict[str, tuple[tuple[str, ...], tuple[str, ...], 
     }
 
 
-def _controller(ctx: _Context, raw: Any, params: Any) -> tuple[str, Any]:
+def _controller(ctx: _Context, raw: Any, params: Any, plant: str | None) -> tuple[str, Any]:
     """The controller's name and what to pass as ``controller=`` (the name or an instance)."""
     from drrs.control.designs import controller_names
 
@@ -372,7 +372,7 @@ def _controller(ctx: _Context, raw: Any, params: Any) -> tuple[str, Any]:
     if not settings and not est and theta0 is None:
         return name, name
     try:
-        return name, _build_controller(name, params, settings, est, theta0)
+        return name, _build_controller(name, params, plant, settings, est, theta0)
     except DrrsError as exc:
         raise ctx.fail(["controller"], str(exc)) from None
 
@@ -380,27 +380,32 @@ def _controller(ctx: _Context, raw: Any, params: Any) -> tuple[str, Any]:
 def _build_controller(
     name: str,
     params: Any,
+    plant: str | None,
     settings: dict[str, float],
     est: dict[str, float],
     theta0: list[float] | None,
 ) -> Any:
+    """The controller ``name`` with settings, for a run on ``plant`` (default the default)."""
     from drrs.control.designs import OracleController, PaperController
     from drrs.control.robust import make_robust
     from drrs.estimation.finite_time import FiniteTimeEstimator
+    from drrs.model import DEFAULT_PLANT
+
+    model = DEFAULT_PLANT if plant is None else plant
+    kwargs: dict[str, Any] = dict(settings)
 
     if name == "paper":
         return PaperController(
             estimator=FiniteTimeEstimator(**est),
             theta0=None if theta0 is None else np.asarray(theta0),
-            **settings,
+            **kwargs,
         )
     if name == "oracle":
-        return OracleController(params, **settings)
-    base = make_robust(params)
-    fields: dict[str, Any] = dict(settings)
+        return OracleController(params, plant=model, **kwargs)
+    base = make_robust(params, model)
     if est:
-        fields["estimator"] = dataclasses.replace(base.estimator, **est)
-    return dataclasses.replace(base, **fields)
+        kwargs["estimator"] = dataclasses.replace(base.estimator, **dict[str, Any](est))
+    return dataclasses.replace(base, **kwargs)
 
 
 def _command(ctx: _Context, raw: Any) -> Command:
@@ -563,7 +568,7 @@ def _validate_run(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
     else:
         s["actuator_lag"] = None
     s["controller_name"], s["controller"] = _controller(
-        ctx, data.get("controller", {}), s["params"]
+        ctx, data.get("controller", {}), s["params"], s["model"]
     )
     s["command"] = _command(ctx, data.get("command", {}))
     s["output"] = _output(
