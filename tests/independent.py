@@ -1,9 +1,10 @@
 """An independent implementation of the paper's closed loop, for cross-checks.
 
-Written from the paper's equations (with the corrections of the design notes)
-without using drrs' model, controller or integrator; integrated with SciPy's
-LSODA at tight tolerances. The LQR gains come from python's own SciPy CARE
-solver here as well, since the gain values are checked on their own.
+Written from the paper's equations (with their typo corrections) and, for the
+physical plant, from the gimbal's Lagrangian, without using drrs' model,
+controller or integrator; integrated with SciPy's LSODA at tight tolerances.
+The LQR gains come from SciPy's CARE solver here as well, since the gain
+values are checked on their own.
 """
 
 from __future__ import annotations
@@ -52,6 +53,43 @@ def euler_accel(x, om, J1, J2, J3, kf, ktau, ell, ba, bb):
     return ddv, ddh
 
 
+def gimbal_accel(x, om, J1, J2, J3, kf, ktau, ell, ba, bb):
+    """The gimbal's Lagrange equations solved for ddphi.
+
+    T = 1/2 [J2 dv^2 + (J1 s^2 + J3 c^2) dh^2]; generalized forces M_v and c M_h:
+    J2 ddv - (J1 - J3) s c dh^2 = M_v and
+    (J1 s^2 + J3 c^2) ddh + 2 (J1 - J3) s c dv dh = c M_h.
+    """
+    pv, _, dv, dh = x
+    s, c = math.sin(pv), math.cos(pv)
+    mv = ell * (kf * om[0] * math.cos(ba) - kf * om[1] * math.cos(bb)) + (
+        -ktau * om[0] * math.sin(ba) + ktau * om[1] * math.sin(bb)
+    )
+    mh = ell * (kf * om[0] * math.sin(ba) - kf * om[1] * math.sin(bb)) + (
+        ktau * om[0] * math.cos(ba) - ktau * om[1] * math.cos(bb)
+    )
+    ddv = (mv + (J1 - J3) * s * c * dh * dh) / J2
+    ddh = (c * mh - 2.0 * (J1 - J3) * s * c * dv * dh) / (J1 * s * s + J3 * c * c)
+    return ddv, ddh
+
+
+def gimbal_control(x, plant, vdes):
+    """Rotor input with ddphi = vdes on the gimbal: solve its equations for Omega."""
+    J1, J2, J3 = plant[:3]
+    pv, _, dv, dh = x
+    s, c = math.sin(pv), math.cos(pv)
+    # moments needed: M_v = J2 vdes_v - (J1 - J3) s c dh^2,
+    # c M_h = (J1 s^2 + J3 c^2) vdes_h + 2 (J1 - J3) s c dv dh
+    mv = J2 * vdes[0] - (J1 - J3) * s * c * dh * dh
+    mh = ((J1 * s * s + J3 * c * c) * vdes[1] + 2.0 * (J1 - J3) * s * c * dv * dh) / c
+    # [M_v, M_h] is linear in Omega: columns from unit inputs
+    cols = [
+        np.array(gimbal_accel([0.0, 0.0, 0.0, 0.0], e, *plant)) * np.array([J2, J3])
+        for e in ([1.0, 0.0], [0.0, 1.0])
+    ]
+    return np.linalg.solve(np.column_stack(cols), np.array([mv, mh]))
+
+
 def phi_matrix(x, om):
     pv, _, dv, dh = x
     s, c = math.sin(pv), math.cos(pv)
@@ -88,9 +126,16 @@ def simulate(
     a1=0.5,
     a2=0.5,
     theta0=(1.0, -1.0, 0.1, 0.0, 0.0, 0.1),
+    model="paper",
 ):
-    """Return (t, x (n,4), theta_hat (n,6)) of the paper's loop."""
+    """Return (t, x (n,4), theta_hat (n,6)) of the paper's loop on ``model``.
+
+    ``model="paper"``: the paper's Euler rows; ``"gimbal"``: the physical
+    gimbal. The adaptive law is the paper's on either; the true-Theta law
+    (``adaptive=False``) inverts the plant it runs on.
+    """
     th_true = plant_theta(*plant)
+    accel = gimbal_accel if model == "gimbal" else euler_accel
 
     def ref(t):
         if harmonic:
@@ -106,12 +151,14 @@ def simulate(
         theta = y[64:70] if adaptive else th_true
         r, dr, ddr = ref(t)
         v = -K4 @ (x - np.concatenate([r, dr])) + ddr if harmonic else -K6 @ np.concatenate([x, q])
+        if model == "gimbal" and not adaptive:
+            return gimbal_control(x, plant, v)
         return control(x, theta, v)
 
     def rhs(t, y):
         x = y[:4]
         om = omega_of(t, y)
-        ddv, ddh = euler_accel(x, om, *plant)
+        ddv, ddh = accel(x, om, *plant)
         r, _, _ = ref(t)
         d = np.zeros_like(y)
         d[:4] = [x[2], x[3], ddv, ddh]
@@ -138,5 +185,12 @@ def simulate(
     y0[64:70] = theta0
     sol = solve_ivp(rhs, (0.0, duration), y0, method="LSODA", rtol=1e-10, atol=1e-12, t_eval=t_eval)
     assert sol.success, sol.message
-    th = sol.y[64:70].T if adaptive else np.tile(th_true, (sol.t.size, 1))
+    if adaptive:
+        th = sol.y[64:70].T
+    elif model == "gimbal":
+        J1, J2, J3 = plant[:3]
+        th_g = np.concatenate([[(J1 - J3) / J2, J1 / J3], th_true[2:]])
+        th = np.tile(th_g, (sol.t.size, 1))
+    else:
+        th = np.tile(th_true, (sol.t.size, 1))
     return sol.t, sol.y[:4].T, th

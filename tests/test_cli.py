@@ -170,7 +170,12 @@ def test_cli_simulate_with_set_agrees_with_independent_implementation(tmp_path, 
     data = np.loadtxt(out, delimiter=",", skiprows=1)
     plant = (6.25e-4, 0.021, 0.0215, 1e-2, 2e-3, 1.0, math.pi / 5, -math.pi / 3)
     _, x, th = independent.simulate(
-        plant, adaptive=controller == "paper", step=[0.5, 0.9], duration=6.0, t_eval=data[:, 0]
+        plant,
+        adaptive=controller == "paper",
+        step=[0.5, 0.9],
+        duration=6.0,
+        t_eval=data[:, 0],
+        model="gimbal",  # the command line's default plant
     )
     assert np.max(np.abs(data[:, 1:3] - x[:, :2])) < 1e-3
     np.testing.assert_allclose(data[:, 7:13], th, atol=1e-5)

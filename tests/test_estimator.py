@@ -36,7 +36,7 @@ class ExcitedLoop(Controller):
 
     def __init__(self, est, params, amp=3.0):
         self.est = est
-        self.theta = drrs.theta_true(params)
+        self.theta = drrs.theta_true(params, "paper")
         self.amp = amp
 
     def init(self, x0, command):
@@ -50,7 +50,7 @@ class ExcitedLoop(Controller):
                 math.cos(1.7 * t) + 0.5 * math.sin(0.6 * t + 1),
             ]
         )
-        return iol_input(x, self.theta, -4 * x[:2] - 3 * x[2:] + dither)
+        return iol_input(x, self.theta, -4 * x[:2] - 3 * x[2:] + dither, "paper")
 
     def derivative(self, t, x, z, om, command):
         return self.est.derivative(z, x, om)
@@ -63,9 +63,14 @@ class ExcitedLoop(Controller):
 
 
 def _run(est, duration):
+    # the paper's estimator regresses the paper's model, so it runs on that plant
     p = drrs.preset("paper")
     return drrs.simulate(
-        p, controller=ExcitedLoop(est, p), command=drrs.Step([0, 0]), duration=duration
+        p,
+        controller=ExcitedLoop(est, p),
+        command=drrs.Step([0, 0]),
+        duration=duration,
+        plant="paper",
     )
 
 

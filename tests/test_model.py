@@ -94,7 +94,7 @@ def test_accelerations_match_symbolic_newton_euler(pv, dv, dh, oa, ob, ba, bb):
     p = _params(beta_a=ba, beta_b=bb)
     x = np.array([pv, 0.4, dv, dh])
     om = np.array([oa, ob])
-    got = model.dynamics(x, om, p)
+    got = model.dynamics(x, om, p, plant="paper")  # the paper's Newton-Euler rows
     args = (pv, dv, dh, p.J1, p.J2, p.J3, p.kf, p.ktau, p.ell, ba, bb, oa, ob)
     np.testing.assert_allclose(got[:2], [dv, dh])
     np.testing.assert_allclose(got[2:], [ACC_V(*args), ACC_H(*args)], rtol=1e-9, atol=1e-9)
@@ -111,11 +111,11 @@ def test_regressor_reproduces_strict_feedback_form(pv, dv, dh, oa, ob):
     p = drrs.preset("paper")
     x = np.array([pv, -0.2, dv, dh])
     om = np.array([oa, ob])
-    th = model.theta_true(p)
+    th = model.theta_true(p, "paper")  # the paper's strict-feedback form
     t1, t2 = model.split_theta(th)
     strict = model.F1(x) + model.F2(x) @ t1 + model.G(x) @ t2 @ om
     np.testing.assert_allclose(model.regressor(x, om) @ th, strict - model.F1(x), atol=1e-10)
-    np.testing.assert_allclose(model.dynamics(x, om, p)[2:], strict, atol=1e-10)
+    np.testing.assert_allclose(model.dynamics(x, om, p, "paper")[2:], strict, atol=1e-10)
 
 
 def test_f1_carries_dphi_v():

@@ -24,13 +24,20 @@ def test_theta_true_of_table1_by_hand():
     d = (4e-3 - 7.5e-4) / math.sqrt(2) / 0.02
     s = (4e-3 + 7.5e-4) / math.sqrt(2) / 0.02
     expected = [-0.96875, 0.96875, d, -s, s, d]
-    np.testing.assert_allclose(drrs.theta_true(drrs.preset("paper")), expected, rtol=1e-12)
-    # the six-digit values quoted in the design notes
+    table1 = drrs.preset("paper")
+    np.testing.assert_allclose(drrs.theta_true(table1, "paper"), expected, rtol=1e-12)
+    # the six-digit values of the paper's Table 1
     np.testing.assert_allclose(
-        drrs.theta_true(drrs.preset("paper")),
+        drrs.theta_true(table1, "paper"),
         [-0.96875, 0.96875, 0.114905, -0.167938, 0.167938, 0.114905],
         atol=5e-7,
     )
+    # the gimbal's [theta_v, rho, Theta2]: theta_v is the paper's Theta1_1,
+    # rho = J1/J3 = 6.25e-4/0.02 = 0.03125, Theta2 is the same; the default plant
+    np.testing.assert_allclose(
+        drrs.theta_true(table1), [-0.96875, 0.03125, d, -s, s, d], rtol=1e-12
+    )
+    np.testing.assert_array_equal(drrs.theta_true(table1), drrs.theta_true(table1, "gimbal"))
 
 
 @pytest.mark.parametrize(

@@ -57,15 +57,17 @@ def _astuple(p):
     return (p.J1, p.J2, p.J3, p.kf, p.ktau, p.ell, p.beta_a, p.beta_b)
 
 
+@pytest.mark.parametrize("model", ["paper", "gimbal"])
 @pytest.mark.parametrize("plant", list(PLANTS))
 @pytest.mark.parametrize("controller", ["paper", "oracle"])
 @pytest.mark.parametrize("harmonic", [False, True])
-def test_agrees_with_independent_implementation(plant, controller, harmonic):
+def test_agrees_with_independent_implementation(model, plant, controller, harmonic):
     p = PLANTS[plant]
     duration = 8.0
     cmd = drrs.Harmonic() if harmonic else PAPER_STEP
-    res = drrs.simulate(p, controller=controller, command=cmd, duration=duration)
+    res = drrs.simulate(p, controller=controller, command=cmd, duration=duration, plant=model)
     assert res.ok
+    assert res.plant == model
     _t, x, th = independent.simulate(
         _astuple(p),
         adaptive=controller == "paper",
@@ -73,6 +75,7 @@ def test_agrees_with_independent_implementation(plant, controller, harmonic):
         harmonic=harmonic,
         duration=duration,
         t_eval=res.t,
+        model=model,
     )
     assert np.max(np.abs(res.x[:, :2] - x[:, :2])) < 1e-3
     assert np.max(np.abs(res.x[:, :2] - x[:, :2])) < 1e-5  # in fact far tighter
@@ -176,7 +179,12 @@ def test_a_diverging_reference_run_stops_cleanly():
         J1=0.015625, J2=0.03125, J3=0.03125, kf=0.006042963902381328, ktau=1e-4,
         ell=0.34375, beta_a=-1.75, beta_b=0.0,
     )  # fmt: skip
-    kw = {"controller": "paper", "command": drrs.Step([0.4, -0.6]), "duration": 3.0}
+    kw = {
+        "controller": "paper",
+        "command": drrs.Step([0.4, -0.6]),
+        "duration": 3.0,
+        "plant": "paper",
+    }
     for engine in ("reference", "fast"):
         res = drrs.simulate(p, engine=engine, **kw)
         assert res.status == "nonfinite", (engine, res.status)

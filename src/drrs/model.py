@@ -247,9 +247,7 @@ def dynamics(
 def kinetic_energy(x: FloatArray, params: PlantParams) -> float:
     """Kinetic energy ``T = 1/2 [J2 dphi_v^2 + (J1 s^2 + J3 c^2) dphi_h^2]`` of the arm [J]."""
     s, c = math.sin(x[0]), math.cos(x[0])
-    return 0.5 * (
-        params.J2 * x[2] ** 2 + (params.J1 * s * s + params.J3 * c * c) * x[3] ** 2
-    )
+    return 0.5 * (params.J2 * x[2] ** 2 + (params.J1 * s * s + params.J3 * c * c) * x[3] ** 2)
 
 
 def yaw_momentum(x: FloatArray, params: PlantParams) -> float:

@@ -85,7 +85,7 @@ MIN_GEOMETRY_SINE = 0.25
 #: plants of seed 1, for ``robust`` and ``paper``: the same verdicts, and robust
 #: tracking errors within 5e-4 rad of the 1 ms ones over the whole run (within
 #: 1.1e-4 rad in the judged quantities), against a 1e-2 rad success threshold.
-DEFAULT_DT = 2e-2
+DEFAULT_DT = 5e-3
 STEP_ATOL = 1e-6
 STEP_RTOL = 1e-4
 

@@ -259,9 +259,7 @@ class RobustController(Controller):
     # --- contract -----------------------------------------------------------------------
     def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         head = np.array([0.0, 0.0, 0.0, 0.0, math.log(self.a_start)])
-        return np.concatenate(
-            [head, self.estimator.init(np.zeros(6), x0[2:4], float(x0[0]))]
-        )
+        return np.concatenate([head, self.estimator.init(np.zeros(6), x0[2:4], float(x0[0]))])
 
     @staticmethod
     def closed(z: FloatArray) -> bool:
@@ -298,7 +296,7 @@ class RobustController(Controller):
         if measured:
             head[_MEAS] = 1.0
         if z[_MEAS] >= self.t_hold and target is not None:
-            th = self.estimator.raw(z[_EST:])
+            th = self.estimator.theta(z[_EST:])
             err = float(np.linalg.norm(th[2:] - target[2:]))
             if err <= self.settle_tol * float(np.linalg.norm(target[2:])):
                 head[_RUN] = 1.0

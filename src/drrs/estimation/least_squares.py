@@ -16,28 +16,21 @@ model (``structure``):
   ``s/(s + gamma) dphi_h - R(s) F1`` (``Theta_2 = Theta1_2``), exactly as in
   the paper;
 * ``"gimbal"`` (default): the yaw momentum balance of the physical plant,
-  ``d/dt[(J1 s^2 + J3 c^2) dphi_h] = c M_h``. Divided by ``(J1 + J3)/2`` it
-  is linear in a *bounded* parameter ``mu = (J1 - J3)/(J1 + J3)`` in
-  ``[-1, 1]``, with no acceleration measured::
+  ``d/dt[(J1 s^2 + J3 c^2) dphi_h] = c M_h``, divided by ``J3``::
 
-      d/dt(dphi_h) = mu d/dt(cos(2 phi_v) dphi_h) + c Theta2t[1] Omega,
-      Theta2t[1] = 2 C[1] / (J1 + J3) = (1 - mu) Theta2[1]
+      d/dt(c^2 dphi_h) = -rho d/dt(s^2 dphi_h) + c Theta2[1] Omega,   rho = J1/J3
 
-  (``(c^2 + rho s^2)/(1 + rho) = (1 - mu cos 2phi_v)/2``, ``rho = J1/J3 =
-  (1 + mu)/(1 - mu)``): output ``s/(s + gamma) dphi_h``, regressor
-  ``[s/(s + gamma)[cos(2 phi_v) dphi_h], R(s)[c Omega_1], R(s)[c Omega_2]]``.
-  The estimator works in these coordinates ``[theta_v, mu, Theta2_11,
-  Theta2_12, Theta2t_21, Theta2t_22]`` (:meth:`LeastSquaresEstimator.raw`)
-  and reports the gimbal's ``[theta_v, rho, Theta2]``
-  (:meth:`LeastSquaresEstimator.theta`, :func:`gimbal_from_estimate`). The
-  plain ``rho`` form, ``d/dt(c^2 dphi_h) = -rho d/dt(s^2 dphi_h) + c
-  Theta2[1] Omega``, is exact too, but ``rho`` is unbounded (up to about
-  1000 on the Monte-Carlo plants), so the ridge that keeps an unexcited first
-  parameter at its prior (relative to the output energy, see below) would
-  outweigh its data; ``mu`` is bounded like the paper's ``Theta1``.
-
-  Each filter starts so that its output is 0 at ``t = 0``, where the filtered
-  regression then holds exactly.
+  exact and linear in ``[rho, Theta2_21, Theta2_22]``, with no acceleration
+  measured: output ``s/(s + gamma) [c^2 dphi_h]``, regressor ``[-s/(s +
+  gamma)[s^2 dphi_h], R(s)[c Omega_1], R(s)[c Omega_2]]``. Each filter
+  starts so that its output is 0 at ``t = 0``, where the filtered regression
+  then holds exactly. Near ``phi_v = 0`` the ``rho`` regressor vanishes
+  (``s^2``), so the identification phase pins ``Theta2`` and ``rho`` is
+  learnt as the pitch grows. (Dividing by ``(J1 + J3)/2`` instead gives a
+  bounded ``mu = (J1 - J3)/(J1 + J3)``, but its regressor ``s/(s + gamma)
+  [cos(2 phi_v) dphi_h]`` equals the output at ``phi_v = 0``, and in closed
+  loop, where the filtered inputs follow the filtered output, ``mu`` and
+  ``Theta2`` are then not identifiable apart.)
 
 Each row keeps
 its own data matrices, the paper's ``Phibar``, ``xibar``, and in addition the
@@ -83,9 +76,28 @@ under any rescaling of the inputs, outputs, inertias or rotor coefficients.
 
 *Projection.* ``|Theta1_i| <= 1`` follows from the rigid-body triangle
 inequalities (``|J1 - J3| <= J2``, ``|J2 - J1| <= J3``), and the gimbal's
-``|mu| < 1`` from ``J1, J3 > 0``; a solution outside is projected onto that
-box (``[-1, 1]`` for the paper's ``Theta1_i`` and ``theta_v``, ``[-1,
-MU_MAX]`` for ``mu``), and ``Theta2`` re-solved with the first entry fixed. A
+``rho = J1/J3 >= 0``; a solution outside is projected onto that box
+(``[-1, 1]`` for the paper's ``Theta1_i`` and ``theta_v``, ``[0, inf)`` for
+``rho``), and ``Theta2`` re-solved with the first entry fixed.
+
+*Normalization of the gimbal's yaw row.* When ``rho s^2 >> c^2`` the yaw
+row fixes only the ratio of ``rho`` to ``Theta2[1]``: the terms ``rho
+d/dt(s^2 dphi_h)`` and ``c Theta2[1] Omega`` nearly cancel, and their scale is
+seen only in the small ``d/dt(c^2 dphi_h)``, which data near ``phi_v = 0``
+measure well. Unweighted, the large-pitch samples (``rho^2`` times larger)
+would dominate that direction with their integration and measurement errors.
+The yaw row's filtered signals are therefore divided by the current estimate
+of the inertia factor ``c^2 + rho_hat s^2`` before they enter the data
+matrices (normalized least squares, Ioannou and Sun, 1996, sec. 4.3.2): each
+sample still satisfies its regression exactly, and every sample now counts
+with its own size, whatever the pitch.
+
+*The ridge on the gimbal's rho.* ``rho`` is not bounded by 1 (it reaches
+about 1000 on the Monte-Carlo plants), and when ``rho s^2`` dominates, the
+output energy is about ``rho^2`` times the information of its regressor, so
+the ridge ``eps1 E`` would shrink ``rho`` by ``1 / (1 + eps1 rho^2)``. Its
+weight is ``RHO_RIDGE eps1 E`` instead (``RHO_RIDGE = 1e-4``): the bias stays
+below 1 % for ``rho <= 1000``, and an unexcited ``rho`` still stays at 0. A
 solution whose ``Theta2`` has a reciprocal condition number below
 ``rcond_min`` is not accepted, and the estimate stays where it is, so the
 estimated input matrix stays invertible and well conditioned (a gated form of
@@ -150,24 +162,8 @@ N_STATES = 48
 
 #: Plant structures the estimator's yaw row can assume (see the module notes).
 STRUCTURES = ("gimbal", "paper")
-#: Largest gimbal ``mu = (J1 - J3)/(J1 + J3)`` accepted (``rho = J1/J3`` up to 2e6).
-MU_MAX = 1.0 - 1e-6
-
-
-def gimbal_from_estimate(raw: FloatArray) -> FloatArray:
-    """The gimbal's ``[theta_v, rho, Theta2]`` from the estimator's coordinates.
-
-    ``raw = [theta_v, mu, Theta2_11, Theta2_12, Theta2t_21, Theta2t_22]``
-    (see the module notes): ``rho = (1 + mu)/(1 - mu)``,
-    ``Theta2[1] = Theta2t[1] / (1 - mu)``. Works on (6,) and (n, 6) arrays.
-    """
-    raw = np.asarray(raw, dtype=float)
-    out = raw.copy()
-    den = 1.0 - raw[..., 1]
-    out[..., 1] = (1.0 + raw[..., 1]) / den
-    out[..., 4] = raw[..., 4] / den
-    out[..., 5] = raw[..., 5] / den
-    return out
+#: Relative weight of the ridge on the gimbal's ``rho`` (see *The ridge on the gimbal's rho*).
+RHO_RIDGE = 1e-4
 
 
 def reciprocal_condition_2x2(m: FloatArray) -> float:
@@ -249,9 +245,7 @@ class LeastSquaresEstimator:
 
     def __post_init__(self) -> None:
         if self.structure not in STRUCTURES:
-            raise ConfigError(
-                f"estimator structure={self.structure!r}: choose 'gimbal' or 'paper'"
-            )
+            raise ConfigError(f"estimator structure={self.structure!r}: choose 'gimbal' or 'paper'")
         for name in (
             "gamma",
             "lam",
@@ -278,7 +272,11 @@ class LeastSquaresEstimator:
 
     def bounds(self, row: int) -> tuple[float, float]:
         """Admissible interval of the first parameter of ``row`` (see *Projection*)."""
-        return (-1.0, MU_MAX) if (row == 1 and self.gimbal) else (-1.0, 1.0)
+        return (0.0, math.inf) if (row == 1 and self.gimbal) else (-1.0, 1.0)
+
+    def ridge_weight(self, row: int) -> float:
+        """Relative weight ``eps1`` of the ridge on the first parameter of ``row``."""
+        return self.eps1 * RHO_RIDGE if (row == 1 and self.gimbal) else self.eps1
 
     def init(self, theta0: FloatArray, xi2_0: FloatArray, phi_v0: float = 0.0) -> FloatArray:
         """Initial state: filters at rest (``xi_f(0) = 0``), no data, ``Theta_hat(0) = theta0``.
@@ -290,7 +288,8 @@ class LeastSquaresEstimator:
         z[_Z1] = rates / self.gamma
         if self.gimbal:
             s, c = math.sin(phi_v0), math.cos(phi_v0)
-            z[_PHIF.start + 3] = (c * c - s * s) * rates[1] / self.gamma
+            z[_Z1.start + 1] = c * c * rates[1] / self.gamma
+            z[_PHIF.start + 3] = s * s * rates[1] / self.gamma
         z[_THETA] = theta0
         z[_ANCHOR] = theta0
         return z
@@ -321,14 +320,8 @@ class LeastSquaresEstimator:
         return float(z[_ENERGY][0]), float(z[_ENERGY][1])
 
     @staticmethod
-    def raw(z: FloatArray) -> FloatArray:
-        """``Theta_hat`` (6,) held in ``z``, in the estimator's coordinates (module notes)."""
-        return z[_THETA]
-
-    def theta(self, z: FloatArray) -> FloatArray:
-        """``Theta_hat`` (6,) of the plant model: the paper's, or the gimbal's ``[theta_v, rho, Theta2]``."""
-        if self.gimbal:
-            return gimbal_from_estimate(z[_THETA])
+    def theta(z: FloatArray) -> FloatArray:
+        """``Theta_hat`` (6,) held in ``z``: the paper's or the gimbal's parameters."""
         return z[_THETA]
 
     @staticmethod
@@ -361,11 +354,12 @@ class LeastSquaresEstimator:
         pb, xb, e = self.data(z, row)
         h = pb.tolist()
         rhs = xb.tolist()
+        eps1 = self.ridge_weight(row)
         if anchor is None:
-            ridge = [self.eps1 * e, self.mu * h[1][1], self.mu * h[2][2]]
+            ridge = [eps1 * e, self.mu * h[1][1], self.mu * h[2][2]]
         else:
             ridge = [
-                self.delta * h[0][0] + self.eps1 * e,
+                self.delta * h[0][0] + eps1 * e,
                 self.delta * h[1][1],
                 self.delta * h[2][2],
             ]
@@ -435,21 +429,34 @@ class LeastSquaresEstimator:
         dz = np.empty(N_STATES)
         dz[_Z2] = -g * z2
         if self.gimbal:
-            c2dh = (c * c - s * s) * x[3]
+            s2dh = s * s * x[3]
             phi = np.array(
-                [s * c * x[3] * x[3], omega_in[0], omega_in[1], c2dh, c * omega_in[0], c * omega_in[1]]
+                [
+                    s * c * x[3] * x[3],
+                    omega_in[0],
+                    omega_in[1],
+                    s2dh,
+                    c * omega_in[0],
+                    c * omega_in[1],
+                ]
             )
-            yaw_out = x[3]
-            xi_f = x[2:4] - g * z1 - z2
-            # regressor of mu: s/(s+gamma)[cos(2 phi_v) dphi_h] = cos(2 phi_v) dphi_h - gamma w
+            yaw_out = c * c * x[3]
+            xi_f = np.array([x[2] - g * z1[0] - z2[0], yaw_out - g * z1[1]])
+            # regressor of rho: -s/(s+gamma)[s^2 dphi_h] = -(s^2 dphi_h - gamma w)
             freg = phif.copy()
-            freg[3] = c2dh - g * phif[3]
+            freg[3] = -(s2dh - g * phif[3])
         else:
             tvh = s / c * x[2] * x[3]
             sec = 1.0 / c
             phi = np.array(
-                [s * c * x[3] * x[3], omega_in[0], omega_in[1], tvh, omega_in[0] * sec,
-                 omega_in[1] * sec]
+                [
+                    s * c * x[3] * x[3],
+                    omega_in[0],
+                    omega_in[1],
+                    tvh,
+                    omega_in[0] * sec,
+                    omega_in[1] * sec,
+                ]
             )
             yaw_out = x[3]
             xi_f = x[2:4] - g * z1 - z2
@@ -462,14 +469,20 @@ class LeastSquaresEstimator:
         xbs = z[_XIBAR].reshape(2, 3)
         dpb = np.empty((2, 3, 3))
         dxb = np.empty((2, 3))
+        # normalization of the gimbal's yaw row by its inertia factor (see *Normalization*)
+        norm = 1.0
+        if self.gimbal:
+            norm = 1.0 / (c * c + max(float(z[_THETA.start + 1]), 0.0) * s * s)
         for k in (0, 1):
-            f = freg[3 * k : 3 * k + 3]
+            nk = norm if k == 1 else 1.0
+            f = freg[3 * k : 3 * k + 3] * nk
+            xik = xi_f[k] * nk
             q = float(f @ f)
             tr = float(pbs[k, 0, 0] + pbs[k, 1, 1] + pbs[k, 2, 2])
             lam = self.lam if self.renew_min * self.lam * tr <= q else q / (self.renew_min * tr)
             dpb[k] = -lam * pbs[k] + np.outer(f, f)
-            dxb[k] = -lam * xbs[k] + f * xi_f[k]
-            dz[_ENERGY.start + k] = -lam * z[_ENERGY.start + k] + xi_f[k] * xi_f[k]
+            dxb[k] = -lam * xbs[k] + f * xik
+            dz[_ENERGY.start + k] = -lam * z[_ENERGY.start + k] + xik * xik
         dz[_PHIBAR] = dpb.ravel()
         dz[_XIBAR] = dxb.ravel()
         anchor = self.anchor_target(z)

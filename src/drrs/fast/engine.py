@@ -12,7 +12,7 @@ from drrs.commands import Command, Harmonic, Step
 from drrs.control.base import Controller, OuterLoop
 from drrs.control.designs import OracleController, PaperController
 from drrs.control.robust import RobustController
-from drrs.estimation.least_squares import gimbal_from_estimate
+from drrs.estimation.least_squares import RHO_RIDGE
 from drrs.integrators import ETDRK4Coefficients
 from drrs.model import rotor_speed, theta_true
 from drrs.params import PlantParams
@@ -59,6 +59,7 @@ def robust_gains(ctrl: RobustController) -> FloatArray:
     g[rk.G_SETTLE_TOL] = ctrl.settle_tol
     g[rk.G_NOISE_ENERGY] = ctrl.noise_energy
     g[rk.G_STRUCTURE] = plant_code(ctrl.structure)
+    g[rk.G_RHO_RIDGE] = RHO_RIDGE
     return g
 
 
@@ -180,10 +181,7 @@ def simulate_fast(
         theta_hat = y[:, 64:70].copy()
     elif kind == kernels.ROBUST:
         th = robust_kernels.THETA
-        assert isinstance(ctrl, RobustController)
         theta_hat = y[:, th : th + 6].copy()
-        if ctrl.estimator.gimbal:
-            theta_hat = gimbal_from_estimate(theta_hat)
     else:
         theta_hat = np.tile(theta_c, (rows, 1))
     names = {

@@ -18,7 +18,6 @@ from numba import njit
 from drrs.fast.robust_kernels import THETA as ROBUST_THETA
 from drrs.fast.robust_kernels import derivative as robust_derivative
 from drrs.fast.robust_kernels import excitation as robust_excitation
-from drrs.fast.robust_kernels import public_theta as robust_public
 
 # controller kinds
 ORACLE = 0
@@ -70,27 +69,22 @@ def yaw_acceleration(plant, th1, s, c, dv, dh, u1):  # pragma: no cover - compil
 @njit(cache=True)
 def iol(x, th, v0, v1, om, law):  # pragma: no cover - compiled
     """IOL law of structure ``law`` into ``om`` (control/iol.py :func:`iol_input`)."""
-    iol6(x, th[0], th[1], th[2], th[3], th[4], th[5], v0, v1, om, law)
-
-
-@njit(cache=True)
-def iol6(x, t0, t1, a, b, cc, d, v0, v1, om, law):  # pragma: no cover - compiled
-    """:func:`iol` with ``Theta = [t0, t1, a, b, cc, d]`` given entry by entry."""
     s = math.sin(x[0])
     c = math.cos(x[0])
-    w0 = v0 - t0 * s * c * x[3] * x[3]
+    w0 = v0 - th[0] * s * c * x[3] * x[3]
     if law == PLANT_PAPER:
         tan_dvdh = s / c * x[2] * x[3]
-        w1 = c * (v1 - tan_dvdh - t1 * tan_dvdh)
+        w1 = c * (v1 - tan_dvdh - th[1] * tan_dvdh)
     else:
-        w1 = ((c * c + t1 * s * s) * v1 + 2.0 * (t1 - 1.0) * s * c * x[2] * x[3]) / c
-    det = a * d - b * cc
+        rho = th[1]
+        w1 = ((c * c + rho * s * s) * v1 + 2.0 * (rho - 1.0) * s * c * x[2] * x[3]) / c
+    det = th[2] * th[5] - th[3] * th[4]
     if det == 0.0:
         om[0] = math.inf
         om[1] = math.inf
     else:
-        om[0] = (d * w0 - b * w1) / det
-        om[1] = (a * w1 - cc * w0) / det
+        om[0] = (th[5] * w0 - th[3] * w1) / det
+        om[1] = (th[2] * w1 - th[4] * w0) / det
 
 
 @njit(cache=True)
@@ -118,23 +112,7 @@ def control(t, y, kind, law, theta_c, k6, k4, cmd, est, ref, om):  # pragma: no 
     if kind == PAPER:
         iol(y, y[64:70], v0, v1, om, law)
     elif kind == ROBUST:
-        if law == PLANT_GIMBAL:
-            # the estimator's coordinates -> the gimbal's [theta_v, rho, Theta2]
-            iol6(
-                y,
-                robust_public(y, 0),
-                robust_public(y, 1),
-                robust_public(y, 2),
-                robust_public(y, 3),
-                robust_public(y, 4),
-                robust_public(y, 5),
-                v0,
-                v1,
-                om,
-                law,
-            )
-        else:
-            iol(y, y[ROBUST_THETA : ROBUST_THETA + 6], v0, v1, om, law)
+        iol(y, y[ROBUST_THETA : ROBUST_THETA + 6], v0, v1, om, law)
     else:
         iol(y, theta_c, v0, v1, om, law)
 
@@ -258,8 +236,26 @@ def etd_combine(e, f1, f2, f3, y, nu, na, nb, nc, out):  # pragma: no cover - co
 
 @njit(cache=True)
 def etdrk4(
-    t, y, h, d, co, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, ynew, err, work,
-    ref, om
+    t,
+    y,
+    h,
+    d,
+    co,
+    kind,
+    law,
+    plant,
+    theta_p,
+    theta_c,
+    k6,
+    k4,
+    cmd,
+    est,
+    rates,
+    ynew,
+    err,
+    work,
+    ref,
+    om,
 ):  # pragma: no cover
     """One ETDRK4 step at depth ``d`` (integrators.py :func:`etdrk4_step`)."""
     e = co[0, d]
@@ -277,9 +273,13 @@ def etdrk4(
     c = work[6]
     nonlinear(t, y, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, nu, ref, om)
     etd_stage(e2, q, y, nu, a)
-    nonlinear(t + h / 2, a, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, na, ref, om)
+    nonlinear(
+        t + h / 2, a, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, na, ref, om
+    )
     etd_stage(e2, q, y, na, b)
-    nonlinear(t + h / 2, b, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, nb, ref, om)
+    nonlinear(
+        t + h / 2, b, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, nb, ref, om
+    )
     etd_stage_c(e2, q, a, nu, nb, c)
     nonlinear(t + h, c, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, nc, ref, om)
     etd_combine(e, f1, f2, f3, y, nu, na, nb, nc, ynew)

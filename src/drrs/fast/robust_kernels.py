@@ -61,10 +61,8 @@ G_T_HOLD = 14
 G_SETTLE_TOL = 15
 G_NOISE_ENERGY = 16
 G_STRUCTURE = 17  # 0: gimbal, 1: paper (kernels.PLANT_*)
-N_GAINS = 18
-
-#: least_squares.py MU_MAX
-MU_MAX = 1.0 - 1e-6
+G_RHO_RIDGE = 18  # least_squares.py RHO_RIDGE
+N_GAINS = 19
 
 
 @njit(cache=True)
@@ -74,20 +72,6 @@ def excitation(t, y, g, om):  # pragma: no cover - compiled
     wt = g[G_FREQUENCY] * t
     om[0] = a * math.cos(wt)
     om[1] = a * math.sin(wt)
-
-
-@njit(cache=True)
-def public_theta(y, i):  # pragma: no cover - compiled
-    """Entry ``i`` of the gimbal's ``[theta_v, rho, Theta2]`` from the estimate in ``y``.
-
-    least_squares.py ``gimbal_from_estimate``.
-    """
-    v = y[THETA + i]
-    if i == 1:
-        return (1.0 + v) / (1.0 - y[THETA + 1])
-    if i >= 4:
-        return v / (1.0 - y[THETA + 1])
-    return v
 
 
 @njit(cache=True)
@@ -126,6 +110,14 @@ def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
     """
     pb = PHIBAR + 9 * row
     e = y[ENERGY + row]
+    # interval and ridge weight of the first parameter (least_squares.py bounds, ridge_weight)
+    lo = -1.0
+    hi = 1.0
+    eps1 = g[G_EPS1]
+    if row == 1 and g[G_STRUCTURE] == 0.0:
+        lo = 0.0  # the gimbal's rho = J1/J3
+        hi = math.inf
+        eps1 = eps1 * g[G_RHO_RIDGE]
     h00 = y[pb + 0]
     h01 = y[pb + 1]
     h02 = y[pb + 2]
@@ -139,14 +131,14 @@ def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
     r1 = y[XIBAR + 3 * row + 1]
     r2 = y[XIBAR + 3 * row + 2]
     if use_anchor:
-        g0 = g[G_DELTA] * h00 + g[G_EPS1] * e
+        g0 = g[G_DELTA] * h00 + eps1 * e
         g1 = g[G_DELTA] * h11
         g2 = g[G_DELTA] * h22
         r0 = r0 + g0 * a0
         r1 = r1 + g1 * a1
         r2 = r2 + g2 * a2
     else:
-        g0 = g[G_EPS1] * e
+        g0 = eps1 * e
         g1 = g[G_MU] * h11
         g2 = g[G_MU] * h22
     h00 += g0
@@ -187,10 +179,6 @@ def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
     s1 = (c01 * b0 + c11 * b1 + c21 * b2) / det / d1
     s2 = (c02 * b0 + c12 * b1 + c22 * b2) / det / d2
     # projection onto the first parameter's interval, Theta2 re-solved
-    lo = -1.0
-    hi = 1.0
-    if row == 1 and g[G_STRUCTURE] == 0.0:
-        hi = MU_MAX  # the gimbal's mu = (J1 - J3)/(J1 + J3)
     if s0 < lo or s0 > hi:
         t1 = min(max(s0, lo), hi)
         p1 = b1 - m10 * t1 * d0
@@ -242,15 +230,18 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     out[Z2] = -gam * y[Z2]
     out[Z2 + 1] = -gam * y[Z2 + 1]
     xi0 = y[2] - gam * y[Z1] - y[Z2]
-    xi1 = y[3] - gam * y[Z1 + 1] - y[Z2 + 1]
     if gimbal:
-        c2dh = (c * c - s * s) * y[3]
-        phi3 = c2dh
+        s2dh = s * s * y[3]
+        phi3 = s2dh
         phi4 = c * om[0]
         phi5 = c * om[1]
-        # regressor of mu: s/(s+gamma)[cos(2 phi_v) dphi_h]
-        f3 = c2dh - gam * y[PHIF + 3]
+        yaw_out = c * c * y[3]
+        xi1 = yaw_out - gam * y[Z1 + 1] - y[Z2 + 1]
+        # regressor of rho: -s/(s+gamma)[s^2 dphi_h]
+        f3 = -(s2dh - gam * y[PHIF + 3])
     else:
+        yaw_out = y[3]
+        xi1 = y[3] - gam * y[Z1 + 1] - y[Z2 + 1]
         tvh = s / c * y[2] * y[3]
         sec = 1.0 / c
         phi3 = tvh
@@ -259,7 +250,7 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
         out[Z2 + 1] += tvh
         f3 = y[PHIF + 3]
     out[Z1] = -gam * y[Z1] + y[2]
-    out[Z1 + 1] = -gam * y[Z1 + 1] + y[3]
+    out[Z1 + 1] = -gam * y[Z1 + 1] + yaw_out
     out[PHIF + 0] = -gam * y[PHIF + 0] + phi0
     out[PHIF + 1] = -gam * y[PHIF + 1] + phi1
     out[PHIF + 2] = -gam * y[PHIF + 2] + phi2
@@ -268,18 +259,24 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     out[PHIF + 5] = -gam * y[PHIF + 5] + phi5
     lam0 = g[G_LAM]
     rn = g[G_RENEW_MIN]
+    norm = 1.0
+    if gimbal:
+        norm = 1.0 / (c * c + max(y[THETA + 1], 0.0) * s * s)
     for k in range(2):
         o = PHIF + 3 * k
         fa = y[o]
         fb = y[o + 1]
         fc = y[o + 2]
+        xik = xi0
         if k == 1:
-            fa = f3
+            fa = f3 * norm
+            fb = fb * norm
+            fc = fc * norm
+            xik = xi1 * norm
         q = fa * fa + fb * fb + fc * fc
         pb = PHIBAR + 9 * k
         tr = y[pb] + y[pb + 4] + y[pb + 8]
         lam = lam0 if rn * lam0 * tr <= q else q / (rn * tr)
-        xik = xi0 if k == 0 else xi1
         for i in range(3):
             fi = fa if i == 0 else (fb if i == 1 else fc)
             for j in range(3):
