@@ -1,0 +1,286 @@
+"""Independent physics of the gimbal plant: Lagrange, conservation laws, MuJoCo.
+
+Every known answer here comes from mathematics (a symbolic derivation from the
+kinetic energy and the rotor geometry, the conservation laws of a free rigid
+body on ideal joints) or from an independent engine (MuJoCo), never from drrs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import drrs
+from drrs import model
+
+TABLE1 = drrs.preset("paper")
+#: A thicker arm than Table 1's: J1 comparable to J2 = J3, far from a thin rod.
+THICK = dataclasses.replace(TABLE1, J1=0.01)
+SYMBOL_KEYS = tuple(
+    "pv ph dv dh av ah J1 J2 J3 Mv Mh kf ktau ell beta_a beta_b Oa Ob".split()  # noqa: SIM905
+)
+PAPER_SYMBOLS = ("J1", "J2", "J3", "kf", "ktau", "ell", "beta_a", "beta_b")
+
+
+# --------------------------------------------------------------------------- #
+# random plants, states and inputs (seeded)
+# --------------------------------------------------------------------------- #
+
+
+def random_plant(rng: np.random.Generator) -> drrs.PlantParams:
+    """A valid plant with inertias, coefficients and tilts spread over decades."""
+    while True:
+        j = np.exp(rng.uniform(math.log(1e-3), math.log(5e-2), 3))
+        if any(j[i] > j[(i + 1) % 3] + j[(i + 2) % 3] for i in range(3)):
+            continue
+        ba, bb = rng.uniform(-math.pi, math.pi, 2)
+        if abs(math.sin(ba - bb)) < 0.05:
+            continue
+        kf = math.exp(rng.uniform(math.log(1e-4), math.log(1e-2)))
+        return drrs.PlantParams(
+            J1=j[0],
+            J2=j[1],
+            J3=j[2],
+            kf=kf,
+            ktau=kf * rng.uniform(0.01, 0.5),
+            ell=rng.uniform(0.1, 1.5),
+            beta_a=ba,
+            beta_b=bb,
+        )
+
+
+def random_state_input(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    x = np.array(
+        [
+            rng.uniform(-1.4, 1.4),
+            rng.uniform(-math.pi, math.pi),
+            rng.uniform(-5.0, 5.0),
+            rng.uniform(-5.0, 5.0),
+        ]
+    )
+    return x, rng.uniform(-300.0, 300.0, 2)
+
+
+def plant_values(params: drrs.PlantParams) -> tuple[float, ...]:
+    return tuple(getattr(params, name) for name in PAPER_SYMBOLS)
+
+
+# --------------------------------------------------------------------------- #
+# 1. symbolic derivation
+# --------------------------------------------------------------------------- #
+
+
+@functools.cache
+def derivation() -> dict[str, object]:
+    """Derive the gimbal's equations from its geometry, once per session.
+
+    Kinematics: the paper's frame sequence F_A -(phi_h about 3)-> F_B
+    -(phi_v about 2)-> F_C, as rotation matrices; the body angular velocity
+    comes from ``R^T dR/dt`` and the kinetic energy from it. The generalized
+    forces are the virtual power of the rotors' moment, ``Q_j = M . dw/d(dq_j)``.
+    """
+    t = sp.Symbol("t")
+    pv, ph, dv, dh, av, ah = sp.symbols("phi_v phi_h dphi_v dphi_h ddphi_v ddphi_h", real=True)
+    j1, j2, j3, kf, kt, ell, ba, bb = sp.symbols("J1 J2 J3 kf ktau ell beta_a beta_b", real=True)
+    oa, ob, mv, mh = sp.symbols("Omega_a Omega_b M_v M_h", real=True)
+    fv, fh = sp.Function("phi_v")(t), sp.Function("phi_h")(t)
+
+    rz = sp.Matrix([[sp.cos(fh), -sp.sin(fh), 0], [sp.sin(fh), sp.cos(fh), 0], [0, 0, 1]])
+    ry = sp.Matrix([[sp.cos(fv), 0, sp.sin(fv)], [0, 1, 0], [-sp.sin(fv), 0, sp.cos(fv)]])
+    rot = rz * ry  # columns: i_C, j_C, k_C in F_A
+    w_skew = sp.simplify(rot.T * rot.diff(t))
+    w_c = sp.Matrix([w_skew[2, 1], w_skew[0, 2], w_skew[1, 0]])  # omega in F_C
+    jm = sp.diag(j1, j2, j3)
+
+    def to_symbols(expr):
+        expr = expr.subs({fv.diff(t, 2): av, fh.diff(t, 2): ah})
+        expr = expr.subs({fv.diff(t): dv, fh.diff(t): dh})
+        return expr.subs({fv: pv, fh: ph})
+
+    # the rotors, in F_C
+    e1, e2, e3 = sp.eye(3).col(0), sp.eye(3).col(1), sp.eye(3).col(2)
+
+    def axis(beta):
+        return sp.cos(beta) * e3 - sp.sin(beta) * e2
+
+    m_rotor = (
+        (-ell * e1).cross(kf * oa * axis(ba))
+        + (ell * e1).cross(kf * ob * axis(bb))
+        + kt * oa * axis(ba)
+        - kt * ob * axis(bb)
+    )
+    m_rotor = sp.simplify(m_rotor)
+    m_generic = mv * e2 + mh * e3  # any moment with no i_C part
+
+    # Lagrange
+    kinetic = sp.simplify((w_c.T * jm * w_c)[0] / 2)
+    qs, dqs = (fv, fh), (fv.diff(t), fh.diff(t))
+    partial_w = [w_c.diff(dq) for dq in dqs]  # joint axes in F_C: j_C and k_A
+    residual = []
+    for q, dq, axis_c in zip(qs, dqs, partial_w, strict=True):
+        el = kinetic.diff(dq).diff(t) - kinetic.diff(q)
+        residual.append(to_symbols(el - (m_generic.T * axis_c)[0]))
+    a_mat, b_vec = sp.linear_eq_to_matrix(residual, [av, ah])
+    lagrange = sp.simplify(a_mat.LUsolve(b_vec))
+
+    # Newton-Euler about the pivot: J dw/dt + w x J w = M + tau_joint
+    euler = (jm * w_c.diff(t) + w_c.cross(jm * w_c)).applyfunc(to_symbols) - m_generic
+    k_a = to_symbols(partial_w[1])
+    # ideal joint: its torque is normal to both joint axes, so project on them
+    ideal = sp.linear_eq_to_matrix([euler[1], (euler.T * k_a)[0]], [av, ah])
+    newton_ideal = sp.simplify(ideal[0].LUsolve(ideal[1]))
+    # the paper: joint torque along i_C, keep the j_C and k_C rows
+    printed = sp.linear_eq_to_matrix([euler[1], euler[2]], [av, ah])
+    newton_paper = sp.simplify(printed[0].LUsolve(printed[1]))
+
+    rotor_subs = {mv: m_rotor[1], mh: m_rotor[2]}
+    args = (pv, ph, dv, dh, oa, ob, j1, j2, j3, kf, kt, ell, ba, bb)
+    return {
+        "sym": dict(
+            zip(
+                SYMBOL_KEYS,
+                (pv, ph, dv, dh, av, ah, j1, j2, j3, mv, mh, kf, kt, ell, ba, bb, oa, ob),
+                strict=True,
+            )
+        ),
+        "w_c": w_c.applyfunc(to_symbols),
+        "k_a": k_a,
+        "kinetic": to_symbols(kinetic),
+        "m_rotor": m_rotor,
+        "lagrange": lagrange,
+        "newton_ideal": newton_ideal,
+        "newton_paper": newton_paper,
+        "f_lagrange": sp.lambdify(args, list(lagrange.subs(rotor_subs)), "math"),
+        "f_paper": sp.lambdify(args, list(newton_paper.subs(rotor_subs)), "math"),
+        "f_kinetic": sp.lambdify(args, to_symbols(kinetic), "math"),
+        "f_yaw_momentum": sp.lambdify(args, to_symbols(kinetic.diff(dqs[1])), "math"),
+        "f_moment": sp.lambdify(args, list(m_rotor), "math"),
+    }
+
+
+def test_kinematics_is_the_papers_frame_sequence():
+    """omega_C = -s dphi_h i_C + dphi_v j_C + c dphi_h k_C and k_A = -s i_C + c k_C."""
+    d = derivation()
+    s = d["sym"]
+    c, si = sp.cos(s["pv"]), sp.sin(s["pv"])
+    expected_w = sp.Matrix([-si * s["dh"], s["dv"], c * s["dh"]])
+    assert sp.simplify(d["w_c"] - expected_w) == sp.zeros(3, 1)
+    assert sp.simplify(d["k_a"] - sp.Matrix([-si, 0, c])) == sp.zeros(3, 1)
+    expected_t = (s["J2"] * s["dv"] ** 2 + (s["J1"] * si**2 + s["J3"] * c**2) * s["dh"] ** 2) / 2
+    assert sp.simplify(d["kinetic"] - expected_t) == 0
+
+
+def test_rotor_moment_is_the_allocation_matrix():
+    """M from the rotor vectors has no i_C part and its (j_C, k_C) parts are C Omega."""
+    d = derivation()
+    s = d["sym"]
+    assert sp.simplify(d["m_rotor"][0]) == 0
+    # determinant of the map Omega -> (M_v, M_h), closed form (paper Remark 3)
+    jac = d["m_rotor"][1:, :].jacobian([s["Oa"], s["Ob"]])
+    det = (s["ell"] ** 2 * s["kf"] ** 2 + s["ktau"] ** 2) * sp.sin(s["beta_a"] - s["beta_b"])
+    assert sp.simplify(sp.expand_trig(jac.det() - det)) == 0
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        params = random_plant(rng)
+        x, om = random_state_input(rng)
+        moment = np.array(d["f_moment"](*x, *om, *plant_values(params)))
+        expected = model.allocation_matrix(params) @ om
+        np.testing.assert_allclose(
+            moment[1:], expected, rtol=1e-13, atol=1e-13 * np.abs(moment).max()
+        )
+
+
+def test_lagrange_equations_closed_form():
+    """The Euler-Lagrange equations are the gimbal's two rows (momentum form of yaw)."""
+    d = derivation()
+    s = d["sym"]
+    si, c = sp.sin(s["pv"]), sp.cos(s["pv"])
+    av, ah = d["lagrange"]
+    row_v = s["J2"] * av + (s["J3"] - s["J1"]) * si * c * s["dh"] ** 2 - s["Mv"]
+    inertia_h = s["J1"] * si**2 + s["J3"] * c**2
+    # d/dt[(J1 s^2 + J3 c^2) dphi_h] - c M_h
+    row_h = inertia_h * ah + inertia_h.diff(s["pv"]) * s["dv"] * s["dh"] - c * s["Mh"]
+    assert sp.simplify(row_v) == 0
+    assert sp.simplify(row_h) == 0
+
+
+def test_newton_euler_with_an_ideal_joint_is_lagrange():
+    """Projecting Euler's equation on the joint axes j_C and k_A gives Lagrange's."""
+    d = derivation()
+    assert sp.simplify(d["newton_ideal"] - d["lagrange"]) == sp.zeros(2, 1)
+
+
+def test_gimbal_dynamics_match_the_lagrangian():
+    """drrs' gimbal at 400 random states, inputs and random valid plants."""
+    d = derivation()
+    rng = np.random.default_rng(2025)
+    worst = 0.0
+    for _ in range(400):
+        params = random_plant(rng)
+        x, om = random_state_input(rng)
+        expected = np.array(d["f_lagrange"](*x, *om, *plant_values(params)))
+        got = model.dynamics(x, om, params, plant="gimbal")
+        assert got[:2] == pytest.approx(x[2:], abs=0.0)
+        scale = np.abs(expected).max()
+        worst = max(worst, np.abs(got[2:] - expected).max() / scale)
+        # the accelerations through Theta as well
+        acc = model.accelerations(x, om, model.theta_true(params, "gimbal"), "gimbal")
+        assert np.abs(acc - expected).max() <= 1e-12 * scale
+    assert worst <= 1e-12
+
+
+def test_energy_and_momentum_functions_match_the_lagrangian():
+    d = derivation()
+    rng = np.random.default_rng(7)
+    for _ in range(100):
+        params = random_plant(rng)
+        x, om = random_state_input(rng)
+        values = (*x, *om, *plant_values(params))
+        assert model.kinetic_energy(x, params) == pytest.approx(d["f_kinetic"](*values), rel=1e-13)
+        assert model.yaw_momentum(x, params) == pytest.approx(
+            d["f_yaw_momentum"](*values), rel=1e-12, abs=1e-15
+        )
+
+
+def test_paper_dynamics_match_its_printed_euler_rows():
+    """plant="paper": Euler's j_C and k_C rows (joint torque taken along i_C)."""
+    d = derivation()
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        params = random_plant(rng)
+        x, om = random_state_input(rng)
+        expected = np.array(d["f_paper"](*x, *om, *plant_values(params)))
+        got = model.dynamics(x, om, params, plant="paper")[2:]
+        assert np.abs(got - expected).max() <= 1e-12 * np.abs(expected).max()
+
+
+def test_lagrange_and_paper_agree_at_zero_pitch_and_for_a_thin_rod_only():
+    d = derivation()
+    s = d["sym"]
+    diff = d["lagrange"] - d["newton_paper"]
+    # the pitch rows are the same everywhere
+    assert sp.simplify(diff[0]) == 0
+    # yaw: equal at phi_v = 0 for any plant, and for J1 = 0, J2 = J3 at any state
+    assert sp.simplify(diff[1].subs(s["pv"], 0)) == 0
+    assert sp.simplify(diff[1].subs({s["J1"]: 0, s["J2"]: s["J3"]})) == 0
+    # elsewhere they differ, by
+    #   J3 c^2 (ddphi_h^gimbal - ddphi_h^paper)
+    #       = -s [J1 s ddphi_h^gimbal + (J1 + J2 - J3) c dphi_v dphi_h]
+    si, c = sp.sin(s["pv"]), sp.cos(s["pv"])
+    ah = d["lagrange"][1]
+    closed = -si * (s["J1"] * si * ah + (s["J1"] + s["J2"] - s["J3"]) * c * s["dv"] * s["dh"])
+    assert sp.simplify(s["J3"] * c**2 * diff[1] - closed) == 0
+    assert sp.simplify(diff[1]) != 0
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        params = random_plant(rng)
+        x, om = random_state_input(rng)
+        x[0] = rng.uniform(0.3, 1.2) * rng.choice([-1.0, 1.0])
+        g = model.dynamics(x, om, params, plant="gimbal")[3]
+        p = model.dynamics(x, om, params, plant="paper")[3]
+        assert abs(g - p) > 1e-6 * max(abs(g), abs(p))
