@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 import sympy as sp
+from scipy.integrate import solve_ivp
 
 import drrs
 from drrs import model
@@ -75,6 +76,22 @@ def plant_values(params: drrs.PlantParams) -> tuple[float, ...]:
 # --------------------------------------------------------------------------- #
 
 
+def simplified(matrix: sp.Matrix) -> sp.Matrix:
+    """Cancel common factors in every entry, then tidy the trigonometric functions."""
+    return matrix.applyfunc(lambda e: sp.trigsimp(sp.cancel(sp.together(e))))
+
+
+def is_zero(expr) -> bool:
+    """Whether a symbolic expression (or every entry of a matrix) is identically zero."""
+    entries = list(expr) if isinstance(expr, sp.MatrixBase) else [expr]
+    for e in entries:
+        if sp.cancel(sp.together(sp.expand_trig(e))) == 0:
+            continue
+        if sp.simplify(e) != 0:
+            return False
+    return True
+
+
 @functools.cache
 def derivation() -> dict[str, object]:
     """Derive the gimbal's equations from its geometry, once per session.
@@ -93,8 +110,8 @@ def derivation() -> dict[str, object]:
     rz = sp.Matrix([[sp.cos(fh), -sp.sin(fh), 0], [sp.sin(fh), sp.cos(fh), 0], [0, 0, 1]])
     ry = sp.Matrix([[sp.cos(fv), 0, sp.sin(fv)], [0, 1, 0], [-sp.sin(fv), 0, sp.cos(fv)]])
     rot = rz * ry  # columns: i_C, j_C, k_C in F_A
-    w_skew = sp.simplify(rot.T * rot.diff(t))
-    w_c = sp.Matrix([w_skew[2, 1], w_skew[0, 2], w_skew[1, 0]])  # omega in F_C
+    w_skew = rot.T * rot.diff(t)
+    w_c = sp.Matrix([w_skew[2, 1], w_skew[0, 2], w_skew[1, 0]]).applyfunc(sp.trigsimp)  # in F_C
     jm = sp.diag(j1, j2, j3)
 
     def to_symbols(expr):
@@ -114,11 +131,11 @@ def derivation() -> dict[str, object]:
         + kt * oa * axis(ba)
         - kt * ob * axis(bb)
     )
-    m_rotor = sp.simplify(m_rotor)
+    m_rotor = m_rotor.applyfunc(sp.expand)
     m_generic = mv * e2 + mh * e3  # any moment with no i_C part
 
     # Lagrange
-    kinetic = sp.simplify((w_c.T * jm * w_c)[0] / 2)
+    kinetic = sp.expand((w_c.T * jm * w_c)[0] / 2)
     qs, dqs = (fv, fh), (fv.diff(t), fh.diff(t))
     partial_w = [w_c.diff(dq) for dq in dqs]  # joint axes in F_C: j_C and k_A
     residual = []
@@ -126,17 +143,17 @@ def derivation() -> dict[str, object]:
         el = kinetic.diff(dq).diff(t) - kinetic.diff(q)
         residual.append(to_symbols(el - (m_generic.T * axis_c)[0]))
     a_mat, b_vec = sp.linear_eq_to_matrix(residual, [av, ah])
-    lagrange = sp.simplify(a_mat.LUsolve(b_vec))
+    lagrange = simplified(a_mat.LUsolve(b_vec))
 
     # Newton-Euler about the pivot: J dw/dt + w x J w = M + tau_joint
     euler = (jm * w_c.diff(t) + w_c.cross(jm * w_c)).applyfunc(to_symbols) - m_generic
     k_a = to_symbols(partial_w[1])
     # ideal joint: its torque is normal to both joint axes, so project on them
     ideal = sp.linear_eq_to_matrix([euler[1], (euler.T * k_a)[0]], [av, ah])
-    newton_ideal = sp.simplify(ideal[0].LUsolve(ideal[1]))
+    newton_ideal = simplified(ideal[0].LUsolve(ideal[1]))
     # the paper: joint torque along i_C, keep the j_C and k_C rows
     printed = sp.linear_eq_to_matrix([euler[1], euler[2]], [av, ah])
-    newton_paper = sp.simplify(printed[0].LUsolve(printed[1]))
+    newton_paper = simplified(printed[0].LUsolve(printed[1]))
 
     rotor_subs = {mv: m_rotor[1], mh: m_rotor[2]}
     args = (pv, ph, dv, dh, oa, ob, j1, j2, j3, kf, kt, ell, ba, bb)
@@ -163,27 +180,34 @@ def derivation() -> dict[str, object]:
     }
 
 
+def test_zero_check_can_fail():
+    pv = sp.Symbol("phi_v", real=True)
+    assert is_zero(sp.sin(pv) ** 2 + sp.cos(pv) ** 2 - 1)
+    assert not is_zero(sp.sin(pv) ** 2 - sp.cos(pv) ** 2)
+    assert not is_zero(sp.Matrix([0, sp.sin(2 * pv) - sp.sin(pv) * sp.cos(pv)]))
+
+
 def test_kinematics_is_the_papers_frame_sequence():
     """omega_C = -s dphi_h i_C + dphi_v j_C + c dphi_h k_C and k_A = -s i_C + c k_C."""
     d = derivation()
     s = d["sym"]
     c, si = sp.cos(s["pv"]), sp.sin(s["pv"])
     expected_w = sp.Matrix([-si * s["dh"], s["dv"], c * s["dh"]])
-    assert sp.simplify(d["w_c"] - expected_w) == sp.zeros(3, 1)
-    assert sp.simplify(d["k_a"] - sp.Matrix([-si, 0, c])) == sp.zeros(3, 1)
+    assert is_zero(d["w_c"] - expected_w)
+    assert is_zero(d["k_a"] - sp.Matrix([-si, 0, c]))
     expected_t = (s["J2"] * s["dv"] ** 2 + (s["J1"] * si**2 + s["J3"] * c**2) * s["dh"] ** 2) / 2
-    assert sp.simplify(d["kinetic"] - expected_t) == 0
+    assert is_zero(d["kinetic"] - expected_t)
 
 
 def test_rotor_moment_is_the_allocation_matrix():
     """M from the rotor vectors has no i_C part and its (j_C, k_C) parts are C Omega."""
     d = derivation()
     s = d["sym"]
-    assert sp.simplify(d["m_rotor"][0]) == 0
+    assert is_zero(d["m_rotor"][0])
     # determinant of the map Omega -> (M_v, M_h), closed form (paper Remark 3)
     jac = d["m_rotor"][1:, :].jacobian([s["Oa"], s["Ob"]])
     det = (s["ell"] ** 2 * s["kf"] ** 2 + s["ktau"] ** 2) * sp.sin(s["beta_a"] - s["beta_b"])
-    assert sp.simplify(sp.expand_trig(jac.det() - det)) == 0
+    assert is_zero(sp.expand_trig(jac.det() - det))
     rng = np.random.default_rng(11)
     for _ in range(50):
         params = random_plant(rng)
@@ -205,14 +229,14 @@ def test_lagrange_equations_closed_form():
     inertia_h = s["J1"] * si**2 + s["J3"] * c**2
     # d/dt[(J1 s^2 + J3 c^2) dphi_h] - c M_h
     row_h = inertia_h * ah + inertia_h.diff(s["pv"]) * s["dv"] * s["dh"] - c * s["Mh"]
-    assert sp.simplify(row_v) == 0
-    assert sp.simplify(row_h) == 0
+    assert is_zero(row_v)
+    assert is_zero(row_h)
 
 
 def test_newton_euler_with_an_ideal_joint_is_lagrange():
     """Projecting Euler's equation on the joint axes j_C and k_A gives Lagrange's."""
     d = derivation()
-    assert sp.simplify(d["newton_ideal"] - d["lagrange"]) == sp.zeros(2, 1)
+    assert is_zero(d["newton_ideal"] - d["lagrange"])
 
 
 def test_gimbal_dynamics_match_the_lagrangian():
@@ -264,18 +288,17 @@ def test_lagrange_and_paper_agree_at_zero_pitch_and_for_a_thin_rod_only():
     s = d["sym"]
     diff = d["lagrange"] - d["newton_paper"]
     # the pitch rows are the same everywhere
-    assert sp.simplify(diff[0]) == 0
+    assert is_zero(diff[0])
     # yaw: equal at phi_v = 0 for any plant, and for J1 = 0, J2 = J3 at any state
-    assert sp.simplify(diff[1].subs(s["pv"], 0)) == 0
-    assert sp.simplify(diff[1].subs({s["J1"]: 0, s["J2"]: s["J3"]})) == 0
+    assert is_zero(diff[1].subs(s["pv"], 0))
+    assert is_zero(diff[1].subs({s["J1"]: 0, s["J2"]: s["J3"]}))
     # elsewhere they differ, by
     #   J3 c^2 (ddphi_h^gimbal - ddphi_h^paper)
     #       = -s [J1 s ddphi_h^gimbal + (J1 + J2 - J3) c dphi_v dphi_h]
     si, c = sp.sin(s["pv"]), sp.cos(s["pv"])
     ah = d["lagrange"][1]
     closed = -si * (s["J1"] * si * ah + (s["J1"] + s["J2"] - s["J3"]) * c * s["dv"] * s["dh"])
-    assert sp.simplify(s["J3"] * c**2 * diff[1] - closed) == 0
-    assert sp.simplify(diff[1]) != 0
+    assert is_zero(s["J3"] * c**2 * diff[1] - closed)
     rng = np.random.default_rng(5)
     for _ in range(50):
         params = random_plant(rng)
@@ -284,3 +307,119 @@ def test_lagrange_and_paper_agree_at_zero_pitch_and_for_a_thin_rod_only():
         g = model.dynamics(x, om, params, plant="gimbal")[3]
         p = model.dynamics(x, om, params, plant="paper")[3]
         assert abs(g - p) > 1e-6 * max(abs(g), abs(p))
+
+
+def test_gimbal_parameter_vector_from_the_lagrangian():
+    """theta_true(gimbal) = [theta_v, rho, Theta2] read off the derived equations."""
+    d = derivation()
+    s = d["sym"]
+    si, c = sp.sin(s["pv"]), sp.cos(s["pv"])
+    av = d["lagrange"][0]
+    theta_v = sp.simplify(av.subs(s["Mv"], 0) / (si * c * s["dh"] ** 2))
+    jac = d["m_rotor"][1:, :].jacobian([s["Oa"], s["Ob"]])
+    theta2 = sp.diag(1 / s["J2"], 1 / s["J3"]) * jac
+    f = sp.lambdify([s[k] for k in PAPER_SYMBOLS], [theta_v, *list(theta2)], "math")
+    rng = np.random.default_rng(13)
+    for _ in range(50):
+        params = random_plant(rng)
+        values = f(*plant_values(params))
+        expected = np.array([values[0], params.J1 / params.J3, *values[1:]])
+        np.testing.assert_allclose(
+            model.theta_true(params, "gimbal"), expected, rtol=1e-13, atol=1e-16
+        )
+
+
+def test_iol_law_linearizes_the_gimbal():
+    """The IOL law on the gimbal gives ddxi = v exactly.
+
+    Theta2 Omega = [v_v - theta_v s c dphi_h^2,
+                    ((c^2 + rho s^2) v_h + 2 (rho - 1) s c dphi_v dphi_h) / c]
+    """
+    d = derivation()
+    s = d["sym"]
+    si, c = sp.sin(s["pv"]), sp.cos(s["pv"])
+    vv, vh = sp.symbols("v_v v_h", real=True)
+    theta_v = (s["J1"] - s["J3"]) / s["J2"]
+    rho = s["J1"] / s["J3"]
+    u0 = vv - theta_v * si * c * s["dh"] ** 2
+    u1 = ((c**2 + rho * si**2) * vh + 2 * (rho - 1) * si * c * s["dv"] * s["dh"]) / c
+    # Theta2 Omega = diag(1/J2, 1/J3) [M_v, M_h]
+    closed = d["lagrange"].subs({s["Mv"]: s["J2"] * u0, s["Mh"]: s["J3"] * u1})
+    assert is_zero(closed - sp.Matrix([vv, vh]))
+
+
+def test_yaw_regression_without_accelerations():
+    """d/dt(c^2 dphi_h) = -rho d/dt(s^2 dphi_h) + c Theta2[1] Omega along the gimbal's motion."""
+    d = derivation()
+    s = d["sym"]
+    si, c = sp.sin(s["pv"]), sp.cos(s["pv"])
+    ah = d["lagrange"][1]
+    rho = s["J1"] / s["J3"]
+
+    def ddt(f):  # total time derivative of f(phi_v) dphi_h
+        return f.diff(s["pv"]) * s["dv"] * s["dh"] + f * ah
+
+    identity = ddt(c**2) + rho * ddt(si**2) - c * s["Mh"] / s["J3"]
+    assert is_zero(identity)
+
+
+# --------------------------------------------------------------------------- #
+# 2. conservation with no input
+# --------------------------------------------------------------------------- #
+
+X0_FREE = np.array([0.6, 0.0, 0.5, 2.0])
+T_FREE = 3.0
+
+
+def free_drift(params: drrs.PlantParams, plant: str) -> tuple[float, float]:
+    """Max relative drift of T and of the yaw momentum L over a free 3 s motion.
+
+    DOP853 at rtol = atol = 1e-12, both quantities sampled on a 601-point grid
+    of the dense output as well as at the steps.
+    """
+    zero = np.zeros(2)
+    sol = solve_ivp(
+        lambda _t, x: model.dynamics(x, zero, params, plant),
+        (0.0, T_FREE),
+        X0_FREE,
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-12,
+        dense_output=True,
+    )
+    assert sol.status == 0
+    states = np.hstack([sol.y, sol.sol(np.linspace(0.0, T_FREE, 601))]).T
+    energy = np.array([model.kinetic_energy(x, params) for x in states])
+    momentum = np.array([model.yaw_momentum(x, params) for x in states])
+    e0 = model.kinetic_energy(X0_FREE, params)
+    l0 = model.yaw_momentum(X0_FREE, params)
+    return float(np.abs(energy / e0 - 1).max()), float(np.abs(momentum / l0 - 1).max())
+
+
+@pytest.mark.parametrize("params", [TABLE1, THICK], ids=["table1", "J1=0.01"])
+def test_gimbal_conserves_energy_and_yaw_momentum(params):
+    """Measured: T drifts 2.2e-12 (Table 1) and 2.9e-12 (J1 = 0.01), L 4.2e-12 and 4.1e-12."""
+    energy, momentum = free_drift(params, "gimbal")
+    assert energy < 1e-9
+    assert momentum < 1e-9
+
+
+@pytest.mark.parametrize(
+    ("params", "energy_margin", "momentum_margin"),
+    [(TABLE1, 0.01, 0.005), (THICK, 0.10, 0.05)],
+    ids=["table1", "J1=0.01"],
+)
+def test_paper_model_does_not_conserve_energy(params, energy_margin, momentum_margin):
+    """The paper's printed model fails the same test: it is not a mechanism.
+
+    Measured from x0 = [0.6, 0, 0.5, 2] over 3 s with no input (DOP853,
+    rtol = atol = 1e-12), max relative drift:
+
+    * Table 1 (J1 = 6.25e-4, J2 = J3 = 0.02): T 1.32 %, L 0.85 %;
+    * J1 = 0.01, J2 = J3 = 0.02: T 17.7 %, L 10.8 %.
+
+    The asserted margins are 1 % / 0.5 % and 10 % / 5 %.
+    """
+    energy, momentum = free_drift(params, "paper")
+    assert energy > energy_margin
+    assert momentum > momentum_margin
