@@ -423,3 +423,178 @@ def test_paper_model_does_not_conserve_energy(params, energy_margin, momentum_ma
     energy, momentum = free_drift(params, "paper")
     assert energy > energy_margin
     assert momentum > momentum_margin
+
+
+# --------------------------------------------------------------------------- #
+# 3. MuJoCo: the same gimbal built from the rig's description
+# --------------------------------------------------------------------------- #
+
+
+@pytest.fixture(scope="module")
+def mj():
+    """The MuJoCo gimbal helper; the MuJoCo tests skip where MuJoCo is not installed."""
+    pytest.importorskip("mujoco")
+    import mujoco_gimbal
+
+    return mujoco_gimbal
+
+
+def test_mujoco_model_is_the_described_rig(mj):
+    """Inertia at the pivot on the principal axes, and the sign convention.
+
+    phi_v = q_pitch and phi_h = q_yaw with no sign change: positive pitch lowers
+    rotor b (+i_C) and raises rotor a; positive yaw turns i_C from i_A towards
+    j_A. A thrust of rotor a with beta_a = 0 raises rotor a (M_v > 0).
+    """
+    g = mj.Gimbal(TABLE1)
+    m, d = g.model, g.data
+    body = m.body("arm")
+    np.testing.assert_allclose(body.inertia, [TABLE1.J1, TABLE1.J2, TABLE1.J3], rtol=1e-15)
+    np.testing.assert_allclose(body.ipos, 0.0, atol=0.0)
+    np.testing.assert_allclose(body.iquat, [1.0, 0.0, 0.0, 0.0], atol=0.0)
+    assert m.opt.gravity.tolist() == [0.0, 0.0, 0.0]
+    assert np.all(m.dof_damping == 0.0)
+    assert np.all(m.dof_armature == 0.0)
+    assert np.all(m.dof_frictionloss == 0.0)
+
+    g.accelerations(np.array([0.3, 0.0, 0.0, 0.0]), np.zeros(2))
+    assert d.site("rotor_b").xpos[2] < 0.0 < d.site("rotor_a").xpos[2]
+    np.testing.assert_allclose(
+        d.site("rotor_b").xpos,
+        TABLE1.ell * np.array([math.cos(0.3), 0.0, -math.sin(0.3)]),
+        atol=1e-15,
+    )
+    g.accelerations(np.array([0.0, 0.3, 0.0, 0.0]), np.zeros(2))
+    np.testing.assert_allclose(
+        d.site("rotor_b").xpos,
+        TABLE1.ell * np.array([math.cos(0.3), math.sin(0.3), 0.0]),
+        atol=1e-15,
+    )
+
+    upright = mj.Gimbal(dataclasses.replace(TABLE1, beta_a=0.0, beta_b=math.pi / 2))
+    acc = upright.accelerations(np.zeros(4), np.array([10.0, 0.0]))
+    assert acc[0] == pytest.approx(TABLE1.ell * TABLE1.kf * 10.0 / TABLE1.J2, rel=1e-12)
+    assert acc[0] > 0.0
+
+
+def test_mujoco_generalized_forces_are_the_projected_rotor_moment(mj):
+    """qfrc_actuator = point forces through mj_applyFT = [M_v, c M_h] with M = C Omega."""
+    rng = np.random.default_rng(17)
+    for _ in range(30):
+        params = random_plant(rng)
+        g = mj.Gimbal(params)
+        for _ in range(5):
+            x, om = random_state_input(rng)
+            q_act = g.generalized_force(x, om)
+            q_ft = g.point_force_generalized_force(x, om)
+            moment = model.allocation_matrix(params) @ om
+            expected = np.array([moment[0], math.cos(x[0]) * moment[1]])
+            scale = np.abs(moment).max()
+            assert np.abs(q_act - expected).max() <= 1e-13 * scale
+            assert np.abs(q_ft - expected).max() <= 1e-13 * scale
+
+
+def test_mujoco_accelerations_match_the_gimbal(mj):
+    """qacc from mj_forward against drrs' gimbal at 400 random states, inputs, plants.
+
+    Measured worst relative difference: 6.8e-15 (round-off); asserted 1e-11.
+    """
+    rng = np.random.default_rng(19)
+    worst = 0.0
+    for _ in range(40):
+        params = random_plant(rng)
+        g = mj.Gimbal(params)
+        for _ in range(10):
+            x, om = random_state_input(rng)
+            ref = model.dynamics(x, om, params, plant="gimbal")[2:]
+            got = g.accelerations(x, om)
+            worst = max(worst, np.abs(got - ref).max() / np.abs(ref).max())
+    assert worst <= 1e-11
+
+
+X0_DRIVEN = np.array([0.3, 0.1, 0.2, 0.5])
+T_DRIVEN = 3.0
+MJ_STEP = 1e-4
+SAMPLE = 0.05  # compare every 50 ms
+
+
+def driven_input(t: float) -> np.ndarray:
+    """A smooth open-loop input Omega(t) [rad^2/s^2]."""
+    return np.array([12.0 * math.sin(2.0 * t) + 3.0, 10.0 * math.sin(3.0 * t + 0.4) - 2.0])
+
+
+@functools.cache
+def mujoco_run(name: str) -> tuple[np.ndarray, np.ndarray]:
+    import mujoco_gimbal
+
+    params = {"table1": TABLE1, "thick": THICK}[name]
+    g = mujoco_gimbal.Gimbal(params, timestep=MJ_STEP)
+    return g.simulate(X0_DRIVEN, driven_input, T_DRIVEN, round(SAMPLE / MJ_STEP))
+
+
+def scipy_run(name: str, plant: str, times: np.ndarray) -> np.ndarray:
+    params = {"table1": TABLE1, "thick": THICK}[name]
+    sol = solve_ivp(
+        lambda t, x: model.dynamics(x, driven_input(t), params, plant),
+        (0.0, times[-1]),
+        X0_DRIVEN,
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-12,
+        t_eval=times,
+    )
+    assert sol.status == 0
+    return sol.y.T
+
+
+@pytest.mark.parametrize("name", ["table1", "thick"])
+def test_mujoco_trajectory_matches_the_gimbal(mj, name):
+    """3 s open loop under driven_input: MuJoCo RK4 (h = 1e-4) against SciPy DOP853.
+
+    The input is set at every Runge-Kutta stage (a control callback), so both
+    integrate the same smooth input. Measured max state difference over the
+    61 samples: 1.6e-11 (Table 1) and 8.8e-12 (J1 = 0.01) [rad, rad/s], the
+    reference's own tolerance; asserted 1e-10.
+    """
+    times, states = mujoco_run(name)
+    ref = scipy_run(name, "gimbal", times)
+    err = np.abs(states - ref).max()
+    assert err <= 1e-10
+
+
+def test_mujoco_accelerations_differ_from_the_paper_model(mj):
+    """The paper's yaw row is measurably not MuJoCo's rigid body.
+
+    At 200 random states (|phi_v| in [0.3, 1.2], random plants and inputs)
+    the relative difference of ddphi_h (to the larger of the two) has median
+    0.59 and minimum 0.010 (asserted 0.1 and 1e-3); the pitch rows agree.
+    """
+    rng = np.random.default_rng(23)
+    rel = []
+    for _ in range(20):
+        params = random_plant(rng)
+        g = mj.Gimbal(params)
+        for _ in range(10):
+            x, om = random_state_input(rng)
+            x[0] = rng.uniform(0.3, 1.2) * rng.choice([-1.0, 1.0])
+            got = g.accelerations(x, om)
+            paper = model.dynamics(x, om, params, plant="paper")[2:]
+            assert got[0] == pytest.approx(paper[0], rel=1e-11, abs=1e-11 * abs(got).max())
+            rel.append(abs(got[1] - paper[1]) / max(abs(got[1]), abs(paper[1])))
+    assert np.median(rel) > 0.1
+    assert np.min(rel) > 1e-3
+
+
+@pytest.mark.parametrize(("name", "margin"), [("table1", (1e-3, 5e-3)), ("thick", (0.05, 0.2))])
+def test_mujoco_trajectory_differs_from_the_paper_model(mj, name, margin):
+    """The same 3 s open loop integrated with the paper's model drifts away from MuJoCo.
+
+    Measured max |difference| of (phi_v, phi_h) over the 3 s: (0.0058, 0.021) rad
+    on Table 1 and (0.19, 0.70) rad with J1 = 0.01, against 1e-11 for the
+    gimbal; asserted above (1e-3, 5e-3) and (0.05, 0.2).
+    """
+    times, states = mujoco_run(name)
+    paper = scipy_run(name, "paper", times)
+    diff = np.abs(states - paper).max(axis=0)
+    assert diff[0] > margin[0]
+    assert diff[1] > margin[1]
