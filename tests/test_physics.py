@@ -22,10 +22,10 @@ from drrs import model
 TABLE1 = drrs.preset("paper")
 #: A thicker arm than Table 1's: J1 comparable to J2 = J3, far from a thin rod.
 THICK = dataclasses.replace(TABLE1, J1=0.01)
-SYMBOL_KEYS = tuple(
-    "pv ph dv dh av ah J1 J2 J3 Mv Mh kf ktau ell beta_a beta_b Oa Ob".split()  # noqa: SIM905
-)
-PAPER_SYMBOLS = ("J1", "J2", "J3", "kf", "ktau", "ell", "beta_a", "beta_b")
+#: Keys of the symbols in ``derivation()["sym"]``.
+SYMBOL_KEYS = ("pv", "ph", "dv", "dh", "av", "ah", "J1", "J2", "J3", "Mv", "Mh")
+SYMBOL_KEYS += ("kf", "ktau", "ell", "beta_a", "beta_b", "Oa", "Ob")
+PARAM_NAMES = ("J1", "J2", "J3", "kf", "ktau", "ell", "beta_a", "beta_b")
 
 
 # --------------------------------------------------------------------------- #
@@ -68,7 +68,7 @@ def random_state_input(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray
 
 
 def plant_values(params: drrs.PlantParams) -> tuple[float, ...]:
-    return tuple(getattr(params, name) for name in PAPER_SYMBOLS)
+    return tuple(getattr(params, name) for name in PARAM_NAMES)
 
 
 # --------------------------------------------------------------------------- #
@@ -318,7 +318,7 @@ def test_gimbal_parameter_vector_from_the_lagrangian():
     theta_v = sp.simplify(av.subs(s["Mv"], 0) / (si * c * s["dh"] ** 2))
     jac = d["m_rotor"][1:, :].jacobian([s["Oa"], s["Ob"]])
     theta2 = sp.diag(1 / s["J2"], 1 / s["J3"]) * jac
-    f = sp.lambdify([s[k] for k in PAPER_SYMBOLS], [theta_v, *list(theta2)], "math")
+    f = sp.lambdify([s[k] for k in PARAM_NAMES], [theta_v, *list(theta2)], "math")
     rng = np.random.default_rng(13)
     for _ in range(50):
         params = random_plant(rng)
@@ -524,11 +524,10 @@ def driven_input(t: float) -> np.ndarray:
 
 
 @functools.cache
-def mujoco_run(name: str) -> tuple[np.ndarray, np.ndarray]:
-    import mujoco_gimbal
-
+def mujoco_run(mj, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """MuJoCo's trajectory under driven_input (shared by two tests)."""
     params = {"table1": TABLE1, "thick": THICK}[name]
-    g = mujoco_gimbal.Gimbal(params, timestep=MJ_STEP)
+    g = mj.Gimbal(params, timestep=MJ_STEP)
     return g.simulate(X0_DRIVEN, driven_input, T_DRIVEN, round(SAMPLE / MJ_STEP))
 
 
@@ -556,7 +555,7 @@ def test_mujoco_trajectory_matches_the_gimbal(mj, name):
     61 samples: 1.6e-11 (Table 1) and 8.8e-12 (J1 = 0.01) [rad, rad/s], the
     reference's own tolerance; asserted 1e-10.
     """
-    times, states = mujoco_run(name)
+    times, states = mujoco_run(mj, name)
     ref = scipy_run(name, "gimbal", times)
     err = np.abs(states - ref).max()
     assert err <= 1e-10
@@ -593,7 +592,7 @@ def test_mujoco_trajectory_differs_from_the_paper_model(mj, name, margin):
     on Table 1 and (0.19, 0.70) rad with J1 = 0.01, against 1e-11 for the
     gimbal; asserted above (1e-3, 5e-3) and (0.05, 0.2).
     """
-    times, states = mujoco_run(name)
+    times, states = mujoco_run(mj, name)
     paper = scipy_run(name, "paper", times)
     diff = np.abs(states - paper).max(axis=0)
     assert diff[0] > margin[0]
