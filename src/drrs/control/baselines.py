@@ -1,0 +1,208 @@
+"""Two baseline controllers: per-axis PID and LQR with integral action.
+
+Neither adapts nor compensates the nonlinear terms of the plant: both are
+designed on the *nominal* linear model at hover, the parameters the factory
+is given. At ``x = 0``, ``Omega = 0`` both plants of :mod:`drrs.model` are::
+
+    ddxi = Theta2 Omega        (A = [[0, I2], [0, 0]], B = [[0], [Theta2]])
+
+so with ``Omega = Theta2_nom^-1 v`` each angle is a unit double integrator
+``ddphi_i = v_i`` on the nominal plant.
+
+``pid``
+    Per axis, ``v = Kp e + Ki int(e) + Kd de/dt + ddr`` with ``e = r - phi`` and
+    ``de/dt = dr - dphi`` (no derivative kick on a step, whose ``dr = 0``), and
+    ``Omega = Theta2_nom^-1 v``. Tuning rule, pole placement: on the unit double
+    integrator the error obeys ``e''' + Kd e'' + Kp e' + Ki e = 0``; placing
+    the three poles at ``-w`` (``(s + w)^3``, critically damped, bandwidth
+    ``w``) gives ``Kd = 3 w``, ``Kp = 3 w^2``, ``Ki = w^3``. Default
+    ``w = 2 rad/s``.
+
+``lqr``
+    LQR of the nominal hover model augmented with the integrals of the error,
+    ``z = [x; q]``, ``dq = r - phi``::
+
+        A6 = [[A, 0], [-C, 0]],  B6 = [[B], [0]],  Omega = -Kx (x - x_d) - Kq q + Theta2^-1 ddr
+
+    with ``x_d = [r, dr]``, minimizing ``int z' Q z + Omega' R Omega`` with
+    ``Q = q I6`` and ``R = r Theta2' Theta2`` (the input weighted in the
+    angular accelerations it causes, so the design does not depend on the
+    plant's scale; default ``q = 10``, ``r = 1``). With that ``R`` the gain is
+    ``[Kx, Kq] = Theta2^-1 K6``, ``K6`` the servo gain of
+    :func:`drrs.control.outer.servo_gain`, and the poles of the loop closed on
+    the nominal hover model are those of the drrs servo.
+
+Both integrators are declared as ``servo_slice`` (``z[0:2]``), so the sampled
+loop freezes them while a command saturates.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drrs.commands import Command
+from drrs.control.base import Controller
+from drrs.control.outer import lqr
+from drrs.errors import ConfigError
+from drrs.model import check_plant, theta2, theta_true
+from drrs.params import PlantParams
+
+FloatArray = NDArray[np.float64]
+
+#: Default closed-loop bandwidth of the PID's pole placement [rad/s].
+DEFAULT_PID_BANDWIDTH = 2.0
+
+
+def hover_model(params: PlantParams) -> tuple[FloatArray, FloatArray]:
+    """``(A, B)`` of the plant linearized at ``x = 0, Omega = 0`` (both plants)."""
+    a = np.block([[np.zeros((2, 2)), np.eye(2)], [np.zeros((2, 4))]])
+    b = np.vstack([np.zeros((2, 2)), theta2(params)])
+    return a, b
+
+
+def pid_gains(bandwidth: float) -> tuple[float, float, float]:
+    """``(Kp, Ki, Kd) = (3 w^2, w^3, 3 w)``: all three poles at ``-w`` on ``1/s^2``."""
+    w = float(bandwidth)
+    if not (math.isfinite(w) and w > 0):
+        raise ConfigError(f"bandwidth={bandwidth!r} must be a positive number of rad/s")
+    return 3.0 * w * w, w**3, 3.0 * w
+
+
+def _nominal_inverse(params: PlantParams) -> FloatArray:
+    t2 = theta2(params)
+    sv = np.linalg.svd(t2, compute_uv=False)
+    if not (sv[-1] > 1e-12 * sv[0]):
+        raise ConfigError("the nominal Theta2 is singular; the baselines cannot invert it")
+    return np.asarray(np.linalg.inv(t2), dtype=float)
+
+
+class PIDController(Controller):
+    """Per-axis PID on the angles through the nominal ``Theta2^-1`` (see the module notes).
+
+    Parameters
+    ----------
+    params : PlantParams
+        The nominal plant (its ``Theta2`` maps the desired accelerations to ``Omega``).
+    plant : {"gimbal", "paper"}
+        Which model's ``Theta`` :meth:`theta_hat` reports (the law itself uses
+        only ``Theta2``, the same in both).
+    bandwidth : float
+        ``w`` of the pole placement [rad/s].
+
+    Notes
+    -----
+    State ``z = q`` (2,), the integrals of ``r - phi``.
+
+    """
+
+    name = "pid"
+    servo_slice = slice(0, 2)
+
+    def __init__(
+        self,
+        params: PlantParams,
+        *,
+        plant: str = "gimbal",
+        bandwidth: float = DEFAULT_PID_BANDWIDTH,
+    ) -> None:
+        self.kp, self.ki, self.kd = pid_gains(bandwidth)
+        self.bandwidth = float(bandwidth)
+        self.t2_inv = _nominal_inverse(params)
+        self.theta = theta_true(params, check_plant(plant))
+
+    def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
+        return np.zeros(2)
+
+    def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
+        e = command.r(t) - x[:2]
+        de = command.dr(t) - x[2:4]
+        v = self.kp * e + self.ki * z[:2] + self.kd * de + command.ddr(t)
+        return self.t2_inv @ v
+
+    def derivative(  # noqa: D102
+        self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
+    ) -> FloatArray:
+        return command.r(t) - x[:2]
+
+    def linear_rates(self) -> FloatArray:  # noqa: D102
+        return np.zeros(2)
+
+    def theta_hat(self, z: FloatArray) -> FloatArray:
+        """The nominal ``Theta`` (fixed; the PID does not adapt)."""
+        return self.theta
+
+
+class LQRController(Controller):
+    """LQR with integral action on the nominal hover model (see the module notes).
+
+    Parameters
+    ----------
+    params : PlantParams
+        The nominal plant.
+    plant : {"gimbal", "paper"}
+        Which model's ``Theta`` :meth:`theta_hat` reports.
+    q_weight, r_weight : float
+        ``Q = q I6``, ``R = r Theta2' Theta2``.
+
+    Attributes
+    ----------
+    gain : (2, 6) ``[Kx, Kq]``, ``Omega = -Kx (x - x_d) - Kq q + Theta2^-1 ddr``.
+    a6, b6 : the augmented nominal pair the gain was designed on.
+
+    """
+
+    name = "lqr"
+    servo_slice = slice(0, 2)
+
+    def __init__(
+        self,
+        params: PlantParams,
+        *,
+        plant: str = "gimbal",
+        q_weight: float = 10.0,
+        r_weight: float = 1.0,
+    ) -> None:
+        for label, value in (("q_weight", q_weight), ("r_weight", r_weight)):
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"{label}={value!r} must be a positive number")
+        self.t2_inv = _nominal_inverse(params)
+        a, b = hover_model(params)
+        c = np.hstack([np.eye(2), np.zeros((2, 2))])
+        self.a6 = np.block([[a, np.zeros((4, 2))], [-c, np.zeros((2, 2))]])
+        self.b6 = np.vstack([b, np.zeros((2, 2))])
+        t2 = b[2:]
+        self.gain = lqr(self.a6, self.b6, q_weight * np.eye(6), r_weight * (t2.T @ t2))
+        self.theta = theta_true(params, check_plant(plant))
+
+    def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
+        return np.zeros(2)
+
+    def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
+        xd = np.concatenate([command.r(t), command.dr(t)])
+        k = self.gain
+        return -(k[:, :4] @ (x - xd)) - k[:, 4:] @ z[:2] + self.t2_inv @ command.ddr(t)
+
+    def derivative(  # noqa: D102
+        self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
+    ) -> FloatArray:
+        return command.r(t) - x[:2]
+
+    def linear_rates(self) -> FloatArray:  # noqa: D102
+        return np.zeros(2)
+
+    def theta_hat(self, z: FloatArray) -> FloatArray:
+        """The nominal ``Theta`` (fixed; the LQR does not adapt)."""
+        return self.theta
+
+
+def make_pid(params: PlantParams, plant: str = "gimbal") -> PIDController:
+    """Registry factory of ``pid`` on the nominal ``params``."""
+    return PIDController(params, plant=plant)
+
+
+def make_lqr(params: PlantParams, plant: str = "gimbal") -> LQRController:
+    """Registry factory of ``lqr`` on the nominal ``params``."""
+    return LQRController(params, plant=plant)
