@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -52,7 +53,7 @@ def _piecewise_reference(f, t, x0, method="DOP853", rtol=1e-12, atol=1e-13):
     # reference integrates each of those smooth pieces on its own.
     x = np.asarray(x0, dtype=float)
     out = [x]
-    for t0, t1 in zip(t[:-1], t[1:], strict=True):
+    for t0, t1 in itertools.pairwise(t):
         sol = scipy.integrate.solve_ivp(f, (t0, t1), x, method=method, rtol=rtol, atol=atol)
         assert sol.success
         x = sol.y[:, -1]
