@@ -129,14 +129,14 @@ def test_registered_in_the_sampled_loop(name):
 def test_harmonic_tracking_with_feedforward():
     p = drrs.preset("paper")
     for ctrl in (make_pid(p), make_lqr(p)):
-        res = drrs.simulate(p, controller=ctrl, command=drrs.Harmonic(), duration=12.0,
-                            engine="reference", output_dt=0.05)
+        res = drrs.simulate(p, controller=ctrl, command=drrs.Harmonic(), duration=10.0,
+                            engine="reference", dt=4e-3, output_dt=0.04)
         assert res.status == "ok"
-        err = np.abs(res.r - res.x[:, :2])[res.t >= 8.0]
+        err = np.abs(res.r - res.x[:, :2])[res.t >= 7.0]
         assert np.max(err) < 0.05, (ctrl.name, np.max(err))
 
 
-def test_singular_nominal_refused():
+def test_bad_weights_refused():
     p = drrs.preset("paper")
     with pytest.raises(ConfigError):
         LQRController(p, q_weight=-1.0)

@@ -167,10 +167,10 @@ def test_vector_envs(kind):
         vec.close()
 
 
-def _run_env_with_sampled_controller(params, effects, controller, rate, seed, n):
+def _run_env_with_sampled_controller(params, effects, controller, rate, seed, n, plant="gimbal"):
     """Step the env with a SampledController built exactly as simulate_sampled builds it."""
-    env = DRRSEnv(params, effects=effects, rate=rate, command=drrs.Step([0.3, 0.5]))
-    ctrl = drrs.make_controller(controller, params)
+    env = DRRSEnv(params, plant=plant, effects=effects, rate=rate, command=drrs.Step([0.3, 0.5]))
+    ctrl = drrs.make_controller(controller, params, plant=plant)
     eff = env.effects
     sc = SampledController(
         ctrl, env.command, rate=rate, rotor_limit=eff.rotor_limit, actuator_lag=eff.rotor_lag,
@@ -189,21 +189,25 @@ def _run_env_with_sampled_controller(params, effects, controller, rate, seed, n)
 
 
 @pytest.mark.parametrize(
-    ("preset", "effects", "controller"),
-    [("quanser_aero2", "quanser_aero2", "robust"), ("paper", None, "oracle")],
+    ("preset", "effects", "controller", "plant"),
+    [
+        ("quanser_aero2", "quanser_aero2", "robust", "gimbal"),
+        ("paper", None, "oracle", "gimbal"),
+        ("quanser_aero2", "quanser_aero2", "oracle", "paper"),
+    ],
 )
-def test_sampled_controller_in_env_reproduces_simulate_sampled(preset, effects, controller):
+def test_sampled_controller_in_env_reproduces_simulate_sampled(preset, effects, controller, plant):
     p = drrs.preset(preset)
     eff = preset_effects(effects) if effects else RigEffects()
     rate, duration, seed = 250.0, 2.0, 11
     n = round(duration * rate)
-    xs, cmds, env = _run_env_with_sampled_controller(p, eff, controller, rate, seed, n)
+    xs, cmds, env = _run_env_with_sampled_controller(p, eff, controller, rate, seed, n, plant)
     if effects is None:
         # simulate_sampled has no rotor limit here: the env's default must not bind
         assert np.max(np.abs(cmds)) < env.rotor_limit
     res = simulate_sampled(p, controller=controller, command=drrs.Step([0.3, 0.5]),
                            duration=duration, rate=rate, effects=eff, seed=seed,
-                           engine="reference")
+                           engine="reference", plant=plant)
     assert res.status == "ok"
     assert res.x.shape == xs.shape
     err = float(np.max(np.abs(res.x - xs)))
