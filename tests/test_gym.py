@@ -63,7 +63,7 @@ def test_spaces_reward_and_action_scaling():
     env = DRRSEnv(p, rate=50.0, tracking_weight=2.0, effort_weight=0.5, observe_rates=True)
     assert env.action_space.shape == (2,)
     assert env.observation_space.shape == (6,)
-    lim = math.sqrt(20.0 / np.linalg.svd(theta2(p), compute_uv=False)[-1])
+    lim = math.sqrt(50.0 / np.linalg.svd(theta2(p), compute_uv=False)[-1])
     assert env.rotor_limit == pytest.approx(lim, rel=1e-15)
     obs, info = env.reset(seed=0)
     np.testing.assert_array_equal(obs, [0, 0, 0, 0, math.pi / 4, -math.pi / 3])
@@ -189,14 +189,20 @@ def _run_env_with_sampled_controller(params, effects, controller, rate, seed, n,
 
 
 @pytest.mark.parametrize(
-    ("preset", "effects", "controller", "plant"),
+    ("preset", "effects", "controller", "plant", "tol"),
     [
-        ("quanser_aero2", "quanser_aero2", "robust", "gimbal"),
-        ("paper", None, "oracle", "gimbal"),
-        ("quanser_aero2", "quanser_aero2", "oracle", "paper"),
+        ("quanser_aero2", "quanser_aero2", "robust", "gimbal", 1e-12),
+        ("paper", None, "oracle", "gimbal", 1e-12),
+        ("quanser_aero2", "quanser_aero2", "oracle", "paper", 1e-12),
+        # The action is w_cmd / rotor_limit, scaled back in the env: a few of
+        # the 1000 round trips are off by one ulp, and robust's identification
+        # of the ideal, noise-free plant amplifies that to about 2e-10 rad.
+        ("paper", None, "robust", "gimbal", 1e-8),
     ],
 )
-def test_sampled_controller_in_env_reproduces_simulate_sampled(preset, effects, controller, plant):
+def test_sampled_controller_in_env_reproduces_simulate_sampled(
+    preset, effects, controller, plant, tol
+):
     p = drrs.preset(preset)
     eff = preset_effects(effects) if effects else RigEffects()
     rate, duration, seed = 250.0, 2.0, 11
@@ -211,8 +217,8 @@ def test_sampled_controller_in_env_reproduces_simulate_sampled(preset, effects, 
     assert res.status == "ok"
     assert res.x.shape == xs.shape
     err = float(np.max(np.abs(res.x - xs)))
-    assert err < 1e-12, err
-    np.testing.assert_allclose(res.meta["w_cmd"][:-1], cmds, rtol=0, atol=1e-9)
+    assert err < tol, err
+    np.testing.assert_allclose(res.meta["w_cmd"][:-1], cmds, rtol=0, atol=1e3 * tol)
     assert np.max(np.abs(xs[:, :2])) > 0.05  # the arm moved
 
 

@@ -16,7 +16,7 @@ action
     and ``b`` as fractions of the rotor limit, ``w_cmd = action * rotor_limit``
     [rad/s] (clipped to ``[-1, 1]``). The limit is ``effects.rotor_limit``;
     when the effects have none, the speed at which every direction of angular
-    acceleration up to ``acceleration_authority`` (default 20 rad/s^2) is
+    acceleration up to ``acceleration_authority`` (default 50 rad/s^2) is
     reachable at hover, ``sqrt(acceleration_authority / sigma_min(Theta2))``.
 observation
     ``Box((4,) or (6,), float64)``: the measured angles ``[phi_v, phi_h]``
@@ -73,7 +73,7 @@ DEFAULT_ENV_RATE = 100.0
 #: Default episode length [s of simulated time].
 DEFAULT_TIME_LIMIT = 20.0
 #: Angular acceleration every direction of which the default rotor limit reaches [rad/s^2].
-DEFAULT_ACCELERATION_AUTHORITY = 20.0
+DEFAULT_ACCELERATION_AUTHORITY = 50.0
 #: ``command="random_step"``: ``r_v`` uniform on +-this [rad] (the Monte-Carlo study's).
 RANDOM_STEP_PITCH = math.pi / 4
 #: ``command="random_step"``: ``r_h`` uniform on +-this [rad].
