@@ -80,4 +80,5 @@ nav:
       - Rig effects: api/effects.md
       - Monte-Carlo and batches: api/montecarlo.md
       - Rig runtime: api/rig.md
+      - Environment and interoperability: api/envs.md
       - Figures, animation, scenarios: api/figures.md
