@@ -23,17 +23,6 @@ from drrs.sampled import simulate_sampled
 K6_HAND = np.array([[6.333, 0, 4.761, 0, -3.162, 0], [0, 6.333, 0, 4.761, 0, -3.162]])
 
 
-@pytest.fixture
-def registered():
-    """Register the baselines as the registry will (until designs.py lists them)."""
-    added = [n for n in ("pid", "lqr") if n not in designs.controller_names()]
-    designs.register_controller("pid", make_pid)
-    designs.register_controller("lqr", make_lqr)
-    yield
-    for n in added:
-        designs._REGISTRY.pop(n, None)
-
-
 def _closed_loop(a, b, k_x, k_q):
     """Loop ``Omega = -Kx x - Kq q``, ``dq = -C x`` (r = 0) around ``dx = A x + B Omega``."""
     c = np.hstack([np.eye(2), np.zeros((2, 2))])
@@ -115,7 +104,10 @@ def test_contract_step_converges_on_table1(name):
     np.testing.assert_array_equal(res.theta_hat[-1], theta_true(p))
 
 
-@pytest.mark.usefixtures("registered")
+def test_registered_by_name():
+    assert {"pid", "lqr"} <= set(designs.controller_names())
+
+
 @pytest.mark.parametrize("name", ["pid", "lqr"])
 def test_registered_in_the_sampled_loop(name):
     p = drrs.preset("paper")

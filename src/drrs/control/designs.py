@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from drrs.commands import Command
 from drrs.control.base import Controller, OuterLoop
+from drrs.control.baselines import make_lqr, make_pid
 from drrs.control.iol import iol_input
 from drrs.control.robust import make_robust
 from drrs.errors import ConfigError
@@ -142,6 +143,8 @@ _REGISTRY: dict[str, ControllerFactory] = {
     "paper": lambda params, plant=DEFAULT_PLANT: PaperController(),
     "oracle": lambda params, plant=DEFAULT_PLANT: OracleController(params, plant=plant),
     "robust": make_robust,
+    "pid": make_pid,
+    "lqr": make_lqr,
 }
 
 
@@ -172,6 +175,10 @@ def make_controller(
     name: str | Controller, params: PlantParams, *, plant: str = DEFAULT_PLANT
 ) -> Controller:
     """Build a controller by name for a run on ``plant`` (an instance is returned as is).
+
+    ``params`` is the plant a controller may know: the ``oracle`` inverts it,
+    the ``pid`` and ``lqr`` baselines are tuned on it as the nominal model;
+    ``paper`` and ``robust`` do not read it.
 
     Raises
     ------
