@@ -9,6 +9,11 @@
 The paper does not say which command its sweeps use; they use the step of
 sec. 4.1 here, the experiment whose figures they mirror. Gains and
 ``Theta_hat(0)`` stay at the paper's values throughout, as in the paper.
+
+The runs are made on the paper's printed model, as the paper made them
+(``metrics.json`` key ``runs``), and again on the physical gimbal plant
+(key ``runs_gimbal``, same names), with the same controller; the figure
+``plant_comparison.png`` overlays the two for the step and the harmonic.
 """
 
 from __future__ import annotations
@@ -44,25 +49,30 @@ class Experiment:
     command: Command
     controller: str = "paper"
     label: str = ""
+    plant: str = "paper"
 
 
-def paper_experiments(base: PlantParams | None = None) -> list[Experiment]:
-    """Every run of the paper's section 4, in figure order."""
+def paper_experiments(base: PlantParams | None = None, *, plant: str = "paper") -> list[Experiment]:
+    """Every run of the paper's section 4, in figure order, on the plant model ``plant``."""
     p = preset("paper") if base is None else base
     runs = [
-        Experiment("step", p, PAPER_STEP, label="Table 1"),
-        Experiment("harmonic", p, Harmonic(), label="Table 1"),
+        Experiment("step", p, PAPER_STEP, label="Table 1", plant=plant),
+        Experiment("harmonic", p, Harmonic(), label="Table 1", plant=plant),
     ]
     for a in (0.1, 0.5, 1.5, 2.0):
         q = dataclasses.replace(p, J1=a * p.J1, J2=a * p.J2, J3=a * p.J3)
-        runs.append(Experiment(f"inertia_x{a:g}", q, PAPER_STEP, label=f"alpha = {a:g}"))
+        runs.append(
+            Experiment(f"inertia_x{a:g}", q, PAPER_STEP, label=f"alpha = {a:g}", plant=plant)
+        )
     for a in (0.5, 10.0, 100.0, 1000.0):
         q = dataclasses.replace(p, kf=a * p.kf, ktau=a * p.ktau)
-        runs.append(Experiment(f"motor_x{a:g}", q, PAPER_STEP, label=f"alpha = {a:g}"))
+        runs.append(Experiment(f"motor_x{a:g}", q, PAPER_STEP, label=f"alpha = {a:g}", plant=plant))
     for n in (8, 6, 4, 3):
         b = math.pi / n
         q = dataclasses.replace(p, beta_a=b, beta_b=-b)
-        runs.append(Experiment(f"beta_a_pi/{n}", q, PAPER_STEP, label=f"beta_a = pi/{n}"))
+        runs.append(
+            Experiment(f"beta_a_pi/{n}", q, PAPER_STEP, label=f"beta_a = pi/{n}", plant=plant)
+        )
     return runs
 
 
@@ -80,25 +90,30 @@ FIGURES: tuple[tuple[str, str, str], ...] = (
 
 def _run(job: tuple[Experiment, float]) -> Result:
     exp, duration = job
-    return simulate(exp.params, controller=exp.controller, command=exp.command, duration=duration)
+    return simulate(
+        exp.params,
+        controller=exp.controller,
+        command=exp.command,
+        duration=duration,
+        plant=exp.plant,
+    )
 
 
 def run_all(
     experiments: Iterable[Experiment], *, duration: float, jobs: int = 0, progress: bool = True
-) -> dict[str, Result]:
-    """Run experiments through :func:`drrs.batch.run_batch`; results keyed by name."""
+) -> list[Result]:
+    """Run experiments through :func:`drrs.batch.run_batch`; results in their order."""
     exps = list(experiments)
     # Compile (or load from the on-disk cache) the fast kernels once here, so
     # that worker processes only load them.
     simulate(preset("paper"), controller="paper", command=PAPER_STEP, duration=0.01)
-    results = run_batch(
+    return run_batch(
         _run,
         [(e, duration) for e in exps],
         jobs=min(jobs, len(exps)) if jobs > 0 else jobs,
         progress=progress,
         label="experiments",
     )
-    return {e.name: r for e, r in zip(exps, results, strict=True)}
 
 
 def _clean(a: np.ndarray | float) -> Any:
@@ -114,6 +129,7 @@ def run_metrics(exp: Experiment, res: Result) -> dict[str, Any]:
     """The metrics.json entry of one run (DESIGN.md sec. 4 schema, plus context)."""
     entry: dict[str, Any] = {
         "controller": exp.controller,
+        "plant_model": exp.plant,
         "command": exp.command.describe(),
         "plant": dataclasses.asdict(exp.params),
         "status": res.status,
@@ -157,6 +173,22 @@ def write_figures(out: Path, exps: list[Experiment], results: dict[str, Result])
     return written
 
 
+def write_plant_comparison(out: Path, paper: dict[str, Result], gimbal: dict[str, Result]) -> Path:
+    """Draw ``plant_comparison.png``: the step and the harmonic on both plant models."""
+    from drrs import plots
+
+    fig = plots.plot_plant_overlay(
+        [
+            ("step", paper["step"], gimbal["step"]),
+            ("harmonic", paper["harmonic"], gimbal["harmonic"]),
+        ],
+        title="The paper's controller on the paper's model and on the physical gimbal (Table 1)",
+    )
+    path = out / "plant_comparison.png"
+    plots.save(fig, str(path))
+    return path
+
+
 def run_paper(
     out: Path, *, duration: float = 20.0, jobs: int = 0, progress: bool = True
 ) -> dict[str, Any]:
@@ -173,18 +205,23 @@ def run_paper(
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {str(out)!r} exists and is not a folder; choose a folder path")
     exps = paper_experiments()
+    exps_g = paper_experiments(plant="gimbal")
     t0 = time.monotonic()
-    results = run_all(exps, duration=duration, jobs=jobs, progress=progress)
+    every = run_all([*exps, *exps_g], duration=duration, jobs=jobs, progress=progress)
+    results = {e.name: r for e, r in zip(exps, every[: len(exps)], strict=True)}
+    results_g = {e.name: r for e, r in zip(exps_g, every[len(exps) :], strict=True)}
     out.mkdir(parents=True, exist_ok=True)
     write_figures(out, exps, results)
+    write_plant_comparison(out, results, results_g)
     data = {
         "runs": {e.name: run_metrics(e, results[e.name]) for e in exps},
+        "runs_gimbal": {e.name: run_metrics(e, results_g[e.name]) for e in exps_g},
         "duration": duration,
         "wall_time_s": round(time.monotonic() - t0, 2),
     }
     write_json(out / "metrics.json", data)
     if progress:
-        print(f"wrote {len(FIGURES)} figures and metrics.json to {out}", file=sys.stderr)
+        print(f"wrote {len(FIGURES) + 1} figures and metrics.json to {out}", file=sys.stderr)
     return data
 
 
@@ -192,7 +229,8 @@ def record_run(payload: dict[str, Any]) -> dict[str, Any]:
     """Run one closed loop described by plain data and return its metrics.
 
     ``payload``: ``{"params": {J1..beta_b}, "controller": name,
-    "command": "step:RV,RH" | "harmonic" | ..., "duration": seconds}``; other
+    "command": "step:RV,RH" | "harmonic" | ..., "duration": seconds,
+    "plant": "paper" | "gimbal"}`` (``plant`` default ``"paper"``); other
     keys are ignored. The record is JSON-serializable, for
     :class:`drrs.store.ResultStore` and :func:`drrs.batch.run_batch` sweeps.
     """
@@ -204,6 +242,7 @@ def record_run(payload: dict[str, Any]) -> dict[str, Any]:
         params=PlantParams(**payload["params"]),
         command=parse_command(payload["command"]),
         controller=payload["controller"],
+        plant=str(payload.get("plant", "paper")),
     )
     res = _run((exp, float(payload["duration"])))
     return run_metrics(exp, res)

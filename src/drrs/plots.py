@@ -113,6 +113,54 @@ def plot_estimates(res: Result, *, title: str = "", fig: Any = None) -> Any:
     return fig
 
 
+def plot_plant_overlay(
+    rows: Sequence[tuple[str, Result, Result]], *, title: str = "", fig: Any = None
+) -> Any:
+    """The same runs on the paper's model and on the physical gimbal, overlaid.
+
+    Parameters
+    ----------
+    rows : sequence of (label, result on the paper's model, result on the gimbal)
+        One row of panels per pair: ``phi_v`` and ``phi_h`` with the command
+        dotted, and a third panel with the difference gimbal minus paper.
+    title : str
+        Figure title.
+    fig : matplotlib Figure, optional
+        Drawn into if given.
+
+    Returns
+    -------
+    matplotlib Figure
+
+    """
+    fig = fig if fig is not None else plt.figure(figsize=(12, 3.2 * len(rows) + 0.6))
+    axes = np.asarray(fig.subplots(len(rows), 3, sharex=True)).reshape(len(rows), 3)
+    for i, (label, paper, gimbal) in enumerate(rows):
+        for k, name in enumerate((r"$\phi_v$ [rad]", r"$\phi_h$ [rad]")):
+            ax = axes[i, k]
+            ax.plot(paper.t, paper.x[:, k], color="C0", label="paper's model")
+            ax.plot(gimbal.t, gimbal.x[:, k], color="C3", ls="-.", label="gimbal (physical)")
+            ax.plot(paper.t, paper.r[:, k], color="k", ls=":", lw=1, label="command")
+            ax.set_ylabel(name)
+            ax.set_title(f"{label}: {name.split(' ')[0]}", loc="left", fontsize=9)
+            ax.grid(True, alpha=0.3)
+        ax = axes[i, 2]
+        n = min(paper.t.size, gimbal.t.size)
+        for k, name in enumerate((r"$\phi_v$", r"$\phi_h$")):
+            ax.plot(paper.t[:n], gimbal.x[:n, k] - paper.x[:n, k], color=f"C{k}", label=name)
+        ax.set_ylabel("gimbal - paper [rad]")
+        ax.set_title(f"{label}: difference", loc="left", fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[0, 0].legend(loc="best", fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
 def save(fig: Any, path: str) -> None:
     """Save ``fig`` as PNG atomically and close it."""
     from drrs.atomic import atomic_write
