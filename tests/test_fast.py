@@ -223,11 +223,11 @@ def test_fast_equals_reference_robust_settings(ctrl, harmonic):
     assert _closed_at(b, ctrl.frequency) < 2.0
 
 
-def _random_robust_state(rng, closed):
+def _random_robust_state(rng, closed, structure="gimbal"):
     """A joint state ``[x, z]`` of the robust loop whose data reach every branch of the
     estimator: projection (``|Theta1_k| > 1``), collinear inputs, no data, a singular
     anchor."""
-    ctrl = RobustController()
+    ctrl = RobustController(estimator=LeastSquaresEstimator(structure=structure))
     x = np.array([rng.uniform(-1, 1), rng.uniform(-2, 2), *rng.normal(0, 1, 2)])
     z = ctrl.init(x, drrs.Step([0.0, 0.0]))
     z[0:2] = rng.normal(0, 1, 2)
@@ -259,13 +259,15 @@ def _random_robust_state(rng, closed):
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.booleans(), st.booleans())
-def test_robust_kernel_derivative_equals_reference(seed, closed, dead_zone):
+@given(
+    st.integers(0, 2**32 - 1), st.booleans(), st.booleans(), st.sampled_from(["gimbal", "paper"])
+)
+def test_robust_kernel_derivative_equals_reference(seed, closed, dead_zone, structure):
     from drrs.fast import robust_kernels
     from drrs.fast.engine import robust_gains
 
     rng = np.random.default_rng(seed)
-    ctrl, x, z = _random_robust_state(rng, closed)
+    ctrl, x, z = _random_robust_state(rng, closed, structure)
     if dead_zone:
         ctrl = dataclasses.replace(ctrl, noise_energy=1.0)
     cmd = drrs.Step([0.3, -0.2])

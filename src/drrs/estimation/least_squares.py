@@ -441,7 +441,7 @@ class LeastSquaresEstimator:
                 ]
             )
             yaw_out = c * c * x[3]
-            xi_f = np.array([x[2] - g * z1[0] - z2[0], yaw_out - g * z1[1]])
+            xi_f = np.array([x[2] - g * z1[0] - z2[0], yaw_out - g * z1[1] - z2[1]])
             # regressor of rho: -s/(s+gamma)[s^2 dphi_h] = -(s^2 dphi_h - gamma w)
             freg = phif.copy()
             freg[3] = -(s2dh - g * phif[3])
