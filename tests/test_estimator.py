@@ -87,7 +87,7 @@ def test_converges_to_theta_true_under_excitation():
 
 
 def test_paper_gains_hardly_learn():
-    # DESIGN.md sec. 2: the DC gain of 1/(s + 1e3) is 1e-3, so Phibar ~ 1e-6 |Phi|^2 / lambda
+    # docs/model.md: the DC gain of 1/(s + 1e3) is 1e-3, so Phibar ~ 1e-6 |Phi|^2 / lambda
     # and dTheta_hat ~ c sqrt(|Xi|) stays tiny: the estimate moves by well under 1 %.
     res = _run(FiniteTimeEstimator(), 10.0)
     moved = np.linalg.norm(res.theta_hat[-1] - THETA0) / np.linalg.norm(THETA0)

@@ -1,6 +1,6 @@
 """The least-squares estimator and the robust controller.
 
-Known answers: Theta of Table 1 (DESIGN.md sec. 1), the closed form of the
+Known answers: Theta of Table 1 (the paper's, worked by hand in test_params), the closed form of the
 reciprocal condition number of the allocation matrix, the exponential rate of
 the estimate follower, and the oracle (exact IOL) as the reference response.
 """
@@ -24,7 +24,7 @@ from drrs.metrics import rms_error, settling_time
 from drrs.model import accelerations, theta2, theta_true
 from drrs.simulation import PlantChange
 
-# Table 1 of the paper, DESIGN.md sec. 1.
+# Table 1 of the paper in its own parameters, worked by hand in test_params.
 THETA_TABLE1 = np.array([-0.96875, 0.96875, 0.114905, -0.167938, 0.167938, 0.114905])
 PAPER_STEP = Step([math.pi / 4, -math.pi / 3])
 

@@ -83,7 +83,7 @@ def test_agrees_with_independent_implementation(model, plant, controller, harmon
 
 
 def test_diverging_run_stops_cleanly():
-    # DESIGN.md sec. 2: the literal design diverges for beta_a = -pi/4, beta_b = pi/4.
+    # docs/model.md: the literal design diverges for beta_a = -pi/4, beta_b = pi/4.
     p = dataclasses.replace(drrs.preset("paper"), beta_a=-math.pi / 4, beta_b=math.pi / 4)
     res = drrs.simulate(p, controller="paper", command=PAPER_STEP, duration=10.0)
     assert res.status in ("phi_v_limit", "nonfinite")

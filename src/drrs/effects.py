@@ -26,7 +26,7 @@ rad/s]; ``w`` are the rotor speeds. The input is the rotor speed *command*
 
 The lag acts on the rotor speed ``w``, not on ``Omega = w|w|``: it is the
 mechanical time constant of the motor and propeller, a first-order system in
-speed (Aero 2 identification, DESIGN.md sec. 5). With ``tau = 0`` the rotors
+speed (Aero 2 identification; docs/model.md, "A real rig"). With ``tau = 0`` the rotors
 follow ``sat(w_cmd)`` at once and ``w`` in the state is unused.
 
 The effect torques are generalized torques on the two joints, added to the
@@ -349,7 +349,7 @@ AERO2_CM_OFFSET = 0.0024
 _EFFECTS: dict[str, RigEffects] = {
     "paper": RigEffects(),
     "quanser_aero2": RigEffects(
-        # M_b g D_m = 1.07 * 9.80665 * 0.0024 = 0.0252 N m (DESIGN.md sec. 5;
+        # M_b g D_m = 1.07 * 9.80665 * 0.0024 = 0.0252 N m (docs/model.md;
         # M_b and D_m from the Aero 2 user manual, Table 2.2).
         gravity_torque=AERO2_BODY_MASS * G_STANDARD * AERO2_CM_OFFSET,
         # Viscous damping: pitch 0.002 to 0.008 N m s/rad in identification

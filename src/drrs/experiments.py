@@ -126,7 +126,7 @@ def _clean(a: np.ndarray | float) -> Any:
 
 
 def run_metrics(exp: Experiment, res: Result) -> dict[str, Any]:
-    """The metrics.json entry of one run (DESIGN.md sec. 4 schema, plus context)."""
+    """The metrics.json entry of one run (the schema of the README's metrics.json, plus context)."""
     entry: dict[str, Any] = {
         "controller": exp.controller,
         "plant_model": exp.plant,

@@ -112,9 +112,9 @@ _PRESETS: dict[str, PlantParams] = {
         beta_a=math.pi / 4,
         beta_b=-math.pi / 4,
     ),
-    # Quanser Aero 2 in helicopter mode (DESIGN.md sec. 5). Its rig effects
-    # (gravity, friction, rotor lag and limit, encoders) are
-    # drrs.effects.preset_effects("quanser_aero2").
+    # Quanser Aero 2 in helicopter mode (figures and sources in docs/model.md,
+    # "A real rig"). Its rig effects (gravity, friction, rotor lag and limit,
+    # encoders) are drrs.effects.preset_effects("quanser_aero2").
     "quanser_aero2": PlantParams(
         # ASSUMED: J1, the inertia about the arm's own axis, is not published.
         # 1e-3 kg m^2 is a slender arm with a rotor at each end; the triangle
@@ -150,7 +150,7 @@ def preset(name: str = "paper") -> PlantParams:
     ----------
     name : str
         ``"paper"``: Table 1 of the paper. ``"quanser_aero2"``: the Quanser
-        Aero 2 in helicopter mode (DESIGN.md sec. 5; J1 assumed).
+        Aero 2 in helicopter mode (docs/model.md, "A real rig"; J1 assumed).
 
     Raises
     ------

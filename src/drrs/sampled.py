@@ -62,7 +62,7 @@ from drrs.simulation import (
 
 FloatArray = NDArray[np.float64]
 
-#: Default sample rate of a rig loop [Hz] (Quanser examples, DESIGN.md sec. 5).
+#: Default sample rate of a rig loop [Hz] (Quanser examples).
 DEFAULT_RATE = 500.0
 
 
@@ -852,7 +852,7 @@ def simulate_sampled(
     actuator_lag : float, optional
         Rotor time constant the controller is told [s] (see
         :class:`SampledController`); default ``effects.rotor_lag`` (a lab
-        identifies it, DESIGN.md sec. 5); 0: the controller ignores the lag.
+        identifies it); 0: the controller ignores the lag.
     x0 : (4,), optional
         Initial plant state, default at rest at zero; the rotors start at rest.
     seed : int or numpy.random.Generator

@@ -3,7 +3,8 @@
 The paper's structure is kept: the IOL law of :mod:`drrs.control.iol`, fed
 with an online estimate of ``Theta`` from the paper's filtered data matrices,
 closed by the paper's LQR outer loops. Three things change, because the
-literal design only works near its own Table 1 (DESIGN.md sec. 2):
+literal design only works near its own Table 1 (docs/model.md, "What the
+paper's own design does"):
 
 1. **Identification phase.** The sign, rotation and scale of ``Theta2`` are
    unknown over decades, so no fixed ``Theta_hat(0)`` can start the IOL law

@@ -41,7 +41,7 @@ energy ``E`` of its filtered output::
     dE_k      = -lam_k E_k      + xi_f,k^2
 
 Instead of the paper's gradient-type finite-time update, whose speed depends on
-the size of ``Phibar`` (DESIGN.md sec. 2), the estimate follows the
+the size of ``Phibar`` (docs/model.md), the estimate follows the
 least-squares solution of the same data, which does not depend on the scale of
 the rotor coefficients or inertias.
 
