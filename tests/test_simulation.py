@@ -153,6 +153,29 @@ def test_csv_has_documented_header(tmp_path):
     np.testing.assert_allclose(data[:, 0], np.arange(51) * 0.01, atol=1e-12)
 
 
+@pytest.mark.parametrize("model", ["gimbal", "paper"])
+def test_csv_metadata_records_the_plant_model(tmp_path, model):
+    import json
+
+    p = drrs.preset("paper")
+    res = drrs.simulate(p, controller="oracle", command=PAPER_STEP, duration=0.2, plant=model)
+    out = tmp_path / "run.csv"
+    res.to_csv(out)
+    meta = json.loads((tmp_path / "run.csv.json").read_text())
+    assert meta["plant"] == model == res.plant
+    assert meta["controller"] == "oracle"
+    assert meta["status"] == "ok"
+    np.testing.assert_allclose(meta["theta_true"], drrs.theta_true(p, model))
+    assert meta["columns"][0] == "t"
+
+
+def test_default_plant_is_the_gimbal():
+    res = drrs.simulate(drrs.preset("paper"), controller="oracle", command=PAPER_STEP, duration=0.1)
+    assert res.plant == "gimbal"
+    with pytest.raises(drrs.ConfigError, match="unknown plant"):
+        drrs.simulate(drrs.preset("paper"), duration=0.1, plant="lagrange")
+
+
 def test_nonfinite_input_at_start_gives_empty_clean_result():
     from drrs.control.designs import OracleController
 

@@ -82,9 +82,44 @@ class Result:
         """The columns of :data:`CSV_HEADER` as an (n, 13) array."""
         return np.column_stack([self.t, self.x, self.omega, self.theta_hat])
 
-    def to_csv(self, path: str | Path) -> None:
-        """Write the CSV of :data:`CSV_HEADER` atomically (no partial file on failure)."""
+    def to_csv(self, path: str | Path, *, metadata: bool = True) -> None:
+        """Write the CSV of :data:`CSV_HEADER` atomically (no partial file on failure).
+
+        With ``metadata`` (default) the run's description is written next to it,
+        as JSON in ``<path>.json`` (:meth:`metadata`): the CSV keeps its plain
+        header for every reader, and the plant model, controller, command and
+        status that produced it travel with it.
+        """
         write_csv_atomic(path, CSV_HEADER, self.table())
+        if metadata:
+            from drrs.atomic import write_json
+
+            write_json(metadata_path(path), self.metadata())
+
+    def metadata(self) -> dict[str, object]:
+        """JSON-ready description of the run: plant model, controller, command, status."""
+        import drrs
+
+        return {
+            "drrs": drrs.__version__,
+            "plant": self.plant,
+            "controller": self.controller,
+            "command": self.command,
+            "status": self.status,
+            "message": self.message,
+            "theta_true": [float(v) for v in self.theta_true],
+            "columns": CSV_HEADER.split(","),
+            **{
+                k: v
+                for k, v in self.meta.items()
+                if isinstance(v, (int, float, str)) and not isinstance(v, bool)
+            },
+        }
+
+
+def metadata_path(csv_path: str | Path) -> Path:
+    """Where :meth:`Result.to_csv` writes the run's metadata: ``<csv_path>.json``."""
+    return Path(f"{csv_path}.json")
 
 
 def write_csv_atomic(path: str | Path, header: str, data: FloatArray) -> None:
