@@ -63,3 +63,48 @@ def test_iol_gives_ddxi_equal_v(x, v0, v1, ba, bb):
 def test_iol_singular_estimate_is_flagged_not_divided():
     om = iol_input(np.zeros(4), np.array([1.0, -1.0, 1.0, 2.0, 0.5, 1.0]), np.ones(2))
     assert np.all(np.isinf(om))
+
+
+@pytest.mark.parametrize("plant", ["gimbal", "paper"])
+def test_iol_gives_ddxi_equal_v_on_both_plants(plant):
+    """The oracle's law inverts the model it runs on: ddxi = v to 1e-9, at random
+    states, commands and plants of the Monte-Carlo distribution (compiled law too)."""
+    from drrs.control.iol import iol_input
+    from drrs.fast import kernels
+    from drrs.fast.engine import plant_code
+    from drrs.model import accelerations, theta_true
+    from drrs.montecarlo import sample_draws
+
+    rng = np.random.default_rng(3)
+    for d in sample_draws(40, 5):
+        th = theta_true(d.params, plant)
+        x = np.array([rng.uniform(-1.2, 1.2), rng.uniform(-3, 3), *rng.normal(0, 2, 2)])
+        v = rng.normal(0, 5, 2)
+        om = iol_input(x, th, v, plant)
+        np.testing.assert_allclose(accelerations(x, om, th, plant), v, rtol=1e-9, atol=1e-9)
+        om_fast = np.empty(2)
+        kernels.iol(x, th, v[0], v[1], om_fast, plant_code(plant))
+        np.testing.assert_allclose(om_fast, om, rtol=1e-12)
+
+
+def test_oracle_on_the_gimbal_is_exactly_linear():
+    """ddxi = v on the gimbal makes the servo loop the linear (A6 - B6 K6) system."""
+    import scipy.linalg
+
+    from drrs.control.outer import augmented_pair, servo_gain
+
+    p = drrs.preset("quanser_aero2")
+    x0 = np.array([0.2, -0.4, 0.3, -0.2])
+    r = np.array([0.5, 1.0])
+    res = drrs.simulate(p, controller="oracle", command=drrs.Step(r), duration=4.0, x0=x0)
+    assert res.plant == "gimbal"
+    a6, b6 = augmented_pair()
+    acl = a6 - b6 @ servo_gain()
+    # equilibrium [r, 0, q*] with K6 [r, 0, q*] = 0; error dynamics e' = acl e
+    k6 = servo_gain()
+    q_star = np.linalg.solve(k6[:, 4:], -k6[:, :2] @ r)
+    z_star = np.concatenate([r, [0.0, 0.0], q_star])
+    e0 = np.concatenate([x0, [0.0, 0.0]]) - z_star
+    for k in (100, 250, 400):
+        z_pred = z_star + scipy.linalg.expm(acl * res.t[k]) @ e0
+        np.testing.assert_allclose(res.x[k], z_pred[:4], atol=1e-7)
