@@ -46,6 +46,7 @@ def cases(params: drrs.PlantParams, m: float) -> list[tuple[str, drrs.PlantParam
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controller", default="oracle")
+    ap.add_argument("--plant", default="gimbal", choices=["gimbal", "paper"])
     ap.add_argument("--rates", default="500,100", help="comma-separated sample rates [Hz]")
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--window", type=float, default=5.0, help="RMS over the last WINDOW s")
@@ -73,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     rates = [float(r) for r in args.rates.split(",")]
     lag = effects.rotor_lag if args.actuator_lag is None else args.actuator_lag
     print(
-        f"controller {args.controller}; quanser_aero2, every effect on; {command.describe()}; "
+        f"controller {args.controller}; quanser_aero2 ({args.plant} plant), every effect on; "
+        f"{command.describe()}; "
         f"controller told rotor lag {lag:g} s; rate filter "
         f"{(estimator or FilteredDifferentiator()).bandwidth:g} rad/s"
     )
@@ -101,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
                 seed=args.seed,
                 actuator_lag=args.actuator_lag,
                 estimator=estimator,
+                plant=args.plant,
             )
             el = time.perf_counter() - t0
             rms = rms_error(res, t_from=args.duration - args.window)

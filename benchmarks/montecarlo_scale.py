@@ -59,15 +59,16 @@ def max_rss_mib(who: int) -> float:
     return rss / (1024.0 * 1024.0) if sys.platform == "darwin" else rss / 1024.0
 
 
-def warm_up(controller: str, seed: int, dt: float) -> None:
+def warm_up(controller: str, seed: int, dt: float, plant: str) -> None:
     """Load the kernels of both commands and the report's scipy.stats here (not timed)."""
     wilson_interval(1, 2)
-    drrs.montecarlo.warm_up(controller, sample_draws(1, seed)[0], dt)
+    drrs.montecarlo.warm_up(controller, sample_draws(1, seed)[0], dt, plant)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controller", default="robust")
+    ap.add_argument("--plant", default="gimbal", choices=["gimbal", "paper"])
     ap.add_argument("--n", type=int, default=TARGET_N, help="plants of the study")
     ap.add_argument("--n-small", type=int, default=None, help="plants of the serial baseline")
     ap.add_argument("--jobs", type=int, default=2)
@@ -78,15 +79,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     n_small = min(args.n, 10) if args.n_small is None else max(1, min(args.n_small, args.n))
-    common = {"controller": args.controller, "seed": args.seed, "dt": args.dt}
+    common = {"controller": args.controller, "seed": args.seed, "dt": args.dt, "plant": args.plant}
 
-    warm_up(args.controller, args.seed, args.dt)
+    warm_up(args.controller, args.seed, args.dt, args.plant)
     # Baseline: n_small plants spread evenly over the study, run here one by one.
     draws = sample_draws(args.n, args.seed)
     chosen = draws[:: max(1, args.n // n_small)][:n_small]
     t0 = time.perf_counter()
     small = [
-        run_one(d, args.controller, kind, args.dt) for d in chosen for kind in ("step", "harmonic")
+        run_one(d, args.controller, kind, args.dt, plant=args.plant)
+        for d in chosen
+        for kind in ("step", "harmonic")
     ]
     t_small = time.perf_counter() - t0
     per_run = t_small / len(small)
@@ -107,7 +110,8 @@ def main(argv: list[str] | None = None) -> int:
 
     where = f"scheduler {args.scheduler}" if args.scheduler else "processes"
     print(
-        f"controller {args.controller}, {args.n} plants = {runs} runs, {args.jobs} jobs ({where})"
+        f"controller {args.controller} ({args.plant} plant), {args.n} plants = {runs} runs, "
+        f"{args.jobs} jobs ({where})"
     )
     print(
         f"success {report['successes']}/{args.n} = {100 * report['success_rate']:.1f} %; "

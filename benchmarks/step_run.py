@@ -42,23 +42,23 @@ STEP = drrs.Step([math.pi / 4, -math.pi / 3])
 DURATION = 20.0
 
 
-def baseline(params, rtol=1e-8, atol=1e-10):
-    ctrl = make_controller("paper", params)
-    th = theta_true(params)
+def baseline(params, rtol=1e-8, atol=1e-10, plant="gimbal"):
+    ctrl = make_controller("paper", params, plant=plant)
+    th = theta_true(params, plant)
     x0 = np.zeros(4)
     y0 = np.concatenate([x0, ctrl.init(x0, STEP)])
 
     def rhs(t, y):
         x, z = y[:4], y[4:]
         om = ctrl.control(t, x, z, STEP)
-        dd = accelerations(x, om, th)
+        dd = accelerations(x, om, th, plant)
         return np.concatenate([[x[2], x[3], dd[0], dd[1]], ctrl.derivative(t, x, z, om, STEP)])
 
     t_eval = np.linspace(0.0, DURATION, 2001)
     return solve_ivp(rhs, (0.0, DURATION), y0, method="LSODA", rtol=rtol, atol=atol, t_eval=t_eval)
 
 
-def fast(params, dt=1e-3, atol=1e-7, rtol=1e-5):
+def fast(params, dt=1e-3, atol=1e-7, rtol=1e-5, plant="gimbal"):
     return drrs.simulate(
         params,
         controller="paper",
@@ -69,6 +69,7 @@ def fast(params, dt=1e-3, atol=1e-7, rtol=1e-5):
         atol=atol,
         rtol=rtol,
         engine="fast",
+        plant=plant,
     )
 
 
@@ -97,20 +98,22 @@ def main() -> None:
     ap.add_argument("--dt", type=float, default=2e-2, help="base step of the timed fast run [s]")
     ap.add_argument("--atol", type=float, default=1e-9)
     ap.add_argument("--rtol", type=float, default=1e-7)
+    ap.add_argument("--plant", default="gimbal", choices=["gimbal", "paper"])
     args = ap.parse_args()
     p = drrs.preset("paper")
     with tempfile.TemporaryDirectory() as cache:
         compile_s = first_call_cost(cache)
         load_s = first_call_cost(cache)
-    settings = (args.dt, args.atol, args.rtol)
+    settings = (args.dt, args.atol, args.rtol, args.plant)
+    defaults = (1e-3, 1e-7, 1e-5, args.plant)
     fast(p, *settings)  # warm
     t_fast = [timed(fast, p, *settings)[0] for _ in range(args.repeat)]
-    t_default = [timed(fast, p)[0] for _ in range(args.repeat)]
+    t_default = [timed(fast, p, *defaults)[0] for _ in range(args.repeat)]
     t_base, t_loose = [], []
     for _ in range(args.repeat):
-        dt, sol = timed(baseline, p)
+        dt, sol = timed(baseline, p, 1e-8, 1e-10, args.plant)
         t_base.append(dt)
-        dt, loose = timed(baseline, p, 1e-6, 1e-8)
+        dt, loose = timed(baseline, p, 1e-6, 1e-8, args.plant)
         t_loose.append(dt)
 
     def dev(res):
@@ -121,6 +124,7 @@ def main() -> None:
     mf, md = statistics.median(t_fast), statistics.median(t_default)
     mb, ml = statistics.median(t_base), statistics.median(t_loose)
     dev_loose = float(np.max(np.abs(loose.y[:2] - sol.y[:2])))
+    print(f"{args.plant} plant, the paper's 20 s step under the paper's controller")
     print(f"solve_ivp LSODA rtol=1e-8 (baseline):          median {mb * 1e3:8.1f} ms")
     print(
         f"fast path dt={args.dt:g} s, tol {args.atol:g} + {args.rtol:g}|x|: median "
@@ -129,7 +133,7 @@ def main() -> None:
     )
     print(
         f"fast path at simulate's defaults (1 ms, 1e-7 + 1e-5|x|): median {md * 1e3:8.1f} ms; "
-        f"speed-up {mb / md:5.1f}x; max |angle - LSODA| {dev(fast(p)):.1e} rad"
+        f"speed-up {mb / md:5.1f}x; max |angle - LSODA| {dev(fast(p, *defaults)):.1e} rad"
     )
     print(
         f"solve_ivp LSODA rtol=1e-6 (a looser baseline): median {ml * 1e3:8.1f} ms; "
