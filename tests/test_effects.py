@@ -193,7 +193,11 @@ def test_aero2_preset_has_every_effect_on():
     assert preset_effects("paper").ideal
     with pytest.raises(ParameterError, match="unknown effects preset"):
         preset_effects("nope")
-    assert dataclasses.replace(AERO, kf=AERO.kf * 1.3).kf > AERO.kf
+    # the published figures the preset stands on (user manual, identification reports)
+    assert (AERO.J2, AERO.J3, AERO.ell) == (0.0232, 0.0238, 0.168)
+    assert 3.73e-6 <= AERO.kf <= 4.03e-6
+    assert eff.rotor_lag == 0.16
+    assert eff.encoder_counts == 2048
 
 
 @pytest.mark.parametrize(

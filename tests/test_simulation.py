@@ -94,17 +94,23 @@ def test_diverging_run_stops_cleanly():
 
 
 def test_limit_is_configurable():
-    p = dataclasses.replace(drrs.preset("paper"), beta_a=-math.pi / 4, beta_b=math.pi / 4)
-    res = drrs.simulate(
-        p,
-        controller="paper",
-        command=drrs.Step([0.2, 0.0]),
-        duration=10.0,
-        phi_v_limit=math.radians(30),
-    )
-    if res.status == "phi_v_limit":
+    # the oracle's servo from phi_v = 0.4 rad rising at 3 rad/s overshoots past 30 deg
+    # (its linear loop peaks near 0.6 rad) and comes back well below 80 deg
+    kw = {
+        "controller": "oracle",
+        "command": drrs.Step([0.2, 0.0]),
+        "duration": 5.0,
+        "x0": np.array([0.4, 0.0, 3.0, 0.0]),
+    }
+    for engine in ("fast", "reference"):
+        res = drrs.simulate(drrs.preset("paper"), phi_v_limit=math.radians(30), engine=engine, **kw)
+        assert res.status == "phi_v_limit", engine
         assert abs(res.x[-1, 0]) >= math.radians(30)
         assert np.all(np.abs(res.x[:-1, 0]) < math.radians(30))
+        assert "30.0 deg" in res.message
+        free = drrs.simulate(drrs.preset("paper"), engine=engine, **kw)
+        assert free.status == "ok"
+        assert math.radians(30) < np.max(np.abs(free.x[:, 0])) < math.radians(80)
 
 
 def test_seeded_runs_are_deterministic():
