@@ -41,7 +41,7 @@ energy ``E`` of its filtered output::
     dE_k      = -lam_k E_k      + xi_f,k^2
 
 Instead of the paper's gradient-type finite-time update, whose speed depends on
-the size of ``Phibar`` (DESIGN.md sec. 2), the estimate follows the
+the size of ``Phibar`` (docs/model.md), the estimate follows the
 least-squares solution of the same data, which does not depend on the scale of
 the rotor coefficients or inertias.
 
@@ -441,7 +441,7 @@ class LeastSquaresEstimator:
                 ]
             )
             yaw_out = c * c * x[3]
-            xi_f = np.array([x[2] - g * z1[0] - z2[0], yaw_out - g * z1[1]])
+            xi_f = np.array([x[2] - g * z1[0] - z2[0], yaw_out - g * z1[1] - z2[1]])
             # regressor of rho: -s/(s+gamma)[s^2 dphi_h] = -(s^2 dphi_h - gamma w)
             freg = phif.copy()
             freg[3] = -(s2dh - g * phif[3])
