@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
+import signal
+import threading
+from collections.abc import Iterator
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +25,8 @@ FloatArray = NDArray[np.float64]
 
 #: Deepest step halving, the same as :class:`drrs.integrators.DyadicETDRK4`'s default.
 MAX_DEPTH = 14
+#: Base steps per call of the compiled loop (control returns to Python between calls).
+CHUNK_STEPS = 2000
 
 
 def fast_supported(controller: Controller, command: Command) -> bool:
@@ -154,29 +160,63 @@ def simulate_fast(
     assert kind != kernels.ROBUST or y0.size == robust_kernels.N_ROBUST
     n_steps = round(duration / dt)
     every = max(1, round(output_dt / dt))
-    t, y, om, rows, status, stop, finest = kernels.run(
-        y0,
-        _coefficients(rates, dt),
-        dt,
-        n_steps,
-        every,
-        phi_v_limit,
-        atol,
-        rtol,
-        MAX_DEPTH,
-        np.arange(4),  # the plant state, as in drrs.simulation
-        kind,
-        law,
-        plant_code(plant),
-        theta_p,
-        theta_c,
-        np.ascontiguousarray(outer.k6),
-        np.ascontiguousarray(outer.k4),
-        _encode_command(command),
-        est,
-        rates,
-    )
-    t, y, om = t[:rows], y[:rows], om[:rows]
+    co = _coefficients(rates, dt)
+    k6 = np.ascontiguousarray(outer.k6)
+    k4 = np.ascontiguousarray(outer.k4)
+    cmd = _encode_command(command)
+    check = np.arange(4)  # the plant state, as in drrs.simulation
+    y = y0.copy()
+    parts: list[tuple[FloatArray, FloatArray, FloatArray]] = []
+    level, finest, t_last, i = 0, 0, 0.0, 0
+    status, stop = kernels.OK, n_steps * dt
+    # The run goes in chunks of CHUNK_STEPS base steps, so that an interrupt
+    # (Ctrl-C) is seen between two of them, within a fraction of a second.
+    with _interrupts_between_chunks() as interrupted:
+        while True:
+            if interrupted:
+                raise KeyboardInterrupt
+            i_end = min(n_steps, i + CHUNK_STEPS)
+            tc, yc, omc, rows_c, status, stop, fin, level = kernels.run(
+                y,
+                i,
+                i_end,
+                level,
+                t_last,
+                co,
+                dt,
+                every,
+                phi_v_limit,
+                atol,
+                rtol,
+                MAX_DEPTH,
+                check,
+                kind,
+                law,
+                plant_code(plant),
+                theta_p,
+                theta_c,
+                k6,
+                k4,
+                cmd,
+                est,
+                rates,
+            )
+            finest = max(finest, int(fin))
+            if rows_c:
+                parts.append((tc[:rows_c], yc[:rows_c], omc[:rows_c]))
+                t_last = float(tc[rows_c - 1])
+            if status != kernels.OK or i_end >= n_steps:
+                break
+            i = i_end
+        if interrupted:
+            raise KeyboardInterrupt
+    rows = sum(p[0].size for p in parts)
+    if parts:
+        t = np.concatenate([p[0] for p in parts])
+        y = np.concatenate([p[1] for p in parts])
+        om = np.concatenate([p[2] for p in parts])
+    else:
+        t, y, om = np.empty(0), np.empty((0, y0.size)), np.empty((0, 2))
     if kind == kernels.PAPER:
         theta_hat = y[:, 64:70].copy()
     elif kind == kernels.ROBUST:
@@ -199,3 +239,31 @@ def simulate_fast(
         float(stop),
         int(finest),
     )
+
+
+@contextlib.contextmanager
+def _interrupts_between_chunks() -> Iterator[list[int]]:
+    """Hold SIGINT during the compiled calls; the caller raises it between two of them.
+
+    A compiled kernel may call back into Python (numba does, to build some
+    objects), and an interrupt raised there surfaces as a ``SystemError`` from
+    deep inside the kernel. While this context is active (in the main thread
+    only), SIGINT only records itself in the yielded list.
+    """
+    seen: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield seen
+        return
+    previous = signal.getsignal(signal.SIGINT)
+    if previous is None or previous == signal.SIG_IGN:
+        yield seen  # SIGINT ignored, or set outside Python: leave it so
+        return
+
+    def note(signum: int, frame: object) -> None:
+        seen.append(signum)
+
+    signal.signal(signal.SIGINT, note)
+    try:
+        yield seen
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -289,10 +289,13 @@ def etdrk4(
 
 @njit(cache=True)
 def run(
-    y0,
+    y,
+    i_start,
+    i_end,
+    level,
+    t_last,
     co,
     dt,
-    n_steps,
     every,
     phi_lim,
     atol,
@@ -310,12 +313,19 @@ def run(
     est,
     rates,
 ):  # pragma: no cover - compiled
-    """The whole run (simulation.py :func:`simulate` with :class:`DyadicETDRK4`).
+    """Base steps ``i_start`` to ``i_end`` of a run (simulation.py :func:`simulate`).
 
-    Returns ``(t_out, y_out, om_out, n_rows, status, stop_time, finest_level)``.
+    The run is made of consecutive calls, so that the caller regains control
+    (for an interrupt) between them. ``y`` is the state at ``t = i_start dt``,
+    advanced in place; ``level`` the halving depth the previous call ended at
+    (0 at the start); ``t_last`` the time of the last row already recorded
+    (ignored for ``i_start = 0``, where the row at ``t = 0`` is recorded
+    first). Returns ``(t_out, y_out, om_out, n_rows, status, stop_time,
+    finest_level, level)``; ``stop_time`` is ``i_end dt`` while ``status`` is
+    ``OK``.
     """
-    ny = y0.size
-    n_max = n_steps // every + 3
+    ny = y.size
+    n_max = (i_end - i_start) // every + 3
     t_out = np.empty(n_max)
     y_out = np.empty((n_max, ny))
     om_out = np.empty((n_max, 2))
@@ -324,23 +334,23 @@ def run(
     work = np.empty((7, ny))
     ynew = np.empty(ny)
     err = np.empty(ny)
-    y = y0.copy()
     ycur = np.empty(ny)
     rows = 0
     finest = 0
-    level = 0
     unit = 1 << max_depth
 
-    control(0.0, y, kind, law, theta_c, k6, k4, cmd, est, ref, om)
-    if not (math.isfinite(om[0]) and math.isfinite(om[1])):
-        return t_out, y_out, om_out, 0, NONFINITE_AT_START, 0.0, 0
-    t_out[0] = 0.0
-    y_out[0] = y
-    om_out[0] = om
-    rows = 1
+    if i_start == 0:
+        control(0.0, y, kind, law, theta_c, k6, k4, cmd, est, ref, om)
+        if not (math.isfinite(om[0]) and math.isfinite(om[1])):
+            return t_out, y_out, om_out, 0, NONFINITE_AT_START, 0.0, 0, level
+        t_out[0] = 0.0
+        y_out[0] = y
+        om_out[0] = om
+        rows = 1
+        t_last = 0.0
     status = OK
-    stop_time = n_steps * dt
-    for i in range(n_steps):
+    stop_time = i_end * dt
+    for i in range(i_start, i_end):
         t = i * dt
         # advance one base interval with step halving
         start = level - 1 if level > 0 else 0
@@ -407,7 +417,7 @@ def run(
         if not finite:
             status = NONFINITE
             stop_time = t
-            if t_out[rows - 1] != t:
+            if t_last != t:
                 control(t, y, kind, law, theta_c, k6, k4, cmd, est, ref, om)
                 if math.isfinite(om[0]) and math.isfinite(om[1]):
                     t_out[rows] = t
@@ -436,4 +446,5 @@ def run(
             y_out[rows] = y
             om_out[rows] = om
             rows += 1
-    return t_out, y_out, om_out, rows, status, stop_time, finest
+            t_last = t_new
+    return t_out, y_out, om_out, rows, status, stop_time, finest, level
