@@ -26,6 +26,11 @@ def harmonic_run():
     return simulate(preset("paper"), controller="paper", command=Harmonic(), duration=2.0)
 
 
+def _names(folder):
+    """Files in ``folder``, without the run descriptions ``*.csv.json`` beside CSVs."""
+    return sorted(p.name for p in folder.iterdir() if not p.name.endswith(".csv.json"))
+
+
 def _size(path):
     with Image.open(path) as im:
         return im.size
@@ -172,12 +177,15 @@ def test_drrs_plot_of_a_simulate_csv(tmp_path, capsys, harmonic_run):
     harmonic_run.to_csv(csv)
     out = tmp_path / "fig" / "run.png"
     assert main(["plot", str(csv), "--command", "harmonic", "--out", str(out)]) == 0
+    run = read_run(csv)  # the description beside the CSV names plant and controller
+    assert (run.controller, run.plant) == ("paper", harmonic_run.plant)
+    assert run.theta_true is not None
     # five rows of panels: angles, errors, rates, rotors, estimates
     assert _size(out) == (11 * 110, round((2.6 * 5 + 0.6) * 110))
     out2 = tmp_path / "noref.png"
     assert main(["plot", str(csv), "--out", str(out2), "--dpi", "50"]) == 0
     assert _size(out2) == (11 * 50, round((2.6 * 4 + 0.6) * 50))
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig", "noref.png", "run.csv"]
+    assert _names(tmp_path) == ["fig", "noref.png", "run.csv"]
 
 
 def _recording(path, n=50):
@@ -237,7 +245,7 @@ def test_drrs_plot_refuses_bad_outputs(tmp_path, capsys, step_run, out, needle):
     (tmp_path / "dir").mkdir()
     assert main(["plot", str(csv), "--out", str(tmp_path / out)]) == 2
     assert needle in capsys.readouterr().err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["dir", "run.csv"]
+    assert _names(tmp_path) == ["dir", "run.csv"]
 
 
 def test_bad_command_is_one_line(tmp_path, capsys, step_run):

@@ -30,7 +30,7 @@ def test_example_runs(path, tmp_path, capsys):
     sets = [a for s in SHORT[path.name] for a in ("--set", s)]
     assert main(["run-scenario", str(path), *sets, "--out", str(tmp_path)]) == 0
     err = capsys.readouterr().err
-    written = sorted(p.name for p in tmp_path.iterdir())
+    written = sorted(p.name for p in tmp_path.iterdir() if not p.name.endswith(".csv.json"))
     stem = path.stem
     if "montecarlo" in stem:
         assert written == [f"{stem}.json", f"{stem}.png"]

@@ -403,7 +403,7 @@ def plot_run(
     head = title or run.label
     if run.command and not title:
         head = f"{head}: {run.command}"
-    full = describe_title(head, controllers=[run.controller], plant=plant)
+    full = describe_title(head, controllers=[run.controller], plant=plant or run.plant)
     if full:
         fig.suptitle(full, fontsize=11)
     fig.tight_layout()

@@ -5,7 +5,9 @@ Both files become one :class:`Run`, the common input of ``drrs plot`` and
 
 * a simulate CSV (:data:`drrs.simulation.CSV_HEADER`): true angles and rates,
   the rotor speeds acting on the arm and ``theta_hat``; it holds no reference,
-  which the caller may supply as a command;
+  which the caller may supply as a command. The run's description beside it,
+  ``<file>.json`` (:meth:`drrs.simulation.Result.metadata`), gives the plant
+  model, controller, command label and true ``Theta`` where present;
 * a recording (:data:`drrs.rig.recorder.RECORD_COLUMNS`, first line
   ``# drrs-recording {json}``): measured angles, estimated rates and the rotor
   speed *command*; the reference is rebuilt from the metadata's
@@ -49,8 +51,9 @@ class Run:
     r : (n, 2) or None, the reference [rad]
     kind : ``"simulation"`` or ``"recording"``
     label : a short description (file name, controller, command)
-    meta : the recording's metadata (empty for a CSV)
+    meta : the recording's metadata, or the CSV's ``<file>.json`` (else empty)
     theta_true : (6,) or None
+    controller, command, plant : labels, ``""`` when unknown
 
     """
 
@@ -66,6 +69,7 @@ class Run:
     theta_true: FloatArray | None = None
     controller: str = ""
     command: str = ""
+    plant: str = ""
 
     @property
     def omega_label(self) -> str:
@@ -93,6 +97,7 @@ class Run:
             theta_true=np.asarray(res.theta_true, dtype=float),
             controller=res.controller,
             command=res.command,
+            plant=res.plant,
         )
 
 
@@ -161,6 +166,7 @@ def _read_recording(path: Path) -> Run:
         meta=dict(rec.meta),
         controller=str(rec.meta.get("controller", "")),
         command=command,
+        plant=str(rec.meta.get("plant", "")),
     )
 
 
@@ -201,6 +207,7 @@ def _read_csv(path: Path, text: str) -> Run:
     def pair(a: str, b: str) -> FloatArray | None:
         return np.column_stack([col[a], col[b]]) if a in col and b in col else None
 
+    meta = _sidecar(path)
     th_names = [f"theta_hat_{i}" for i in range(1, 7)]
     theta_hat = (
         np.column_stack([col[n] for n in th_names]) if all(n in col for n in th_names) else None
@@ -214,7 +221,34 @@ def _read_csv(path: Path, text: str) -> Run:
         r=pair("r_v", "r_h"),
         kind="simulation",
         label=path.name,
+        meta=meta,
+        theta_true=_theta(meta.get("theta_true")),
+        controller=str(meta.get("controller", "") or ""),
+        command=str(meta.get("command", "") or ""),
+        plant=str(meta.get("plant", "") or ""),
     )
+
+
+def _sidecar(path: Path) -> dict[str, object]:
+    """The run's description ``<path>.json`` written by ``Result.to_csv``, if readable."""
+    import json
+
+    side = Path(f"{path}.json")
+    if not side.is_file():
+        return {}
+    try:
+        data = json.loads(side.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return {}  # optional: a damaged description does not stop the plot
+    return data if isinstance(data, dict) else {}
+
+
+def _theta(value: object) -> FloatArray | None:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return arr if arr.shape == (6,) and bool(np.all(np.isfinite(arr))) else None
 
 
 def _check_times(path: Path, t: FloatArray) -> None:
