@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import drrs
+from drrs.control import robust
 from drrs.control.robust import RobustController, check_geometry
 from drrs.errors import ConfigError
 from drrs.estimation.least_squares import LeastSquaresEstimator
@@ -230,11 +231,12 @@ def _random_robust_state(rng, closed, structure="gimbal"):
     ctrl = RobustController(estimator=LeastSquaresEstimator(structure=structure))
     x = np.array([rng.uniform(-1, 1), rng.uniform(-2, 2), *rng.normal(0, 1, 2)])
     z = ctrl.init(x, drrs.Step([0.0, 0.0]))
-    z[0:2] = rng.normal(0, 1, 2)
-    z[2] = 1.0 if closed else 0.0
-    z[3] = rng.choice([0.0, 0.01, 0.05])
-    z[4] = rng.uniform(-5, 25)
-    e = z[5:]
+    z[robust._Q] = rng.normal(0, 1, 2)
+    z[robust._RUN] = 1.0 if closed else 0.0
+    z[robust._MEAS] = rng.choice([0.0, 0.01, 0.05])
+    z[robust._LOGA] = rng.uniform(-5, 25)
+    z[robust._POSE] = rng.uniform(-1, 1, 2)
+    e = z[robust._EST :]
     e[0:10] = rng.normal(0, 1, 10)
     theta = rng.normal(0, 1, 6)
     theta[:2] *= rng.choice([0.5, 3.0])  # outside |Theta1| <= 1: projection

@@ -286,3 +286,24 @@ def test_dead_zone_holds_the_estimate_below_the_noise_energy():
         assert bool(np.any(est_rates != 0.0)) is moving
     with pytest.raises(ConfigError, match="noise_energy"):
         RobustController(noise_energy=-1.0)
+
+
+@pytest.mark.parametrize("x0", [[0.0, 0.5, 0.0, 0.0], [0.0, 2.0, 0.0, 0.0], [-0.5, 3.0, 0.0, 0.0]])
+def test_identification_about_any_starting_pose(x0):
+    """At rest away from the origin the identification stays within angle_safe of the
+    starting angles (it used to shrink its excitation forever outside 0.1 rad of 0),
+    then the loop closes and holds the step, continuous and sampled."""
+    from drrs.sampled import simulate_sampled
+
+    p = preset("paper")
+    x0 = np.array(x0)
+    ctrl = RobustController()
+    res = simulate(p, controller=ctrl, command=Step([0.3, 1.0]), x0=x0, duration=20.0)
+    assert res.ok
+    assert np.all(np.abs(res.r[-1] - res.x[-1, :2]) < 1e-4)
+    # while learning (the first 0.1 s), within angle_safe (plus one step's motion) of x0
+    early = res.t <= 0.1
+    assert np.max(np.abs(res.x[early, :2] - x0[:2])) < ctrl.angle_safe + 1e-3
+    s = simulate_sampled(p, controller="robust", command=Step([0.3, 1.0]), x0=x0, rate=500)
+    assert s.ok
+    assert np.all(np.abs(s.r[-1] - s.x[-1, :2]) < 1e-4)

@@ -43,7 +43,8 @@ What it assumes (the documented bounds)
   within ``ln(a_max / a_start) / rho``, at most 0.19 s, and the loop closes
   about ``t_hold`` plus a few ``1 / kappa`` later. Nothing else about
   ``J1..J3, kf, ktau, ell, beta_a, beta_b`` is used.
-* The run starts at (or near) rest, as all the paper's runs do.
+* The run starts at (or near) rest, as all the paper's runs do, at any pose:
+  the identification's excursion is bounded about the starting angles.
 
 References
 ----------
@@ -77,12 +78,14 @@ from drrs.params import PlantParams
 FloatArray = NDArray[np.float64]
 
 # Layout of the controller state: servo q (2), closed-loop clock (1),
-# measurable clock (1), log amplitude (1), then the estimator.
+# measurable clock (1), log amplitude (1), the angles at the start (2), then
+# the estimator.
 _Q = slice(0, 2)
 _RUN = 2
 _MEAS = 3
 _LOGA = 4
-_EST = 5
+_POSE = slice(5, 7)
+_EST = 7
 
 
 def check_geometry(params: PlantParams, *, rcond_min: float = 1e-6) -> None:
@@ -131,7 +134,8 @@ class RobustController(Controller):
     rate_measurable : float
         Angular rate at which the response counts as measurable [rad/s].
     angle_safe : float
-        Largest angle excursion allowed while learning [rad].
+        Largest excursion of either angle from its value at the start allowed
+        while learning [rad] (the identification works about any starting pose).
     t_hold : float
         Time the response must have been measurable before the loop closes [s].
     settle_tol : float
@@ -259,7 +263,7 @@ class RobustController(Controller):
 
     # --- contract -----------------------------------------------------------------------
     def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
-        head = np.array([0.0, 0.0, 0.0, 0.0, math.log(self.a_start)])
+        head = np.array([0.0, 0.0, 0.0, 0.0, math.log(self.a_start), x0[0], x0[1]])
         return np.concatenate([head, self.estimator.init(np.zeros(6), x0[2:4], float(x0[0]))])
 
     @staticmethod
@@ -279,7 +283,7 @@ class RobustController(Controller):
         self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
     ) -> FloatArray:
         dest, target = self.estimator.derivative(z[_EST:], x, omega_in)
-        head = np.zeros(_EST)
+        head = np.zeros(_EST)  # the starting pose stays as it is
         if z[_RUN] > 0.0:
             head[_Q] = self.outer.dq(t, x, command)
             head[_RUN] = 1.0
@@ -289,7 +293,7 @@ class RobustController(Controller):
                 dest = self.estimator.hold(dest)
             return np.concatenate([head, dest])
         measured = z[_MEAS] > 0.0 or math.hypot(x[2], x[3]) >= self.rate_measurable
-        unsafe = max(abs(x[0]), abs(x[1])) > self.angle_safe
+        unsafe = max(abs(x[0] - z[_POSE.start]), abs(x[1] - z[_POSE.start + 1])) > self.angle_safe
         if unsafe:
             head[_LOGA] = -self.rho
         elif not measured and z[_LOGA] < math.log(self.a_max):

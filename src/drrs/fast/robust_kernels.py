@@ -8,8 +8,8 @@ IOL law, outer loop, ETDRK4 with step halving) is the one of
 the ``ROBUST`` controller kind.
 
 Joint state ``y`` of the closed loop: plant ``x`` (4), then the controller's
-``z``: servo ``q`` (2), closed-loop clock, measured clock, log amplitude, then
-the estimator's :data:`~drrs.estimation.least_squares.N_STATES` states.
+``z``: servo ``q`` (2), closed-loop clock, measured clock, log amplitude, the
+starting angles (2), then the estimator's :data:`~drrs.estimation.least_squares.N_STATES` states.
 
 The gains travel as one float64 array, laid out by the ``G_*`` indices below
 (packed by :func:`drrs.fast.engine.robust_gains`).
@@ -30,7 +30,8 @@ Q = 4
 RUN = 6
 MEAS = 7
 LOGA = 8
-EST = 9
+POSE = 9  # the angles at the start (2)
+EST = 11
 # estimator layout, absolute in y (least_squares.py _Z1 ... _ANCHOR, shifted by EST)
 Z1 = EST + 0
 Z2 = EST + 2
@@ -310,6 +311,8 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     # --- head (robust.py derivative) ---
     out[MEAS] = 0.0
     out[LOGA] = 0.0
+    out[POSE] = 0.0
+    out[POSE + 1] = 0.0
     if y[RUN] > 0.0:
         out[RUN] = 1.0
         ne = g[G_NOISE_ENERGY]
@@ -321,7 +324,7 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     out[Q + 1] = 0.0
     out[RUN] = 0.0
     measured = y[MEAS] > 0.0 or math.hypot(y[2], y[3]) >= g[G_RATE_MEASURABLE]
-    unsafe = max(abs(y[0]), abs(y[1])) > g[G_ANGLE_SAFE]
+    unsafe = max(abs(y[0] - y[POSE]), abs(y[1] - y[POSE + 1])) > g[G_ANGLE_SAFE]
     if unsafe:
         out[LOGA] = -g[G_RHO]
     elif not measured and y[LOGA] < g[G_LOG_A_MAX]:
