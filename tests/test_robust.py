@@ -307,3 +307,15 @@ def test_identification_about_any_starting_pose(x0):
     s = simulate_sampled(p, controller="robust", command=Step([0.3, 1.0]), x0=x0, rate=500)
     assert s.ok
     assert np.all(np.abs(s.r[-1] - s.x[-1, :2]) < 1e-4)
+
+
+@pytest.mark.parametrize("x0", [[0.0, 0.0, 0.0, 0.2], [0.2, 0.0, 0.0, 0.2], [0.1, 0.3, 0.1, -0.3]])
+def test_identification_from_a_moving_start(x0):
+    """Already moving at the start: the response is the change of the rates from their
+    starting values, so the measurable test does not trip at once (it did, and the loop
+    closed on an estimate 1e5 times too large); Theta2 is learnt and the step held."""
+    p = preset("paper")
+    res = simulate(p, controller="robust", command=Step([0.3, 1.0]), x0=np.array(x0))
+    assert res.ok
+    assert np.all(np.abs(res.r[-1] - res.x[-1, :2]) < 1e-4)
+    assert rel_err2(res.theta_hat[-1], theta_true(p)) < 0.02

@@ -44,7 +44,9 @@ What it assumes (the documented bounds)
   about ``t_hold`` plus a few ``1 / kappa`` later. Nothing else about
   ``J1..J3, kf, ktau, ell, beta_a, beta_b`` is used.
 * The run starts at (or near) rest, as all the paper's runs do, at any pose:
-  the identification's excursion is bounded about the starting angles.
+  the identification's excursion is bounded about the starting angles, and
+  the response is measured as the change of the rates from their starting
+  values.
 
 References
 ----------
@@ -78,14 +80,14 @@ from drrs.params import PlantParams
 FloatArray = NDArray[np.float64]
 
 # Layout of the controller state: servo q (2), closed-loop clock (1),
-# measurable clock (1), log amplitude (1), the angles at the start (2), then
+# measurable clock (1), log amplitude (1), the state at the start (4), then
 # the estimator.
 _Q = slice(0, 2)
 _RUN = 2
 _MEAS = 3
 _LOGA = 4
-_POSE = slice(5, 7)
-_EST = 7
+_POSE = slice(5, 9)
+_EST = 9
 
 
 def check_geometry(params: PlantParams, *, rcond_min: float = 1e-6) -> None:
@@ -132,7 +134,8 @@ class RobustController(Controller):
     frequency : float
         Excitation frequency ``w`` [rad/s].
     rate_measurable : float
-        Angular rate at which the response counts as measurable [rad/s].
+        Change of the angular rates from their values at the start at which
+        the response counts as measurable [rad/s].
     angle_safe : float
         Largest excursion of either angle from its value at the start allowed
         while learning [rad] (the identification works about any starting pose).
@@ -263,7 +266,7 @@ class RobustController(Controller):
 
     # --- contract -----------------------------------------------------------------------
     def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
-        head = np.array([0.0, 0.0, 0.0, 0.0, math.log(self.a_start), x0[0], x0[1]])
+        head = np.array([0.0, 0.0, 0.0, 0.0, math.log(self.a_start), *x0[:4]])
         return np.concatenate([head, self.estimator.init(np.zeros(6), x0[2:4], float(x0[0]))])
 
     @staticmethod
@@ -292,8 +295,11 @@ class RobustController(Controller):
             ):
                 dest = self.estimator.hold(dest)
             return np.concatenate([head, dest])
-        measured = z[_MEAS] > 0.0 or math.hypot(x[2], x[3]) >= self.rate_measurable
-        unsafe = max(abs(x[0] - z[_POSE.start]), abs(x[1] - z[_POSE.start + 1])) > self.angle_safe
+        p0 = _POSE.start
+        measured = (
+            z[_MEAS] > 0.0 or math.hypot(x[2] - z[p0 + 2], x[3] - z[p0 + 3]) >= self.rate_measurable
+        )
+        unsafe = max(abs(x[0] - z[p0]), abs(x[1] - z[p0 + 1])) > self.angle_safe
         if unsafe:
             head[_LOGA] = -self.rho
         elif not measured and z[_LOGA] < math.log(self.a_max):

@@ -30,8 +30,8 @@ Q = 4
 RUN = 6
 MEAS = 7
 LOGA = 8
-POSE = 9  # the angles at the start (2)
-EST = 11
+POSE = 9  # the state at the start (4)
+EST = 13
 # estimator layout, absolute in y (least_squares.py _Z1 ... _ANCHOR, shifted by EST)
 Z1 = EST + 0
 Z2 = EST + 2
@@ -311,8 +311,8 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     # --- head (robust.py derivative) ---
     out[MEAS] = 0.0
     out[LOGA] = 0.0
-    out[POSE] = 0.0
-    out[POSE + 1] = 0.0
+    for i in range(4):
+        out[POSE + i] = 0.0
     if y[RUN] > 0.0:
         out[RUN] = 1.0
         ne = g[G_NOISE_ENERGY]
@@ -323,7 +323,9 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     out[Q] = 0.0
     out[Q + 1] = 0.0
     out[RUN] = 0.0
-    measured = y[MEAS] > 0.0 or math.hypot(y[2], y[3]) >= g[G_RATE_MEASURABLE]
+    measured = (
+        y[MEAS] > 0.0 or math.hypot(y[2] - y[POSE + 2], y[3] - y[POSE + 3]) >= g[G_RATE_MEASURABLE]
+    )
     unsafe = max(abs(y[0] - y[POSE]), abs(y[1] - y[POSE + 1])) > g[G_ANGLE_SAFE]
     if unsafe:
         out[LOGA] = -g[G_RHO]
