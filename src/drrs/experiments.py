@@ -14,6 +14,9 @@ The runs are made on the paper's printed model, as the paper made them
 (``metrics.json`` key ``runs``), and again on the physical gimbal plant
 (key ``runs_gimbal``, same names), with the same controller; the figure
 ``plant_comparison.png`` overlays the two for the step and the harmonic.
+``compare_step.png`` and ``compare_harmonic.png`` set the paper's design
+beside ``robust`` and the ``oracle`` on the physical plant (key
+``comparison_gimbal``, runs named ``step:paper``, ...).
 """
 
 from __future__ import annotations
@@ -159,13 +162,16 @@ def write_figures(out: Path, exps: list[Experiment], results: dict[str, Result])
     written = []
     for stem, title, key in FIGURES:
         if stem.endswith("_estimates"):
-            fig = plots.plot_estimates(results[key], title=title)
+            fig = plots.plot_estimates(results[key], title=title, plant=results[key].plant)
         else:
             names = [
                 n for n in results if n == key or (key.endswith(("_x", "_")) and n.startswith(key))
             ]
             fig = plots.plot_response(
-                [(by_name[n].label or n, results[n]) for n in names], title=title
+                [(by_name[n].label or n, results[n]) for n in names],
+                title=title,
+                plant=results[names[0]].plant,
+                note=plots.figure_note(stem),
             )
         path = out / f"{stem}.png"
         plots.save(fig, str(path))
@@ -189,6 +195,38 @@ def write_plant_comparison(out: Path, paper: dict[str, Result], gimbal: dict[str
     return path
 
 
+#: Controllers of the comparison figure, run on the Table 1 step and harmonic.
+COMPARED = ("paper", "robust", "oracle")
+
+
+def comparison_experiments(plant: str = "gimbal") -> list[Experiment]:
+    """The Table 1 step and harmonic under each of :data:`COMPARED`, on ``plant``."""
+    p = preset("paper")
+    return [
+        Experiment(f"{kind}:{ctrl}", p, cmd, controller=ctrl, label=ctrl, plant=plant)
+        for kind, cmd in (("step", PAPER_STEP), ("harmonic", Harmonic()))
+        for ctrl in COMPARED
+    ]
+
+
+def write_controller_comparison(out: Path, results: dict[str, Result]) -> list[Path]:
+    """Draw ``compare_step.png`` and ``compare_harmonic.png`` from the comparison runs."""
+    from drrs import plots
+
+    written = []
+    for kind in ("step", "harmonic"):
+        runs = {c: results[f"{kind}:{c}"] for c in COMPARED}
+        fig = plots.plot_comparison(
+            runs,
+            title=f"Table 1, {kind}: the paper's design, robust and the oracle",
+            plant=runs["paper"].plant,
+        )
+        path = out / f"compare_{kind}.png"
+        plots.save(fig, str(path))
+        written.append(path)
+    return written
+
+
 def run_paper(
     out: Path, *, duration: float = 20.0, jobs: int = 0, progress: bool = True
 ) -> dict[str, Any]:
@@ -206,22 +244,27 @@ def run_paper(
         raise ConfigError(f"--out {str(out)!r} exists and is not a folder; choose a folder path")
     exps = paper_experiments()
     exps_g = paper_experiments(plant="gimbal")
+    exps_c = comparison_experiments("gimbal")
     t0 = time.monotonic()
-    every = run_all([*exps, *exps_g], duration=duration, jobs=jobs, progress=progress)
-    results = {e.name: r for e, r in zip(exps, every[: len(exps)], strict=True)}
-    results_g = {e.name: r for e, r in zip(exps_g, every[len(exps) :], strict=True)}
+    every = run_all([*exps, *exps_g, *exps_c], duration=duration, jobs=jobs, progress=progress)
+    n, ng = len(exps), len(exps_g)
+    results = {e.name: r for e, r in zip(exps, every[:n], strict=True)}
+    results_g = {e.name: r for e, r in zip(exps_g, every[n : n + ng], strict=True)}
+    results_c = {e.name: r for e, r in zip(exps_c, every[n + ng :], strict=True)}
     out.mkdir(parents=True, exist_ok=True)
     write_figures(out, exps, results)
     write_plant_comparison(out, results, results_g)
+    write_controller_comparison(out, results_c)
     data = {
         "runs": {e.name: run_metrics(e, results[e.name]) for e in exps},
         "runs_gimbal": {e.name: run_metrics(e, results_g[e.name]) for e in exps_g},
+        "comparison_gimbal": {e.name: run_metrics(e, results_c[e.name]) for e in exps_c},
         "duration": duration,
         "wall_time_s": round(time.monotonic() - t0, 2),
     }
     write_json(out / "metrics.json", data)
     if progress:
-        print(f"wrote {len(FIGURES) + 1} figures and metrics.json to {out}", file=sys.stderr)
+        print(f"wrote {len(FIGURES) + 3} figures and metrics.json to {out}", file=sys.stderr)
     return data
 
 
