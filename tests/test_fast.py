@@ -310,3 +310,23 @@ def test_step_tolerances_are_validated(bad):
     for name in ("atol", "rtol"):
         with pytest.raises(ConfigError, match=name):
             drrs.simulate(drrs.preset("paper"), controller="oracle", duration=0.1, **{name: bad})
+
+
+def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path):
+    """Editing any kernel module clears numba's cached kernels of all of them (numba
+    alone would keep a caller's cache after a callee changed)."""
+    from drrs import fast
+
+    for name in fast.KERNEL_MODULES:
+        (tmp_path / name).write_text(f"# {name}\n")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    (cache / "kernels.run-1.py311.nbi").write_text("index")
+    assert fast._refresh_cache(tmp_path)  # no stamp yet: cleared, stamped
+    assert not list(cache.glob("*.nbi"))
+    (cache / "kernels.run-1.py311.nbi").write_text("index")
+    assert not fast._refresh_cache(tmp_path)  # unchanged sources: cache kept
+    assert list(cache.glob("*.nbi"))
+    (tmp_path / "robust_kernels.py").write_text("# edited\n")
+    assert fast._refresh_cache(tmp_path)  # a callee changed: the caller's cache goes too
+    assert not list(cache.glob("*.nbi"))

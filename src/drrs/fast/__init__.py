@@ -5,8 +5,59 @@ The readable modules (:mod:`drrs.model`, :mod:`drrs.control`,
 package re-implements the same equations and the same integrator as compiled
 kernels and is tested equal to them. :func:`drrs.simulate` uses it by default
 where it covers the controller and the command.
+
+The kernels are compiled once and cached on disk by numba (``cache=True``).
+numba keys each cached function on its own module's source only, so a kernel
+that calls into another kernel module would keep running stale code after that
+module changed. The cache is therefore keyed on the kernel modules as one
+unit: :func:`_refresh_cache` hashes all of them and clears the cached
+functions when the hash differs from the one they were compiled under.
 """
 
-from drrs.fast.engine import fast_supported, simulate_fast
+from __future__ import annotations
 
-__all__ = ["fast_supported", "simulate_fast"]
+import hashlib
+from pathlib import Path
+
+#: The modules compiled by numba, which call each other.
+KERNEL_MODULES = ("kernels.py", "robust_kernels.py", "plant_kernels.py", "sampled_kernels.py")
+
+
+def kernel_source_hash(here: Path | None = None) -> str:
+    """SHA-256 of the kernel modules' sources in ``here``, in :data:`KERNEL_MODULES` order."""
+    here = Path(__file__).parent if here is None else here
+    h = hashlib.sha256()
+    for name in KERNEL_MODULES:
+        h.update(name.encode())
+        h.update((here / name).read_bytes())
+    return h.hexdigest()
+
+
+def _refresh_cache(here: Path | None = None) -> bool:
+    """Drop numba's cached kernels if any kernel module changed since they were compiled.
+
+    Returns True when the cache was cleared (or started).
+    """
+    here = Path(__file__).parent if here is None else here
+    cache = here / "__pycache__"
+    stamp = cache / "drrs-kernels.sha256"
+    try:
+        digest = kernel_source_hash(here)
+        if stamp.exists() and stamp.read_text().strip() == digest:
+            return False
+        if cache.is_dir():
+            for f in (*cache.glob("*.nbi"), *cache.glob("*.nbc")):
+                f.unlink(missing_ok=True)
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest + "\n")
+    except OSError:
+        # a read-only installation: numba then caches elsewhere, keyed on its own rules
+        return False
+    return True
+
+
+_refresh_cache()
+
+from drrs.fast.engine import fast_supported, simulate_fast  # noqa: E402
+
+__all__ = ["KERNEL_MODULES", "fast_supported", "kernel_source_hash", "simulate_fast"]
