@@ -56,7 +56,7 @@ def test_simulate_writes_csv(tmp_path, capsys):
         (["--command", "sine"], "malformed command"),
         (["--duration", "0"], "positive"),
         (["--duration", "-2"], "positive"),
-        (["--controller", "magic"], "unknown controller"),
+        (["--controller", "magic"], "invalid choice: 'magic'"),
     ],
 )
 def test_bad_input_one_line_exit_2_no_file(tmp_path, capsys, args, needle):

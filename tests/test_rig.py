@@ -385,7 +385,7 @@ def test_cli_run_and_replay(tmp_path, capsys):
     rec = read_recording(path)
     assert rec.complete
     assert rec.data.shape[0] == 30
-    assert rec.meta["preset"] == "quanser_aero2"
+    assert rec.meta["preset"] == "paper"  # the defaults of drrs simulate
     assert main(["replay", "--record", str(path)]) == 0
     assert "30 samples" in capsys.readouterr().out
 

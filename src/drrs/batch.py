@@ -12,16 +12,29 @@ results in payload order, whatever order they finish in. Three executors:
 With a :class:`~drrs.store.ResultStore`, each result is committed as it
 arrives and payloads whose index is already stored are not run again, so an
 interrupted batch resumes where it stopped.
+
+Interrupts stop a batch cleanly, however many arrive: on Ctrl-C, SIGTERM
+(raised as :class:`Terminated`, see :func:`terminate_as_interrupt`) or any
+error, the pool's queued work is cancelled, its workers are terminated (then
+killed if they linger) and joined, and a Dask client and cluster are closed,
+with further SIGINT and SIGTERM held off until that is done. Workers ignore
+SIGINT (the parent decides), and on Linux die with their parent
+(``PR_SET_PDEATHSIG``), so no worker outlives it.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from types import FrameType
 from typing import Any, TextIO
 
 from drrs.errors import ConfigError
@@ -87,52 +100,166 @@ class Progress:
         )
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that every cleanup path runs for it too."""
+
+
+def _raise_terminated(signum: int, frame: FrameType | None) -> None:
+    raise Terminated
+
+
+@contextlib.contextmanager
+def terminate_as_interrupt() -> Iterator[None]:
+    """In the block, SIGTERM raises :class:`Terminated` (main thread only; else a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+@contextlib.contextmanager
+def signals_held() -> Iterator[None]:
+    """Hold off SIGINT and SIGTERM for the block (cleanup that must not be cut short).
+
+    A signal that arrives meanwhile is remembered; when the block ends, it is
+    raised (:class:`KeyboardInterrupt` or :class:`Terminated`) unless an
+    exception is already on its way. Outside the main thread, a no-op.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+
+    def hold(signum: int, frame: FrameType | None) -> None:
+        caught.append(signum)
+
+    old_int = signal.signal(signal.SIGINT, hold)
+    old_term = signal.signal(signal.SIGTERM, hold)
+    failed = False
+    try:
+        yield
+    except BaseException:
+        failed = True
+        raise
+    finally:
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
+        if caught and not failed:
+            raise Terminated if caught[0] == signal.SIGTERM else KeyboardInterrupt
+
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        if os.getppid() != parent:
+            os._exit(1)
+        time.sleep(0.5)
+
+
+def _worker_init(parent: int) -> None:
+    """Set up a pool worker: leave SIGINT to the parent, die with the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before the line above
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _stop_pool(pool: ProcessPoolExecutor, *, grace: float = 2.0) -> None:
+    """Cancel a pool's queued work, terminate its workers and join them (then kill)."""
+    procs = list(getattr(pool, "_processes", None) or {})
+    workers = [pool._processes[p] for p in procs] if procs else []
+    pool.shutdown(wait=False, cancel_futures=True)
+    for w in workers:
+        with contextlib.suppress(Exception):
+            w.terminate()
+    deadline = time.monotonic() + grace
+    for w in workers:
+        w.join(max(0.0, deadline - time.monotonic()))
+    for w in workers:
+        if w.is_alive():
+            with contextlib.suppress(Exception):
+                w.kill()
+            w.join(1.0)
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if isinstance(manager, threading.Thread):
+        manager.join(grace)
+
+
 def _in_process(
     fn: Callable[[Any], Any], items: Sequence[tuple[int, Any]], jobs: int
-) -> Iterator[tuple[int, Any]]:
+) -> Generator[tuple[int, Any], None, None]:
     if jobs <= 1 or len(items) <= 1:
         for i, payload in items:
             yield i, fn(payload)
         return
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+    pool = ProcessPoolExecutor(
+        max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
+    )
+    finished = False
+    try:
         futures = {pool.submit(fn, payload): i for i, payload in items}
         for fut in as_completed(futures):
             yield futures[fut], fut.result()
+        finished = True
+    finally:
+        with signals_held():
+            if finished:
+                pool.shutdown(wait=True)
+            else:
+                _stop_pool(pool)
 
 
 def _on_dask(
     fn: Callable[[Any], Any], items: Sequence[tuple[int, Any]], jobs: int, scheduler: str
-) -> Iterator[tuple[int, Any]]:
+) -> Generator[tuple[int, Any], None, None]:
     try:
         from dask.distributed import Client, LocalCluster
         from dask.distributed import as_completed as dask_completed
     except ImportError:
         raise ConfigError("--scheduler needs Dask: pip install 'drrs[distributed]'") from None
-    cluster = None
-    if scheduler == "local":
-        cluster = LocalCluster(
-            n_workers=jobs,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            host="127.0.0.1",
-        )
-        client = Client(cluster)
-    else:
-        try:
-            client = Client(scheduler, timeout=10)
-        except OSError as exc:
-            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
+    cluster: Any = None
+    client: Any = None
     try:
+        if scheduler == "local":
+            cluster = LocalCluster(
+                n_workers=jobs,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                host="127.0.0.1",
+            )
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(scheduler, timeout=10)
+            except (OSError, ValueError, TypeError) as exc:
+                raise ConfigError(
+                    f"cannot reach the Dask scheduler at {scheduler!r}: {exc}"
+                ) from None
         futures = client.map(fn, [p for _, p in items], pure=False)
         index = {f.key: i for f, (i, _) in zip(futures, items, strict=True)}
         for fut in dask_completed(futures):
             yield index[fut.key], fut.result()
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        with signals_held():
+            if client is not None:
+                with contextlib.suppress(Exception):
+                    client.close(timeout=10)
+            if cluster is not None:
+                with contextlib.suppress(Exception):
+                    cluster.close(timeout=10)
 
 
 def run_batch(
@@ -158,7 +285,8 @@ def run_batch(
     jobs : int
         Worker processes (``0``: one per core; ``1``: in this process).
     scheduler : str, optional
-        ``"local"`` for a Dask LocalCluster, or a Dask scheduler address.
+        ``"local"`` for a Dask LocalCluster, or a Dask scheduler address,
+        checked (and tried) first by :func:`drrs.validate.check_scheduler`.
     store : ResultStore, optional
         Commit each result as it arrives; skip payloads already stored.
     progress : bool
@@ -169,7 +297,13 @@ def run_batch(
         How many of ``label`` each payload holds (default one each), for
         payloads that bundle several runs; the progress bar counts these.
     """
-    jobs = (os.cpu_count() or 1) if jobs <= 0 else jobs
+    from drrs.validate import check_arguments, check_scheduler
+
+    check_arguments(jobs=jobs, scheduler=scheduler, progress=progress)
+    if jobs < 0:
+        raise ConfigError(f"jobs={jobs} must be 0 (one per core) or a number of processes")
+    scheduler = check_scheduler(scheduler)
+    jobs = (os.cpu_count() or 1) if jobs == 0 else jobs
     done = store.done() if store is not None else set()
     items = [(i, p) for i, p in enumerate(payloads) if i not in done]
     weight = [1] * len(payloads) if sizes is None else [int(k) for k in sizes]
@@ -185,12 +319,15 @@ def run_batch(
     stream = (
         _in_process(fn, items, jobs) if scheduler is None else _on_dask(fn, items, jobs, scheduler)
     )
-    for i, res in stream:
-        if store is not None:
-            store.add(i, res)
-        else:
-            results[i] = res
-        bar.update(weight[i])
+    try:
+        for i, res in stream:
+            if store is not None:
+                store.add(i, res)
+            else:
+                results[i] = res
+            bar.update(weight[i])
+    finally:
+        stream.close()  # stops the pool or the Dask client now, not when collected
     if store is not None:
         return store.records()
     return [results[i] for i in range(len(payloads))]

@@ -8,6 +8,7 @@ LQR servo; any other by the tracking law (paper sec. 3.1).
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -154,6 +155,78 @@ class Harmonic(Command):
         return f"harmonic, amplitude {list(self.amplitude)} rad, {self.frequency:g} rad/s"
 
 
+@dataclass(frozen=True)
+class Steps(Command):
+    """A piecewise-constant command: ``values[i]`` from ``times[i]`` until ``times[i + 1]``.
+
+    ``times[0]`` must be 0 and the times strictly increasing; the last value
+    holds to the end. Between switches ``dr = ddr = 0``. Like a :class:`Step`,
+    it is followed by the integral servo (``constant`` is True: ``r`` is
+    constant between switches, and the servo integrates ``r(t) - y``).
+
+    Parameters
+    ----------
+    times : (m,) switch times [s]
+    values : (m, 2) commanded angles ``[phi_v, phi_h]`` from each switch [rad]
+    """
+
+    times: Sequence[float]
+    values: Sequence[Sequence[float]]
+    constant: bool = field(default=True, init=False)
+
+    def __post_init__(self) -> None:
+        try:
+            tt = [float(v) for v in self.times]
+        except (TypeError, ValueError):
+            raise CommandError(f"steps: times must be numbers, got {self.times!r}") from None
+        try:
+            vals = [tuple(_vec2(v, "steps value").tolist()) for v in self.values]
+        except TypeError:
+            raise CommandError(f"steps: values must be pairs, got {self.values!r}") from None
+        if not tt or len(tt) != len(vals):
+            raise CommandError(
+                f"steps: need as many values as switch times, got {len(tt)} and {len(vals)}"
+            )
+        if not all(math.isfinite(v) for v in tt):
+            raise CommandError(f"steps: switch times must be finite, got {tt}")
+        if tt[0] != 0.0:
+            raise CommandError(f"steps: the first switch time must be 0 (got {tt[0]:g} s)")
+        if any(b <= a for a, b in itertools.pairwise(tt)):
+            raise CommandError(f"steps: switch times must be strictly increasing, got {tt}")
+        object.__setattr__(self, "times", tuple(tt))
+        object.__setattr__(self, "values", tuple(vals))
+
+    def _index(self, t: float) -> int:
+        return max(0, int(np.searchsorted(self.times, t, side="right")) - 1)
+
+    def r(self, t: float) -> FloatArray:  # noqa: D102
+        return np.array(self.values[self._index(t)], dtype=float)
+
+    def r_many(self, t: FloatArray | Sequence[float]) -> FloatArray:  # noqa: D102
+        tt = np.asarray(t, dtype=float).reshape(-1)
+        j = np.clip(np.searchsorted(self.times, tt, side="right") - 1, 0, len(self.times) - 1)
+        return np.asarray(self.values, dtype=float)[j].reshape(-1, 2)
+
+    def dr(self, t: float) -> FloatArray:  # noqa: D102
+        return np.zeros(2)
+
+    def ddr(self, t: float) -> FloatArray:  # noqa: D102
+        return np.zeros(2)
+
+    def pitch_peak(self, duration: float) -> tuple[float, float] | None:
+        """Exact: the largest ``|r_v|`` of the values switched to by ``duration``."""
+        live = [i for i, ti in enumerate(self.times) if ti <= duration] or [0]
+        i = max(live, key=lambda k: abs(self.values[k][0]))
+        return float(self.times[i]), float(self.values[i][0])
+
+    def describe(self) -> str:  # noqa: D102
+        parts = [
+            f"{t:g} s: [{v[0]:.4g}, {v[1]:.4g}]"
+            for t, v in zip(self.times, self.values, strict=True)
+        ]
+        return "steps " + "; ".join(parts) + " rad"
+
+
 class FunctionCommand(Command):
     """A command from a user function ``r(t) -> (2,)``.
 
@@ -196,15 +269,37 @@ class FunctionCommand(Command):
         return "user function"
 
 
+#: Interpolations of :class:`SampledCommand`.
+INTERPOLATIONS = ("previous", "linear", "cubic")
+
+
 class SampledCommand(Command):
-    """A command interpolated from samples by a C2 cubic spline.
+    """A command interpolated from samples.
 
     Before the first sample the first value holds, after the last the last.
+
+    Parameters
+    ----------
+    t : (n,) strictly increasing times [s], ``n >= 2``
+    r : (n, 2) angles [rad]
+    interp : {"previous", "linear", "cubic"}
+        ``"previous"``: each sample holds until the next (piecewise constant;
+        ``dr = ddr = 0``; followed by the integral servo, like a step);
+        ``"linear"``: straight lines between samples (``dr`` the segment's
+        slope, ``ddr = 0``); ``"cubic"`` (default of the constructor): a
+        natural C2 cubic spline, which overshoots between plateaus of a
+        stepped signal. :meth:`from_csv` defaults to ``"linear"``.
+    label : str
+        What :meth:`describe` returns.
     """
 
-    def __init__(self, t: ArrayLike, r: ArrayLike, *, label: str = "samples") -> None:
+    def __init__(
+        self, t: ArrayLike, r: ArrayLike, *, interp: str = "cubic", label: str = "samples"
+    ) -> None:
         from scipy.interpolate import CubicSpline
 
+        if interp not in INTERPOLATIONS:
+            raise CommandError(f"interp={interp!r}: choose one of {', '.join(INTERPOLATIONS)}")
         tt = np.asarray(t, dtype=float)
         rr = np.asarray(r, dtype=float)
         if tt.ndim != 1 or rr.shape != (tt.size, 2):
@@ -218,7 +313,10 @@ class SampledCommand(Command):
         if np.any(np.diff(tt) <= 0):
             raise CommandError("sampled command times must be strictly increasing")
         self._t0, self._t1 = float(tt[0]), float(tt[-1])
-        self._spline = CubicSpline(tt, rr, bc_type="natural")
+        self._tt, self._rr = tt.copy(), rr.copy()
+        self.interp = interp
+        self.constant = interp == "previous"
+        self._spline = CubicSpline(tt, rr, bc_type="natural") if interp == "cubic" else None
         self._label = label
 
     def _eval(self, t: float, nu: int) -> FloatArray:
@@ -226,7 +324,21 @@ class SampledCommand(Command):
             if nu:
                 return np.zeros(2)
             t = min(max(t, self._t0), self._t1)
-        return np.asarray(self._spline(t, nu), dtype=float)
+        if self._spline is not None:
+            return np.asarray(self._spline(t, nu), dtype=float)
+        i = int(np.searchsorted(self._tt, t, side="right")) - 1
+        i = min(max(i, 0), self._tt.size - 2)
+        if self.interp == "previous":
+            if nu:
+                return np.zeros(2)
+            j = int(np.searchsorted(self._tt, t, side="right")) - 1
+            return self._rr[max(j, 0)].copy()
+        slope = (self._rr[i + 1] - self._rr[i]) / (self._tt[i + 1] - self._tt[i])
+        if nu == 1:
+            return slope
+        if nu == 2:
+            return np.zeros(2)
+        return self._rr[i] + slope * (t - self._tt[i])
 
     def r(self, t: float) -> FloatArray:  # noqa: D102
         return self._eval(t, 0)
@@ -237,45 +349,81 @@ class SampledCommand(Command):
     def ddr(self, t: float) -> FloatArray:  # noqa: D102
         return self._eval(t, 2)
 
+    def r_many(self, t: FloatArray | Sequence[float]) -> FloatArray:  # noqa: D102
+        tt = np.clip(np.asarray(t, dtype=float).reshape(-1), self._t0, self._t1)
+        if self.interp == "linear":
+            return np.column_stack([np.interp(tt, self._tt, self._rr[:, k]) for k in range(2)])
+        if self.interp == "previous":
+            j = np.clip(np.searchsorted(self._tt, tt, side="right") - 1, 0, self._tt.size - 1)
+            return self._rr[j]
+        return super().r_many(tt)
+
+    def pitch_peak(self, duration: float) -> tuple[float, float] | None:
+        """Exact for ``"previous"`` and ``"linear"`` (the peak is at a sample or an end).
+
+        ``None`` for ``"cubic"``: the callers sample it.
+        """
+        if self.interp == "cubic":
+            return None
+        knots = self._tt[(self._tt > 0.0) & (self._tt < duration)]
+        cand = np.concatenate([[0.0], knots, [max(duration, 0.0)]])
+        rv = self.r_many(cand)[:, 0]
+        i = int(np.argmax(np.abs(rv)))
+        return float(cand[i]), float(rv[i])
+
     def describe(self) -> str:  # noqa: D102
         return self._label
 
     @classmethod
-    def from_csv(cls, path: str | Path) -> SampledCommand:
-        """Read a CSV with columns ``t, r_v, r_h`` (a header line is optional)."""
+    def from_csv(cls, path: str | Path, *, interp: str = "linear") -> SampledCommand:
+        """Read a CSV with columns ``t, r_v, r_h`` (a header line is optional).
+
+        ``interp`` as for the constructor; default ``"linear"``.
+        """
         path = Path(path)
         if not path.is_file():
             raise CommandError(f"command file {str(path)!r} does not exist")
         rows: list[list[float]] = []
-        with path.open(newline="") as fh:
-            for lineno, row in enumerate(csv.reader(fh), start=1):
-                if not row or all(not c.strip() for c in row):
-                    continue
-                try:
-                    vals = [float(c) for c in row]
-                except ValueError:
-                    if lineno == 1:
-                        continue  # header
-                    raise CommandError(
-                        f"{path}:{lineno}: expected three numbers t,r_v,r_h, got {row}"
-                    ) from None
-                if len(vals) != 3:
-                    raise CommandError(
-                        f"{path}:{lineno}: expected three numbers t,r_v,r_h, got {len(vals)}"
-                    )
-                rows.append(vals)
+        try:
+            with path.open(newline="") as fh:
+                for lineno, row in enumerate(csv.reader(fh), start=1):
+                    if not row or all(not c.strip() for c in row):
+                        continue
+                    try:
+                        vals = [float(c) for c in row]
+                    except ValueError:
+                        if lineno == 1:
+                            continue  # header
+                        raise CommandError(
+                            f"{path}:{lineno}: expected three numbers t,r_v,r_h, got {row}"
+                        ) from None
+                    if len(vals) != 3:
+                        raise CommandError(
+                            f"{path}:{lineno}: expected three numbers t,r_v,r_h, got {len(vals)}"
+                        )
+                    rows.append(vals)
+        except (csv.Error, UnicodeDecodeError) as exc:
+            raise CommandError(f"{path}: not a CSV of numbers t,r_v,r_h ({exc})") from None
         if len(rows) < 2:
             raise CommandError(f"{path}: needs at least two rows t,r_v,r_h")
         arr = np.array(rows)
-        return cls(arr[:, 0], arr[:, 1:], label=f"samples from {path.name}")
+        return cls(
+            arr[:, 0], arr[:, 1:], interp=interp, label=f"samples from {path.name} ({interp})"
+        )
 
 
-def parse_command(text: str) -> Command:
+def parse_command(text: str, *, interp: str = "linear") -> Command:
     """Parse a command-line command spec.
 
-    Accepted forms: ``step:RV,RH`` (radians), ``harmonic``,
-    ``harmonic:A,W`` (amplitude [rad] and frequency [rad/s], the paper's phases),
-    ``csv:PATH`` (columns ``t,r_v,r_h``).
+    Accepted forms (angles in rad; numbers may be written ``pi/4``, ``-pi/3``):
+
+    * ``step:RV,RH``;
+    * ``steps:T1:RV,RH;T2:RV,RH;...``: piecewise constant, ``[RV, RH]`` from
+      time ``Ti`` [s] on (``T1 = 0``, times increasing), see :class:`Steps`;
+    * ``harmonic`` (the paper's) or ``harmonic:A,W`` (amplitude [rad] and
+      frequency [rad/s], the paper's phases);
+    * ``csv:PATH`` (columns ``t,r_v,r_h``), interpolated by ``interp``
+      (``previous``, ``linear`` (default) or ``cubic``; see :class:`SampledCommand`).
 
     Raises
     ------
@@ -283,29 +431,45 @@ def parse_command(text: str) -> Command:
         If the text matches none of these forms.
 
     """
+    from drrs.errors import ConfigError
+    from drrs.validate import parse_number
+
     kind, _, arg = text.strip().partition(":")
     kind = kind.lower()
-    usage = "use step:RV,RH, harmonic, harmonic:A,W or csv:PATH"
-    if kind == "step":
-        parts = [s for s in arg.split(",") if s.strip()]
-        if len(parts) != 2:
-            raise CommandError(f"malformed command {text!r}: {usage}")
+    usage = "use step:RV,RH, steps:T1:RV,RH;T2:RV,RH;..., harmonic, harmonic:A,W or csv:PATH"
+
+    def numbers(part: str, count: int) -> list[float]:
+        items = part.split(",")
+        if len(items) != count or any(not p.strip() for p in items):
+            raise CommandError(f"malformed command {text[:80]!r}: {usage}")
         try:
-            vals = [float(s) for s in parts]
-        except ValueError:
-            raise CommandError(
-                f"malformed command {text!r}: angles must be numbers; {usage}"
-            ) from None
-        return Step(vals)
+            return [parse_number(p, "command") for p in items]
+        except ConfigError as exc:
+            raise CommandError(f"malformed command {text[:80]!r}: {exc}") from None
+
+    if kind == "step":
+        return Step(numbers(arg, 2))
+    if kind == "steps":
+        times: list[float] = []
+        values: list[list[float]] = []
+        for seg in arg.split(";"):
+            if not seg.strip():
+                continue
+            when, sep, pair = seg.partition(":")
+            if not sep:
+                raise CommandError(
+                    f"malformed command {text[:80]!r}: each switch is T:RV,RH; {usage}"
+                )
+            times.append(numbers(when, 1)[0])
+            values.append(numbers(pair, 2))
+        if not times:
+            raise CommandError(f"malformed command {text[:80]!r}: {usage}")
+        return Steps(times, values)
     if kind == "harmonic":
         if not arg:
             return Harmonic()
-        parts = arg.split(",")
-        try:
-            a, w = (float(s) for s in parts)
-        except ValueError:
-            raise CommandError(f"malformed command {text!r}: {usage}") from None
+        a, w = numbers(arg, 2)
         return Harmonic(amplitude=(a, a), frequency=w)
     if kind == "csv" and arg:
-        return SampledCommand.from_csv(arg)
-    raise CommandError(f"malformed command {text!r}: {usage}")
+        return SampledCommand.from_csv(arg, interp=interp)
+    raise CommandError(f"malformed command {text[:80]!r}: {usage}")

@@ -12,9 +12,11 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -79,6 +81,7 @@ def replay_model(
     *,
     x0: FloatArray | None = None,
     max_substep: float = 1e-3,
+    plant: str = "gimbal",
 ) -> ModelReplay:
     """Drive the plant model with a recording's commands.
 
@@ -93,6 +96,9 @@ def replay_model(
         Initial state; default at rest at the first recorded angles.
     max_substep : float
         Largest RK4 substep [s].
+    plant : {"gimbal", "paper"}
+        The plant model: the physical gimbal (default) or the paper's printed
+        equations, as for :class:`~drrs.sampled.PlantIntegrator`.
 
     Notes
     -----
@@ -100,6 +106,9 @@ def replay_model(
     not report one) to the next write.
 
     """
+    from drrs.validate import check_arguments
+
+    check_arguments(params=params, effects=effects, x0=x0, max_substep=max_substep, plant=plant)
     _require(rec)
     effects = RigEffects() if effects is None else effects
     t = rec.column("t")
@@ -108,7 +117,12 @@ def replay_model(
     w_rec = np.column_stack([rec.column("w_cmd_a"), rec.column("w_cmd_b")])
     x0 = np.array([y[0, 0], y[0, 1], 0.0, 0.0]) if x0 is None else np.asarray(x0, dtype=float)
     s = np.concatenate([x0, np.zeros(2)])
-    plant = PlantIntegrator(params, effects, max_step=max_substep)
+    kw: dict[str, Any] = (
+        {"plant": plant} if "plant" in inspect.signature(PlantIntegrator).parameters else {}
+    )
+    if not kw and plant != "gimbal":
+        raise ConfigError(f"plant={plant!r}: this version of drrs has only the gimbal plant")
+    integ = PlantIntegrator(params, effects, max_step=max_substep, **kw)
     pending: deque[FloatArray] = deque(np.zeros(2) for _ in range(effects.input_delay))
     applied = np.zeros(2)
     t_prev = float(t[0])
@@ -117,7 +131,7 @@ def replay_model(
     def go(to: float) -> None:
         nonlocal s, t_prev
         if to > t_prev:
-            s = plant.advance(s, applied, to - t_prev)
+            s = integ.advance(s, applied, to - t_prev)
             t_prev = to
 
     for i in range(len(t)):

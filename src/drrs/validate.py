@@ -1,0 +1,603 @@
+"""Checks made before any work starts: argument types, numbers, paths, budgets.
+
+Every check raises a :class:`~drrs.errors.DrrsError` (one clear line) and
+returns the checked value. Three groups:
+
+* :func:`check_arguments` checks the types of a public function's arguments by
+  name (``params``, ``command``, ``controller``, ``duration``, ...), so that
+  ``simulate("paper", command=[0.3, 1])`` fails with one message naming the
+  argument, what it must be and what it got;
+* :func:`parse_number` reads a number from the command line without ``eval``:
+  numbers, ``pi``, ``+ - * /``, unary minus and parentheses, bounded in length
+  and magnitude;
+* :func:`check_output_path`, :func:`estimate_run` with :func:`check_budget`,
+  and :func:`check_scheduler` check an output file, the time and memory a run
+  will take, and a Dask scheduler address before the computation starts.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+import numbers
+import os
+import shutil
+import socket
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlsplit
+
+import numpy as np
+
+from drrs.errors import ConfigError
+
+
+class ArgumentTypeError(ConfigError, TypeError):
+    """An argument of a public function has the wrong type.
+
+    Both a :class:`~drrs.errors.DrrsError` (a ``ValueError``) and a ``TypeError``,
+    so either ``except`` clause catches it.
+    """
+
+
+# --- argument types --------------------------------------------------------------
+
+
+def _shown(value: object) -> str:
+    text = repr(value)
+    if len(text) > 60:
+        text = text[:57] + "..."
+    return f"{type(value).__name__} {text}"
+
+
+def check_real(name: str, value: object) -> float:
+    """A real number (not a bool, not a string); returned as ``float``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ArgumentTypeError(f"{name} must be a real number, got {_shown(value)}")
+    return float(value)
+
+
+def check_int(name: str, value: object) -> int:
+    """An integer (not a bool); returned as ``int``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ArgumentTypeError(f"{name} must be an integer, got {_shown(value)}")
+    return int(value)
+
+
+def check_params(name: str, value: object) -> object:
+    """A :class:`~drrs.params.PlantParams`."""
+    from drrs.params import PlantParams
+
+    if not isinstance(value, PlantParams):
+        example = value if isinstance(value, str) else "paper"
+        raise ArgumentTypeError(
+            f"{name} must be a drrs.PlantParams (e.g. drrs.preset({example!r})), "
+            f"got {_shown(value)}"
+        )
+    return value
+
+
+def check_command_type(name: str, value: object) -> object:
+    """A :class:`~drrs.commands.Command` (``None`` allowed: the default)."""
+    from drrs.commands import Command
+
+    if value is not None and not isinstance(value, Command):
+        hint = ""
+        if isinstance(value, (list, tuple, np.ndarray)):
+            hint = " (e.g. drrs.Step([0.3, 1.0]) for a constant command)"
+        elif isinstance(value, str):
+            hint = " (e.g. drrs.commands.parse_command('step:0.3,1.0'))"
+        raise ArgumentTypeError(
+            f"{name} must be a drrs.Command such as drrs.Step or drrs.Harmonic{hint}, "
+            f"got {_shown(value)}"
+        )
+    return value
+
+
+def check_controller_type(name: str, value: object) -> object:
+    """A controller name (``str``) or a :class:`~drrs.control.base.Controller`."""
+    from drrs.control.base import Controller
+
+    if not isinstance(value, (str, Controller)):
+        raise ArgumentTypeError(
+            f"{name} must be a controller name such as 'paper' or a Controller, got {_shown(value)}"
+        )
+    return value
+
+
+def check_effects(name: str, value: object) -> object:
+    """A :class:`~drrs.effects.RigEffects` (``None`` allowed: no effects)."""
+    from drrs.effects import RigEffects
+
+    if value is not None and not isinstance(value, RigEffects):
+        raise ArgumentTypeError(
+            f"{name} must be a drrs.effects.RigEffects (e.g. preset_effects('quanser_aero2')) "
+            f"or None, got {_shown(value)}"
+        )
+    return value
+
+
+def check_state(name: str, value: object) -> object:
+    """Four finite numbers ``[phi_v, phi_h, dphi_v, dphi_h]`` (``None`` allowed)."""
+    if value is None:
+        return None
+    if isinstance(value, (str, bytes)):
+        raise ArgumentTypeError(f"{name} must be four numbers, got {_shown(value)}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ArgumentTypeError(
+            f"{name} must be four numbers [phi_v, phi_h, dphi_v, dphi_h], got {_shown(value)}"
+        ) from None
+    if arr.shape != (4,) or not np.all(np.isfinite(arr)):
+        raise ConfigError(
+            f"{name} must be four finite numbers [phi_v, phi_h, dphi_v, dphi_h], got "
+            f"{_shown(value)}"
+        )
+    return arr
+
+
+def check_plant_name(name: str, value: object) -> object:
+    """``"gimbal"`` or ``"paper"``."""
+    if value not in PLANTS:
+        raise ConfigError(f"{name}={value!r}: choose one of {', '.join(PLANTS)}")
+    return value
+
+
+def check_optional_real(name: str, value: object) -> object:
+    """``None`` or a real number."""
+    return None if value is None else check_real(name, value)
+
+
+def check_str(name: str, value: object) -> object:
+    """A string."""
+    if not isinstance(value, str):
+        raise ArgumentTypeError(f"{name} must be a string, got {_shown(value)}")
+    return value
+
+
+def check_optional_str(name: str, value: object) -> object:
+    """``None`` or a string."""
+    return None if value is None else check_str(name, value)
+
+
+def check_path_like(name: str, value: object) -> object:
+    """``None``, a string or a :class:`os.PathLike`."""
+    if value is not None and not isinstance(value, (str, os.PathLike)):
+        raise ArgumentTypeError(f"{name} must be a file path (str or Path), got {_shown(value)}")
+    return value
+
+
+def check_bool(name: str, value: object) -> object:
+    """A ``bool``."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ArgumentTypeError(f"{name} must be True or False, got {_shown(value)}")
+    return value
+
+
+#: The plant models of ``plant=``: the physical gimbal, the paper's printed equations.
+PLANTS = ("gimbal", "paper")
+
+#: The checker of each argument name :func:`check_arguments` knows.
+CHECKS: dict[str, Callable[[str, object], object]] = {
+    "params": check_params,
+    "controller_params": lambda n, v: None if v is None else check_params(n, v),
+    "controller": check_controller_type,
+    "command": check_command_type,
+    "effects": check_effects,
+    "x0": check_state,
+    "plant": check_plant_name,
+    "duration": check_real,
+    "dt": check_real,
+    "output_dt": check_optional_real,
+    "phi_v_limit": check_real,
+    "rate": check_real,
+    "max_substep": check_real,
+    "max_step": check_real,
+    "atol": check_real,
+    "rtol": check_real,
+    "actuator_lag": check_optional_real,
+    "max_lateness": check_real,
+    "n": check_int,
+    "seed": check_int,
+    "jobs": check_int,
+    "fsync_every": check_int,
+    "engine": check_str,
+    "scheduler": check_optional_str,
+    "store": lambda n, v: v,  # a path or a ResultStore: checked where it is opened
+    "record": check_path_like,
+    "progress": check_bool,
+    "anti_windup": check_bool,
+    "overwrite": check_bool,
+}
+
+
+def check_arguments(**arguments: Any) -> None:
+    """Check the types of a public function's arguments, by name.
+
+    Call it first thing, with the function's own argument names, e.g.
+    ``check_arguments(params=params, controller=controller, command=command,
+    duration=duration, x0=x0)``. Each name must be a key of :data:`CHECKS`.
+
+    Raises
+    ------
+    ArgumentTypeError
+        For the first argument of the wrong type: one line naming it, what it
+        must be, and the type and value it got.
+    ConfigError
+        For a value of the right type that no run can take (``x0`` of the
+        wrong length, an unknown ``plant``).
+    KeyError
+        For a name this module does not know (a programming error).
+    """
+    for name, value in arguments.items():
+        CHECKS[name](name, value)
+
+
+# --- numbers on the command line -------------------------------------------------
+
+#: Largest magnitude :func:`parse_number` accepts, for the value and every partial result.
+MAX_MAGNITUDE = 1e15
+#: Longest text :func:`parse_number` reads.
+MAX_NUMBER_TEXT = 100
+
+_BINOPS: dict[type[ast.operator], Callable[[float, float], float]] = {
+    ast.Add: lambda a, b: a + b,
+    ast.Sub: lambda a, b: a - b,
+    ast.Mult: lambda a, b: a * b,
+    ast.Div: lambda a, b: a / b,
+}
+
+
+class _NotANumber(Exception):
+    pass
+
+
+def _bounded(v: float) -> float:
+    if not math.isfinite(v) or abs(v) > MAX_MAGNITUDE:
+        raise _NotANumber("magnitude")
+    return v
+
+
+def _evaluate(node: ast.AST) -> float:
+    if isinstance(node, ast.Expression):
+        return _evaluate(node.body)
+    if isinstance(node, ast.Constant):
+        v = node.value
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise _NotANumber("constant")
+        return _bounded(float(v))
+    if isinstance(node, ast.Name) and node.id == "pi":
+        return math.pi
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+        return -_evaluate(node.operand)
+    if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
+        a, b = _evaluate(node.left), _evaluate(node.right)
+        if isinstance(node.op, ast.Div) and b == 0.0:
+            raise _NotANumber("division by zero")
+        return _bounded(_BINOPS[type(node.op)](a, b))
+    raise _NotANumber("syntax")
+
+
+def parse_number(text: str, what: str) -> float:
+    """A number from the command line: a float, or an expression such as ``-3*pi/4``.
+
+    Allowed: decimal numbers, ``pi``, ``+ - * /``, unary minus and parentheses,
+    at most :data:`MAX_NUMBER_TEXT` characters; the value and every partial
+    result must be finite and at most :data:`MAX_MAGNITUDE` in magnitude.
+    Nothing is evaluated but these operations (no ``eval``).
+
+    Raises
+    ------
+    ConfigError
+        One line naming ``what`` and the text.
+    """
+    t = text.strip().lower()
+    bad = ConfigError(
+        f"{what}: {text[:40]!r} is not a number (examples: 0.785, 4e-3, pi/4, -3*pi/4)"
+    )
+    if not t or len(t) > MAX_NUMBER_TEXT:
+        raise bad
+    try:
+        value = float(t)
+    except ValueError:
+        value = None
+    if value is not None:
+        if not math.isfinite(value) or abs(value) > MAX_MAGNITUDE:
+            raise ConfigError(
+                f"{what}={t} is not finite or too large (at most {MAX_MAGNITUDE:g} in magnitude)"
+            )
+        return value
+    if "_" in t or not set(t) <= set("0123456789.e+-*/() pi"):
+        raise bad
+    try:
+        tree = ast.parse(t, mode="eval")
+        return _evaluate(tree)
+    except _NotANumber as exc:
+        if str(exc) in ("magnitude", "division by zero"):
+            raise ConfigError(
+                f"{what}={t} is not finite or too large (at most {MAX_MAGNITUDE:g} in magnitude)"
+            ) from None
+        raise bad from None
+    except (SyntaxError, ValueError, RecursionError, MemoryError, OverflowError):
+        raise bad from None
+
+
+def parse_vector(text: str, what: str, size: int) -> list[float]:
+    """``size`` comma-separated numbers (each as :func:`parse_number`)."""
+    parts = text.split(",")
+    if len(parts) != size or any(not p.strip() for p in parts):
+        raise ConfigError(f"{what}: expected {size} comma-separated numbers, got {text[:60]!r}")
+    return [parse_number(p, what) for p in parts]
+
+
+# --- output files -----------------------------------------------------------------
+
+
+def check_output_path(path: str | Path, option: str, *, suffix: str | None = None) -> Path:
+    """Check that ``path`` can be written, before any work starts.
+
+    The folder must exist (or be creatable) and accept a new file; an existing
+    ``path`` must be a writable file. The check creates and removes a probe
+    file in the folder.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``option`` and the user's path.
+    """
+    p = Path(path)
+    shown = str(path)
+    if not shown.strip():
+        raise ConfigError(f"{option}: the path is empty")
+    if p.is_dir():
+        raise ConfigError(f"{option} {shown!r} is a folder; give a file path")
+    if suffix is not None and p.suffix.lower() != suffix:
+        raise ConfigError(f"{option} {shown!r} must name a {suffix} file")
+    folder = p.parent
+    probe = folder
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ConfigError(f"{option} {shown!r}: {str(probe)!r} is not a folder")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise ConfigError(f"{option} {shown!r}: the file exists and is not writable")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".drrs-probe.", dir=probe)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise ConfigError(
+            f"{option} {shown!r}: cannot write in folder {str(probe)!r} ({exc.strerror or exc})"
+        ) from None
+    return p
+
+
+# --- time and memory -----------------------------------------------------------------
+
+#: Wall time of one integration step of the compiled continuous loop [s] (2-core
+#: machine, paper/oracle/robust 2.9-3.8 us; rounded up).
+SECONDS_PER_STEP_FAST = 4e-6
+#: The same for the reference Python path [s].
+SECONDS_PER_STEP_REFERENCE = 2.5e-4
+#: One period of the sampled-data loop [s] (42-58 us), and one plant substep.
+SECONDS_PER_PERIOD = 5e-5
+SECONDS_PER_SUBSTEP = 3e-6
+#: Memory held per returned row while a run is computed [bytes] (the whole
+#: state of the loop, the result's arrays and their copies; measured 0.6-1 kB).
+BYTES_PER_ROW = 1200
+#: Size of one CSV row (13 columns at ``%.10g``) [bytes].
+CSV_BYTES_PER_ROW = 190
+#: Runs estimated to take longer than this are refused [s].
+MAX_ESTIMATED_SECONDS = 24 * 3600.0
+#: Runs estimated to take longer than this show progress [s].
+PROGRESS_AFTER = 5.0
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What a run will cost, before it starts.
+
+    Attributes
+    ----------
+    steps : integration steps (continuous) or sample periods (sampled)
+    rows : rows of the result and of its CSV
+    seconds : estimated wall time [s] (a lower bound when steps are halved)
+    memory : bytes held while it runs
+    csv_bytes : size of the CSV [bytes]
+    """
+
+    steps: int
+    rows: int
+    seconds: float
+    memory: float
+    csv_bytes: float
+
+    def describe(self) -> str:
+        """One phrase with the numbers."""
+        return (
+            f"{self.steps:.3g} steps, {self.rows:.3g} rows: about {human_seconds(self.seconds)}, "
+            f"{human_bytes(self.memory)} of memory and {human_bytes(self.csv_bytes)} of CSV"
+        )
+
+
+def human_bytes(n: float) -> str:
+    """``n`` bytes as ``"366 MB"``."""
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n:.0f} B"
+
+
+def human_seconds(s: float) -> str:
+    """``s`` seconds as ``"62 s"``, ``"3.1 h"`` or ``"12 days"``."""
+    if s < 120:
+        return f"{s:.2g} s" if s < 10 else f"{s:.0f} s"
+    if s < 7200:
+        return f"{s / 60:.0f} min"
+    if s < 3 * 86400:
+        return f"{s / 3600:.1f} h"
+    return f"{s / 86400:.3g} days"
+
+
+def estimate_run(
+    *,
+    duration: float,
+    dt: float,
+    output_dt: float | None,
+    rate: float | None = None,
+    engine: str = "fast",
+) -> Estimate:
+    """Estimate steps, rows, time and memory of one run from its sizes alone.
+
+    Parameters
+    ----------
+    duration, dt, output_dt : float
+        As for :func:`drrs.simulate` (``dt``: the base step, or the largest
+        plant substep of the sampled loop).
+    rate : float, optional
+        Sample rate of the sampled-data loop [Hz]; ``None``: continuous.
+    engine : {"fast", "reference"}
+        For the continuous loop: the compiled or the Python path.
+    """
+    if rate is None:
+        steps = duration / dt
+        every = max(1.0, round(output_dt / dt)) if output_dt else 1.0
+        per = SECONDS_PER_STEP_REFERENCE if engine == "reference" else SECONDS_PER_STEP_FAST
+        seconds = steps * per
+    else:
+        h = 1.0 / rate
+        steps = duration * rate
+        every = max(1.0, round(output_dt * rate)) if output_dt else 1.0
+        substeps = max(1.0, math.ceil(h / dt - 1e-9))
+        seconds = steps * (SECONDS_PER_PERIOD + substeps * SECONDS_PER_SUBSTEP)
+    rows = math.floor(steps / every) + 1
+    return Estimate(
+        steps=int(min(steps, 2**62)),
+        rows=int(min(rows, 2**62)),
+        seconds=float(seconds),
+        memory=float(rows * BYTES_PER_ROW),
+        csv_bytes=float(rows * CSV_BYTES_PER_ROW),
+    )
+
+
+def available_memory() -> float:
+    """Memory available to a new computation [bytes] (Linux ``MemAvailable``)."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    try:
+        return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return math.inf
+
+
+def check_budget(
+    est: Estimate,
+    *,
+    out: str | Path | None = None,
+    memory: float | None = None,
+    max_seconds: float = MAX_ESTIMATED_SECONDS,
+) -> Estimate:
+    """Refuse a run that cannot fit in memory, on disk or in reasonable time.
+
+    Raises
+    ------
+    ConfigError
+        With the estimate's numbers and what is available.
+    """
+    mem = available_memory() if memory is None else memory
+    hint = "shorten --duration, raise --output-dt or lower --rate"
+    if est.memory > 0.8 * mem:
+        raise ConfigError(
+            f"this run needs about {human_bytes(est.memory)} of memory ({est.describe()}) "
+            f"but {human_bytes(mem)} is available; {hint}"
+        )
+    if out is not None:
+        folder = Path(out).parent
+        while not folder.exists() and folder.parent != folder:
+            folder = folder.parent
+        try:
+            free = float(shutil.disk_usage(folder).free)
+        except OSError:
+            free = math.inf
+        if est.csv_bytes > free:
+            raise ConfigError(
+                f"the CSV would take about {human_bytes(est.csv_bytes)} ({est.describe()}) "
+                f"but {str(folder)!r} has {human_bytes(free)} free; {hint}"
+            )
+    if est.seconds > max_seconds:
+        raise ConfigError(
+            f"this run would take about {human_seconds(est.seconds)} ({est.describe()}), "
+            f"more than the {human_seconds(max_seconds)} allowed; {hint}"
+        )
+    return est
+
+
+# --- Dask scheduler addresses -------------------------------------------------------
+
+#: Schemes of Dask scheduler addresses.
+SCHEDULER_SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
+
+
+def check_scheduler(address: str | None, *, connect_timeout: float = 2.0) -> str | None:
+    """Check a ``--scheduler`` value before any work starts.
+
+    ``None``, ``"none"`` (local processes) and ``"local"`` (a Dask
+    LocalCluster) are accepted as they are; anything else must be a Dask
+    scheduler address ``tcp://host:port`` (or ``tls://``, or ``host:port``,
+    read as ``tcp://``) that accepts a connection within ``connect_timeout``.
+
+    Returns
+    -------
+    str or None
+        ``None`` for local processes, ``"local"``, or the full address.
+
+    Raises
+    ------
+    ConfigError
+        For an address that is malformed, is a dashboard (``http://``), or
+        cannot be reached; one line naming the address.
+    """
+    if address is None or address.strip().lower() == "none":
+        return None
+    a = address.strip()
+    if a.lower() == "local":
+        return "local"
+    usage = "give 'local' or a scheduler address such as tcp://127.0.0.1:8786"
+    if "://" not in a:
+        a = "tcp://" + a
+    try:
+        parts = urlsplit(a)
+        port = parts.port
+    except ValueError:
+        raise ConfigError(f"--scheduler {address!r} is not a scheduler address; {usage}") from None
+    if parts.scheme in ("http", "https"):
+        raise ConfigError(
+            f"--scheduler {address!r} is a web address (the Dask dashboard?); the scheduler "
+            f"listens on tcp://, by default port 8786: {usage}"
+        )
+    if parts.scheme not in SCHEDULER_SCHEMES:
+        raise ConfigError(f"--scheduler {address!r}: unknown scheme {parts.scheme!r}; {usage}")
+    host = parts.hostname
+    if not host or port is None or parts.path not in ("", "/") or parts.query:
+        raise ConfigError(f"--scheduler {address!r} is not a scheduler address; {usage}")
+    if parts.scheme in ("tcp", "tls"):
+        try:
+            with socket.create_connection((host, port), timeout=connect_timeout):
+                pass
+        except OSError as exc:
+            raise ConfigError(
+                f"cannot reach the Dask scheduler at {address!r} "
+                f"({exc.strerror or exc or 'timed out'}); is it running?"
+            ) from None
+    return a
