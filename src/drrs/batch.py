@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import logging
 import multiprocessing
 import os
 import signal
@@ -155,6 +156,19 @@ def signals_held() -> Iterator[None]:
 _PR_SET_PDEATHSIG = 1
 
 
+@contextlib.contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """Block SIGINT in this thread for the block (where the platform allows)."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def _watch_parent(parent: int) -> None:
     while True:
         if os.getppid() != parent:
@@ -165,6 +179,8 @@ def _watch_parent(parent: int) -> None:
 def _worker_init(parent: int) -> None:
     """Set up a pool worker: leave SIGINT to the parent, die with the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # ignored now
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
@@ -173,6 +189,17 @@ def _worker_init(parent: int) -> None:
     if os.getppid() != parent:  # the parent died before the line above
         os._exit(1)
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def dask_setup(worker: object) -> None:
+    """Dask preload hook: a LocalCluster worker leaves SIGINT to this process.
+
+    A Ctrl-C at the terminal reaches the whole process group; the parent
+    closes the cluster, and a worker that raised KeyboardInterrupt on its own
+    would only print a traceback.
+    """
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _stop_pool(pool: ProcessPoolExecutor, *, grace: float = 2.0) -> None:
@@ -209,7 +236,11 @@ def _in_process(
     )
     finished = False
     try:
-        futures = {pool.submit(fn, payload): i for i, payload in items}
+        # The workers start at the first submit. They inherit a blocked SIGINT
+        # (a Ctrl-C is the parent's to handle, even while a worker imports);
+        # the parent's own Ctrl-C stays pending until the mask is restored.
+        with _sigint_blocked():
+            futures = {pool.submit(fn, payload): i for i, payload in items}
         for fut in as_completed(futures):
             yield futures[fut], fut.result()
         finished = True
@@ -225,22 +256,31 @@ def _on_dask(
     fn: Callable[[Any], Any], items: Sequence[tuple[int, Any]], jobs: int, scheduler: str
 ) -> Generator[tuple[int, Any], None, None]:
     try:
-        from dask.distributed import Client, LocalCluster
-        from dask.distributed import as_completed as dask_completed
+        # Threads Dask starts here inherit the blocked SIGINT, and so do the
+        # worker processes they start.
+        with _sigint_blocked():
+            from dask.distributed import Client, LocalCluster
+            from dask.distributed import as_completed as dask_completed
     except ImportError:
         raise ConfigError("--scheduler needs Dask: pip install 'drrs[distributed]'") from None
     cluster: Any = None
     client: Any = None
+    finished = False
     try:
         if scheduler == "local":
-            cluster = LocalCluster(
-                n_workers=jobs,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                host="127.0.0.1",
-            )
-            client = Client(cluster)
+            # Dask's workers log a warning for each task cut short; an
+            # interrupted study expects that.
+            os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "critical")
+            with _sigint_blocked():
+                cluster = LocalCluster(
+                    n_workers=jobs,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    host="127.0.0.1",
+                    preload=["drrs.batch"],  # dask_setup: workers leave SIGINT to us
+                )
+                client = Client(cluster)
         else:
             try:
                 client = Client(scheduler, timeout=10)
@@ -252,8 +292,13 @@ def _on_dask(
         index = {f.key: i for f, (i, _) in zip(futures, items, strict=True)}
         for fut in dask_completed(futures):
             yield index[fut.key], fut.result()
+        finished = True
     finally:
         with signals_held():
+            if not finished:
+                # Stopped early: busy workers are killed after a few seconds;
+                # that is expected here, not worth Dask's warnings.
+                logging.getLogger("distributed").setLevel(logging.CRITICAL)
             if client is not None:
                 with contextlib.suppress(Exception):
                     client.close(timeout=10)

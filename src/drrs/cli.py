@@ -979,13 +979,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                     ),
                     file=sys.stderr,
                 )
-    if console and code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
-        # Everything was cleaned up on the way out; do not wait on library threads.
-        with _quiet():
-            sys.stdout.flush()
-            sys.stderr.flush()
-        os._exit(code)
+    if console and _SIGNALS.first is not None and _in_main_thread():
+        # The work is stopped and cleaned up; further signals must not turn
+        # the rest of the exit into a traceback.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
     return code
+
+
+def _in_main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
 
 
 def _main(argv: Sequence[str] | None) -> int:

@@ -365,6 +365,8 @@ def check_output_path(path: str | Path, option: str, *, suffix: str | None = Non
         probe = probe.parent
     if not probe.is_dir():
         raise ConfigError(f"{option} {shown!r}: {str(probe)!r} is not a folder")
+    if p.exists() and not p.is_file():
+        raise ConfigError(f"{option} {shown!r} exists and is not a regular file")
     if p.exists() and not os.access(p, os.W_OK):
         raise ConfigError(f"{option} {shown!r}: the file exists and is not writable")
     try:
