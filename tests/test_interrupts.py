@@ -41,7 +41,9 @@ def group(pgid):
     out = subprocess.run(
         ["ps", "-o", "pid=,stat=", "-g", str(pgid)], capture_output=True, text=True, check=False
     ).stdout
-    return [line.split()[0] for line in out.splitlines() if line.split() and "Z" not in line.split()[1]]
+    return [
+        line.split()[0] for line in out.splitlines() if line.split() and "Z" not in line.split()[1]
+    ]
 
 
 def wait_for(cond, timeout, what):
@@ -55,7 +57,7 @@ def wait_for(cond, timeout, what):
 
 def finish(proc, timeout=20.0):
     try:
-        out, err = proc.communicate(timeout=timeout)
+        _, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.communicate()
@@ -168,9 +170,8 @@ def test_continuous_simulate_stops_within_half_a_second(tmp_path):
     assert_clean_stop(code, err, 130, tmp_path, "interrupted")
 
 
-@pytest.mark.parametrize(("sig", "code", "word"), [(signal.SIGINT, 130, "interrupted"),
-                                                   (signal.SIGTERM, 143, "interrupted")])  # fmt: skip
-def test_run_keeps_the_recording_on_interrupt(tmp_path, sig, code, word):
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_run_keeps_the_recording_on_interrupt(tmp_path, sig, code):
     path = tmp_path / "run.csv"
     proc = start(
         ["run", "--rate", "200", "--duration", "120", "--max-lateness", "10",
@@ -188,7 +189,7 @@ def test_run_keeps_the_recording_on_interrupt(tmp_path, sig, code, word):
     assert rc == code, err
     assert "Traceback" not in err
     assert len(err.strip().splitlines()) == 1, err
-    assert word in err
+    assert "interrupted" in err
     rec = read_recording(path)
     assert rec.complete  # the end mark was written
     assert "interrupted" in (rec.end or "")

@@ -142,33 +142,61 @@ def parse_sets(items: Sequence[str]) -> dict[str, float]:
 FORCE_EXIT_AFTER = 5.0
 
 
+def _inside_compiled_call(frame: FrameType | None) -> bool:
+    """True if Python code runs here on behalf of a compiled (numba) kernel.
+
+    Such a kernel calls back into Python as it returns; an exception raised
+    there is not expected by the kernel and crashes the interpreter.
+    """
+    depth = 0
+    while frame is not None and depth < 4:
+        if f"{os.sep}numba{os.sep}" in frame.f_code.co_filename:
+            return True
+        frame, depth = frame.f_back, depth + 1
+    return False
+
+
 class _Signals:
     """SIGINT and SIGTERM for the command line.
 
     The first raises :class:`KeyboardInterrupt` (:class:`~drrs.batch.Terminated`
     for SIGTERM), so that pools, clusters, files and motors are cleaned up on
-    the way out. Later ones are ignored while that cleanup runs, unless it has
-    taken more than :data:`FORCE_EXIT_AFTER` seconds: then the process exits at
-    once (its workers die with it).
+    the way out; if it arrives while Python code runs inside a compiled
+    kernel's call, it is raised 50 ms later, outside it. Later signals are
+    ignored while the cleanup runs, unless it has taken more than
+    :data:`FORCE_EXIT_AFTER` seconds: then the process exits at once (its
+    workers die with it).
     """
 
     def __init__(self) -> None:
-        self.first: int | None = None
-        self.when = 0.0
+        self.reset()
         self.cmd = ""
+
+    def reset(self) -> None:
+        self.first: int | None = None
+        self.raised = False
+        self.when = 0.0
 
     def code(self) -> int:
         return EXIT_TERMINATED if self.first == signal.SIGTERM else EXIT_INTERRUPTED
 
     def handler(self, signum: int, frame: FrameType | None) -> None:
+        if self.raised:
+            if time.monotonic() - self.when > FORCE_EXIT_AFTER:
+                with _quiet():
+                    os.write(2, f"drrs {self.cmd}: interrupted again; exiting now\n".encode())
+                os._exit(self.code())
+            return
         if self.first is None:
             self.first = signum
-            self.when = time.monotonic()
-            raise Terminated if signum == signal.SIGTERM else KeyboardInterrupt
-        if time.monotonic() - self.when > FORCE_EXIT_AFTER:
-            with _quiet():
-                os.write(2, f"drrs {self.cmd}: interrupted again; exiting now\n".encode())
-            os._exit(self.code())
+        if _inside_compiled_call(frame):
+            retry = threading.Timer(0.05, os.kill, (os.getpid(), self.first))
+            retry.daemon = True
+            retry.start()
+            return
+        self.raised = True
+        self.when = time.monotonic()
+        raise Terminated if self.first == signal.SIGTERM else KeyboardInterrupt
 
     @contextmanager
     def installed(self) -> Iterator[None]:
@@ -965,7 +993,7 @@ def _add_rig_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``drrs`` console script; returns the exit code."""
     console = argv is None
-    _SIGNALS.first = None
+    _SIGNALS.reset()
     with _SIGNALS.installed():
         try:
             code = _main(argv)
