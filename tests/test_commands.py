@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 import drrs
-from drrs.commands import FunctionCommand, Harmonic, Step, parse_command
+from drrs.commands import FunctionCommand, Harmonic, SampledCommand, Step, Steps, parse_command
 from drrs.errors import CommandError
+from drrs.simulation import check_command
 
 
 def test_paper_harmonic():
@@ -96,3 +97,110 @@ def test_exact_peak_refuses_a_harmonic_the_samples_would_miss():
     h = Harmonic(amplitude=(amp, 0.0), frequency=0.5, phase=(0.001, 0.0))
     with pytest.raises(CommandError, match="phi_v limit"):
         drrs.simulate(drrs.preset("paper"), controller="oracle", command=h, duration=20.0)
+
+
+# --- piecewise-constant commands and interpolated samples ------------------------------
+
+
+
+def test_steps_closed_form():
+    c = parse_command("steps:0:0.3,1.0;5:-pi/8,0.5;12.5:0,0")
+    assert isinstance(c, Steps)
+    assert c.times == (0.0, 5.0, 12.5)
+    a, b, z = (0.3, 1.0), (-math.pi / 8, 0.5), (0, 0)
+    cases = [(0.0, a), (4.999, a), (5.0, b), (12.4, b), (12.5, z), (1e6, z), (-1.0, a)]
+    for t, want in cases:
+        np.testing.assert_array_equal(c.r(t), want)
+        np.testing.assert_array_equal(c.dr(t), [0, 0])
+        np.testing.assert_array_equal(c.ddr(t), [0, 0])
+    ts = np.array([t for t, _ in cases])
+    np.testing.assert_array_equal(c.r_many(ts), [c.r(t) for t in ts])
+    assert c.constant  # the integral servo follows it, plateau by plateau
+    assert c.pitch_peak(4.0) == (0.0, 0.3)
+    assert c.pitch_peak(20.0) == (5.0, -math.pi / 8)
+    assert c.describe() == "steps 0 s: [0.3, 1]; 5 s: [-0.3927, 0.5]; 12.5 s: [0, 0] rad"
+
+
+def test_steps_pitch_peak_is_exact_for_the_limit_check():
+    c = Steps([0.0, 10.0], [[0.1, 0.0], [1.45, 0.0]])
+    check_command(c, 9.99, math.radians(80))  # the big step comes after the run
+    with pytest.raises(CommandError, match=r"command pitch 83.1 deg at t=10 s"):
+        check_command(c, 10.0, math.radians(80))
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["steps:", "steps:1:0.3,0", "steps:0:0.3", "steps:0:0,0;0:1,1", "steps:0:0,0;3:1,1;2:0,0",
+     "steps:0;1,1", "steps:0:a,b", "steps:x:0,0", "steps:0:0,0;inf:1,1"],
+)  # fmt: skip
+def test_malformed_steps(text):
+    with pytest.raises(CommandError):
+        parse_command(text)
+
+
+def test_a_single_plateau_is_a_step():
+    p = drrs.preset("paper")
+    kw = {"controller": "oracle", "duration": 3.0, "dt": 2e-3, "output_dt": 0.1,
+          "engine": "reference"}  # fmt: skip
+    a = drrs.simulate(p, command=Steps([0.0], [[0.3, -0.2]]), **kw)
+    b = drrs.simulate(p, command=Step([0.3, -0.2]), **kw)
+    np.testing.assert_array_equal(a.x, b.x)
+
+
+def test_the_servo_follows_each_plateau():
+    p = drrs.preset("paper")
+    c = Steps([0.0, 6.0], [[0.3, 0.5], [-0.2, -0.4]])
+    res = drrs.simulate(p, controller="oracle", command=c, duration=12.0, dt=5e-3,
+                        output_dt=0.05)  # fmt: skip
+    at = {round(t, 2): i for i, t in enumerate(res.t)}
+    np.testing.assert_allclose(res.x[at[5.95], :2], [0.3, 0.5], atol=5e-3)
+    np.testing.assert_allclose(res.x[-1, :2], [-0.2, -0.4], atol=5e-3)
+
+
+def test_sampled_command_interpolations_closed_form():
+    t = [0.0, 1.0, 3.0]
+    r = [[0.0, 1.0], [0.5, 1.0], [0.5, -1.0]]
+    lin = SampledCommand(t, r, interp="linear")
+    np.testing.assert_allclose(lin.r(0.5), [0.25, 1.0])
+    np.testing.assert_allclose(lin.r(2.0), [0.5, 0.0])
+    np.testing.assert_allclose(lin.dr(0.5), [0.5, 0.0])
+    np.testing.assert_allclose(lin.dr(2.0), [0.0, -1.0])
+    np.testing.assert_allclose(lin.ddr(2.0), [0.0, 0.0])
+    np.testing.assert_allclose(lin.r(9.0), [0.5, -1.0])
+    np.testing.assert_allclose(lin.dr(9.0), [0.0, 0.0])
+    np.testing.assert_allclose(lin.r_many([0.5, 2.0, 9.0]), [lin.r(0.5), lin.r(2.0), lin.r(9.0)])
+    assert not lin.constant
+    prev = SampledCommand(t, r, interp="previous")
+    np.testing.assert_allclose(prev.r(0.999), [0.0, 1.0])
+    np.testing.assert_allclose(prev.r(1.0), [0.5, 1.0])
+    np.testing.assert_allclose(prev.r(2.9), [0.5, 1.0])
+    np.testing.assert_allclose(prev.r(3.5), [0.5, -1.0])
+    np.testing.assert_allclose(prev.dr(2.0), [0.0, 0.0])
+    assert prev.constant
+    np.testing.assert_allclose(prev.r_many([0.999, 1.0, 3.5]), [[0, 1], [0.5, 1], [0.5, -1]])
+    assert lin.pitch_peak(0.5) == (0.5, 0.25)
+    assert lin.pitch_peak(10.0) == (1.0, 0.5)
+    assert prev.pitch_peak(0.5) == (0.0, 0.0)
+    with pytest.raises(CommandError, match="interp='spline'"):
+        SampledCommand(t, r, interp="spline")
+
+
+def test_csv_command_defaults_to_linear_which_does_not_overshoot(tmp_path):
+    path = tmp_path / "plateaus.csv"
+    rows = [(0, 0, 0), (1, 0, 0), (1.01, 0.5, 0), (3, 0.5, 0), (3.01, 0, 0), (5, 0, 0)]
+    path.write_text("t,r_v,r_h\n" + "".join(f"{a},{b},{c}\n" for a, b, c in rows))
+    ts = np.linspace(0, 5, 2001)
+    lin = parse_command(f"csv:{path}")
+    assert lin.describe().endswith("(linear)")
+    assert np.max(lin.r_many(ts)[:, 0]) == pytest.approx(0.5)
+    assert np.min(lin.r_many(ts)[:, 0]) == pytest.approx(0.0)
+    cubic = parse_command(f"csv:{path}", interp="cubic")
+    assert np.max(cubic.r_many(ts)[:, 0]) > 0.52  # the natural spline overshoots a plateau
+    prev = parse_command(f"csv:{path}", interp="previous")
+    assert set(np.round(prev.r_many(ts)[:, 0], 12)) == {0.0, 0.5}
+
+
+def test_step_accepts_pi_expressions():
+    assert parse_command("step:pi/4,-pi/3") == Step([math.pi / 4, -math.pi / 3])
+    with pytest.raises(CommandError, match="malformed command"):
+        parse_command("step:9**9,0")

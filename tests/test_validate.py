@@ -145,7 +145,7 @@ def test_output_path_checks(tmp_path):
         check_output_path(tmp_path / "file.txt" / "a.csv", "--out")
     with pytest.raises(ConfigError, match="is a folder"):
         check_output_path(tmp_path, "--out")
-    with pytest.raises(ConfigError, match="must name a .json file"):
+    with pytest.raises(ConfigError, match=r"must name a \.json file"):
         check_output_path(tmp_path / "a.csv", "--out", suffix=".json")
     with pytest.raises(ConfigError, match="not a regular file"):
         check_output_path("/dev/null", "--out")
@@ -173,7 +173,8 @@ def test_estimate_counts_steps_rows_and_bytes():
     assert est.rows == 2001
     assert 0.01 < est.seconds < 1.0
     sampled = estimate_run(duration=20.0, dt=1e-3, output_dt=0.01, rate=500.0)
-    assert sampled.steps == 10000 and sampled.rows == 2001
+    assert sampled.steps == 10000
+    assert sampled.rows == 2001
     assert estimate_run(duration=20.0, dt=1e-3, output_dt=None, rate=500.0).rows == 10001
 
 
