@@ -1,13 +1,18 @@
 """The command line: outputs, and one-line errors with exit code 2 for bad input."""
 
 import json
+import math
+import os
+import socket
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from drrs.cli import main
+from drrs.cli import DEFAULT_COMMAND, DEFAULT_CONTROLLER, DEFAULT_PRESET, build_parser, main
+from drrs.rig import read_recording
 
 
 def run(args, capsys):
@@ -181,3 +186,256 @@ def test_out_that_is_a_folder_is_refused(tmp_path, capsys):
     assert code == 2
     assert "is a folder" in cap.err
     assert list(tmp_path.iterdir()) == []
+
+
+# --- verdicts, exit codes, checks before computing, defaults ---------------------------
+
+def cli(args, capsys):
+    code = main(args)
+    cap = capsys.readouterr()
+    return code, cap.err.strip()
+
+
+def test_version_and_help_show_defaults_and_exit_codes(capsys):
+    import drrs
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"drrs {drrs.__version__}"
+    for cmd in ("simulate", "run", "montecarlo", "paper", "replay"):
+        assert main([cmd, "--help"]) == 0
+        raw = capsys.readouterr().out
+        text = " ".join(raw.split())
+        assert "exit codes:" in text
+        for code in ("0", "2", "3", "4", "5", "6", "130", "143"):
+            assert f"\n  {code:>3}  " in raw, (cmd, code)
+        if cmd in ("simulate", "run"):
+            assert "(default: paper)" in text
+            assert "default: step:pi/4,-pi/3" in text
+            assert "(default: gimbal)" in text
+        if cmd in ("montecarlo", "paper"):
+            assert "(default: 0)" in text  # --jobs 0: one per core, for both
+
+
+def test_simulate_and_run_share_their_defaults():
+    parser = build_parser()
+    sim = parser.parse_args(["simulate", "--out", "x.csv"])
+    run = parser.parse_args(["run", "--record", "x.csv"])
+    for name in ("preset", "controller", "command", "plant", "interp", "x0"):
+        assert getattr(sim, name) == getattr(run, name), name
+    assert (sim.preset, sim.controller, sim.command) == (
+        DEFAULT_PRESET,
+        DEFAULT_CONTROLLER,
+        DEFAULT_COMMAND,
+    )
+
+
+def test_summary_gives_final_and_rms_error_and_criteria_set_the_code(tmp_path, capsys):
+    out = tmp_path / "a.csv"
+    base = ["simulate", "--controller", "oracle", "--command", "step:0.3,0.2", "--duration", "8"]
+    code, err = cli([*base, "--out", str(out)], capsys)
+    assert code == 0
+    assert "ok (completed 8 s); final error [" in err
+    assert "RMS error [" in err
+    code, err = cli([*base, "--require-final", "1e-3", "--out", str(out)], capsys)
+    assert code == 0
+    assert "criterion met" in err
+    code, err = cli([*base, "--require-rms", "1e-3", "--out", str(out)], capsys)
+    assert code == 6
+    assert "criterion missed: RMS error" in err
+    assert "above --require-rms 0.001" in err
+    assert out.exists()  # the run completed: its CSV is written
+    code, err = cli([*base, "--require-rms", "1e-3", "--rms-from", "7.5", "--out", str(out)],
+                    capsys)  # fmt: skip
+    assert code == 0
+
+
+def test_the_paper_controller_on_the_aero2_is_not_silently_ok(tmp_path, capsys):
+    out = tmp_path / "a.csv"
+    args = ["simulate", "--preset", "quanser_aero2", "--controller", "paper", "--command",
+            "step:0.3,1.0", "--rate", "500", "--out", str(out)]  # fmt: skip
+    code, err = cli(args, capsys)
+    assert code == 0  # completed, and no criterion was asked for
+    final = [float(v) for v in err.split("final error [")[1].split("]")[0].split(",")]
+    assert max(final) > 0.1  # and the summary says how far from the command it ended
+    code, err = cli([*args, "--require-final", "0.05"], capsys)
+    assert code == 6
+    assert "criterion missed: final error" in err
+
+
+def test_pitch_limit_and_nonfinite_have_their_own_codes(tmp_path, capsys):
+    out = tmp_path / "a.csv"
+    code, err = cli(["simulate", "--x0", "1.35,0,2,0", "--duration", "2", "--out", str(out)],
+                    capsys)  # fmt: skip
+    assert code == 3
+    assert "phi_v_limit" in err
+    assert out.exists()  # what happened up to the stop is written
+    code, err = cli(["simulate", "--set", "beta_a=-pi/4", "--set", "beta_b=pi/4", "--duration",
+                     "10", "--out", str(out)], capsys)  # fmt: skip
+    assert code == 4
+    assert "nonfinite" in err
+
+
+def test_x0_is_the_first_row_and_validated_like_a_command(tmp_path, capsys):
+    out = tmp_path / "a.csv"
+    code, _ = cli(["simulate", "--controller", "oracle", "--x0", "0.1,-0.2,0.3,0", "--duration",
+                   "0.5", "--out", str(out)], capsys)  # fmt: skip
+    assert code == 0
+    np.testing.assert_allclose(np.loadtxt(out, delimiter=",", skiprows=1)[0, 1:5],
+                               [0.1, -0.2, 0.3, 0])  # fmt: skip
+    for bad, needle in [("0,0,0", "expected 4 comma-separated numbers"),
+                        ("1.5,0,0,0", "at or past the phi_v limit"),
+                        ("nan,0,0,0", "is not finite")]:  # fmt: skip
+        out.unlink(missing_ok=True)
+        code, err = cli(["simulate", "--x0", bad, "--out", str(out)], capsys)
+        assert code == 2
+        assert needle in err
+        assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--duration", "1e6"], "needs about 120 GB of memory"),
+        (["--rate", "1e9"], "more than the 24.0 h allowed"),
+        (["--set", "J1=9**9**9**9"], "is not a number"),
+        (["--set", "J1=1e999"], "is not finite or too large"),
+        (["--set", "J1=" + "(" * 1000], "is not a number"),
+        (["--set", "J1=__import__('os')"], "is not a number"),
+        (["--phi-v-limit", "95"], "between 0 and 90 deg"),
+        (["--output-dt", "1e-4"], "must not be smaller than --dt"),
+        (["--rate", "300", "--output-dt", "0.005"], "not a multiple of the sample period"),
+        (["--effect", "rotor_lag=0.1"], "give --rate HZ too"),
+        (["--command", "steps:1:0,0"], "first switch time must be 0"),
+        (["--command", "step:1.5,0"], "phi_v limit"),
+        (["--require-rms", "-1"], "must be a non-negative angle"),
+        (["--dt", "nan"], "must be a positive finite number"),
+    ],
+)
+def test_refused_before_any_work_in_one_line(tmp_path, capsys, args, needle):
+    import time
+
+    out = tmp_path / "never.csv"
+    t0 = time.monotonic()
+    code, err = cli(["simulate", *args, "--out", str(out)], capsys)
+    assert time.monotonic() - t0 < 2.0
+    assert code == 2
+    assert len(err.splitlines()) == 1, err
+    assert needle in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unwritable_out_is_refused_first_naming_the_users_path(tmp_path, capsys):
+    (tmp_path / "f").write_text("a file")
+    out = tmp_path / "f" / "o.csv"
+    code, err = cli(["simulate", "--duration", "1e6", "--out", str(out)], capsys)
+    assert code == 2
+    assert f"--out {str(out)!r}" in err
+    assert ".tmp" not in err
+    code, err = cli(["simulate", "--out", "/dev/null"], capsys)
+    assert code == 2
+    assert "not a regular file" in err
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_read_only_out_folder(tmp_path, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        code, err = cli(["simulate", "--out", str(ro / "a.csv")], capsys)
+        assert code == 2
+        assert "cannot write in folder" in err
+    finally:
+        ro.chmod(0o755)
+
+
+def _closed_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--scheduler", "foo"], "is not a scheduler address"),
+        (["--scheduler", "http://localhost:8787"], "the Dask dashboard"),
+        (["--scheduler", f"tcp://127.0.0.1:{_closed_port()}"], "cannot reach the Dask scheduler"),
+        (["--jobs", "-1"], "--jobs -1 must be 0"),
+        (["--n", "0"], "--n 0 must be at least 1"),
+        (["--controller", "magic"], "invalid choice"),
+        (["--plant", "real"], "invalid choice"),
+    ],
+)
+def test_montecarlo_bad_options_one_line(tmp_path, capsys, extra, needle):
+    out = tmp_path / "mc.json"
+    code, err = cli(["montecarlo", "--n", "2", *extra, "--out", str(out)], capsys)
+    assert code == 2
+    assert len(err.splitlines()) == 1, err
+    assert "Traceback" not in err
+    assert needle in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_jobs_0_means_one_per_core_for_paper_and_montecarlo():
+    from drrs.cli import _jobs
+
+    assert _jobs(0) == (os.cpu_count() or 1)
+    assert _jobs(3) == 3
+    parser = build_parser()
+    assert parser.parse_args(["paper", "--out", "d"]).jobs == 0
+    assert parser.parse_args(["montecarlo", "--out", "m.json"]).jobs == 0
+
+
+def test_run_applies_the_command_limits_of_simulate(tmp_path, capsys):
+    rec = tmp_path / "r.csv"
+    for command, needle in [("step:1.5,0", "reaches the phi_v limit of 60.0 deg"),
+                            ("steps:0:0,0;0.1:1.2,0", "reaches the phi_v limit of 60.0 deg"),
+                            ("harmonic:1.1,1", "reaches the phi_v limit of 60.0 deg")]:  # fmt: skip
+        code, err = cli(["run", "--command", command, "--record", str(rec)], capsys)
+        assert code == 2
+        assert needle in err
+        assert not rec.exists()
+
+
+def test_replay_takes_the_model_from_the_recording(tmp_path, capsys):
+    rec = tmp_path / "r.csv"
+    code, err = cli(["run", "--preset", "quanser_aero2", "--controller", "oracle", "--command",
+                     "step:0.3,1.0", "--rate", "100", "--duration", "0.5", "--effect",
+                     "noise_std=0", "--record", str(rec)], capsys)  # fmt: skip
+    assert code == 0, err
+    assert "final error [" in err
+    meta = read_recording(rec).meta
+    assert (meta["preset"], meta["plant"], meta["command_spec"]) == (
+        "quanser_aero2", "gimbal", "step:0.3,1.0")  # fmt: skip
+    assert main(["replay", "--record", str(rec)]) == 0
+    out = capsys.readouterr().out
+    assert "model (quanser_aero2, gimbal)" in out
+    rms = [float(v) for v in out.split("RMS [")[1].split("]")[0].split(",")]
+    assert max(rms) < 2e-3  # the same model: agreement to the encoder grid
+    assert "recorded run against its command step:0.3,1.0: final error" in out
+    for extra, needle in [
+        (["--preset", "paper"], "--preset paper differs from the recording's preset quanser_aero2"),
+        (["--plant", "paper"], "--plant paper differs from the recording's plant gimbal"),
+        (["--set", "kf=1e-3"], "differs from the recording's sets"),
+        (["--effect", "rotor_lag=0.5"], "rotor_lag 0.5 (recorded 0.16"),
+        (["--effects", "none"], "rig effects differ from the recording's"),
+    ]:
+        code, err = cli(["replay", "--record", str(rec), *extra], capsys)
+        assert code == 2, extra
+        assert needle in err, (extra, err)
+        assert len(err.splitlines()) == 1
+    assert main(["replay", "--record", str(rec), "--preset", "quanser_aero2"]) == 0  # agrees
+
+
+def test_csv_command_and_interp_on_the_command_line(tmp_path, capsys):
+    cmd = tmp_path / "cmd.csv"
+    cmd.write_text("t,r_v,r_h\n0,0,0\n1,0.2,0.1\n5,0.2,0.1\n")
+    out = tmp_path / "a.csv"
+    code, err = cli(["simulate", "--controller", "oracle", "--command", f"csv:{cmd}",
+                     "--duration", "0.2", "--dt", "5e-3", "--output-dt", "0.05",
+                     "--out", str(out)], capsys)  # fmt: skip
+    assert code == 0, err
+    assert "(linear)" in err  # the default for a CSV
+    assert not Path(str(out) + ".tmp").exists()
+    assert math.isfinite(float(np.loadtxt(out, delimiter=",", skiprows=1)[-1, 1]))

@@ -320,7 +320,7 @@ class SampledCommand(Command):
         self._label = label
 
     def _eval(self, t: float, nu: int) -> FloatArray:
-        if t <= self._t0 or t >= self._t1:
+        if t < self._t0 or t > self._t1:
             if nu:
                 return np.zeros(2)
             t = min(max(t, self._t0), self._t1)

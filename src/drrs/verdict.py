@@ -142,11 +142,10 @@ def judge(
     rms_from: float = 0.0,
     require_rms: float | None = None,
     require_final: float | None = None,
-    message: str = "",
 ) -> Verdict:
     """A :class:`Verdict` from a status and the errors (see :func:`verdict`)."""
     code = STATUS_EXIT.get(status, EXIT_NONFINITE)
-    reason = "" if code == EXIT_OK else f"{status}: {message}" if message else status
+    reason = "" if code == EXIT_OK else status
     if code == EXIT_OK:
         missed = []
         worst_rms = float(np.max(rms_error))
@@ -215,5 +214,4 @@ def verdict(
         rms_from=rms_from,
         require_rms=require_rms,
         require_final=require_final,
-        message=str(res.message),
     )
