@@ -269,3 +269,46 @@ def test_verdict_of_a_result():
     assert np.all(verdict(res, rms_from=7.0).rms_error < 1e-2)
     with pytest.raises(ConfigError):
         verdict(res, require_rms=-1.0)
+
+
+#: The one-line calls proposed for the public functions (see drrs.validate).
+PROPOSED = {
+    "drrs.simulation.simulate": "params controller command duration x0 dt output_dt phi_v_limit "
+    "engine atol rtol",
+    "drrs.sampled.simulate_sampled": "params controller command duration rate effects "
+    "controller_params actuator_lag x0 output_dt max_substep phi_v_limit engine anti_windup",
+    "drrs.sampled.PlantIntegrator": "params effects max_step",
+    "drrs.montecarlo.run_study": "controller n seed dt jobs scheduler progress duration",
+    "drrs.experiments.run_paper": "duration jobs progress",
+    "drrs.rig.simulated.SimulatedRig": "params effects x0 seed max_substep",
+    "drrs.rig.realtime.run_realtime": "duration record max_lateness fsync_every overwrite",
+}
+
+
+@pytest.mark.parametrize("where", sorted(PROPOSED))
+def test_the_proposed_checks_match_the_signatures(where):
+    import importlib
+    import inspect
+
+    from drrs.validate import CHECKS
+
+    module, name = where.rsplit(".", 1)
+    func = getattr(importlib.import_module(module), name)
+    params = inspect.signature(func).parameters
+    for arg in PROPOSED[where].split():
+        assert arg in CHECKS, arg
+        assert arg in params, (where, arg)
+        default = params[arg].default
+        if default is not inspect.Parameter.empty:
+            check_arguments(**{arg: default})  # the defaults pass their own checks
+
+
+def test_the_issues_api_examples_fail_with_one_clear_error():
+    with pytest.raises(
+        ArgumentTypeError, match=r"command must be a drrs.Command .* list \[0.3, 1\]"
+    ):
+        check_arguments(params=P, command=[0.3, 1])
+    with pytest.raises(
+        ArgumentTypeError, match=r"params must be a drrs.PlantParams .* str 'paper'"
+    ):
+        check_arguments(params="paper")
