@@ -363,6 +363,7 @@ def _closed_port():
         (["--scheduler", f"tcp://127.0.0.1:{_closed_port()}"], "cannot reach the Dask scheduler"),
         (["--jobs", "-1"], "--jobs -1 must be 0"),
         (["--n", "0"], "--n 0 must be at least 1"),
+        (["--n", "999999999999999999999999"], "of memory"),
         (["--controller", "magic"], "invalid choice"),
         (["--plant", "real"], "invalid choice"),
     ],

@@ -23,6 +23,7 @@ import shutil
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -118,6 +119,7 @@ class Runner:
             shutil.copy(path, cwd / name)
         logs = self.base / f"log{self.n}"
         logs.mkdir()
+        (logs / "argv").write_text(json.dumps(argv))
         req = {
             "argv": argv,
             "cwd": str(cwd),
@@ -125,9 +127,11 @@ class Runner:
             "stderr": str(logs / "err"),
             "limit": TIME_LIMIT,
         }
+        t0 = time.monotonic()
         self.proc.stdin.write(json.dumps(req) + "\n")
         self.proc.stdin.flush()
         code = json.loads(self.proc.stdout.readline())["code"]
+        (logs / "seconds").write_text(f"{time.monotonic() - t0:.3f}\n")
         self.codes[code] = self.codes.get(code, 0) + 1
         read = lambda p: p.read_text(encoding="utf-8", errors="replace")  # noqa: E731
         return code, read(logs / "out"), read(logs / "err"), cwd
@@ -277,6 +281,10 @@ def argv(draw):
         out += ["--jobs", "1"]
     if cmd == "run" and "--duration" not in out:
         out += ["--duration", "0.1"]
+    if cmd == "paper" and "--duration" not in out:
+        out += ["--duration", "0.05"]
+    if cmd == "paper" and "--jobs" not in out:
+        out += ["--jobs", "1"]
     if draw(st.integers(0, 9)) == 0:  # a stray hostile argument somewhere
         out.insert(draw(st.integers(1, len(out))), draw(hostile))
     return out

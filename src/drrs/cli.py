@@ -35,6 +35,7 @@ from drrs.params import PARAMETER_NAMES, PlantParams, preset, preset_names, with
 from drrs.validate import (
     PLANTS,
     PROGRESS_AFTER,
+    SECONDS_PER_STEP_FAST,
     Estimate,
     check_budget,
     check_output_path,
@@ -71,6 +72,8 @@ DEFAULT_COMMAND = "step:pi/4,-pi/3"
 DEFAULT_PLANT = "gimbal"
 
 EPILOG = "exit codes:\n" + exit_codes_text()
+#: Memory a Monte-Carlo run's record and its draw hold until the report [bytes].
+MONTECARLO_BYTES_PER_RUN = 4000.0
 
 
 def _version() -> str:
@@ -478,7 +481,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from drrs.montecarlo import DEFAULT_DT, plot_geometry, run_study, write_json_atomic
+    from drrs.montecarlo import DEFAULT_DT, DURATION, plot_geometry, run_study, write_json_atomic
 
     out = check_output_path(args.out, "--out", suffix=".json")
     check_output_path(out.with_suffix(".png"), "--out (its PNG)")
@@ -492,12 +495,26 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.dt is not None:
         _finite_option("--dt", args.dt)
     jobs = _jobs(args.jobs)
+    dt = DEFAULT_DT if args.dt is None else args.dt
+    runs = 2 * args.n
+    steps = runs * (DURATION / dt)
+    check_budget(
+        Estimate(
+            steps=steps,
+            rows=runs,
+            seconds=steps * SECONDS_PER_STEP_FAST / jobs,
+            memory=runs * MONTECARLO_BYTES_PER_RUN,
+            csv_bytes=0.0,
+            unit="runs",
+        ),
+        hint="lower --n or raise --dt",
+    )
     scheduler = check_scheduler(args.scheduler)
     report = run_study(
         controller=args.controller,
         n=args.n,
         seed=args.seed,
-        dt=DEFAULT_DT if args.dt is None else args.dt,
+        dt=dt,
         jobs=jobs,
         scheduler=scheduler,
         store=args.store,

@@ -414,17 +414,19 @@ class Estimate:
     csv_bytes : size of the CSV [bytes]
     """
 
-    steps: int
+    steps: float
     rows: int
     seconds: float
     memory: float
     csv_bytes: float
+    unit: str = "rows"
 
     def describe(self) -> str:
         """One phrase with the numbers."""
+        files = f" and {human_bytes(self.csv_bytes)} of CSV" if self.csv_bytes else ""
         return (
-            f"{self.steps:.3g} steps, {self.rows:.3g} rows: about {human_seconds(self.seconds)}, "
-            f"{human_bytes(self.memory)} of memory and {human_bytes(self.csv_bytes)} of CSV"
+            f"{self.steps:.3g} steps, {self.rows:.3g} {self.unit}: about "
+            f"{human_seconds(self.seconds)}, {human_bytes(self.memory)} of memory{files}"
         )
 
 
@@ -480,7 +482,7 @@ def estimate_run(
         seconds = steps * (SECONDS_PER_PERIOD + substeps * SECONDS_PER_SUBSTEP)
     rows = math.floor(steps / every) + 1
     return Estimate(
-        steps=int(min(steps, 2**62)),
+        steps=float(steps),
         rows=int(min(rows, 2**62)),
         seconds=float(seconds),
         memory=float(rows * BYTES_PER_ROW),
@@ -509,6 +511,7 @@ def check_budget(
     out: str | Path | None = None,
     memory: float | None = None,
     max_seconds: float = MAX_ESTIMATED_SECONDS,
+    hint: str = "shorten --duration, raise --output-dt or lower --rate",
 ) -> Estimate:
     """Refuse a run that cannot fit in memory, on disk or in reasonable time.
 
@@ -518,7 +521,6 @@ def check_budget(
         With the estimate's numbers and what is available.
     """
     mem = available_memory() if memory is None else memory
-    hint = "shorten --duration, raise --output-dt or lower --rate"
     if est.memory > 0.8 * mem:
         raise ConfigError(
             f"this run needs about {human_bytes(est.memory)} of memory ({est.describe()}) "

@@ -170,6 +170,15 @@ def run_realtime(
         stopped.
 
     """
+    from drrs.validate import check_arguments
+
+    check_arguments(
+        duration=duration,
+        record=record,
+        max_lateness=max_lateness,
+        fsync_every=fsync_every,
+        overwrite=overwrite,
+    )
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise ConfigError(f"duration={duration!r} must be a positive number of seconds")
     if not (isinstance(max_lateness, (int, float)) and max_lateness > 0):

@@ -58,6 +58,9 @@ class SimulatedRig(Rig):
         clock: Callable[[], float] = time.monotonic,
         max_substep: float = 1e-3,
     ) -> None:
+        from drrs.validate import check_arguments
+
+        check_arguments(params=params, effects=effects, x0=x0, seed=seed, max_substep=max_substep)
         self.params = params
         self.effects = RigEffects() if effects is None else effects
         x0 = np.zeros(4) if x0 is None else np.asarray(x0, dtype=float)
