@@ -190,6 +190,7 @@ def test_out_that_is_a_folder_is_refused(tmp_path, capsys):
 
 # --- verdicts, exit codes, checks before computing, defaults ---------------------------
 
+
 def cli(args, capsys):
     code = main(args)
     cap = capsys.readouterr()
@@ -440,3 +441,22 @@ def test_csv_command_and_interp_on_the_command_line(tmp_path, capsys):
     assert "(linear)" in err  # the default for a CSV
     assert not Path(str(out) + ".tmp").exists()
     assert math.isfinite(float(np.loadtxt(out, delimiter=",", skiprows=1)[-1, 1]))
+
+
+def test_long_runs_show_an_estimate_and_progress(tmp_path, capsys, monkeypatch):
+    import drrs.cli as cli_module
+
+    monkeypatch.setattr(cli_module, "PROGRESS_AFTER", 0.0)
+    monkeypatch.setattr(cli_module._Ticker, "period", 0.05)
+    out = tmp_path / "a.csv"
+    args = ["simulate", "--preset", "quanser_aero2", "--controller", "oracle", "--rate", "500",
+            "--command", "step:0.3,1.0", "--duration", "4", "--out", str(out)]  # fmt: skip
+    code, err = cli(args, capsys)
+    assert code == 0
+    lines = err.splitlines()
+    assert "steps" in lines[0]
+    assert "(estimated)" in lines[0]
+    assert any("elapsed of about" in ln for ln in lines[1:-1])
+    assert "final error" in lines[-1]
+    code, err = cli([*args, "--quiet"], capsys)
+    assert len(err.splitlines()) == 1

@@ -310,8 +310,11 @@ class _Ticker:
             self._thread.start()
         return self
 
+    #: Seconds between progress lines (on a terminal, between redraws).
+    period, tty_period = 5.0, 0.5
+
     def _run(self) -> None:
-        period = 0.5 if self._tty else 5.0
+        period = self.tty_period if self._tty else self.period
         while not self._stop.wait(period):
             el = time.monotonic() - self.t0
             line = (
