@@ -57,15 +57,17 @@ def _astuple(p):
     return (p.J1, p.J2, p.J3, p.kf, p.ktau, p.ell, p.beta_a, p.beta_b)
 
 
+@pytest.mark.parametrize("model", ["paper", "gimbal"])
 @pytest.mark.parametrize("plant", list(PLANTS))
 @pytest.mark.parametrize("controller", ["paper", "oracle"])
 @pytest.mark.parametrize("harmonic", [False, True])
-def test_agrees_with_independent_implementation(plant, controller, harmonic):
+def test_agrees_with_independent_implementation(model, plant, controller, harmonic):
     p = PLANTS[plant]
     duration = 8.0
     cmd = drrs.Harmonic() if harmonic else PAPER_STEP
-    res = drrs.simulate(p, controller=controller, command=cmd, duration=duration)
+    res = drrs.simulate(p, controller=controller, command=cmd, duration=duration, plant=model)
     assert res.ok
+    assert res.plant == model
     _t, x, th = independent.simulate(
         _astuple(p),
         adaptive=controller == "paper",
@@ -73,6 +75,7 @@ def test_agrees_with_independent_implementation(plant, controller, harmonic):
         harmonic=harmonic,
         duration=duration,
         t_eval=res.t,
+        model=model,
     )
     assert np.max(np.abs(res.x[:, :2] - x[:, :2])) < 1e-3
     assert np.max(np.abs(res.x[:, :2] - x[:, :2])) < 1e-5  # in fact far tighter
@@ -80,7 +83,7 @@ def test_agrees_with_independent_implementation(plant, controller, harmonic):
 
 
 def test_diverging_run_stops_cleanly():
-    # DESIGN.md sec. 2: the literal design diverges for beta_a = -pi/4, beta_b = pi/4.
+    # docs/model.md: the literal design diverges for beta_a = -pi/4, beta_b = pi/4.
     p = dataclasses.replace(drrs.preset("paper"), beta_a=-math.pi / 4, beta_b=math.pi / 4)
     res = drrs.simulate(p, controller="paper", command=PAPER_STEP, duration=10.0)
     assert res.status in ("phi_v_limit", "nonfinite")
@@ -91,17 +94,23 @@ def test_diverging_run_stops_cleanly():
 
 
 def test_limit_is_configurable():
-    p = dataclasses.replace(drrs.preset("paper"), beta_a=-math.pi / 4, beta_b=math.pi / 4)
-    res = drrs.simulate(
-        p,
-        controller="paper",
-        command=drrs.Step([0.2, 0.0]),
-        duration=10.0,
-        phi_v_limit=math.radians(30),
-    )
-    if res.status == "phi_v_limit":
+    # the oracle's servo from phi_v = 0.4 rad rising at 3 rad/s overshoots past 30 deg
+    # (its linear loop peaks near 0.6 rad) and comes back well below 80 deg
+    kw = {
+        "controller": "oracle",
+        "command": drrs.Step([0.2, 0.0]),
+        "duration": 5.0,
+        "x0": np.array([0.4, 0.0, 3.0, 0.0]),
+    }
+    for engine in ("fast", "reference"):
+        res = drrs.simulate(drrs.preset("paper"), phi_v_limit=math.radians(30), engine=engine, **kw)
+        assert res.status == "phi_v_limit", engine
         assert abs(res.x[-1, 0]) >= math.radians(30)
         assert np.all(np.abs(res.x[:-1, 0]) < math.radians(30))
+        assert "30.0 deg" in res.message
+        free = drrs.simulate(drrs.preset("paper"), engine=engine, **kw)
+        assert free.status == "ok"
+        assert math.radians(30) < np.max(np.abs(free.x[:, 0])) < math.radians(80)
 
 
 def test_seeded_runs_are_deterministic():
@@ -150,6 +159,29 @@ def test_csv_has_documented_header(tmp_path):
     np.testing.assert_allclose(data[:, 0], np.arange(51) * 0.01, atol=1e-12)
 
 
+@pytest.mark.parametrize("model", ["gimbal", "paper"])
+def test_csv_metadata_records_the_plant_model(tmp_path, model):
+    import json
+
+    p = drrs.preset("paper")
+    res = drrs.simulate(p, controller="oracle", command=PAPER_STEP, duration=0.2, plant=model)
+    out = tmp_path / "run.csv"
+    res.to_csv(out)
+    meta = json.loads((tmp_path / "run.csv.json").read_text())
+    assert meta["plant"] == model == res.plant
+    assert meta["controller"] == "oracle"
+    assert meta["status"] == "ok"
+    np.testing.assert_allclose(meta["theta_true"], drrs.theta_true(p, model))
+    assert meta["columns"][0] == "t"
+
+
+def test_default_plant_is_the_gimbal():
+    res = drrs.simulate(drrs.preset("paper"), controller="oracle", command=PAPER_STEP, duration=0.1)
+    assert res.plant == "gimbal"
+    with pytest.raises(drrs.ConfigError, match="unknown plant"):
+        drrs.simulate(drrs.preset("paper"), duration=0.1, plant="lagrange")
+
+
 def test_nonfinite_input_at_start_gives_empty_clean_result():
     from drrs.control.designs import OracleController
 
@@ -176,7 +208,12 @@ def test_a_diverging_reference_run_stops_cleanly():
         J1=0.015625, J2=0.03125, J3=0.03125, kf=0.006042963902381328, ktau=1e-4,
         ell=0.34375, beta_a=-1.75, beta_b=0.0,
     )  # fmt: skip
-    kw = {"controller": "paper", "command": drrs.Step([0.4, -0.6]), "duration": 3.0}
+    kw = {
+        "controller": "paper",
+        "command": drrs.Step([0.4, -0.6]),
+        "duration": 3.0,
+        "plant": "paper",
+    }
     for engine in ("reference", "fast"):
         res = drrs.simulate(p, engine=engine, **kw)
         assert res.status == "nonfinite", (engine, res.status)

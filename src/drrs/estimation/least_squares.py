@@ -3,12 +3,36 @@
 The regression of paper sec. 3.2, ``xi_f = Phi_f Theta``, splits into two
 independent rows, one per angle::
 
-    row v:  xi_f,v = Phi_f,v [Theta1_1, Theta2_11, Theta2_12]
-    row h:  xi_f,h = Phi_f,h [Theta1_2, Theta2_21, Theta2_22]
+    row v:  xi_f,v = Phi_f,v [Theta_1, Theta2_11, Theta2_12]
+    row h:  xi_f,h = Phi_f,h [Theta_2, Theta2_21, Theta2_22]
 
-with ``Phi_v = [s c dphi_h^2, Omega_1, Omega_2]`` and
-``Phi_h = [tan(phi_v) dphi_v dphi_h, Omega_1 sec(phi_v), Omega_2 sec(phi_v)]``
-filtered by ``R(s) = 1/(s + gamma)``, exactly as in the paper. Each row keeps
+The pitch row is the same on both plant models of :mod:`drrs.model`:
+``Phi_v = [s c dphi_h^2, Omega_1, Omega_2]`` filtered by ``R(s) = 1/(s +
+gamma)``, output ``xi_f,v = s/(s + gamma) dphi_v``. The yaw row depends on the
+model (``structure``):
+
+* ``"paper"``: the paper's ``Phi_h = [tan(phi_v) dphi_v dphi_h, Omega_1
+  sec(phi_v), Omega_2 sec(phi_v)]`` filtered by ``R(s)``, output
+  ``s/(s + gamma) dphi_h - R(s) F1`` (``Theta_2 = Theta1_2``), exactly as in
+  the paper;
+* ``"gimbal"`` (default): the yaw momentum balance of the physical plant,
+  ``d/dt[(J1 s^2 + J3 c^2) dphi_h] = c M_h``, divided by ``J3``::
+
+      d/dt(c^2 dphi_h) = -rho d/dt(s^2 dphi_h) + c Theta2[1] Omega,   rho = J1/J3
+
+  exact and linear in ``[rho, Theta2_21, Theta2_22]``, with no acceleration
+  measured: output ``s/(s + gamma) [c^2 dphi_h]``, regressor ``[-s/(s +
+  gamma)[s^2 dphi_h], R(s)[c Omega_1], R(s)[c Omega_2]]``. Each filter
+  starts so that its output is 0 at ``t = 0``, where the filtered regression
+  then holds exactly. Near ``phi_v = 0`` the ``rho`` regressor vanishes
+  (``s^2``), so the identification phase pins ``Theta2`` and ``rho`` is
+  learnt as the pitch grows. (Dividing by ``(J1 + J3)/2`` instead gives a
+  bounded ``mu = (J1 - J3)/(J1 + J3)``, but its regressor ``s/(s + gamma)
+  [cos(2 phi_v) dphi_h]`` equals the output at ``phi_v = 0``, and in closed
+  loop, where the filtered inputs follow the filtered output, ``mu`` and
+  ``Theta2`` are then not identifiable apart.)
+
+Each row keeps
 its own data matrices, the paper's ``Phibar``, ``xibar``, and in addition the
 energy ``E`` of its filtered output::
 
@@ -17,7 +41,7 @@ energy ``E`` of its filtered output::
     dE_k      = -lam_k E_k      + xi_f,k^2
 
 Instead of the paper's gradient-type finite-time update, whose speed depends on
-the size of ``Phibar`` (DESIGN.md sec. 2), the estimate follows the
+the size of ``Phibar`` (docs/model.md), the estimate follows the
 least-squares solution of the same data, which does not depend on the scale of
 the rotor coefficients or inertias.
 
@@ -51,8 +75,29 @@ All weights are relative to the data's own size, so the estimate is invariant
 under any rescaling of the inputs, outputs, inertias or rotor coefficients.
 
 *Projection.* ``|Theta1_i| <= 1`` follows from the rigid-body triangle
-inequalities (``|J1 - J3| <= J2``, ``|J2 - J1| <= J3``); a solution outside is
-projected onto that box, and ``Theta2`` re-solved with ``Theta1`` fixed. A
+inequalities (``|J1 - J3| <= J2``, ``|J2 - J1| <= J3``), and the gimbal's
+``rho = J1/J3 >= 0``; a solution outside is projected onto that box
+(``[-1, 1]`` for the paper's ``Theta1_i`` and ``theta_v``, ``[0, inf)`` for
+``rho``), and ``Theta2`` re-solved with the first entry fixed.
+
+*Normalization of the gimbal's yaw row.* When ``rho s^2 >> c^2`` the yaw
+row fixes only the ratio of ``rho`` to ``Theta2[1]``: the terms ``rho
+d/dt(s^2 dphi_h)`` and ``c Theta2[1] Omega`` nearly cancel, and their scale is
+seen only in the small ``d/dt(c^2 dphi_h)``, which data near ``phi_v = 0``
+measure well. Unweighted, the large-pitch samples (``rho^2`` times larger)
+would dominate that direction with their integration and measurement errors.
+The yaw row's filtered signals are therefore divided by the current estimate
+of the inertia factor ``c^2 + rho_hat s^2`` before they enter the data
+matrices (normalized least squares, Ioannou and Sun, 1996, sec. 4.3.2): each
+sample still satisfies its regression exactly, and every sample now counts
+with its own size, whatever the pitch.
+
+*The ridge on the gimbal's rho.* ``rho`` is not bounded by 1 (it reaches
+about 1000 on the Monte-Carlo plants), and when ``rho s^2`` dominates, the
+output energy is about ``rho^2`` times the information of its regressor, so
+the ridge ``eps1 E`` would shrink ``rho`` by ``1 / (1 + eps1 rho^2)``. Its
+weight is ``RHO_RIDGE eps1 E`` instead (``RHO_RIDGE = 1e-4``): the bias stays
+below 1 % for ``rho <= 1000``, and an unexcited ``rho`` still stays at 0. A
 solution whose ``Theta2`` has a reciprocal condition number below
 ``rcond_min`` is not accepted, and the estimate stays where it is, so the
 estimated input matrix stays invertible and well conditioned (a gated form of
@@ -106,14 +151,19 @@ FloatArray = NDArray[np.float64]
 
 # Layout of the estimator state vector.
 _Z1 = slice(0, 2)  # s/(s+gamma) xi2 helper
-_Z2 = slice(2, 4)  # 1/(s+gamma) F1
-_PHIF = slice(4, 10)  # filtered regressors, row v (3) then row h (3)
+_Z2 = slice(2, 4)  # 1/(s+gamma) F1 (paper's structure; 0 for the gimbal)
+_PHIF = slice(4, 10)  # filtered regressors, row v (3) then row h (3); see derivative
 _XIBAR = slice(10, 16)  # xibar, row v (3) then row h (3)
 _PHIBAR = slice(16, 34)  # Phibar, row v (3x3) then row h (3x3)
 _ENERGY = slice(34, 36)  # E, row v then row h
 _THETA = slice(36, 42)  # Theta_hat in the paper's order
 _ANCHOR = slice(42, 48)  # last estimate from well-conditioned data
 N_STATES = 48
+
+#: Plant structures the estimator's yaw row can assume (see the module notes).
+STRUCTURES = ("gimbal", "paper")
+#: Relative weight of the ridge on the gimbal's ``rho`` (see *The ridge on the gimbal's rho*).
+RHO_RIDGE = 1e-4
 
 
 def reciprocal_condition_2x2(m: FloatArray) -> float:
@@ -177,6 +227,8 @@ class LeastSquaresEstimator:
         Smallest ``sigma_min / sigma_max`` of an accepted ``Theta2`` [-].
     renew_min : float
         Relative information rate below which forgetting slows down [-].
+    structure : {"gimbal", "paper"}
+        The plant model of the yaw row (see the module notes).
 
     """
 
@@ -189,8 +241,11 @@ class LeastSquaresEstimator:
     delta: float = 1e-3
     rcond_min: float = 1e-6
     renew_min: float = 1e-3
+    structure: str = "gimbal"
 
     def __post_init__(self) -> None:
+        if self.structure not in STRUCTURES:
+            raise ConfigError(f"estimator structure={self.structure!r}: choose 'gimbal' or 'paper'")
         for name in (
             "gamma",
             "lam",
@@ -210,10 +265,31 @@ class LeastSquaresEstimator:
 
     n_states = N_STATES
 
-    def init(self, theta0: FloatArray, xi2_0: FloatArray) -> FloatArray:
-        """Initial state: filters at rest (``xi_f(0) = 0``), no data, ``Theta_hat(0) = theta0``."""
+    @property
+    def gimbal(self) -> bool:
+        """True when the yaw row is the gimbal's momentum balance."""
+        return self.structure == "gimbal"
+
+    def bounds(self, row: int) -> tuple[float, float]:
+        """Admissible interval of the first parameter of ``row`` (see *Projection*)."""
+        return (0.0, math.inf) if (row == 1 and self.gimbal) else (-1.0, 1.0)
+
+    def ridge_weight(self, row: int) -> float:
+        """Relative weight ``eps1`` of the ridge on the first parameter of ``row``."""
+        return self.eps1 * RHO_RIDGE if (row == 1 and self.gimbal) else self.eps1
+
+    def init(self, theta0: FloatArray, xi2_0: FloatArray, phi_v0: float = 0.0) -> FloatArray:
+        """Initial state: filters at rest (``xi_f(0) = 0``), no data, ``Theta_hat(0) = theta0``.
+
+        ``xi2_0`` are the initial rates [rad/s], ``phi_v0`` the initial pitch [rad].
+        """
         z = np.zeros(N_STATES)
-        z[_Z1] = np.asarray(xi2_0, dtype=float) / self.gamma
+        rates = np.asarray(xi2_0, dtype=float)
+        z[_Z1] = rates / self.gamma
+        if self.gimbal:
+            s, c = math.sin(phi_v0), math.cos(phi_v0)
+            z[_Z1.start + 1] = c * c * rates[1] / self.gamma
+            z[_PHIF.start + 3] = s * s * rates[1] / self.gamma
         z[_THETA] = theta0
         z[_ANCHOR] = theta0
         return z
@@ -245,7 +321,7 @@ class LeastSquaresEstimator:
 
     @staticmethod
     def theta(z: FloatArray) -> FloatArray:
-        """``Theta_hat`` (6,) held in the state ``z``."""
+        """``Theta_hat`` (6,) held in ``z``: the paper's or the gimbal's parameters."""
         return z[_THETA]
 
     @staticmethod
@@ -278,11 +354,12 @@ class LeastSquaresEstimator:
         pb, xb, e = self.data(z, row)
         h = pb.tolist()
         rhs = xb.tolist()
+        eps1 = self.ridge_weight(row)
         if anchor is None:
-            ridge = [self.eps1 * e, self.mu * h[1][1], self.mu * h[2][2]]
+            ridge = [eps1 * e, self.mu * h[1][1], self.mu * h[2][2]]
         else:
             ridge = [
-                self.delta * h[0][0] + self.eps1 * e,
+                self.delta * h[0][0] + eps1 * e,
                 self.delta * h[1][1],
                 self.delta * h[2][2],
             ]
@@ -300,8 +377,9 @@ class LeastSquaresEstimator:
         if y is None:
             return None
         sol = [y[i] / d[i] for i in range(3)]
-        if abs(sol[0]) > 1.0:
-            t1 = math.copysign(1.0, sol[0])
+        lo, hi = self.bounds(row)
+        if sol[0] < lo or sol[0] > hi:
+            t1 = min(max(sol[0], lo), hi)
             b1 = bb[1] - m[1][0] * t1 * d[0]
             b2 = bb[2] - m[2][0] * t1 * d[0]
             det = m[1][1] * m[2][2] - m[1][2] * m[2][1]
@@ -346,38 +424,65 @@ class LeastSquaresEstimator:
         """``dz/dt`` and the accepted target, given the plant state ``x`` and input ``Omega``."""
         g = self.gamma
         s, c = math.sin(x[0]), math.cos(x[0])
-        tvh = s / c * x[2] * x[3]
-        sec = 1.0 / c
-        phi = np.array(
-            [
-                s * c * x[3] * x[3],
-                omega_in[0],
-                omega_in[1],
-                tvh,
-                omega_in[0] * sec,
-                omega_in[1] * sec,
-            ]
-        )
         z1, z2 = z[_Z1], z[_Z2]
         phif = z[_PHIF]
-        xi_f = x[2:4] - g * z1 - z2
         dz = np.empty(N_STATES)
-        dz[_Z1] = -g * z1 + x[2:4]
         dz[_Z2] = -g * z2
-        dz[3] += tvh
+        if self.gimbal:
+            s2dh = s * s * x[3]
+            phi = np.array(
+                [
+                    s * c * x[3] * x[3],
+                    omega_in[0],
+                    omega_in[1],
+                    s2dh,
+                    c * omega_in[0],
+                    c * omega_in[1],
+                ]
+            )
+            yaw_out = c * c * x[3]
+            xi_f = np.array([x[2] - g * z1[0] - z2[0], yaw_out - g * z1[1] - z2[1]])
+            # regressor of rho: -s/(s+gamma)[s^2 dphi_h] = -(s^2 dphi_h - gamma w)
+            freg = phif.copy()
+            freg[3] = -(s2dh - g * phif[3])
+        else:
+            tvh = s / c * x[2] * x[3]
+            sec = 1.0 / c
+            phi = np.array(
+                [
+                    s * c * x[3] * x[3],
+                    omega_in[0],
+                    omega_in[1],
+                    tvh,
+                    omega_in[0] * sec,
+                    omega_in[1] * sec,
+                ]
+            )
+            yaw_out = x[3]
+            xi_f = x[2:4] - g * z1 - z2
+            dz[3] += tvh
+            freg = phif
+        dz[_Z1.start] = -g * z1[0] + x[2]
+        dz[_Z1.start + 1] = -g * z1[1] + yaw_out
         dz[_PHIF] = -g * phif + phi
         pbs = z[_PHIBAR].reshape(2, 3, 3)
         xbs = z[_XIBAR].reshape(2, 3)
         dpb = np.empty((2, 3, 3))
         dxb = np.empty((2, 3))
+        # normalization of the gimbal's yaw row by its inertia factor (see *Normalization*)
+        norm = 1.0
+        if self.gimbal:
+            norm = 1.0 / (c * c + max(float(z[_THETA.start + 1]), 0.0) * s * s)
         for k in (0, 1):
-            f = phif[3 * k : 3 * k + 3]
+            nk = norm if k == 1 else 1.0
+            f = freg[3 * k : 3 * k + 3] * nk
+            xik = xi_f[k] * nk
             q = float(f @ f)
             tr = float(pbs[k, 0, 0] + pbs[k, 1, 1] + pbs[k, 2, 2])
             lam = self.lam if self.renew_min * self.lam * tr <= q else q / (self.renew_min * tr)
             dpb[k] = -lam * pbs[k] + np.outer(f, f)
-            dxb[k] = -lam * xbs[k] + f * xi_f[k]
-            dz[_ENERGY.start + k] = -lam * z[_ENERGY.start + k] + xi_f[k] * xi_f[k]
+            dxb[k] = -lam * xbs[k] + f * xik
+            dz[_ENERGY.start + k] = -lam * z[_ENERGY.start + k] + xik * xik
         dz[_PHIBAR] = dpb.ravel()
         dz[_XIBAR] = dxb.ravel()
         anchor = self.anchor_target(z)

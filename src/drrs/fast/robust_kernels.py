@@ -60,7 +60,9 @@ G_ANGLE_SAFE = 13
 G_T_HOLD = 14
 G_SETTLE_TOL = 15
 G_NOISE_ENERGY = 16
-N_GAINS = 17
+G_STRUCTURE = 17  # 0: gimbal, 1: paper (kernels.PLANT_*)
+G_RHO_RIDGE = 18  # least_squares.py RHO_RIDGE
+N_GAINS = 19
 
 
 @njit(cache=True)
@@ -108,6 +110,14 @@ def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
     """
     pb = PHIBAR + 9 * row
     e = y[ENERGY + row]
+    # interval and ridge weight of the first parameter (least_squares.py bounds, ridge_weight)
+    lo = -1.0
+    hi = 1.0
+    eps1 = g[G_EPS1]
+    if row == 1 and g[G_STRUCTURE] == 0.0:
+        lo = 0.0  # the gimbal's rho = J1/J3
+        hi = math.inf
+        eps1 = eps1 * g[G_RHO_RIDGE]
     h00 = y[pb + 0]
     h01 = y[pb + 1]
     h02 = y[pb + 2]
@@ -121,14 +131,14 @@ def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
     r1 = y[XIBAR + 3 * row + 1]
     r2 = y[XIBAR + 3 * row + 2]
     if use_anchor:
-        g0 = g[G_DELTA] * h00 + g[G_EPS1] * e
+        g0 = g[G_DELTA] * h00 + eps1 * e
         g1 = g[G_DELTA] * h11
         g2 = g[G_DELTA] * h22
         r0 = r0 + g0 * a0
         r1 = r1 + g1 * a1
         r2 = r2 + g2 * a2
     else:
-        g0 = g[G_EPS1] * e
+        g0 = eps1 * e
         g1 = g[G_MU] * h11
         g2 = g[G_MU] * h22
     h00 += g0
@@ -168,9 +178,9 @@ def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
     s0 = (c00 * b0 + c10 * b1 + c20 * b2) / det / d0
     s1 = (c01 * b0 + c11 * b1 + c21 * b2) / det / d1
     s2 = (c02 * b0 + c12 * b1 + c22 * b2) / det / d2
-    # projection onto |Theta1_k| <= 1, Theta2 re-solved
-    if abs(s0) > 1.0:
-        t1 = math.copysign(1.0, s0)
+    # projection onto the first parameter's interval, Theta2 re-solved
+    if s0 < lo or s0 > hi:
+        t1 = min(max(s0, lo), hi)
         p1 = b1 - m10 * t1 * d0
         p2 = b2 - m20 * t1 * d0
         det2 = m11 * m22 - m12 * m21
@@ -213,21 +223,34 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     gam = g[G_GAMMA]
     s = math.sin(y[0])
     c = math.cos(y[0])
-    tvh = s / c * y[2] * y[3]
-    sec = 1.0 / c
+    gimbal = g[G_STRUCTURE] == 0.0
     phi0 = s * c * y[3] * y[3]
     phi1 = om[0]
     phi2 = om[1]
-    phi3 = tvh
-    phi4 = om[0] * sec
-    phi5 = om[1] * sec
-    xi0 = y[2] - gam * y[Z1] - y[Z2]
-    xi1 = y[3] - gam * y[Z1 + 1] - y[Z2 + 1]
-    out[Z1] = -gam * y[Z1] + y[2]
-    out[Z1 + 1] = -gam * y[Z1 + 1] + y[3]
     out[Z2] = -gam * y[Z2]
     out[Z2 + 1] = -gam * y[Z2 + 1]
-    out[Z2 + 1] += tvh
+    xi0 = y[2] - gam * y[Z1] - y[Z2]
+    if gimbal:
+        s2dh = s * s * y[3]
+        phi3 = s2dh
+        phi4 = c * om[0]
+        phi5 = c * om[1]
+        yaw_out = c * c * y[3]
+        xi1 = yaw_out - gam * y[Z1 + 1] - y[Z2 + 1]
+        # regressor of rho: -s/(s+gamma)[s^2 dphi_h]
+        f3 = -(s2dh - gam * y[PHIF + 3])
+    else:
+        yaw_out = y[3]
+        xi1 = y[3] - gam * y[Z1 + 1] - y[Z2 + 1]
+        tvh = s / c * y[2] * y[3]
+        sec = 1.0 / c
+        phi3 = tvh
+        phi4 = om[0] * sec
+        phi5 = om[1] * sec
+        out[Z2 + 1] += tvh
+        f3 = y[PHIF + 3]
+    out[Z1] = -gam * y[Z1] + y[2]
+    out[Z1 + 1] = -gam * y[Z1 + 1] + yaw_out
     out[PHIF + 0] = -gam * y[PHIF + 0] + phi0
     out[PHIF + 1] = -gam * y[PHIF + 1] + phi1
     out[PHIF + 2] = -gam * y[PHIF + 2] + phi2
@@ -236,19 +259,28 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     out[PHIF + 5] = -gam * y[PHIF + 5] + phi5
     lam0 = g[G_LAM]
     rn = g[G_RENEW_MIN]
+    norm = 1.0
+    if gimbal:
+        norm = 1.0 / (c * c + max(y[THETA + 1], 0.0) * s * s)
     for k in range(2):
-        f0 = y[PHIF + 3 * k]
-        f1 = y[PHIF + 3 * k + 1]
-        f2 = y[PHIF + 3 * k + 2]
-        q = f0 * f0 + f1 * f1 + f2 * f2
+        o = PHIF + 3 * k
+        fa = y[o]
+        fb = y[o + 1]
+        fc = y[o + 2]
+        xik = xi0
+        if k == 1:
+            fa = f3 * norm
+            fb = fb * norm
+            fc = fc * norm
+            xik = xi1 * norm
+        q = fa * fa + fb * fb + fc * fc
         pb = PHIBAR + 9 * k
         tr = y[pb] + y[pb + 4] + y[pb + 8]
         lam = lam0 if rn * lam0 * tr <= q else q / (rn * tr)
-        xik = xi0 if k == 0 else xi1
         for i in range(3):
-            fi = y[PHIF + 3 * k + i]
+            fi = fa if i == 0 else (fb if i == 1 else fc)
             for j in range(3):
-                fj = y[PHIF + 3 * k + j]
+                fj = fa if j == 0 else (fb if j == 1 else fc)
                 out[pb + 3 * i + j] = -lam * y[pb + 3 * i + j] + fi * fj
             xb = XIBAR + 3 * k + i
             out[xb] = -lam * y[xb] + fi * xik
