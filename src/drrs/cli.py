@@ -431,10 +431,7 @@ def _jobs(value: int) -> int:
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from drrs.atomic import write_json
-    from drrs.experiments import FIGURES, paper_experiments, run_all, run_metrics, write_figures
+    from drrs.experiments import run_paper
 
     out = Path(args.out)
     if not (math.isfinite(args.duration) and args.duration > 0):
@@ -442,40 +439,37 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {args.out!r} exists and is not a folder; choose a folder path")
     check_output_path(out / "metrics.json", "--out")
-    jobs = _jobs(args.jobs)
-    exps = paper_experiments()
-    t0 = time.monotonic()
-    results = run_all(exps, duration=args.duration, jobs=jobs, progress=not args.quiet)
-    out.mkdir(parents=True, exist_ok=True)
-    write_figures(out, exps, results)
-    data = {
-        "runs": {e.name: run_metrics(e, results[e.name]) for e in exps},
-        "duration": args.duration,
-        "wall_time_s": round(time.monotonic() - t0, 2),
-    }
-    write_json(out / "metrics.json", data)
-    verdicts = {name: verdict(res) for name, res in results.items()}
-    bad = {n: v for n, v in verdicts.items() if v.exit_code != EXIT_OK}
-    worst_final = max(verdicts, key=lambda n: float(np.nanmax(verdicts[n].final_error)))
-    worst_rms = max(verdicts, key=lambda n: float(np.nanmax(verdicts[n].rms_error)))
-    status = (
-        f"{len(verdicts)} runs completed"
+    data = run_paper(out, duration=args.duration, jobs=_jobs(args.jobs), progress=not args.quiet)
+    runs: dict[str, dict[str, Any]] = {}
+    for key, suffix in (("runs", ""), ("runs_gimbal", " (gimbal)")):
+        for name, entry in (data.get(key) or {}).items():
+            runs[name + suffix] = entry
+
+    def worst(field: str) -> tuple[str, float] | None:
+        vals = [
+            (n, max(abs(v) for v in e[field] if v is not None))
+            for n, e in runs.items()
+            if isinstance(e.get(field), list) and any(v is not None for v in e[field])
+        ]
+        return max(vals, key=lambda nv: nv[1]) if vals else None
+
+    bad = {n: str(e.get("status")) for n, e in runs.items() if e.get("status") != "ok"}
+    fe, rms = worst("final_error"), worst("rms_error_after_10s")
+    parts = [
+        f"{len(runs)} runs completed"
         if not bad
-        else f"{len(bad)} of {len(verdicts)} runs failed ("
-        + ", ".join(f"{n}: {v.status}" for n, v in bad.items())
+        else f"{len(bad)} of {len(runs)} runs stopped early ("
+        + ", ".join(f"{n}: {st}" for n, st in bad.items())
         + ")"
-    )
-    print(
-        f"drrs paper: {status}; largest final error "
-        f"{float(np.nanmax(verdicts[worst_final].final_error)):.3g} rad ({worst_final}), "
-        f"largest RMS error {float(np.nanmax(verdicts[worst_rms].rms_error)):.3g} rad "
-        f"({worst_rms}); wrote {len(FIGURES)} figures and metrics.json to {args.out}",
-        file=sys.stderr,
-    )
-    codes = [v.exit_code for v in bad.values()]
-    if EXIT_NONFINITE in codes:
+    ]
+    if fe is not None:
+        parts.append(f"largest final error {fe[1]:.3g} rad ({fe[0]})")
+    if rms is not None:
+        parts.append(f"largest RMS error after 10 s {rms[1]:.3g} rad ({rms[0]})")
+    print(f"drrs paper: {'; '.join(parts)}; results in {args.out}", file=sys.stderr)
+    if "nonfinite" in bad.values():
         return EXIT_NONFINITE
-    return EXIT_LIMIT if codes else EXIT_OK
+    return EXIT_LIMIT if bad else EXIT_OK
 
 
 # --- montecarlo ----------------------------------------------------------------------

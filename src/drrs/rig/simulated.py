@@ -37,6 +37,9 @@ class SimulatedRig(Rig):
         a fake clock to run the rig deterministically.
     max_substep : float
         Largest RK4 substep of the plant [s].
+    plant : {"gimbal", "paper"}
+        The plant model: the physical gimbal (default) or the paper's printed
+        equations (:class:`~drrs.sampled.PlantIntegrator`).
 
     Notes
     -----
@@ -57,10 +60,13 @@ class SimulatedRig(Rig):
         seed: int = 0,
         clock: Callable[[], float] = time.monotonic,
         max_substep: float = 1e-3,
+        plant: str = "gimbal",
     ) -> None:
         from drrs.validate import check_arguments
 
-        check_arguments(params=params, effects=effects, x0=x0, seed=seed, max_substep=max_substep)
+        check_arguments(
+            params=params, effects=effects, x0=x0, seed=seed, max_substep=max_substep, plant=plant
+        )
         self.params = params
         self.effects = RigEffects() if effects is None else effects
         x0 = np.zeros(4) if x0 is None else np.asarray(x0, dtype=float)
@@ -77,7 +83,8 @@ class SimulatedRig(Rig):
         )
         self._seq = 0
         self.stopped = False
-        self._plant = PlantIntegrator(self.params, self.effects, max_step=max_substep)
+        self.plant = plant
+        self._plant = PlantIntegrator(self.params, self.effects, max_step=max_substep, plant=plant)
         # Load the compiled plant now, not inside the first period of a loop.
         self._plant.advance(self._s, self._applied, 1e-6)
 
