@@ -111,6 +111,7 @@ def test_paper_end_to_end_short(tmp_path, capsys):
         "sweep_inertia.png",
         "sweep_motor.png",
         "sweep_beta.png",
+        "plant_comparison.png",
         "metrics.json",
     }
     assert names == expected
@@ -149,7 +150,8 @@ def test_paper_end_to_end_short(tmp_path, capsys):
         else:
             assert len(entry["settling_time_2pct"]) == 2
             assert len(entry["overshoot"]) == 2
-    assert "14/14 experiments" in cap.err  # progress was shown
+    assert "/28 experiments" in cap.err  # progress was shown (both plant models)
+    assert "drrs paper: 28 runs completed; largest final error" in cap.err
 
 
 def test_paper_bad_duration(tmp_path, capsys):

@@ -277,6 +277,8 @@ def _on_dask(
                     threads_per_worker=1,
                     processes=True,
                     dashboard_address=None,
+                    # no dashboard; its HTTP server on any free port, not 8787
+                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                     host="127.0.0.1",
                     preload=["drrs.batch"],  # dask_setup: workers leave SIGINT to us
                 )
