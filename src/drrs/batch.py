@@ -203,9 +203,18 @@ def dask_setup(worker: object) -> None:
 
 
 def _stop_pool(pool: ProcessPoolExecutor, *, grace: float = 2.0) -> None:
-    """Cancel a pool's queued work, terminate its workers and join them (then kill)."""
-    procs = list(getattr(pool, "_processes", None) or {})
-    workers = [pool._processes[p] for p in procs] if procs else []
+    """Cancel a pool's queued work, terminate its workers and join them (then kill).
+
+    A worker terminated while it sends a result leaves half a message in the
+    result pipe, and the pool's manager thread waits for the rest forever
+    (and the interpreter, at exit, for that thread). Once the workers are
+    gone, this process closes its own end of the pipe, so that the wait ends
+    (end of file) and the thread stops.
+    """
+    procs = getattr(pool, "_processes", None) or {}
+    workers = list(procs.values())
+    manager = getattr(pool, "_executor_manager_thread", None)
+    results = getattr(pool, "_result_queue", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for w in workers:
         with contextlib.suppress(Exception):
@@ -218,8 +227,11 @@ def _stop_pool(pool: ProcessPoolExecutor, *, grace: float = 2.0) -> None:
             with contextlib.suppress(Exception):
                 w.kill()
             w.join(1.0)
-    manager = getattr(pool, "_executor_manager_thread", None)
     if isinstance(manager, threading.Thread):
+        manager.join(0.2)
+        if manager.is_alive() and results is not None:
+            with contextlib.suppress(Exception):
+                results._writer.close()
         manager.join(grace)
 
 

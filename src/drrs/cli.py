@@ -1026,6 +1026,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         # the rest of the exit into a traceback.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        stuck = [
+            t for t in threading.enumerate() if t is not threading.current_thread() and not t.daemon
+        ]
+        for t in stuck:
+            t.join(1.0)
+        if any(t.is_alive() for t in stuck):
+            # A library thread that never ends would hold the exit forever.
+            with _quiet():
+                sys.stdout.flush()
+                sys.stderr.flush()
+            os._exit(code)
     return code
 
 
