@@ -112,6 +112,8 @@ def test_paper_end_to_end_short(tmp_path, capsys):
         "sweep_motor.png",
         "sweep_beta.png",
         "plant_comparison.png",
+        "compare_step.png",
+        "compare_harmonic.png",
         "metrics.json",
     }
     assert names == expected

@@ -149,14 +149,10 @@ def test_sampled_simulate_stops_at_once_without_a_file(tmp_path):
     assert_clean_stop(code, err, 130, tmp_path, "interrupted")
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="a continuous run is one compiled call that holds the interpreter until it ends; "
-    "chunked compiled runs (on main) let Ctrl-C through between chunks",
-)
 def test_continuous_simulate_stops_within_half_a_second(tmp_path):
-    proc = start(["simulate", "--duration", "3000", "--out", "o.csv"], tmp_path)
-    time.sleep(2.5)  # as timeout -s INT 2.5 drrs simulate --duration 3000 --out o.csv
+    # the compiled run goes in chunks and holds SIGINT during each: it stops between two
+    proc = start(["simulate", "--duration", "3000", "--quiet", "--out", "o.csv"], tmp_path)
+    time.sleep(4.0)  # well into the compiled run (3000 s take minutes), past start-up
     t0 = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)
     try:

@@ -478,7 +478,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from drrs.montecarlo import DEFAULT_DT, DURATION, plot_geometry, run_study, write_json_atomic
+    from drrs.montecarlo import DEFAULT_DT, DURATION, run_study, write_json_atomic
 
     out = check_output_path(args.out, "--out", suffix=".json")
     check_output_path(out.with_suffix(".png"), "--out (its PNG)")
@@ -519,7 +519,9 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         **_plant_kw(run_study, args.plant),
     )
     write_json_atomic(out, report)
-    plot_geometry(report, out.with_suffix(".png"))
+    from drrs import plots
+
+    plots.save(plots.plot_montecarlo(report), str(out.with_suffix(".png")))
     lo, hi = report["ci95"]
     errs = [
         max(e for e in r["tracking_error"] if e is not None)

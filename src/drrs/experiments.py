@@ -39,6 +39,7 @@ from drrs.commands import Command, Harmonic, Step
 from drrs.errors import ConfigError
 from drrs.params import PlantParams, preset
 from drrs.simulation import Result, simulate
+from drrs.validate import check_arguments
 
 PAPER_STEP = Step([math.pi / 4, -math.pi / 3])
 
@@ -238,6 +239,7 @@ def run_paper(
         If ``out`` exists and is not a folder, or the duration is not positive.
 
     """
+    check_arguments(duration=duration, jobs=jobs, progress=progress)
     if not (math.isfinite(duration) and duration > 0):
         raise ConfigError(f"--duration {duration} must be a positive number of seconds")
     if out.exists() and not out.is_dir():

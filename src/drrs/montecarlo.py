@@ -69,6 +69,7 @@ from drrs.model import DEFAULT_PLANT, check_plant, theta_true
 from drrs.params import PlantParams
 from drrs.simulation import simulate
 from drrs.store import ResultStore, canonical
+from drrs.validate import check_arguments
 
 FloatArray = NDArray[np.float64]
 
@@ -374,6 +375,17 @@ def run_study(
         physical gimbal.
 
     """
+    check_arguments(
+        controller=controller,
+        n=n,
+        seed=seed,
+        dt=dt,
+        jobs=jobs,
+        scheduler=scheduler,
+        progress=progress,
+        duration=duration,
+        plant=plant,
+    )
     check_plant(plant)
     if controller not in controller_names():
         raise ConfigError(
@@ -473,44 +485,6 @@ def build_report(
 def write_json_atomic(path: str | Path, data: dict[str, Any]) -> None:
     """Write ``data`` as JSON via a temporary file and rename."""
     write_json(path, data, indent=1, allow_nan=True)
-
-
-def plot_geometry(report: dict[str, Any], path: str | Path) -> None:
-    """Draw plant success over the ``(beta_a, beta_b)`` plane to a PNG (matplotlib Agg)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    runs = report["runs"]
-    n = report["n"]
-    ba = np.array([runs[2 * i]["plant"]["beta_a"] for i in range(n)])
-    bb = np.array([runs[2 * i]["plant"]["beta_b"] for i in range(n)])
-    ok = np.array(report["plant_success"], dtype=bool)
-    fig, ax = plt.subplots(figsize=(5.5, 5.0))
-    ax.scatter(ba[ok], bb[ok], s=10, c="tab:green", label=f"success ({int(ok.sum())})")
-    ax.scatter(
-        ba[~ok], bb[~ok], s=14, c="tab:red", marker="x", label=f"failure ({int((~ok).sum())})"
-    )
-    g = np.linspace(-math.pi, math.pi, 400)
-    for off in (-2 * math.pi, -math.pi, 0.0, math.pi, 2 * math.pi):
-        ax.plot(g, g + off, color="0.7", lw=0.8)
-    ax.set_xlim(-math.pi, math.pi)
-    ax.set_ylim(-math.pi, math.pi)
-    ax.set_xlabel("beta_a [rad]")
-    ax.set_ylabel("beta_b [rad]")
-    lo, hi = report["ci95"]
-    ax.set_title(
-        f"{report['controller']}: success {100 * report['success_rate']:.1f} % "
-        f"(95 % CI {100 * lo:.1f}-{100 * hi:.1f}), n = {n}",
-        fontsize=9,
-    )
-    ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def table1_cases() -> dict[str, tuple[PlantParams, Command]]:

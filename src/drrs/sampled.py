@@ -59,6 +59,7 @@ from drrs.simulation import (
     Result,
     check_start,
 )
+from drrs.validate import check_arguments
 
 FloatArray = NDArray[np.float64]
 
@@ -690,6 +691,7 @@ class PlantIntegrator:
         from drrs.fast import plant_kernels as pk
         from drrs.fast.engine import plant_code
 
+        check_arguments(params=params, effects=effects, max_step=max_step)
         self.plant = check_plant(plant)
         self.max_step = _check_positive("max_step", max_step, "seconds")
         e = effects
@@ -892,6 +894,23 @@ def simulate_sampled(
     integrated between samples by :func:`advance_plant`.
 
     """
+    check_arguments(
+        params=params,
+        controller=controller,
+        command=command,
+        duration=duration,
+        rate=rate,
+        effects=effects,
+        controller_params=controller_params,
+        actuator_lag=actuator_lag,
+        x0=x0,
+        output_dt=output_dt,
+        max_substep=max_substep,
+        phi_v_limit=phi_v_limit,
+        engine=engine,
+        anti_windup=anti_windup,
+        plant=plant,
+    )
     command = Step() if command is None else command
     effects = RigEffects() if effects is None else effects
     rate = _check_positive("rate", rate, "Hz")

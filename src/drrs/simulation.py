@@ -25,6 +25,7 @@ from drrs.errors import CommandError, ConfigError
 from drrs.integrators import DyadicETDRK4
 from drrs.model import DEFAULT_PLANT, accelerations, check_plant, rotor_speed, theta_true
 from drrs.params import PlantParams
+from drrs.validate import check_arguments
 
 FloatArray = NDArray[np.float64]
 
@@ -296,6 +297,20 @@ def simulate(
         unsafe initial state, or a command that reaches the pitch limit.
 
     """
+    check_arguments(
+        params=params,
+        controller=controller,
+        command=command,
+        duration=duration,
+        x0=x0,
+        dt=dt,
+        output_dt=output_dt,
+        phi_v_limit=phi_v_limit,
+        engine=engine,
+        atol=atol,
+        rtol=rtol,
+        plant=plant,
+    )
     command = Harmonic() if command is None else command
     for name, value in (("duration", duration), ("dt", dt), ("output_dt", output_dt)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):

@@ -23,6 +23,7 @@ from drrs.errors import ConfigError
 from drrs.estimation.finite_time import FiniteTimeEstimator
 from drrs.model import DEFAULT_PLANT, check_plant, theta_true
 from drrs.params import PlantParams
+from drrs.validate import check_arguments
 
 FloatArray = NDArray[np.float64]
 
@@ -186,6 +187,7 @@ def make_controller(
         If the name or the plant is unknown.
 
     """
+    check_arguments(controller=name, params=params)
     check_plant(plant)
     if isinstance(name, Controller):
         return name
