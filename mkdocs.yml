@@ -1,6 +1,5 @@
 site_name: drrs
 site_description: Adaptive control of dual-rotor rotational systems
-repo_url: https://github.com/drrs/drrs
 edit_uri: ""
 docs_dir: docs
 strict: true
