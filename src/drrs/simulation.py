@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.atomic import atomic_write
-from drrs.commands import Command, Harmonic
+from drrs.commands import Command, Step
 from drrs.control.base import Controller
 from drrs.control.designs import make_controller
 from drrs.errors import CommandError, ConfigError
@@ -258,7 +258,8 @@ def simulate(
     controller : str or Controller
         ``"paper"``, ``"oracle"`` or another registered name, or an instance.
     command : Command, optional
-        Reference; default :class:`~drrs.commands.Harmonic` (the paper's).
+        Reference; default the paper's step :class:`~drrs.commands.Step`
+        ``[pi/4, -pi/3]``, as on the command line and in the sampled loop.
     duration : float
         Length of the run [s], positive.
     x0 : (4,), optional
@@ -311,7 +312,7 @@ def simulate(
         rtol=rtol,
         plant=plant,
     )
-    command = Harmonic() if command is None else command
+    command = Step() if command is None else command
     for name, value in (("duration", duration), ("dt", dt), ("output_dt", output_dt)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ConfigError(f"{name}={value!r} must be a positive number of seconds")

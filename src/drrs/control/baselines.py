@@ -173,8 +173,13 @@ class LQRController(Controller):
         c = np.hstack([np.eye(2), np.zeros((2, 2))])
         self.a6 = np.block([[a, np.zeros((4, 2))], [-c, np.zeros((2, 2))]])
         self.b6 = np.vstack([b, np.zeros((2, 2))])
-        t2 = b[2:]
-        self.gain = lqr(self.a6, self.b6, q_weight * np.eye(6), r_weight * (t2.T @ t2))
+        # The Riccati equation is solved in the input u = Theta2 Omega, where it is
+        # the unit double integrator's (R = r I), and mapped back: the same optimum as
+        # R = r Theta2' Theta2 in Omega, but well conditioned whatever the plant's scale
+        # (the direct CARE fails on Monte-Carlo plants whose Theta2 spans decades).
+        self.gain = self.t2_inv @ lqr(
+            self.a6, self.b6 @ _nominal_inverse(params), q_weight * np.eye(6), r_weight * np.eye(2)
+        )
         self.theta = theta_true(params, check_plant(plant))
 
     def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
