@@ -152,7 +152,7 @@ def test_paper_end_to_end_short(tmp_path, capsys):
         else:
             assert len(entry["settling_time_2pct"]) == 2
             assert len(entry["overshoot"]) == 2
-    assert "/28 experiments" in cap.err  # progress was shown (both plant models)
+    assert "/34 experiments" in cap.err  # progress: both plant models and the comparison
     assert "drrs paper: 28 runs completed; largest final error" in cap.err
 
 

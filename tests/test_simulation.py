@@ -178,7 +178,7 @@ def test_csv_metadata_records_the_plant_model(tmp_path, model):
 def test_default_plant_is_the_gimbal():
     res = drrs.simulate(drrs.preset("paper"), controller="oracle", command=PAPER_STEP, duration=0.1)
     assert res.plant == "gimbal"
-    with pytest.raises(drrs.ConfigError, match="unknown plant"):
+    with pytest.raises(drrs.ConfigError, match="gimbal, paper"):
         drrs.simulate(drrs.preset("paper"), duration=0.1, plant="lagrange")
 
 
