@@ -28,7 +28,7 @@ Usage (from the repository root)::
         --scheduler local
 
 The ``paper``, ``oracle`` and ``robust`` loops run on the compiled path
-(about 3-4 ms per 20 s run at the study's default step).
+(about 11 ms per 20 s robust run on the gimbal at the study's 5 ms default step).
 
 Options: ``--controller``, ``--n``, ``--n-small`` (default ``min(n, 10)``),
 ``--jobs``, ``--seed``, ``--dt``, ``--scheduler`` (as for ``drrs montecarlo``),

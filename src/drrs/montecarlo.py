@@ -81,11 +81,12 @@ RMS_FROM = 10.0
 MIN_GEOMETRY_SINE = 0.25
 #: Base integration step [s] and step-halving tolerances on the plant state of
 #: the study's runs (:class:`drrs.integrators.DyadicETDRK4`: a step is halved
-#: until its error estimate is below ``STEP_ATOL + STEP_RTOL |x|``). Checked
-#: against ``dt = 1 ms`` at the default tolerances on the 400 runs of 200
-#: plants of seed 1, for ``robust`` and ``paper``: the same verdicts, and robust
-#: tracking errors within 5e-4 rad of the 1 ms ones over the whole run (within
-#: 1.1e-4 rad in the judged quantities), against a 1e-2 rad success threshold.
+#: until its error estimate is below ``STEP_ATOL + STEP_RTOL |x|``). The step
+#: control watches the plant state only; on the gimbal the robust estimate
+#: needs its filters integrated about as accurately, which a 5 ms base step
+#: gives (500/500 plants of seed 0, against 180/200 at 20 ms). Checked against
+#: ``dt = 1 ms`` on seed 1: the same verdicts on 400 robust runs of 200 plants
+#: (judged errors within 1.9e-4 rad) and 200 paper runs of 100 plants.
 DEFAULT_DT = 5e-3
 STEP_ATOL = 1e-6
 STEP_RTOL = 1e-4
