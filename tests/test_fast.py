@@ -330,3 +330,32 @@ def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path):
     (tmp_path / "robust_kernels.py").write_text("# edited\n")
     assert fast._refresh_cache(tmp_path)  # a callee changed: the caller's cache goes too
     assert not list(cache.glob("*.nbi"))
+
+
+def test_tabulated_commands_run_compiled_and_agree_with_the_reference():
+    """Commands other than steps and harmonics run on the compiled path through a table
+    (r, dr, ddr at the base step, held for servo commands, linear otherwise): they
+    agree with the readable path, which evaluates the command itself."""
+    from drrs.commands import Steps
+
+    p = drrs.preset("paper")
+    t = np.linspace(0.0, 8.0, 801)
+    r = np.column_stack([0.5 * np.sin(t / 2), 0.5 * np.cos(t / 2)])
+    cases = [
+        # linear samples: dr jumps at every sample, which the table smears over one base
+        # step (measured 6.7e-5 rad; the reference path itself moves 1.3e-5 to 2.9e-4 rad
+        # from 1 ms to 0.25 ms steps)
+        (drrs.SampledCommand(t, r, interp="linear"), 2e-4),
+        (drrs.SampledCommand(t, r, interp="cubic"), 1e-6),  # measured 5e-8: h^2/8 |r''|
+        (drrs.FunctionCommand(lambda s: np.array([0.5 * math.sin(s / 2), 0.5 * math.cos(s / 2)])),
+         1e-6),  # measured 1e-8
+        # switches on the base-step grid are kept exactly (measured 0)
+        (Steps(times=[0.0, 3.0, 5.5], values=[[0.2, 0.5], [0.5, -0.3], [0.0, 1.0]]), 1e-9),
+    ]  # fmt: skip
+    for cmd, tol in cases:
+        for ctrl in ("oracle", "robust"):
+            fast = drrs.simulate(p, controller=ctrl, command=cmd, duration=8.0)
+            ref = drrs.simulate(p, controller=ctrl, command=cmd, duration=8.0, engine="reference")
+            assert fast.meta["engine"] == "fast"
+            assert fast.status == ref.status == "ok"
+            assert np.max(np.abs(fast.x - ref.x)) < tol, (type(cmd).__name__, ctrl)

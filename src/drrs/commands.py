@@ -48,6 +48,14 @@ class Command:
         """:meth:`r` at each time of ``t``, as an array (n, 2) [rad]."""
         return np.array([self.r(float(ti)) for ti in np.asarray(t, dtype=float)]).reshape(-1, 2)
 
+    def dr_many(self, t: FloatArray | Sequence[float]) -> FloatArray:
+        """:meth:`dr` at each time of ``t``, as an array (n, 2) [rad/s]."""
+        return np.array([self.dr(float(ti)) for ti in np.asarray(t, dtype=float)]).reshape(-1, 2)
+
+    def ddr_many(self, t: FloatArray | Sequence[float]) -> FloatArray:
+        """:meth:`ddr` at each time of ``t``, as an array (n, 2) [rad/s^2]."""
+        return np.array([self.ddr(float(ti)) for ti in np.asarray(t, dtype=float)]).reshape(-1, 2)
+
     def pitch_peak(self, duration: float) -> tuple[float, float] | None:
         """``(t, r_v(t))`` where ``|r_v|`` is largest on ``[0, duration]``, if known exactly.
 
@@ -357,6 +365,28 @@ class SampledCommand(Command):
             j = np.clip(np.searchsorted(self._tt, tt, side="right") - 1, 0, self._tt.size - 1)
             return self._rr[j]
         return super().r_many(tt)
+
+    def _derivative_many(self, t: FloatArray | Sequence[float], nu: int) -> FloatArray:
+        tt = np.asarray(t, dtype=float).reshape(-1)
+        out = np.zeros((tt.size, 2))
+        inside = (tt >= self._t0) & (tt <= self._t1)
+        if self.interp == "previous" or not np.any(inside):
+            return out
+        ti = tt[inside]
+        if self._spline is not None:
+            out[inside] = np.asarray(self._spline(ti, nu), dtype=float).reshape(-1, 2)
+            return out
+        if nu == 1:
+            i = np.clip(np.searchsorted(self._tt, ti, side="right") - 1, 0, self._tt.size - 2)
+            slope = (self._rr[i + 1] - self._rr[i]) / (self._tt[i + 1] - self._tt[i])[:, None]
+            out[inside] = slope
+        return out
+
+    def dr_many(self, t: FloatArray | Sequence[float]) -> FloatArray:  # noqa: D102
+        return self._derivative_many(t, 1)
+
+    def ddr_many(self, t: FloatArray | Sequence[float]) -> FloatArray:  # noqa: D102
+        return self._derivative_many(t, 2)
 
     def pitch_peak(self, duration: float) -> tuple[float, float] | None:
         """Exact for ``"previous"`` and ``"linear"`` (the peak is at a sample or an end).

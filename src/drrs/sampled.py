@@ -43,7 +43,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from drrs.commands import Command, Step
+from drrs.commands import Command, Harmonic, Step
 from drrs.control.base import Controller, OuterLoop
 from drrs.control.designs import make_controller
 from drrs.effects import RigEffects, applied_rotor_speed, dynamics_with_effects, measure
@@ -275,7 +275,11 @@ def compiled_step_supported(
     """
     from drrs.fast.engine import fast_supported
 
-    return type(estimator) is FilteredDifferentiator and fast_supported(controller, command)
+    return (
+        type(estimator) is FilteredDifferentiator
+        and type(command) in (Step, Harmonic)
+        and fast_supported(controller, command)
+    )
 
 
 class _Auto:

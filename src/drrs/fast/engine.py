@@ -16,6 +16,7 @@ from drrs.commands import Command, Harmonic, Step
 from drrs.control.base import Controller, OuterLoop
 from drrs.control.designs import OracleController, PaperController
 from drrs.control.robust import RobustController
+from drrs.errors import ConfigError
 from drrs.estimation.least_squares import RHO_RIDGE
 from drrs.integrators import ETDRK4Coefficients
 from drrs.model import rotor_speed, theta_true
@@ -29,16 +30,50 @@ MAX_DEPTH = 14
 CHUNK_STEPS = 2000
 
 
+#: Most samples of a tabulated command (six float64 columns: about 240 MB).
+MAX_TABLE = 5_000_000
+
+
 def fast_supported(controller: Controller, command: Command) -> bool:
     """True if the compiled path covers this controller and command.
 
     Covered: :class:`OracleController`, :class:`PaperController` and
     :class:`RobustController` (any settings, the ``noise_energy`` dead zone
-    included) under :class:`Step` or :class:`Harmonic`; subclasses are not.
+    included; subclasses are not) under any command: :class:`Step` and
+    :class:`Harmonic` exactly, every other command through a table
+    (:func:`encode_table`).
     """
-    return type(controller) in (OracleController, PaperController, RobustController) and type(
-        command
-    ) in (Step, Harmonic)
+    return type(controller) in (OracleController, PaperController, RobustController) and (
+        isinstance(command, Command)
+    )
+
+
+def encode_table(command: Command, duration: float, h: float) -> FloatArray:
+    """A command other than a step or harmonic as the kernels' ``TABLE`` array.
+
+    ``r, dr, ddr`` are sampled at ``t = 0, h, 2h, ...`` past ``duration``. A
+    ``constant`` command (followed by the servo: :class:`~drrs.commands.Steps`,
+    a ``previous``-interpolated :class:`~drrs.commands.SampledCommand`) holds
+    each sample, so its switches are kept exactly when they fall on the grid
+    and moved to the next grid point otherwise; any other command is
+    interpolated linearly, whose error is at most ``h^2/8`` times the largest
+    second derivative of ``r`` (and of ``dr``, ``ddr``) [rad, rad/s, rad/s^2].
+    :func:`simulate_fast` uses the base step, ``h = dt``.
+    """
+    from drrs.fast import kernels
+
+    n = math.ceil(duration / h) + 2
+    ts: FloatArray = np.arange(n, dtype=np.float64) * float(h)
+    r = np.asarray(command.r_many(ts), dtype=np.float64).reshape(n, 2)
+    if command.constant:
+        dr = np.zeros((n, 2))
+        ddr = np.zeros((n, 2))
+    else:
+        dr = np.asarray(command.dr_many(ts), dtype=np.float64).reshape(n, 2)
+        ddr = np.asarray(command.ddr_many(ts), dtype=np.float64).reshape(n, 2)
+    head = [float(kernels.TABLE), 1.0 if command.constant else 0.0, h, float(n)]
+    cols = [r[:, 0], r[:, 1], dr[:, 0], dr[:, 1], ddr[:, 0], ddr[:, 1]]
+    return np.concatenate([np.array(head), *cols])
 
 
 def robust_gains(ctrl: RobustController) -> FloatArray:
@@ -163,7 +198,15 @@ def simulate_fast(
     co = _coefficients(rates, dt)
     k6 = np.ascontiguousarray(outer.k6)
     k4 = np.ascontiguousarray(outer.k4)
-    cmd = _encode_command(command)
+    if isinstance(command, (Step, Harmonic)):
+        cmd = _encode_command(command)
+    else:
+        if math.ceil(duration / dt) + 2 > MAX_TABLE:
+            raise ConfigError(
+                f"a tabulated command of {duration:g} s at dt={dt:g} s needs more than "
+                f"{MAX_TABLE} samples; use engine='reference' or a larger dt"
+            )
+        cmd = encode_table(command, duration, dt)
     check = np.arange(4)  # the plant state, as in drrs.simulation
     y = y0.copy()
     parts: list[tuple[FloatArray, FloatArray, FloatArray]] = []

@@ -26,6 +26,7 @@ ROBUST = 2
 # command kinds
 STEP = 0
 HARMONIC = 1
+TABLE = 2  # any other command, sampled on a uniform grid (engine.encode_table)
 # plant models and law structures (drrs.model.PLANTS)
 PLANT_GIMBAL = 0
 PLANT_PAPER = 1
@@ -40,13 +41,41 @@ N_ORACLE = 6
 
 
 @njit(cache=True)
+def servo(cmd):  # pragma: no cover - compiled
+    """True for a command followed by the integral servo (``Command.constant``)."""
+    return cmd[0] == STEP or (cmd[0] == TABLE and cmd[1] == 1.0)
+
+
+@njit(cache=True)
 def reference(t, cmd, out):  # pragma: no cover - compiled
-    """``r, dr, ddr`` of a step or harmonic command into ``out`` (3, 2) (commands.py)."""
+    """``r, dr, ddr`` of a command into ``out`` (3, 2) (commands.py).
+
+    A ``TABLE`` command ``[TABLE, hold, h, n, r_v (n), r_h, dr_v, dr_h, ddr_v,
+    ddr_h]`` holds the sample at or before ``t`` (``hold = 1``: piecewise
+    constant, ``dr = ddr = 0``) or interpolates ``r, dr, ddr`` linearly.
+    """
     if cmd[0] == STEP:
         for k in range(2):
             out[0, k] = cmd[1 + k]
             out[1, k] = 0.0
             out[2, k] = 0.0
+    elif cmd[0] == TABLE:
+        h = cmd[2]
+        n = int(cmd[3])
+        x = t / h
+        if cmd[1] == 1.0:
+            i = min(max(math.floor(x + 1e-9), 0), n - 1)
+            for k in range(2):
+                out[0, k] = cmd[4 + k * n + i]
+                out[1, k] = 0.0
+                out[2, k] = 0.0
+        else:
+            i = min(max(math.floor(x), 0), n - 2)
+            f = min(max(x - i, 0.0), 1.0)
+            for row in range(3):
+                for k in range(2):
+                    o = 4 + (2 * row + k) * n + i
+                    out[row, k] = cmd[o] + f * (cmd[o + 1] - cmd[o])
     else:
         w = cmd[3]
         for k in range(2):
@@ -94,7 +123,7 @@ def control(t, y, kind, law, theta_c, k6, k4, cmd, est, ref, om):  # pragma: no 
         robust_excitation(t, y, est, om)  # identification phase
         return
     reference(t, cmd, ref)
-    if cmd[0] == STEP:
+    if servo(cmd):
         v0 = 0.0
         v1 = 0.0
         for j in range(4):
@@ -199,7 +228,7 @@ def nonlinear(
     out[1] = dh
     out[2] = theta_p[0] * s * c * dh * dh + u0
     out[3] = yaw_acceleration(plant, theta_p[1], s, c, dv, dh, u1)
-    if cmd[0] == STEP:
+    if servo(cmd):
         out[4] = ref[0, 0] - y[0]
         out[5] = ref[0, 1] - y[1]
     else:
