@@ -20,9 +20,7 @@ the ffmpeg of the ``imageio-ffmpeg`` package (extra ``video``).
 from __future__ import annotations
 
 import math
-import os
-import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.atomic import atomic_write
 from drrs.errors import ConfigError
 from drrs.params import PlantParams
 from drrs.runio import Run
@@ -308,20 +307,6 @@ def _writer(suffix: str, fps: int) -> Any:
     return animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
 
 
-def _atomic_save(path: Path, write: Callable[[str], None]) -> None:
-    """``write(tmp)`` to a temporary file of ``path``'s suffix beside it, then rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def animate_run(
     run: Run,
     params: PlantParams,
@@ -377,7 +362,7 @@ def animate_run(
                 writer.grab_frame()
 
     try:
-        _atomic_save(out, write)
+        atomic_write(out, write, suffix=out.suffix)
     finally:
         anim.close()
     return int(times.size)

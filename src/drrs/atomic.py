@@ -14,15 +14,18 @@ from pathlib import Path
 from typing import Any
 
 
-def atomic_write(path: str | Path, write: Callable[[str], None]) -> None:
+def atomic_write(path: str | Path, write: Callable[[str], None], *, suffix: str = ".tmp") -> None:
     """Call ``write(tmp_path)``, then move the file to ``path`` (mode 0644).
+
+    ``suffix`` ends the temporary file's name, for writers that choose the
+    format from it (e.g. ``path.suffix``).
 
     The parent folder is created if needed; on any failure the temporary file
     is removed and ``path`` is left as it was.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
     os.close(fd)
     try:
         write(tmp)
