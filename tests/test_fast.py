@@ -90,11 +90,11 @@ def test_default_engine_is_fast_where_covered():
     assert res.meta["engine"] == "fast"
     f = drrs.FunctionCommand(lambda t: [0.1, 0.0])
     res = drrs.simulate(drrs.preset("paper"), controller="oracle", command=f, duration=0.1)
-    assert res.meta["engine"] == "reference"
+    assert res.meta["engine"] == "fast"  # tabulated
+    res = drrs.simulate(drrs.preset("paper"), controller="pid", duration=0.1)
+    assert res.meta["engine"] == "reference"  # no compiled kernel for the baselines
     with pytest.raises(ConfigError, match="fast path does not cover"):
-        drrs.simulate(
-            drrs.preset("paper"), controller="oracle", command=f, duration=0.1, engine="fast"
-        )
+        drrs.simulate(drrs.preset("paper"), controller="pid", duration=0.1, engine="fast")
     with pytest.raises(ConfigError, match="engine"):
         drrs.simulate(drrs.preset("paper"), duration=0.1, engine="gpu")
 
