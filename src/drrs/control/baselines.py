@@ -79,7 +79,32 @@ def _nominal_inverse(params: PlantParams) -> FloatArray:
     return np.asarray(np.linalg.inv(t2), dtype=float)
 
 
-class PIDController(Controller):
+class _NominalServo(Controller):
+    """What both baselines share: the integral ``q`` of ``r - phi`` and a fixed ``Theta``.
+
+    Subclasses set ``self.theta`` (the nominal ``Theta``) and define :meth:`control`.
+    """
+
+    servo_slice = slice(0, 2)
+    theta: FloatArray
+
+    def init(self, x0: FloatArray, command: Command) -> FloatArray:
+        return np.zeros(2)
+
+    def derivative(
+        self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
+    ) -> FloatArray:
+        return command.r(t) - x[:2]
+
+    def linear_rates(self) -> FloatArray:
+        return np.zeros(2)
+
+    def theta_hat(self, z: FloatArray) -> FloatArray:
+        """The nominal ``Theta`` (fixed; the baselines do not adapt)."""
+        return self.theta
+
+
+class PIDController(_NominalServo):
     """Per-axis PID on the angles through the nominal ``Theta2^-1`` (see the module notes).
 
     Parameters
@@ -99,7 +124,6 @@ class PIDController(Controller):
     """
 
     name = "pid"
-    servo_slice = slice(0, 2)
 
     def __init__(
         self,
@@ -113,29 +137,14 @@ class PIDController(Controller):
         self.t2_inv = _nominal_inverse(params)
         self.theta = theta_true(params, check_plant(plant))
 
-    def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
-        return np.zeros(2)
-
     def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         e = command.r(t) - x[:2]
         de = command.dr(t) - x[2:4]
         v = self.kp * e + self.ki * z[:2] + self.kd * de + command.ddr(t)
         return self.t2_inv @ v
 
-    def derivative(  # noqa: D102
-        self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
-    ) -> FloatArray:
-        return command.r(t) - x[:2]
 
-    def linear_rates(self) -> FloatArray:  # noqa: D102
-        return np.zeros(2)
-
-    def theta_hat(self, z: FloatArray) -> FloatArray:
-        """The nominal ``Theta`` (fixed; the PID does not adapt)."""
-        return self.theta
-
-
-class LQRController(Controller):
+class LQRController(_NominalServo):
     """LQR with integral action on the nominal hover model (see the module notes).
 
     Parameters
@@ -155,7 +164,6 @@ class LQRController(Controller):
     """
 
     name = "lqr"
-    servo_slice = slice(0, 2)
 
     def __init__(
         self,
@@ -182,25 +190,10 @@ class LQRController(Controller):
         )
         self.theta = theta_true(params, check_plant(plant))
 
-    def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
-        return np.zeros(2)
-
     def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         xd = np.concatenate([command.r(t), command.dr(t)])
         k = self.gain
         return -(k[:, :4] @ (x - xd)) - k[:, 4:] @ z[:2] + self.t2_inv @ command.ddr(t)
-
-    def derivative(  # noqa: D102
-        self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
-    ) -> FloatArray:
-        return command.r(t) - x[:2]
-
-    def linear_rates(self) -> FloatArray:  # noqa: D102
-        return np.zeros(2)
-
-    def theta_hat(self, z: FloatArray) -> FloatArray:
-        """The nominal ``Theta`` (fixed; the LQR does not adapt)."""
-        return self.theta
 
 
 def make_pid(params: PlantParams, plant: str = "gimbal") -> PIDController:

@@ -57,7 +57,7 @@ from drrs.errors import ConfigError
 from drrs.model import check_plant, theta2, theta_true
 from drrs.montecarlo import sample_plant
 from drrs.params import PlantParams, preset
-from drrs.sampled import PlantIntegrator
+from drrs.sampled import PlantIntegrator, _check_positive
 from drrs.simulation import DEFAULT_PHI_V_LIMIT, check_start
 
 FloatArray = NDArray[np.float64]
@@ -89,16 +89,6 @@ def default_rotor_limit(
     """
     smin = float(np.linalg.svd(theta2(params), compute_uv=False)[-1])
     return math.sqrt(float(acceleration_authority) / smin)
-
-
-def _positive(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name}={value!r} is not a number") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ConfigError(f"{name}={value!r} must be a positive, finite number")
-    return v
 
 
 def _weight(name: str, value: float) -> float:
@@ -186,7 +176,7 @@ class DRRSEnv(gymnasium.Env[FloatArray, FloatArray]):
         if not isinstance(effects, RigEffects):
             raise ConfigError("effects must be a drrs.effects.RigEffects, a preset name or None")
         self.base_effects = effects
-        self.rate = _positive("rate", rate)
+        self.rate = _check_positive("rate", rate, "Hz")
         self.h = 1.0 / self.rate
         if isinstance(command, str) and command != "random_step":
             raise ConfigError(f"command={command!r}: give a drrs Command or 'random_step'")
@@ -200,10 +190,12 @@ class DRRSEnv(gymnasium.Env[FloatArray, FloatArray]):
         if not (0 < pitch_limit < math.pi / 2):
             raise ConfigError(f"pitch_limit={pitch_limit!r} rad must lie in (0, pi/2)")
         self.pitch_limit = float(pitch_limit)
-        self.time_limit = _positive("time_limit", time_limit)
+        self.time_limit = _check_positive("time_limit", time_limit, "seconds")
         self.max_steps = max(1, round(self.time_limit * self.rate))
-        self.acceleration_authority = _positive("acceleration_authority", acceleration_authority)
-        self.max_substep = _positive("max_substep", max_substep)
+        self.acceleration_authority = _check_positive(
+            "acceleration_authority", acceleration_authority, "rad/s^2"
+        )
+        self.max_substep = _check_positive("max_substep", max_substep, "seconds")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError(f"render_mode={render_mode!r}: only 'rgb_array' is supported")
         self.render_mode = render_mode
