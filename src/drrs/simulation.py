@@ -138,7 +138,10 @@ def status_message(status: str, stop: float, duration: float, phi_v_limit: float
     if status == STATUS_LIMIT:
         return f"|phi_v| reached the limit of {math.degrees(phi_v_limit):.1f} deg at t={stop:.3f} s"
     if stop == 0.0:
-        return "rotor input is not finite at t=0 (singular Theta2_hat?)"
+        return (
+            "rotor input is not finite at t=0 (a singular Theta2_hat, or an initial state "
+            "too large for the law: check x0)"
+        )
     return (
         f"the loop stopped being finite after t={stop:.4f} s "
         "(rotor input unbounded: the estimated input matrix may be singular)"
