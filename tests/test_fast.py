@@ -9,11 +9,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import drrs
-from drrs.control import robust
 from drrs.control.robust import RobustController, check_geometry
 from drrs.errors import ConfigError
 from drrs.estimation.least_squares import LeastSquaresEstimator
 from drrs.fast import fast_supported
+from drrs.layout import ROBUST_Y, ROBUST_Z
 
 
 @st.composite
@@ -127,13 +127,15 @@ def sampled_plants(draw):
     )
 
 
-def _closed_at(res, frequency):
-    """First sample time at which the rotor input is not the rotating excitation."""
+def _closed_at(res, ctrl):
+    """First sample time at which the rotor input is not along ``ctrl``'s excitation."""
     om_in = res.omega * np.abs(res.omega)  # p(w) = w |w|
-    wt = frequency * res.t
-    cross = om_in[:, 0] * np.sin(wt) - om_in[:, 1] * np.cos(wt)
-    along = om_in[:, 0] * np.cos(wt) + om_in[:, 1] * np.sin(wt)
-    off = (np.abs(cross) > 1e-6 * np.hypot(om_in[:, 0], om_in[:, 1])) | (along <= 0.0)
+    z0 = ctrl.init(np.zeros(4), drrs.Step([0.0, 0.0]))
+    d = np.array([ctrl.excitation(t, z0) for t in res.t])  # its direction at every sample
+    cross = om_in[:, 0] * d[:, 1] - om_in[:, 1] * d[:, 0]
+    along = np.sum(om_in * d, axis=1)
+    scale = np.hypot(om_in[:, 0], om_in[:, 1]) * np.hypot(d[:, 0], d[:, 1])
+    off = (np.abs(cross) > 1e-6 * scale) | (along <= 0.0)
     return float(res.t[np.argmax(off)]) if np.any(off) else math.inf
 
 
@@ -171,7 +173,7 @@ def test_fast_equals_reference_robust(beta, harmonic):
     a, b = _robust_pair(p, cmd, 2.0)
     _assert_same_robust(a, b)
     assert a.ok
-    assert _closed_at(b, RobustController().frequency) < 1.0  # the runs cross the switch
+    assert _closed_at(b, RobustController()) < 1.0  # the runs cross the switch
 
 
 def test_fast_equals_reference_robust_full_run():
@@ -188,7 +190,7 @@ def test_fast_equals_reference_robust_on_sampled_plants(p, harmonic, r_v):
     a, b = _robust_pair(p, cmd, 2.5)
     _assert_same_robust(a, b)
     if b.ok:
-        assert _closed_at(b, RobustController().frequency) < 1.5
+        assert _closed_at(b, RobustController()) < 1.5
 
 
 @pytest.mark.parametrize(
@@ -221,7 +223,7 @@ def test_fast_equals_reference_robust_settings(ctrl, harmonic):
     a, b = _robust_pair(drrs.preset("paper"), cmd, 3.0, controller=ctrl)
     _assert_same_robust(a, b)
     assert a.ok
-    assert _closed_at(b, ctrl.frequency) < 2.0
+    assert _closed_at(b, ctrl) < 2.0
 
 
 def _random_robust_state(rng, closed, structure="gimbal"):
@@ -231,32 +233,38 @@ def _random_robust_state(rng, closed, structure="gimbal"):
     ctrl = RobustController(estimator=LeastSquaresEstimator(structure=structure))
     x = np.array([rng.uniform(-1, 1), rng.uniform(-2, 2), *rng.normal(0, 1, 2)])
     z = ctrl.init(x, drrs.Step([0.0, 0.0]))
-    z[robust._Q] = rng.normal(0, 1, 2)
-    z[robust._RUN] = 1.0 if closed else 0.0
-    z[robust._MEAS] = rng.choice([0.0, 0.01, 0.05])
-    z[robust._LOGA] = rng.uniform(-5, 25)
-    z[robust._POSE] = rng.uniform(-1, 1, 4)
-    e = z[robust._EST :]
-    e[0:10] = rng.normal(0, 1, 10)
+    f = ROBUST_Z.slice
+    z[f("q")] = rng.normal(0, 1, 2)
+    z[f("run")] = 1.0 if closed else 0.0
+    z[f("meas")] = rng.choice([0.0, 0.01, 0.05])
+    z[f("loga")] = rng.uniform(-5, 25)
+    z[f("pose")] = rng.uniform(-1, 1, 4)
+    z[f("est.z1")] = rng.normal(0, 1, 2)
+    z[f("est.z2")] = rng.normal(0, 1, 2)
+    z[f("est.phif")] = rng.normal(0, 1, 6)
     theta = rng.normal(0, 1, 6)
     theta[:2] *= rng.choice([0.5, 3.0])  # outside |Theta1| <= 1: projection
     if rng.random() < 0.3:  # collinear rotor inputs: not informative
         theta[3], theta[5] = theta[2], theta[4]
+    phibar = z[f("est.phibar")].reshape(2, 3, 3)  # views into z
+    xibar = z[f("est.xibar")].reshape(2, 3)
+    energy = z[f("est.energy")]
     for k, cols in ((0, [0, 2, 3]), (1, [1, 4, 5])):
         a = rng.normal(0, 1, (5, 3)) * np.array([1.0, *rng.choice([1e-3, 1.0, 1e3], 2)])
         if rng.random() < 0.3:
             a[:, 2] = a[:, 1] * rng.choice([1.0, 1.0 + 1e-3])
         pb = a.T @ a
-        e[16 + 9 * k : 25 + 9 * k] = pb.ravel()
-        e[10 + 3 * k : 13 + 3 * k] = pb @ theta[cols] + rng.normal(0, 1e-3, 3)
-        e[34 + k] = rng.uniform(0, 2)
+        phibar[k] = pb
+        xibar[k] = pb @ theta[cols] + rng.normal(0, 1e-3, 3)
+        energy[k] = rng.uniform(0, 2)
         if rng.random() < 0.1:  # no data yet: singular normal equations
-            e[16 + 9 * k : 25 + 9 * k] = 0.0
-            e[34 + k] = 0.0
-    e[36:42] = theta + rng.normal(0, rng.choice([1e-4, 1e-1]), 6)
-    e[42:48] = theta + rng.normal(0, 1e-1, 6)
+            phibar[k] = 0.0
+            energy[k] = 0.0
+    z[f("est.theta")] = theta + rng.normal(0, rng.choice([1e-4, 1e-1]), 6)
+    anchor = z[f("est.anchor")]
+    anchor[:] = theta + rng.normal(0, 1e-1, 6)
     if rng.random() < 0.2:  # singular anchor: no target
-        e[44:48] = [1.0, 2.0, 2.0, 4.0]
+        anchor[2:6] = [1.0, 2.0, 2.0, 4.0]
     return ctrl, x, z
 
 
@@ -266,7 +274,6 @@ def _random_robust_state(rng, closed, structure="gimbal"):
 )
 def test_robust_kernel_derivative_equals_reference(seed, closed, dead_zone, structure):
     from drrs.fast import robust_kernels
-    from drrs.fast.engine import robust_gains
 
     rng = np.random.default_rng(seed)
     ctrl, x, z = _random_robust_state(rng, closed, structure)
@@ -277,9 +284,9 @@ def test_robust_kernel_derivative_equals_reference(seed, closed, dead_zone, stru
     want = ctrl.derivative(0.1, x, z, om, cmd)
     y = np.concatenate([x, z])
     out = np.full(y.size, np.nan)
-    out[4:6] = np.array(cmd.value) - x[:2]  # the servo's dq, from kernels.nonlinear
-    robust_kernels.derivative(y, om, robust_gains(ctrl), out)
-    np.testing.assert_allclose(out[4:], want, rtol=1e-12, atol=1e-300)
+    out[ROBUST_Y.slice("q")] = np.array(cmd.value) - x[:2]  # the servo's dq, from kernels.nonlinear
+    robust_kernels.derivative(y, om, ctrl.kernel().gains, out)
+    np.testing.assert_allclose(out[ROBUST_Y.size - z.size :], want, rtol=1e-12, atol=1e-300)
 
 
 @pytest.mark.parametrize("harmonic", [False, True])
@@ -317,18 +324,25 @@ def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path):
     alone would keep a caller's cache after a callee changed)."""
     from drrs import fast
 
+    here = tmp_path / "fast"
+    here.mkdir()
     for name in fast.KERNEL_MODULES:
-        (tmp_path / name).write_text(f"# {name}\n")
-    cache = tmp_path / "__pycache__"
+        (here / name).write_text(f"# {name}\n")
+    assert (tmp_path / "layout.py").exists()  # the layouts sit beside the package
+    cache = here / "__pycache__"
     cache.mkdir()
     (cache / "kernels.run-1.py311.nbi").write_text("index")
-    assert fast._refresh_cache(tmp_path)  # no stamp yet: cleared, stamped
+    assert fast._refresh_cache(here)  # no stamp yet: cleared, stamped
     assert not list(cache.glob("*.nbi"))
     (cache / "kernels.run-1.py311.nbi").write_text("index")
-    assert not fast._refresh_cache(tmp_path)  # unchanged sources: cache kept
+    assert not fast._refresh_cache(here)  # unchanged sources: cache kept
     assert list(cache.glob("*.nbi"))
-    (tmp_path / "robust_kernels.py").write_text("# edited\n")
-    assert fast._refresh_cache(tmp_path)  # a callee changed: the caller's cache goes too
+    (here / "robust_kernels.py").write_text("# edited\n")
+    assert fast._refresh_cache(here)  # a callee changed: the caller's cache goes too
+    assert not list(cache.glob("*.nbi"))
+    (cache / "kernels.run-1.py311.nbi").write_text("index")
+    (tmp_path / "layout.py").write_text("# offsets moved\n")
+    assert fast._refresh_cache(here)  # the compiled-in offsets changed: cleared
     assert not list(cache.glob("*.nbi"))
 
 

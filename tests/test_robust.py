@@ -268,21 +268,21 @@ def test_for_sampled_loop_settings_closed_forms():
 
 
 def test_dead_zone_holds_the_estimate_below_the_noise_energy():
-    from drrs.control.robust import _EST, _RUN, RobustController
-    from drrs.estimation.least_squares import _ENERGY
+    from drrs.layout import ROBUST_Z
 
+    f = ROBUST_Z.slice
     c = RobustController(noise_energy=1.0)
     x = np.array([0.1, 0.2, 0.3, -0.4])
     z = c.init(np.zeros(4), Step([0.0, 0.0]))
-    z[_RUN] = 1.0
-    z[_EST + 36 : _EST + 42] = [0.1, 0.2, 1.0, 0.3, -0.2, 0.9]  # Theta_hat
-    z[_EST + 42 : _EST + 48] = [0.0, 0.0, 1.0, 0.0, 0.0, 1.0]  # anchor
-    z[_EST + 16 : _EST + 34] = np.tile(np.eye(3).ravel(), 2)  # informative data
+    z[f("run")] = 1.0
+    z[f("est.theta")] = [0.1, 0.2, 1.0, 0.3, -0.2, 0.9]
+    z[f("est.anchor")] = [0.0, 0.0, 1.0, 0.0, 0.0, 1.0]
+    z[f("est.phibar")] = np.tile(np.eye(3).ravel(), 2)  # informative data
     om = np.array([1.0, -1.0])
     for energy, moving in ((0.5, False), (2.0, True)):
-        z[_EST + _ENERGY.start : _EST + _ENERGY.stop] = energy
+        z[f("est.energy")] = energy
         dz = c.derivative(0.0, x, z, om, Step([0.0, 0.0]))
-        est_rates = dz[_EST + 36 : _EST + 48]
+        est_rates = dz[f("est.theta").start : f("est.anchor").stop]
         assert bool(np.any(est_rates != 0.0)) is moving
     with pytest.raises(ConfigError, match="noise_energy"):
         RobustController(noise_energy=-1.0)

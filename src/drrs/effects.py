@@ -70,6 +70,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.errors import ParameterError
+from drrs.layout import EFFECTS, STRUCTURE_CODES
 from drrs.model import DEFAULT_PLANT, accelerations, p, theta_true
 from drrs.params import PlantParams
 
@@ -189,6 +190,32 @@ class RigEffects:
     def ideal(self) -> bool:
         """True when no effect is on (the plant is :func:`drrs.model.dynamics`)."""
         return self == RigEffects()
+
+
+def packed_effects(effects: RigEffects, params: PlantParams, plant: str) -> FloatArray:
+    """The effects on ``params`` (plant model ``plant``) as the plant kernel's array.
+
+    Laid out by :data:`drrs.layout.EFFECTS`; :class:`drrs.sampled.PlantIntegrator`
+    passes it to :func:`drrs.fast.plant_kernels.advance`.
+    """
+    e = effects
+    return EFFECTS.pack(
+        {
+            "gravity": e.gravity_torque,
+            "viscous_v": e.viscous_v,
+            "viscous_h": e.viscous_h,
+            "coulomb_v": e.coulomb_v,
+            "coulomb_h": e.coulomb_h,
+            "disturbance_v": e.disturbance_v,
+            "disturbance_h": e.disturbance_h,
+            "inv_coulomb_velocity": 1.0 / e.coulomb_velocity,
+            "lag": e.rotor_lag,
+            "limit": e.rotor_limit,
+            "inv_j2": 1.0 / params.J2,
+            "inv_j3": 1.0 / params.J3,
+            "plant": STRUCTURE_CODES[plant],
+        }
+    )
 
 
 def effects_with_overrides(effects: RigEffects, overrides: dict[str, float]) -> RigEffects:

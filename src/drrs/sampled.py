@@ -46,7 +46,13 @@ from numpy.typing import NDArray
 from drrs.commands import Command, Harmonic, Step
 from drrs.control.base import Controller, OuterLoop
 from drrs.control.designs import make_controller
-from drrs.effects import RigEffects, applied_rotor_speed, dynamics_with_effects, measure
+from drrs.effects import (
+    RigEffects,
+    applied_rotor_speed,
+    dynamics_with_effects,
+    measure,
+    packed_effects,
+)
 from drrs.errors import ConfigError
 from drrs.integrators import ETDRK4Coefficients, etdrk4_step
 from drrs.model import DEFAULT_PLANT, check_plant, p, rotor_speed, theta_true
@@ -563,78 +569,62 @@ class _CompiledStep:
     """The packed settings of a :class:`SampledController` for the compiled step."""
 
     def __init__(self, sc: SampledController) -> None:
-        from drrs.fast.engine import _encode_command, pack_controller
-        from drrs.fast.sampled_kernels import sampled_step
+        from drrs.fast.engine import _encode_command, closed_loop, kernel_spec
+        from drrs.fast.sampled_kernels import SampledLoop, sampled_step
 
         ctrl = sc.controller
         est = sc.estimator
         assert isinstance(est, FilteredDifferentiator)
-        self.kind, self.law, self.g, self.theta_c, outer = pack_controller(ctrl)
+        spec = kernel_spec(ctrl)
+        assert spec is not None
         self._fn = sampled_step
-        self.h = sc.h
-        ad, b0, b1 = _foh_filter(float(est.bandwidth), float(est.damping), float(sc.h))
-        self.ad = np.ascontiguousarray(ad, dtype=float)
-        self.b0 = np.ascontiguousarray(b0, dtype=float)
-        self.b1 = np.ascontiguousarray(b1, dtype=float)
-        self.k6 = np.ascontiguousarray(outer.k6, dtype=float)
-        self.k4 = np.ascontiguousarray(outer.k4, dtype=float)
-        self.cmd = _encode_command(sc.command)
-        self.rates = np.ascontiguousarray(sc._rates, dtype=float)
-        co = sc._co
-        self.co = tuple(
-            np.ascontiguousarray(a, dtype=float) for a in (co.e, co.e2, co.q, co.f1, co.f2, co.f3)
-        )
-        self.rotor_limit = sc.rotor_limit
-        self.anti_windup = sc.anti_windup
-        nz = self.rates.size
+        rates = np.ascontiguousarray(sc._rates, dtype=float)
+        nz = rates.size
+        # the plant model is not integrated here: theta_p and plant are unused
+        joint_rates = np.concatenate([np.zeros(4), rates])
+        cmd = _encode_command(sc.command)
+        self.lp = closed_loop(spec, cmd, joint_rates, np.zeros(6), spec.law)
         if sc.servo_slice is None:
-            self.lo, self.hi = 0, 0
+            lo, hi = 0, 0
         else:
             lo, hi, stride = sc.servo_slice.indices(nz)
             if stride != 1:
                 raise ConfigError("the compiled step needs a servo_slice of stride 1")
-            self.lo, self.hi = lo, max(lo, hi)
-        self.lag = sc.actuator_lag
+            hi = max(lo, hi)
+        ad, b0, b1 = _foh_filter(float(est.bandwidth), float(est.damping), float(sc.h))
+        co = sc._co
+
+        def f64(a: FloatArray) -> FloatArray:
+            return np.ascontiguousarray(a, dtype=np.float64)
+
+        self.sl = SampledLoop(
+            h=float(sc.h),
+            rate_filter=f64(np.column_stack([ad, b0, b1])),
+            co=f64(np.stack([co.e, co.e2, co.q, co.f1, co.f2, co.f3])),
+            rotor_limit=float(sc.rotor_limit),
+            anti_windup=bool(sc.anti_windup),
+            servo_lo=int(lo),
+            servo_hi=int(hi),
+            lag=float(sc.actuator_lag),
+        )
         # row 9 holds the reference (6) and Omega (2) of the law
         self.work = np.zeros((10, max(nz + 4, 8)))
 
     def step_fast(self, t: float, y: FloatArray, fs: FastState) -> FloatArray:
         """One sample on ``fs`` (updated in place); returns ``w_cmd`` (2,)."""
         w_cmd = np.empty(2)
-        e, e2, q, f1, f2, f3 = self.co
         finite, saturated, head = self._fn(
-            self.kind,
-            self.law,
+            self.lp,
+            self.sl,
             float(t),
             np.asarray(y, dtype=float),
             fs.k == 0,
-            self.h,
             fs.est,
             fs.xz,
             fs.omega,
             fs.w_model,
             fs.pending,
             fs.head,
-            self.ad,
-            self.b0,
-            self.b1,
-            self.g,
-            self.theta_c,
-            self.k6,
-            self.k4,
-            self.cmd,
-            self.rates,
-            e,
-            e2,
-            q,
-            f1,
-            f2,
-            f3,
-            self.rotor_limit,
-            self.anti_windup,
-            self.lo,
-            self.hi,
-            self.lag,
             w_cmd,
             self.work,
         )
@@ -693,27 +683,11 @@ class PlantIntegrator:
         max_step: float = 1e-3,
     ) -> None:
         from drrs.fast import plant_kernels as pk
-        from drrs.fast.engine import plant_code
 
         check_arguments(params=params, effects=effects, max_step=max_step)
         self.plant = check_plant(plant)
         self.max_step = _check_positive("max_step", max_step, "seconds")
-        e = effects
-        c = np.empty(pk.N_EFFECTS)
-        c[pk.E_GRAVITY] = e.gravity_torque
-        c[pk.E_VISCOUS_V] = e.viscous_v
-        c[pk.E_VISCOUS_H] = e.viscous_h
-        c[pk.E_COULOMB_V] = e.coulomb_v
-        c[pk.E_COULOMB_H] = e.coulomb_h
-        c[pk.E_DISTURBANCE_V] = e.disturbance_v
-        c[pk.E_DISTURBANCE_H] = e.disturbance_h
-        c[pk.E_INV_COULOMB_VELOCITY] = 1.0 / e.coulomb_velocity
-        c[pk.E_LAG] = e.rotor_lag
-        c[pk.E_LIMIT] = e.rotor_limit
-        c[pk.E_INV_J2] = 1.0 / params.J2
-        c[pk.E_INV_J3] = 1.0 / params.J3
-        c[pk.E_PLANT] = plant_code(plant)
-        self._consts = c
+        self._consts = packed_effects(effects, params, plant)
         th = theta_true(params, plant) if theta is None else theta
         self._theta = np.array(th, dtype=float)
         if self._theta.shape != (6,) or not np.all(np.isfinite(self._theta)):

@@ -21,11 +21,16 @@ from drrs.control.iol import iol_input
 from drrs.control.robust import make_robust
 from drrs.errors import ConfigError
 from drrs.estimation.finite_time import FiniteTimeEstimator
+from drrs.layout import PAPER_GAINS, PAPER_Z, KernelSpec
 from drrs.model import DEFAULT_PLANT, check_plant, theta_true
 from drrs.params import PlantParams
 from drrs.validate import check_arguments
 
 FloatArray = NDArray[np.float64]
+
+# the controller state of ``paper`` (drrs.layout.PAPER_Z): servo, then the estimator
+_Q = PAPER_Z.slice("q")
+_EST = PAPER_Z.slice("est")
 
 #: ``Theta_hat(0)`` of the paper (sec. 4.1): ``Theta2_hat = 0.1 I2``.
 PAPER_THETA0 = np.array([1.0, -1.0, 0.1, 0.0, 0.0, 0.1])
@@ -77,6 +82,13 @@ class OracleController(Controller):
     def theta_hat(self, z: FloatArray) -> FloatArray:  # noqa: D102
         return self.theta
 
+    def kernel(self) -> KernelSpec | None:
+        """The compiled ``oracle`` (this class only: a subclass describes itself)."""
+        if type(self) is not OracleController:
+            return None
+        o = self.outer
+        return KernelSpec("oracle", self.structure, np.zeros(0), self.theta, o.k6, o.k4)
+
 
 class PaperController(Controller):
     """The paper's adaptive IOL controller (eq. adaptive_IOL_control_law).
@@ -120,21 +132,32 @@ class PaperController(Controller):
         return np.concatenate([np.zeros(2), self.estimator.init(self.theta0, x0[2:4])])
 
     def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
-        theta = self.estimator.theta(z[2:])
-        return iol_input(x, theta, self.outer.v(t, x, z[:2], command), "paper")
+        theta = self.estimator.theta(z[_EST])
+        return iol_input(x, theta, self.outer.v(t, x, z[_Q], command), "paper")
 
     def derivative(  # noqa: D102
         self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
     ) -> FloatArray:
         return np.concatenate(
-            [self.outer.dq(t, x, command), self.estimator.derivative(z[2:], x, omega_in)]
+            [self.outer.dq(t, x, command), self.estimator.derivative(z[_EST], x, omega_in)]
         )
 
     def linear_rates(self) -> FloatArray:  # noqa: D102
         return np.concatenate([np.zeros(2), self.estimator.linear_rates()])
 
     def theta_hat(self, z: FloatArray) -> FloatArray:  # noqa: D102
-        return self.estimator.theta(z[2:])
+        return self.estimator.theta(z[_EST])
+
+    def kernel(self) -> KernelSpec | None:
+        """The compiled ``paper`` (this class only: a subclass describes itself)."""
+        if type(self) is not PaperController:
+            return None
+        e = self.estimator
+        gains = PAPER_GAINS.pack(
+            {"gamma": e.gamma, "lam": e.lam, "c1": e.c1, "c2": e.c2, "a1": e.a1, "a2": e.a2}
+        )
+        o = self.outer
+        return KernelSpec("paper", "paper", gains, self.theta0, o.k6, o.k4)
 
 
 #: ``factory(params, plant) -> Controller``; ``plant`` names the model it runs on.

@@ -74,7 +74,8 @@ from drrs.commands import Command
 from drrs.control.base import Controller, OuterLoop
 from drrs.control.iol import iol_input
 from drrs.errors import ConfigError
-from drrs.estimation.least_squares import LeastSquaresEstimator
+from drrs.estimation.least_squares import RHO_RIDGE, LeastSquaresEstimator
+from drrs.layout import ROBUST_GAINS, ROBUST_Z, STRUCTURE_CODES, KernelSpec
 from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
@@ -82,12 +83,13 @@ FloatArray = NDArray[np.float64]
 # Layout of the controller state: servo q (2), closed-loop clock (1),
 # measurable clock (1), log amplitude (1), the state at the start (4), then
 # the estimator.
-_Q = slice(0, 2)
-_RUN = 2
-_MEAS = 3
-_LOGA = 4
-_POSE = slice(5, 9)
-_EST = 9
+# (drrs.layout.ROBUST_Z)
+_Q = ROBUST_Z.slice("q")
+_RUN = ROBUST_Z.start("run")
+_MEAS = ROBUST_Z.start("meas")
+_LOGA = ROBUST_Z.start("loga")
+_POSE = ROBUST_Z.slice("pose")
+_EST = ROBUST_Z.start("est")
 
 
 def check_geometry(params: PlantParams, *, rcond_min: float = 1e-6) -> None:
@@ -278,6 +280,15 @@ class RobustController(Controller):
         if z[_RUN] > 0.0:
             theta = self.estimator.theta(z[_EST:])
             return iol_input(x, theta, self.outer.v(t, x, z[_Q], command), self.structure)
+        return self.excitation(t, z)
+
+    def excitation(self, t: float, z: FloatArray) -> FloatArray:
+        """Rotor input ``Omega`` of the identification phase at ``t`` in state ``z``.
+
+        A rotating input ``a [cos wt, sin wt]`` of the amplitude ``a`` set by the
+        state's log amplitude, capped at ``a_max``
+        (:func:`drrs.fast.robust_kernels.excitation` is its compiled twin).
+        """
         a = math.exp(min(z[_LOGA], math.log(self.a_max)))
         wt = self.frequency * t
         return np.array([a * math.cos(wt), a * math.sin(wt)])
@@ -318,6 +329,37 @@ class RobustController(Controller):
 
     def theta_hat(self, z: FloatArray) -> FloatArray:  # noqa: D102
         return self.estimator.theta(z[_EST:])
+
+    def kernel(self) -> KernelSpec | None:
+        """The compiled ``robust`` (this class only: a subclass describes itself)."""
+        if type(self) is not RobustController:
+            return None
+        e = self.estimator
+        gains = ROBUST_GAINS.pack(
+            {
+                "gamma": e.gamma,
+                "lam": e.lam,
+                "kappa": e.kappa,
+                "eps1": e.eps1,
+                "mu": e.mu,
+                "info_min": e.info_min,
+                "delta": e.delta,
+                "rcond_min": e.rcond_min,
+                "renew_min": e.renew_min,
+                "log_a_max": math.log(self.a_max),
+                "rho": self.rho,
+                "frequency": self.frequency,
+                "rate_measurable": self.rate_measurable,
+                "angle_safe": self.angle_safe,
+                "t_hold": self.t_hold,
+                "settle_tol": self.settle_tol,
+                "noise_energy": self.noise_energy,
+                "structure": STRUCTURE_CODES[self.structure],
+                "rho_ridge": RHO_RIDGE,
+            }
+        )
+        o = self.outer
+        return KernelSpec("robust", self.structure, gains, np.zeros(6), o.k6, o.k4)
 
 
 def make_robust(params: PlantParams, plant: str = "gimbal") -> RobustController:

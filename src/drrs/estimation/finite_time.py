@@ -29,18 +29,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.errors import ConfigError
+from drrs.layout import FINITE_TIME
 from drrs.model import F1, regressor
 
 FloatArray = NDArray[np.float64]
 
-# Layout of the estimator state vector.
-_Z1 = slice(0, 2)
-_Z2 = slice(2, 4)
-_PHIF = slice(4, 16)
-_XIBAR = slice(16, 22)
-_PHIBAR = slice(22, 58)
-_THETA = slice(58, 64)
-N_STATES = 64
+# Layout of the estimator state vector (drrs.layout.FINITE_TIME).
+_Z1 = FINITE_TIME.slice("z1")
+_Z2 = FINITE_TIME.slice("z2")
+_PHIF = FINITE_TIME.slice("phif")
+_XIBAR = FINITE_TIME.slice("xibar")
+_PHIBAR = FINITE_TIME.slice("phibar")
+_THETA = FINITE_TIME.slice("theta")
+N_STATES = FINITE_TIME.size
 
 
 def power_term(xi: FloatArray, a: float) -> FloatArray:

@@ -146,19 +146,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.errors import ConfigError
+from drrs.layout import LEAST_SQUARES
 
 FloatArray = NDArray[np.float64]
 
-# Layout of the estimator state vector.
-_Z1 = slice(0, 2)  # s/(s+gamma) xi2 helper
-_Z2 = slice(2, 4)  # 1/(s+gamma) F1 (paper's structure; 0 for the gimbal)
-_PHIF = slice(4, 10)  # filtered regressors, row v (3) then row h (3); see derivative
-_XIBAR = slice(10, 16)  # xibar, row v (3) then row h (3)
-_PHIBAR = slice(16, 34)  # Phibar, row v (3x3) then row h (3x3)
-_ENERGY = slice(34, 36)  # E, row v then row h
-_THETA = slice(36, 42)  # Theta_hat in the paper's order
-_ANCHOR = slice(42, 48)  # last estimate from well-conditioned data
-N_STATES = 48
+# Layout of the estimator state vector (drrs.layout.LEAST_SQUARES): the
+# filter helpers s/(s+gamma) xi2 and 1/(s+gamma) F1 (the paper's structure;
+# 0 for the gimbal); filtered regressors, row v (3) then row h (3), see
+# derivative; xibar and Phibar (3x3) per row; the rows' energies E;
+# Theta_hat in the paper's order; the last estimate from well-conditioned data.
+_Z1 = LEAST_SQUARES.slice("z1")
+_Z2 = LEAST_SQUARES.slice("z2")
+_PHIF = LEAST_SQUARES.slice("phif")
+_XIBAR = LEAST_SQUARES.slice("xibar")
+_PHIBAR = LEAST_SQUARES.slice("phibar")
+_ENERGY = LEAST_SQUARES.slice("energy")
+_THETA = LEAST_SQUARES.slice("theta")
+_ANCHOR = LEAST_SQUARES.slice("anchor")
+N_STATES = LEAST_SQUARES.size
 
 #: Plant structures the estimator's yaw row can assume (see the module notes).
 STRUCTURES = ("gimbal", "paper")

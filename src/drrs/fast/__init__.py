@@ -9,8 +9,9 @@ where it covers the controller and the command.
 The kernels are compiled once and cached on disk by numba (``cache=True``).
 numba keys each cached function on its own module's source only, so a kernel
 that calls into another kernel module would keep running stale code after that
-module changed. The cache is therefore keyed on the kernel modules as one
-unit: :func:`_refresh_cache` hashes all of them and clears the cached
+module changed, or after the state layouts it reads its offsets from
+(:mod:`drrs.layout`) changed. The cache is therefore keyed on those modules
+as one unit: :func:`_refresh_cache` hashes all of them and clears the cached
 functions when the hash differs from the one they were compiled under.
 """
 
@@ -19,8 +20,16 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-#: The modules compiled by numba, which call each other.
-KERNEL_MODULES = ("kernels.py", "robust_kernels.py", "plant_kernels.py", "sampled_kernels.py")
+#: The modules compiled by numba, which call each other, and the modules whose
+#: constants and types they compile in (paths relative to this package).
+KERNEL_MODULES = (
+    "kernels.py",
+    "robust_kernels.py",
+    "plant_kernels.py",
+    "sampled_kernels.py",
+    "bundles.py",
+    "../layout.py",
+)
 
 
 def kernel_source_hash(here: Path | None = None) -> str:

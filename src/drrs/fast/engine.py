@@ -13,12 +13,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.commands import Command, Harmonic, Step
-from drrs.control.base import Controller, OuterLoop
-from drrs.control.designs import OracleController, PaperController
-from drrs.control.robust import RobustController
+from drrs.control.base import Controller
 from drrs.errors import ConfigError
-from drrs.estimation.least_squares import RHO_RIDGE
+from drrs.fast.bundles import ClosedLoop, StepControl
 from drrs.integrators import ETDRK4Coefficients
+from drrs.layout import JOINT_LAYOUTS, KIND_CODES, STRUCTURE_CODES, KernelSpec
 from drrs.model import rotor_speed, theta_true
 from drrs.params import PlantParams
 
@@ -37,15 +36,19 @@ MAX_TABLE = 5_000_000
 def fast_supported(controller: Controller, command: Command) -> bool:
     """True if the compiled path covers this controller and command.
 
-    Covered: :class:`OracleController`, :class:`PaperController` and
-    :class:`RobustController` (any settings, the ``noise_energy`` dead zone
-    included; subclasses are not) under any command: :class:`Step` and
-    :class:`Harmonic` exactly, every other command through a table
-    (:func:`encode_table`).
+    Covered: every controller whose :meth:`~drrs.control.base.Controller.kernel`
+    describes it (the built-in ``oracle``, ``paper`` and ``robust``, any
+    settings; their subclasses are not, unless they describe themselves),
+    under any command: :class:`Step` and :class:`Harmonic` exactly, every
+    other command through a table (:func:`encode_table`).
     """
-    return type(controller) in (OracleController, PaperController, RobustController) and (
-        isinstance(command, Command)
-    )
+    return kernel_spec(controller) is not None and isinstance(command, Command)
+
+
+def kernel_spec(controller: Controller) -> KernelSpec | None:
+    """The controller's description for the kernels, or None if it has none."""
+    hook = getattr(controller, "kernel", None)
+    return None if hook is None else hook()
 
 
 def encode_table(command: Command, duration: float, h: float) -> FloatArray:
@@ -76,64 +79,54 @@ def encode_table(command: Command, duration: float, h: float) -> FloatArray:
     return np.concatenate([np.array(head), *cols])
 
 
-def robust_gains(ctrl: RobustController) -> FloatArray:
-    """The settings of ``ctrl`` as the gains array of :mod:`drrs.fast.robust_kernels`."""
-    from drrs.fast import robust_kernels as rk
-
-    e = ctrl.estimator
-    g = np.empty(rk.N_GAINS)
-    g[rk.G_GAMMA] = e.gamma
-    g[rk.G_LAM] = e.lam
-    g[rk.G_KAPPA] = e.kappa
-    g[rk.G_EPS1] = e.eps1
-    g[rk.G_MU] = e.mu
-    g[rk.G_INFO_MIN] = e.info_min
-    g[rk.G_DELTA] = e.delta
-    g[rk.G_RCOND_MIN] = e.rcond_min
-    g[rk.G_RENEW_MIN] = e.renew_min
-    g[rk.G_LOG_A_MAX] = math.log(ctrl.a_max)
-    g[rk.G_RHO] = ctrl.rho
-    g[rk.G_FREQUENCY] = ctrl.frequency
-    g[rk.G_RATE_MEASURABLE] = ctrl.rate_measurable
-    g[rk.G_ANGLE_SAFE] = ctrl.angle_safe
-    g[rk.G_T_HOLD] = ctrl.t_hold
-    g[rk.G_SETTLE_TOL] = ctrl.settle_tol
-    g[rk.G_NOISE_ENERGY] = ctrl.noise_energy
-    g[rk.G_STRUCTURE] = plant_code(ctrl.structure)
-    g[rk.G_RHO_RIDGE] = RHO_RIDGE
-    return g
-
-
 def plant_code(plant: str) -> int:
     """The kernels' code of a plant model or law structure (``"gimbal"``, ``"paper"``)."""
-    from drrs.fast import kernels
-
-    return kernels.PLANT_PAPER if plant == "paper" else kernels.PLANT_GIMBAL
+    return STRUCTURE_CODES[plant]
 
 
-def pack_controller(ctrl: Controller) -> tuple[int, int, FloatArray, FloatArray, OuterLoop]:
-    """``(kind, law, est, theta_c, outer)`` of a covered controller for the kernels.
+def closed_loop(
+    spec: KernelSpec, cmd: FloatArray, rates: FloatArray, theta_p: FloatArray, plant: str
+) -> ClosedLoop:
+    """The kernels' :class:`~drrs.fast.bundles.ClosedLoop` of a described controller.
 
-    ``kind`` is the controller code of :mod:`drrs.fast.kernels`; ``law`` the
-    code of the plant structure its IOL law inverts (:func:`plant_code`); ``est`` its
-    gains (the paper estimator's ``[gamma, lambda, c1, c2, a1, a2]``, or
-    :func:`robust_gains`); ``theta_c`` the fixed ``Theta`` of the law (the
-    oracle's, the paper's ``Theta_hat(0)``; unused by ``robust``, whose law
-    reads its estimate from the state); ``outer`` its LQR outer loop.
+    ``cmd`` is the encoded command, ``rates`` the linear part of the joint
+    state, ``theta_p`` the plant's true ``Theta`` on the plant model ``plant``.
     """
-    from drrs.fast import kernels
 
-    if isinstance(ctrl, PaperController):
-        e = ctrl.estimator
-        est = np.array([e.gamma, e.lam, e.c1, e.c2, e.a1, e.a2], dtype=float)
-        law = plant_code("paper")
-        return kernels.PAPER, law, est, np.array(ctrl.theta0, dtype=float), ctrl.outer
-    if isinstance(ctrl, RobustController):
-        law = plant_code(ctrl.structure)
-        return kernels.ROBUST, law, robust_gains(ctrl), np.zeros(6), ctrl.outer
-    assert isinstance(ctrl, OracleController)
-    law = plant_code(ctrl.structure)
-    return kernels.ORACLE, law, np.zeros(6), np.array(ctrl.theta, dtype=float), ctrl.outer
+    def f64(a: FloatArray | tuple[float, ...]) -> FloatArray:
+        return np.ascontiguousarray(a, dtype=np.float64)
+
+    return ClosedLoop(
+        kind=int(KIND_CODES[spec.kind]),
+        law=int(STRUCTURE_CODES[spec.law]),
+        plant=int(STRUCTURE_CODES[plant]),
+        theta_p=f64(theta_p),
+        theta_c=f64(spec.theta),
+        k6=f64(spec.k6),
+        k4=f64(spec.k4),
+        cmd=f64(cmd),
+        gains=f64(spec.gains),
+        rates=f64(rates),
+    )
+
+
+def encode_command(command: Command, duration: float, h: float) -> FloatArray:
+    """``command`` as the kernels' command array (a table unless a step or harmonic).
+
+    Raises
+    ------
+    ConfigError
+        If a table would exceed :data:`MAX_TABLE` samples.
+
+    """
+    if isinstance(command, (Step, Harmonic)):
+        return _encode_command(command)
+    if math.ceil(duration / h) + 2 > MAX_TABLE:
+        raise ConfigError(
+            f"a tabulated command of {duration:g} s at dt={h:g} s needs more than "
+            f"{MAX_TABLE} samples; use engine='reference' or a larger dt"
+        )
+    return encode_table(command, duration, h)
 
 
 def _encode_command(command: Command) -> FloatArray:
@@ -185,29 +178,32 @@ def simulate_fast(
     finest step level
 
     """
-    from drrs.fast import kernels, robust_kernels
+    from drrs.fast import kernels
 
-    theta_p = theta_true(params, plant)
+    spec = kernel_spec(ctrl)
+    assert spec is not None
+    layout = JOINT_LAYOUTS[spec.kind]
     z0 = ctrl.init(x0, command)
     y0 = np.concatenate([x0, z0])
+    if y0.size != layout.size:
+        raise ConfigError(
+            f"{spec.kind!r} kernel expects a joint state of {layout.size}, "
+            f"the controller gives {y0.size}"
+        )
     rates = np.concatenate([np.zeros(4), ctrl.linear_rates()])
-    kind, law, est, theta_c, outer = pack_controller(ctrl)
-    assert kind != kernels.ROBUST or y0.size == robust_kernels.N_ROBUST
     n_steps = round(duration / dt)
-    every = max(1, round(output_dt / dt))
-    co = _coefficients(rates, dt)
-    k6 = np.ascontiguousarray(outer.k6)
-    k4 = np.ascontiguousarray(outer.k4)
-    if isinstance(command, (Step, Harmonic)):
-        cmd = _encode_command(command)
-    else:
-        if math.ceil(duration / dt) + 2 > MAX_TABLE:
-            raise ConfigError(
-                f"a tabulated command of {duration:g} s at dt={dt:g} s needs more than "
-                f"{MAX_TABLE} samples; use engine='reference' or a larger dt"
-            )
-        cmd = encode_table(command, duration, dt)
-    check = np.arange(4)  # the plant state, as in drrs.simulation
+    cmd = encode_command(command, duration, dt)
+    lp = closed_loop(spec, cmd, rates, theta_true(params, plant), plant)
+    sc = StepControl(
+        co=_coefficients(rates, dt),
+        dt=float(dt),
+        every=int(max(1, round(output_dt / dt))),
+        phi_lim=float(phi_v_limit),
+        atol=float(atol),
+        rtol=float(rtol),
+        max_depth=int(MAX_DEPTH),
+        check=np.arange(4),  # the plant state, as in drrs.simulation
+    )
     y = y0.copy()
     parts: list[tuple[FloatArray, FloatArray, FloatArray]] = []
     level, finest, t_last, i = 0, 0, 0.0, 0
@@ -220,29 +216,7 @@ def simulate_fast(
                 raise KeyboardInterrupt
             i_end = min(n_steps, i + CHUNK_STEPS)
             tc, yc, omc, rows_c, status, stop, fin, level = kernels.run(
-                y,
-                i,
-                i_end,
-                level,
-                t_last,
-                co,
-                dt,
-                every,
-                phi_v_limit,
-                atol,
-                rtol,
-                MAX_DEPTH,
-                check,
-                kind,
-                law,
-                plant_code(plant),
-                theta_p,
-                theta_c,
-                k6,
-                k4,
-                cmd,
-                est,
-                rates,
+                y, i, i_end, level, t_last, sc, lp
             )
             finest = max(finest, int(fin))
             if rows_c:
@@ -260,13 +234,10 @@ def simulate_fast(
         om = np.concatenate([p[2] for p in parts])
     else:
         t, y, om = np.empty(0), np.empty((0, y0.size)), np.empty((0, 2))
-    if kind == kernels.PAPER:
-        theta_hat = y[:, 64:70].copy()
-    elif kind == kernels.ROBUST:
-        th = robust_kernels.THETA
-        theta_hat = y[:, th : th + 6].copy()
+    if "est.theta" in layout.names(nested=True):
+        theta_hat = y[:, layout.slice("est.theta")].copy()
     else:
-        theta_hat = np.tile(theta_c, (rows, 1))
+        theta_hat = np.tile(spec.theta, (rows, 1))
     names = {
         kernels.OK: "ok",
         kernels.LIMIT: "phi_v_limit",

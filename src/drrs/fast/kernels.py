@@ -15,29 +15,46 @@ import math
 import numpy as np
 from numba import njit
 
+from drrs.fast.robust_kernels import RUN as ROBUST_RUN
 from drrs.fast.robust_kernels import THETA as ROBUST_THETA
 from drrs.fast.robust_kernels import derivative as robust_derivative
 from drrs.fast.robust_kernels import excitation as robust_excitation
+from drrs.layout import KIND_CODES, ORACLE_Y, PAPER_GAINS, PAPER_Y, STRUCTURE_CODES
 
 # controller kinds
-ORACLE = 0
-PAPER = 1
-ROBUST = 2
+ORACLE = KIND_CODES["oracle"]
+PAPER = KIND_CODES["paper"]
+ROBUST = KIND_CODES["robust"]
 # command kinds
 STEP = 0
 HARMONIC = 1
 TABLE = 2  # any other command, sampled on a uniform grid (engine.encode_table)
 # plant models and law structures (drrs.model.PLANTS)
-PLANT_GIMBAL = 0
-PLANT_PAPER = 1
+PLANT_GIMBAL = STRUCTURE_CODES["gimbal"]
+PLANT_PAPER = STRUCTURE_CODES["paper"]
 # status codes
 OK = 0
 LIMIT = 1
 NONFINITE = 2
 NONFINITE_AT_START = 3
 
-N_PAPER = 70
-N_ORACLE = 6
+N_PAPER = PAPER_Y.size
+N_ORACLE = ORACLE_Y.size
+# the joint state (drrs.layout): servo, and the paper estimator's fields
+Q = PAPER_Y.start("q")
+P_Z1 = PAPER_Y.start("est.z1")
+P_Z2 = PAPER_Y.start("est.z2")
+P_PHIF = PAPER_Y.start("est.phif")
+P_XIBAR = PAPER_Y.start("est.xibar")
+P_PHIBAR = PAPER_Y.start("est.phibar")
+P_THETA = PAPER_Y.start("est.theta")
+# the paper estimator's gains
+PG_GAMMA = PAPER_GAINS.start("gamma")
+PG_LAM = PAPER_GAINS.start("lam")
+PG_C1 = PAPER_GAINS.start("c1")
+PG_C2 = PAPER_GAINS.start("c2")
+PG_A1 = PAPER_GAINS.start("a1")
+PG_A2 = PAPER_GAINS.start("a2")
 
 
 @njit(cache=True)
@@ -116,21 +133,24 @@ def iol(x, th, v0, v1, om, law):  # pragma: no cover - compiled
         om[1] = (th[2] * w1 - th[4] * w0) / det
 
 
-@njit(cache=True)
-def control(t, y, kind, law, theta_c, k6, k4, cmd, est, ref, om):  # pragma: no cover - compiled
-    """Rotor input of the closed loop (designs.py, robust.py ``control``); ``law``: structure."""
-    if kind == ROBUST and not (y[6] > 0.0):
-        robust_excitation(t, y, est, om)  # identification phase
+@njit(cache=True, inline="always")
+def control(t, y, lp, ref, om):  # pragma: no cover - compiled
+    """Rotor input of the closed loop ``lp`` (designs.py, robust.py ``control``)."""
+    kind = lp.kind
+    k6 = lp.k6
+    k4 = lp.k4
+    if kind == ROBUST and not (y[ROBUST_RUN] > 0.0):
+        robust_excitation(t, y, lp.gains, om)  # identification phase
         return
-    reference(t, cmd, ref)
-    if servo(cmd):
+    reference(t, lp.cmd, ref)
+    if servo(lp.cmd):
         v0 = 0.0
         v1 = 0.0
         for j in range(4):
             v0 -= k6[0, j] * y[j]
             v1 -= k6[1, j] * y[j]
-        v0 -= k6[0, 4] * y[4] + k6[0, 5] * y[5]
-        v1 -= k6[1, 4] * y[4] + k6[1, 5] * y[5]
+        v0 -= k6[0, 4] * y[Q] + k6[0, 5] * y[Q + 1]
+        v1 -= k6[1, 4] * y[Q] + k6[1, 5] * y[Q + 1]
     else:
         e0 = y[0] - ref[0, 0]
         e1 = y[1] - ref[0, 1]
@@ -139,20 +159,20 @@ def control(t, y, kind, law, theta_c, k6, k4, cmd, est, ref, om):  # pragma: no 
         v0 = -(k4[0, 0] * e0 + k4[0, 1] * e1 + k4[0, 2] * e2 + k4[0, 3] * e3) + ref[2, 0]
         v1 = -(k4[1, 0] * e0 + k4[1, 1] * e1 + k4[1, 2] * e2 + k4[1, 3] * e3) + ref[2, 1]
     if kind == PAPER:
-        iol(y, y[64:70], v0, v1, om, law)
+        iol(y, y[P_THETA : P_THETA + 6], v0, v1, om, lp.law)
     elif kind == ROBUST:
-        iol(y, y[ROBUST_THETA : ROBUST_THETA + 6], v0, v1, om, law)
+        iol(y, y[ROBUST_THETA : ROBUST_THETA + 6], v0, v1, om, lp.law)
     else:
-        iol(y, theta_c, v0, v1, om, law)
+        iol(y, lp.theta_c, v0, v1, om, lp.law)
 
 
 @njit(cache=True)
 def paper_derivative(y, om, est, out):  # pragma: no cover - compiled
-    """``dz/dt`` of the estimator into ``out[6:70]`` (finite_time.py ``derivative``).
+    """``dz/dt`` of the estimator into ``out[P_Z1:]`` (finite_time.py ``derivative``).
 
     ``y`` is the joint state ``[x (4), q (2), estimator (64)]`` of ``paper``
-    and ``om`` the ``Omega`` acting on the plant; ``est`` holds the gains
-    ``[gamma, lambda, c1, c2, a1, a2]``. ``out[:6]`` is not touched.
+    (:data:`drrs.layout.PAPER_Y`) and ``om`` the ``Omega`` acting on the
+    plant; ``est`` holds the gains (:data:`drrs.layout.PAPER_GAINS`). ``out[:P_Z1]`` is not touched.
     """
     _paper_derivative(y, om, est, out, math.sin(y[0]), math.cos(y[0]))
 
@@ -163,61 +183,61 @@ def _paper_derivative(y, om, est, out, s, c):  # pragma: no cover - compiled
     tn = s / c
     dv = y[2]
     dh = y[3]
-    g = est[0]
-    lam = est[1]
+    g = est[PG_GAMMA]
+    lam = est[PG_LAM]
     # regressor Phi (2, 6), model.regressor
     sec = 1.0 / c
     p00 = s * c * dh * dh
     p11 = s * sec * dv * dh
     f1 = tn * dv * dh
     # filters
-    xif0 = dv - g * y[6] - y[8]
-    xif1 = dh - g * y[7] - y[9]
-    out[6] = -g * y[6] + dv
-    out[7] = -g * y[7] + dh
-    out[8] = -g * y[8]
-    out[9] = -g * y[9] + f1
-    for j in range(12):
-        out[10 + j] = -g * y[10 + j]
-    out[10] += p00
-    out[12] += om[0]
-    out[13] += om[1]
-    out[17] += p11
-    out[20] += om[0] * sec
-    out[21] += om[1] * sec
-    # data matrices: Phi_f (2, 6) at y[10:22], row-major
+    xif0 = dv - g * y[P_Z1] - y[P_Z2]
+    xif1 = dh - g * y[P_Z1 + 1] - y[P_Z2 + 1]
+    out[P_Z1] = -g * y[P_Z1] + dv
+    out[P_Z1 + 1] = -g * y[P_Z1 + 1] + dh
+    out[P_Z2] = -g * y[P_Z2]
+    out[P_Z2 + 1] = -g * y[P_Z2 + 1] + f1
+    for j in range(P_XIBAR - P_PHIF):
+        out[P_PHIF + j] = -g * y[P_PHIF + j]
+    out[P_PHIF] += p00
+    out[P_PHIF + 2] += om[0]
+    out[P_PHIF + 3] += om[1]
+    out[P_PHIF + 7] += p11
+    out[P_PHIF + 10] += om[0] * sec
+    out[P_PHIF + 11] += om[1] * sec
+    # data matrices: Phi_f (2, 6) at y[P_PHIF:P_XIBAR], row-major
     for i in range(6):
-        a0 = y[10 + i]
-        a1 = y[16 + i]
-        out[22 + i] = -lam * y[22 + i] + a0 * xif0 + a1 * xif1
+        a0 = y[P_PHIF + i]
+        a1 = y[P_PHIF + 6 + i]
+        out[P_XIBAR + i] = -lam * y[P_XIBAR + i] + a0 * xif0 + a1 * xif1
         for j in range(6):
-            out[28 + 6 * i + j] = -lam * y[28 + 6 * i + j] + a0 * y[10 + j] + a1 * y[16 + j]
+            o = P_PHIBAR + 6 * i + j
+            out[o] = -lam * y[o] + a0 * y[P_PHIF + j] + a1 * y[P_PHIF + 6 + j]
     # finite-time update
     nrm2 = 0.0
     for i in range(6):
-        acc = -y[22 + i]
+        acc = -y[P_XIBAR + i]
         for j in range(6):
-            acc += y[28 + 6 * i + j] * y[64 + j]
-        out[64 + i] = acc  # Xi, scaled below
+            acc += y[P_PHIBAR + 6 * i + j] * y[P_THETA + j]
+        out[P_THETA + i] = acc  # Xi, scaled below
         nrm2 += acc * acc
     n = math.sqrt(nrm2)
     if n == 0.0:
         f = 0.0
     else:
-        p1 = n ** (est[4] - 1.0)
+        p1 = n ** (est[PG_A1] - 1.0)
         # the paper's gains have a1 = a2: one power serves both terms, bit for bit
-        p2 = p1 if est[5] == est[4] else n ** (est[5] - 1.0)
-        f = -est[2] * p1 - est[3] * p2
+        p2 = p1 if est[PG_A2] == est[PG_A1] else n ** (est[PG_A2] - 1.0)
+        f = -est[PG_C1] * p1 - est[PG_C2] * p2
     for i in range(6):
-        out[64 + i] *= f
+        out[P_THETA + i] *= f
 
 
-@njit(cache=True)
-def nonlinear(
-    t, y, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, out, ref, om
-):  # pragma: no cover
-    """``N(t, y) = f(t, y) - L y`` of the closed loop (simulation.py ``nonlinear``)."""
-    control(t, y, kind, law, theta_c, k6, k4, cmd, est, ref, om)
+@njit(cache=True, inline="always")
+def nonlinear(t, y, lp, out, ref, om):  # pragma: no cover - compiled
+    """``N(t, y) = f(t, y) - L y`` of the closed loop ``lp`` (simulation.py ``nonlinear``)."""
+    control(t, y, lp, ref, om)
+    theta_p = lp.theta_p
     s = math.sin(y[0])
     c = math.cos(y[0])
     dv = y[2]
@@ -227,17 +247,18 @@ def nonlinear(
     out[0] = dv
     out[1] = dh
     out[2] = theta_p[0] * s * c * dh * dh + u0
-    out[3] = yaw_acceleration(plant, theta_p[1], s, c, dv, dh, u1)
-    if servo(cmd):
-        out[4] = ref[0, 0] - y[0]
-        out[5] = ref[0, 1] - y[1]
+    out[3] = yaw_acceleration(lp.plant, theta_p[1], s, c, dv, dh, u1)
+    if servo(lp.cmd):
+        out[Q] = ref[0, 0] - y[0]
+        out[Q + 1] = ref[0, 1] - y[1]
     else:
-        out[4] = 0.0
-        out[5] = 0.0
-    if kind == PAPER:
-        _paper_derivative(y, om, est, out, s, c)
-    elif kind == ROBUST:
-        robust_derivative(y, om, est, out)
+        out[Q] = 0.0
+        out[Q + 1] = 0.0
+    if lp.kind == PAPER:
+        _paper_derivative(y, om, lp.gains, out, s, c)
+    elif lp.kind == ROBUST:
+        robust_derivative(y, om, lp.gains, out)
+    rates = lp.rates
     for i in range(y.size):
         out[i] -= rates[i] * y[i]
 
@@ -263,29 +284,8 @@ def etd_combine(e, f1, f2, f3, y, nu, na, nb, nc, out):  # pragma: no cover - co
         out[i] = e[i] * y[i] + f1[i] * nu[i] + 2 * f2[i] * (na[i] + nb[i]) + f3[i] * nc[i]
 
 
-@njit(cache=True)
-def etdrk4(
-    t,
-    y,
-    h,
-    d,
-    co,
-    kind,
-    law,
-    plant,
-    theta_p,
-    theta_c,
-    k6,
-    k4,
-    cmd,
-    est,
-    rates,
-    ynew,
-    err,
-    work,
-    ref,
-    om,
-):  # pragma: no cover
+@njit(cache=True, inline="always")
+def etdrk4(t, y, h, d, co, lp, ynew, err, work, ref, om):  # pragma: no cover - compiled
     """One ETDRK4 step at depth ``d`` (integrators.py :func:`etdrk4_step`)."""
     e = co[0, d]
     e2 = co[1, d]
@@ -300,48 +300,20 @@ def etdrk4(
     a = work[4]
     b = work[5]
     c = work[6]
-    nonlinear(t, y, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, nu, ref, om)
+    nonlinear(t, y, lp, nu, ref, om)
     etd_stage(e2, q, y, nu, a)
-    nonlinear(
-        t + h / 2, a, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, na, ref, om
-    )
+    nonlinear(t + h / 2, a, lp, na, ref, om)
     etd_stage(e2, q, y, na, b)
-    nonlinear(
-        t + h / 2, b, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, nb, ref, om
-    )
+    nonlinear(t + h / 2, b, lp, nb, ref, om)
     etd_stage_c(e2, q, a, nu, nb, c)
-    nonlinear(t + h, c, kind, law, plant, theta_p, theta_c, k6, k4, cmd, est, rates, nc, ref, om)
+    nonlinear(t + h, c, lp, nc, ref, om)
     etd_combine(e, f1, f2, f3, y, nu, na, nb, nc, ynew)
     for i in range(y.size):
         err[i] = ynew[i] - (y[i] + 0.5 * h * (nu[i] + nc[i]))
 
 
 @njit(cache=True)
-def run(
-    y,
-    i_start,
-    i_end,
-    level,
-    t_last,
-    co,
-    dt,
-    every,
-    phi_lim,
-    atol,
-    rtol,
-    max_depth,
-    check,
-    kind,
-    law,
-    plant,
-    theta_p,
-    theta_c,
-    k6,
-    k4,
-    cmd,
-    est,
-    rates,
-):  # pragma: no cover - compiled
+def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compiled
     """Base steps ``i_start`` to ``i_end`` of a run (simulation.py :func:`simulate`).
 
     The run is made of consecutive calls, so that the caller regains control
@@ -351,8 +323,17 @@ def run(
     (ignored for ``i_start = 0``, where the row at ``t = 0`` is recorded
     first). Returns ``(t_out, y_out, om_out, n_rows, status, stop_time,
     finest_level, level)``; ``stop_time`` is ``i_end dt`` while ``status`` is
-    ``OK``.
+    ``OK``. ``sc`` is the :class:`~drrs.fast.bundles.StepControl`, ``lp`` the
+    :class:`~drrs.fast.bundles.ClosedLoop`.
     """
+    co = sc.co
+    dt = sc.dt
+    every = sc.every
+    phi_lim = sc.phi_lim
+    atol = sc.atol
+    rtol = sc.rtol
+    max_depth = sc.max_depth
+    check = sc.check
     ny = y.size
     n_max = (i_end - i_start) // every + 3
     t_out = np.empty(n_max)
@@ -369,7 +350,7 @@ def run(
     unit = 1 << max_depth
 
     if i_start == 0:
-        control(0.0, y, kind, law, theta_c, k6, k4, cmd, est, ref, om)
+        control(0.0, y, lp, ref, om)
         if not (math.isfinite(om[0]) and math.isfinite(om[1])):
             return t_out, y_out, om_out, 0, NONFINITE_AT_START, 0.0, 0, level
         t_out[0] = 0.0
@@ -390,28 +371,7 @@ def run(
         finite = True
         while pos < unit:
             h = dt / (1 << d)
-            etdrk4(
-                t + pos * dt / unit,
-                ycur,
-                h,
-                d,
-                co,
-                kind,
-                law,
-                plant,
-                theta_p,
-                theta_c,
-                k6,
-                k4,
-                cmd,
-                est,
-                rates,
-                ynew,
-                err,
-                work,
-                ref,
-                om,
-            )
+            etdrk4(t + pos * dt / unit, ycur, h, d, co, lp, ynew, err, work, ref, om)
             ok = True
             for j in range(ny):
                 if not math.isfinite(ynew[j]):
@@ -447,7 +407,7 @@ def run(
             status = NONFINITE
             stop_time = t
             if t_last != t:
-                control(t, y, kind, law, theta_c, k6, k4, cmd, est, ref, om)
+                control(t, y, lp, ref, om)
                 if math.isfinite(om[0]) and math.isfinite(om[1]):
                     t_out[rows] = t
                     y_out[rows] = y
@@ -458,7 +418,7 @@ def run(
         if abs(y[0]) >= phi_lim:
             status = LIMIT
             stop_time = t_new
-            control(t_new, y, kind, law, theta_c, k6, k4, cmd, est, ref, om)
+            control(t_new, y, lp, ref, om)
             if math.isfinite(om[0]) and math.isfinite(om[1]):
                 t_out[rows] = t_new
                 y_out[rows] = y
@@ -466,7 +426,7 @@ def run(
                 rows += 1
             break
         if (i + 1) % every == 0:
-            control(t_new, y, kind, law, theta_c, k6, k4, cmd, est, ref, om)
+            control(t_new, y, lp, ref, om)
             if not (math.isfinite(om[0]) and math.isfinite(om[1])):
                 status = NONFINITE
                 stop_time = t_new

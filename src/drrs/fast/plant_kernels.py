@@ -5,7 +5,7 @@ operation for operation (the readable reference is
 :func:`drrs.sampled.advance_plant_reference` on
 :func:`drrs.effects.dynamics_with_effects`).
 
-The effects travel as one float64 array laid out by the ``E_*`` indices.
+The effects travel as one float64 array laid out by :data:`drrs.layout.EFFECTS`.
 """
 
 from __future__ import annotations
@@ -15,21 +15,23 @@ import math
 from numba import njit
 
 from drrs.fast.kernels import PLANT_GIMBAL, yaw_acceleration
+from drrs.layout import EFFECTS
 
-E_GRAVITY = 0
-E_VISCOUS_V = 1
-E_VISCOUS_H = 2
-E_COULOMB_V = 3
-E_COULOMB_H = 4
-E_DISTURBANCE_V = 5
-E_DISTURBANCE_H = 6
-E_INV_COULOMB_VELOCITY = 7
-E_LAG = 8
-E_LIMIT = 9
-E_INV_J2 = 10
-E_INV_J3 = 11
-E_PLANT = 12  # kernels.PLANT_GIMBAL or kernels.PLANT_PAPER
-N_EFFECTS = 13
+# layout of the effects array, drrs.layout.EFFECTS
+E_GRAVITY = EFFECTS.start("gravity")
+E_VISCOUS_V = EFFECTS.start("viscous_v")
+E_VISCOUS_H = EFFECTS.start("viscous_h")
+E_COULOMB_V = EFFECTS.start("coulomb_v")
+E_COULOMB_H = EFFECTS.start("coulomb_h")
+E_DISTURBANCE_V = EFFECTS.start("disturbance_v")
+E_DISTURBANCE_H = EFFECTS.start("disturbance_h")
+E_INV_COULOMB_VELOCITY = EFFECTS.start("inv_coulomb_velocity")
+E_LAG = EFFECTS.start("lag")
+E_LIMIT = EFFECTS.start("limit")
+E_INV_J2 = EFFECTS.start("inv_j2")
+E_INV_J3 = EFFECTS.start("inv_j3")
+E_PLANT = EFFECTS.start("plant")
+N_EFFECTS = EFFECTS.size
 
 
 @njit(cache=True)

@@ -8,15 +8,14 @@ IOL law, outer loop, ETDRK4 with step halving) is the one of
 the ``ROBUST`` controller kind.
 
 Joint state ``y`` of the closed loop: plant ``x`` (4), then the controller's
-``z``: servo ``q`` (2), closed-loop clock, measured clock, log amplitude, the
-starting angles (2), then the estimator's :data:`~drrs.estimation.least_squares.N_STATES` states.
+``z`` (:data:`drrs.layout.ROBUST_Y`): servo ``q`` (2), closed-loop clock,
+measured clock, log amplitude, the state at the start (4), then the estimator.
 
-The gains travel as one float64 array, laid out by the ``G_*`` indices below
-(packed by :func:`drrs.fast.engine.robust_gains`).
+The gains travel as one float64 array, laid out by
+:data:`drrs.layout.ROBUST_GAINS` (packed by
+:meth:`drrs.control.robust.RobustController.kernel`); the offsets below are
+derived from :mod:`drrs.layout`.
 
-Note: numba's on-disk cache of :mod:`drrs.fast.kernels` does not notice edits
-of this file; after changing it, remove the ``*.nbi``/``*.nbc`` files in
-``drrs/fast/__pycache__`` (or touch ``kernels.py``).
 """
 
 from __future__ import annotations
@@ -25,45 +24,48 @@ import math
 
 from numba import njit
 
-# layout of y (plant x first)
-Q = 4
-RUN = 6
-MEAS = 7
-LOGA = 8
-POSE = 9  # the state at the start (4)
-EST = 13
-# estimator layout, absolute in y (least_squares.py _Z1 ... _ANCHOR, shifted by EST)
-Z1 = EST + 0
-Z2 = EST + 2
-PHIF = EST + 4
-XIBAR = EST + 10
-PHIBAR = EST + 16
-ENERGY = EST + 34
-THETA = EST + 36
-ANCHOR = EST + 42
-N_ROBUST = EST + 48
+from drrs.layout import ROBUST_GAINS, ROBUST_Y, STRUCTURE_CODES
 
-# layout of the gains array
-G_GAMMA = 0
-G_LAM = 1
-G_KAPPA = 2
-G_EPS1 = 3
-G_MU = 4
-G_INFO_MIN = 5
-G_DELTA = 6
-G_RCOND_MIN = 7
-G_RENEW_MIN = 8
-G_LOG_A_MAX = 9
-G_RHO = 10
-G_FREQUENCY = 11
-G_RATE_MEASURABLE = 12
-G_ANGLE_SAFE = 13
-G_T_HOLD = 14
-G_SETTLE_TOL = 15
-G_NOISE_ENERGY = 16
-G_STRUCTURE = 17  # 0: gimbal, 1: paper (kernels.PLANT_*)
-G_RHO_RIDGE = 18  # least_squares.py RHO_RIDGE
-N_GAINS = 19
+# layout of y (plant x first), drrs.layout.ROBUST_Y
+Q = ROBUST_Y.start("q")
+RUN = ROBUST_Y.start("run")
+MEAS = ROBUST_Y.start("meas")
+LOGA = ROBUST_Y.start("loga")
+POSE = ROBUST_Y.start("pose")  # the state at the start (4)
+EST = ROBUST_Y.start("est")
+Z1 = ROBUST_Y.start("est.z1")
+Z2 = ROBUST_Y.start("est.z2")
+PHIF = ROBUST_Y.start("est.phif")
+XIBAR = ROBUST_Y.start("est.xibar")
+PHIBAR = ROBUST_Y.start("est.phibar")
+ENERGY = ROBUST_Y.start("est.energy")
+THETA = ROBUST_Y.start("est.theta")
+ANCHOR = ROBUST_Y.start("est.anchor")
+ANCHOR_END = ROBUST_Y.stop("est.anchor")
+N_ROBUST = ROBUST_Y.size
+
+# layout of the gains array, drrs.layout.ROBUST_GAINS
+G_GAMMA = ROBUST_GAINS.start("gamma")
+G_LAM = ROBUST_GAINS.start("lam")
+G_KAPPA = ROBUST_GAINS.start("kappa")
+G_EPS1 = ROBUST_GAINS.start("eps1")
+G_MU = ROBUST_GAINS.start("mu")
+G_INFO_MIN = ROBUST_GAINS.start("info_min")
+G_DELTA = ROBUST_GAINS.start("delta")
+G_RCOND_MIN = ROBUST_GAINS.start("rcond_min")
+G_RENEW_MIN = ROBUST_GAINS.start("renew_min")
+G_LOG_A_MAX = ROBUST_GAINS.start("log_a_max")
+G_RHO = ROBUST_GAINS.start("rho")
+G_FREQUENCY = ROBUST_GAINS.start("frequency")
+G_RATE_MEASURABLE = ROBUST_GAINS.start("rate_measurable")
+G_ANGLE_SAFE = ROBUST_GAINS.start("angle_safe")
+G_T_HOLD = ROBUST_GAINS.start("t_hold")
+G_SETTLE_TOL = ROBUST_GAINS.start("settle_tol")
+G_NOISE_ENERGY = ROBUST_GAINS.start("noise_energy")
+G_STRUCTURE = ROBUST_GAINS.start("structure")
+G_RHO_RIDGE = ROBUST_GAINS.start("rho_ridge")
+N_GAINS = ROBUST_GAINS.size
+GIMBAL = STRUCTURE_CODES["gimbal"]
 
 
 @njit(cache=True)
@@ -115,7 +117,7 @@ def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
     lo = -1.0
     hi = 1.0
     eps1 = g[G_EPS1]
-    if row == 1 and g[G_STRUCTURE] == 0.0:
+    if row == 1 and g[G_STRUCTURE] == GIMBAL:
         lo = 0.0  # the gimbal's rho = J1/J3
         hi = math.inf
         eps1 = eps1 * g[G_RHO_RIDGE]
@@ -224,7 +226,7 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     gam = g[G_GAMMA]
     s = math.sin(y[0])
     c = math.cos(y[0])
-    gimbal = g[G_STRUCTURE] == 0.0
+    gimbal = g[G_STRUCTURE] == GIMBAL
     phi0 = s * c * y[3] * y[3]
     phi1 = om[0]
     phi2 = om[1]
@@ -317,8 +319,8 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
         out[RUN] = 1.0
         ne = g[G_NOISE_ENERGY]
         if ne > 0.0 and min(y[ENERGY], y[ENERGY + 1]) < ne:
-            for i in range(12):
-                out[THETA + i] = 0.0
+            for i in range(THETA, ANCHOR_END):
+                out[i] = 0.0  # Theta_hat and the anchor
         return
     out[Q] = 0.0
     out[Q + 1] = 0.0

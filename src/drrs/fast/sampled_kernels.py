@@ -13,8 +13,8 @@ acting over the period (not the law's output), as in the reference.
 
 State arrays (all float64, updated in place):
 
-* ``xz`` (``robust_kernels.N_ROBUST``, ``kernels.N_PAPER`` or
-  ``kernels.N_ORACLE``): the estimated plant state ``x_hat`` (4) followed by
+* ``xz`` (the joint layouts of :mod:`drrs.layout`): the estimated plant
+  state ``x_hat`` (4) followed by
   the controller state ``z``, the layout of the compiled closed loop, so the
   control laws and derivatives of :mod:`drrs.fast.kernels` and
   :mod:`drrs.fast.robust_kernels` apply as is;
@@ -23,21 +23,22 @@ State arrays (all float64, updated in place):
 * ``pending`` (``delay``, 2): a ring of the commands not yet acting, the
   oldest at row ``head``.
 
-Note: numba's on-disk cache of this module does not notice edits of the
-kernels it calls; after changing those, remove the ``*.nbi``/``*.nbc`` files
-in ``drrs/fast/__pycache__``.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
+import numpy as np
 from numba import njit
+from numpy.typing import NDArray
 
 from drrs.fast.kernels import (
     PAPER,
     ROBUST,
     STEP,
+    Q,
     control,
     etd_combine,
     etd_stage,
@@ -46,20 +47,46 @@ from drrs.fast.kernels import (
     reference,
 )
 from drrs.fast.robust_kernels import derivative as robust_derivative
+from drrs.layout import PLANT
+
+FloatArray = NDArray[np.float64]
 
 #: Offset of ``z`` in ``xz``.
-Z0 = 4
+Z0 = PLANT.size
+
+
+class SampledLoop(NamedTuple):
+    """The sampling settings of :func:`sampled_step`.
+
+    ``h``: the sampling period; ``rate_filter`` (2, 4): the rate filter's
+    discretization ``[ad (2, 2), b0, b1]`` (sampled.py ``_foh_filter``);
+    ``co`` (6, ``z.size``): the ETDRK4 coefficients ``e, e2, q, f1, f2, f3`` of
+    ``z`` over one period, by row; ``rotor_limit``;
+    ``anti_windup``: freeze the servo ``servo_lo:servo_hi`` of ``z`` while
+    saturated; ``lag``: the actuator-lag model's time constant (0: none).
+    """
+
+    h: float
+    rate_filter: FloatArray
+    co: FloatArray
+    rotor_limit: float
+    anti_windup: bool
+    servo_lo: int
+    servo_hi: int
+    lag: float
 
 
 @njit(cache=True)
-def _nonlinear(
-    kind, x, zz, om, g, cmd, rates, freeze, lo, hi, full, dfull, ref, out
-):  # pragma: no cover
+def _nonlinear(lp, x, zz, om, freeze, lo, hi, full, dfull, ref, out):  # pragma: no cover
     """``derivative(x, zz, om) - rates * zz``, servo frozen (sampled.py ``nonlinear``).
 
-    ``kind`` selects the derivative: the servo's ``dq`` alone (``oracle``),
+    ``lp.kind`` selects the derivative: the servo's ``dq`` alone (``oracle``),
     followed by the estimator's (``paper``, ``robust``).
     """
+    kind = lp.kind
+    g = lp.gains
+    cmd = lp.cmd
+    rates = lp.rates
     n = zz.size
     for i in range(4):
         full[i] = x[i]
@@ -68,17 +95,17 @@ def _nonlinear(
     # servo dq = r - y for a step (OuterLoop.dq), 0 otherwise; the reference is constant
     if cmd[0] == STEP:
         reference(0.0, cmd, ref)
-        dfull[4] = ref[0, 0] - x[0]
-        dfull[5] = ref[0, 1] - x[1]
+        dfull[Q] = ref[0, 0] - x[0]
+        dfull[Q + 1] = ref[0, 1] - x[1]
     else:
-        dfull[4] = 0.0
-        dfull[5] = 0.0
+        dfull[Q] = 0.0
+        dfull[Q + 1] = 0.0
     if kind == ROBUST:
         robust_derivative(full, om, g, dfull)
     elif kind == PAPER:
         paper_derivative(full, om, g, dfull)
     for i in range(n):
-        out[i] = dfull[Z0 + i] - rates[i] * zz[i]
+        out[i] = dfull[Z0 + i] - rates[Z0 + i] * zz[i]
     if freeze:
         for i in range(lo, hi):
             out[i] = 0.0
@@ -86,53 +113,24 @@ def _nonlinear(
 
 @njit(cache=True)
 def sampled_step(
-    kind,
-    law,
-    t,
-    y,
-    first,
-    h,
-    est,
-    xz,
-    omega,
-    w_model,
-    pending,
-    head,
-    ad,
-    b0,
-    b1,
-    g,
-    theta_c,
-    k6,
-    k4,
-    cmd,
-    rates,
-    ce,
-    ce2,
-    cq,
-    cf1,
-    cf2,
-    cf3,
-    rotor_limit,
-    anti_windup,
-    servo_lo,
-    servo_hi,
-    lag,
-    w_cmd,
-    work,
+    lp, sl, t, y, first, est, xz, omega, w_model, pending, head, w_cmd, work
 ):  # pragma: no cover - compiled
     """One sample (sampled.py ``SampledController.step``); state arrays updated in place.
 
-    ``kind`` is the controller (``kernels.ROBUST``, ``PAPER`` or ``ORACLE``),
-    ``law`` the plant structure its IOL law inverts (``kernels.PLANT_*``),
-    ``g`` its gains (:func:`drrs.fast.engine.robust_gains`, the paper
-    estimator's ``[gamma, lambda, c1, c2, a1, a2]``, unused for ``oracle``)
-    and ``theta_c`` the ``Theta`` of ``oracle``'s law (unused otherwise).
+    ``lp`` is the controller as a :class:`~drrs.fast.bundles.ClosedLoop`
+    (its ``plant`` and ``theta_p`` unused; ``rates`` over ``xz``, zero on
+    ``x_hat``), ``sl`` the sampling settings as a :class:`SampledLoop`.
     ``w_cmd`` (2) receives the command. ``work`` is scratch of shape
     ``(10, max(xz.size, 8))``. Returns ``(finite, saturated, head)``: ``finite`` is
     False for a non-finite ``Omega`` (then ``w_cmd`` is NaN and only ``est``
     and ``x_hat`` changed, as in the reference), ``head`` the new ring head.
     """
+    h = sl.h
+    ad = sl.rate_filter[:, 0:2]
+    b0 = sl.rate_filter[:, 2]
+    b1 = sl.rate_filter[:, 3]
+    rotor_limit = sl.rotor_limit
+    lag = sl.lag
     # --- rate estimation (FilteredDifferentiator.init / update) ---
     if first:
         est[0] = y[0]
@@ -159,7 +157,7 @@ def sampled_step(
     # --- the law ---
     ref = work[9, :6].reshape((3, 2))
     om = work[9, 6:8]
-    control(t, xz, kind, law, theta_c, k6, k4, cmd, g, ref, om)
+    control(t, xz, lp, ref, om)
     if not (math.isfinite(om[0]) and math.isfinite(om[1])):
         w_cmd[0] = math.nan
         w_cmd[1] = math.nan
@@ -206,13 +204,14 @@ def sampled_step(
         m1 = wa1
     omega[0] = m0 * abs(m0)
     omega[1] = m1 * abs(m1)
-    freeze = saturated and anti_windup
+    freeze = saturated and sl.anti_windup
     # --- one ETDRK4 step of z (integrators.py etdrk4_step) ---
     n = xz.size - Z0
     if n == 0:
         return True, saturated, head
     x = xz[:Z0]
     z = xz[Z0:]
+    co = sl.co
     full = work[0]
     dfull = work[1]
     nu = work[2, :n]
@@ -222,12 +221,12 @@ def sampled_step(
     a = work[6, :n]
     b = work[7, :n]
     c = work[8, :n]
-    _nonlinear(kind, x, z, omega, g, cmd, rates, freeze, servo_lo, servo_hi, full, dfull, ref, nu)
-    etd_stage(ce2, cq, z, nu, a)
-    _nonlinear(kind, x, a, omega, g, cmd, rates, freeze, servo_lo, servo_hi, full, dfull, ref, na)
-    etd_stage(ce2, cq, z, na, b)
-    _nonlinear(kind, x, b, omega, g, cmd, rates, freeze, servo_lo, servo_hi, full, dfull, ref, nb)
-    etd_stage_c(ce2, cq, a, nu, nb, c)
-    _nonlinear(kind, x, c, omega, g, cmd, rates, freeze, servo_lo, servo_hi, full, dfull, ref, nc)
-    etd_combine(ce, cf1, cf2, cf3, z, nu, na, nb, nc, z)
+    _nonlinear(lp, x, z, omega, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, nu)
+    etd_stage(co[1], co[2], z, nu, a)
+    _nonlinear(lp, x, a, omega, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, na)
+    etd_stage(co[1], co[2], z, na, b)
+    _nonlinear(lp, x, b, omega, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, nb)
+    etd_stage_c(co[1], co[2], a, nu, nb, c)
+    _nonlinear(lp, x, c, omega, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, nc)
+    etd_combine(co[0], co[3], co[4], co[5], z, nu, na, nb, nc, z)
     return True, saturated, head

@@ -1,0 +1,64 @@
+"""Argument bundles of the compiled kernels.
+
+The kernels of :mod:`drrs.fast.kernels` take a closed loop's settings as two
+named tuples instead of two dozen positional arguments, so a call names what
+it passes and a misplaced argument cannot compile silently. numba compiles a
+:class:`~typing.NamedTuple` argument as a record of its typed fields; the
+engine builds them with :func:`drrs.fast.engine.closed_loop` and
+:func:`drrs.fast.engine.step_control`, always with the same field types (one
+compilation).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+class ClosedLoop(NamedTuple):
+    """The closed loop the kernels integrate.
+
+    ``kind``: the controller (:data:`drrs.layout.KIND_CODES`); ``law``: the
+    structure its IOL law inverts and ``plant``: the plant model
+    (:data:`drrs.layout.STRUCTURE_CODES`); ``theta_p``: the plant's true
+    ``Theta``; ``theta_c``: the law's fixed ``Theta`` (oracle, paper's
+    ``Theta_hat(0)``); ``k6``, ``k4``: the outer loop's gains (servo, tracking);
+    ``cmd``: the encoded command; ``gains``: the controller's packed settings
+    (:data:`drrs.layout.PAPER_GAINS`, :data:`drrs.layout.ROBUST_GAINS`);
+    ``rates``: the diagonal linear part ``L`` of the joint state.
+    """
+
+    kind: int
+    law: int
+    plant: int
+    theta_p: FloatArray
+    theta_c: FloatArray
+    k6: FloatArray
+    k4: FloatArray
+    cmd: FloatArray
+    gains: FloatArray
+    rates: FloatArray
+
+
+class StepControl(NamedTuple):
+    """How :func:`drrs.fast.kernels.run` steps and records.
+
+    ``co``: the ETDRK4 coefficients of every halving level (6, depth + 1, n);
+    ``dt``: the base step; ``every``: base steps per recorded row;
+    ``phi_lim``: the pitch limit; ``atol``, ``rtol``: the step-halving
+    tolerances on the ``check`` components; ``max_depth``: the deepest halving.
+    """
+
+    co: FloatArray
+    dt: float
+    every: int
+    phi_lim: float
+    atol: float
+    rtol: float
+    max_depth: int
+    check: IntArray
