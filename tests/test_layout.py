@@ -1,0 +1,99 @@
+"""The state layouts and packed vectors of drrs.layout agree with the classes that use them."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import drrs
+from drrs import layout as L
+from drrs.control.designs import OracleController, PaperController
+from drrs.control.robust import RobustController
+from drrs.estimation.finite_time import FiniteTimeEstimator
+from drrs.estimation.least_squares import LeastSquaresEstimator
+
+
+def test_offsets_by_hand():
+    # robust: x (4), q (2), run, meas, loga, pose (4) -> the estimator starts at 13;
+    # inside it z1 (2), z2 (2), phif (6), xibar (6), phibar (18), energy (2) -> theta at 36
+    assert L.ROBUST_Y.start("est") == 13
+    assert L.ROBUST_Y.slice("est.theta") == slice(49, 55)
+    assert L.ROBUST_Y.slice("est.anchor") == slice(55, 61)
+    assert L.ROBUST_Y.size == 61
+    # paper: x (4), q (2), z1, z2 (2 + 2), Phi_f (12), xibar (6), Phibar (36) -> theta at 64
+    assert L.PAPER_Y.slice("est.theta") == slice(64, 70)
+    assert L.PAPER_Y.size == 70
+    assert L.ORACLE_Y.size == 6
+    assert L.ROBUST_Z.slice("pose") == slice(5, 9)
+
+
+def test_pack_refuses_missing_and_unknown_names():
+    values = dict.fromkeys(L.PAPER_GAINS.names(), 1.0)
+    assert L.PAPER_GAINS.pack(values).tolist() == [1.0] * 6
+    with pytest.raises(KeyError, match="missing fields \\['a2'\\]"):
+        L.PAPER_GAINS.pack({k: v for k, v in values.items() if k != "a2"})
+    with pytest.raises(KeyError, match="unknown fields \\['a3'\\]"):
+        L.PAPER_GAINS.pack({**values, "a3": 1.0})
+    with pytest.raises(KeyError, match="no field 'est.thet'"):
+        L.ROBUST_Y.slice("est.thet")
+    with pytest.raises(ValueError, match="repeated"):
+        L.Layout(("a", 1), ("a", 2))
+
+
+def test_pack_puts_each_value_at_its_name():
+    g = L.PAPER_GAINS.pack({"gamma": 1.0, "lam": 2.0, "c1": 3.0, "c2": 4.0, "a1": 5.0, "a2": 6.0})
+    assert [g[L.PAPER_GAINS.start(n)] for n in ("gamma", "a2")] == [1.0, 6.0]
+    assert L.PAPER_GAINS.unpack(g)["c2"].tolist() == [4.0]
+
+
+@pytest.mark.parametrize(
+    ("ctrl", "z_layout"),
+    [
+        (OracleController(drrs.preset("paper")), L.ORACLE_Z),
+        (PaperController(), L.PAPER_Z),
+        (RobustController(), L.ROBUST_Z),
+    ],
+    ids=["oracle", "paper", "robust"],
+)
+def test_controller_states_have_their_layout(ctrl, z_layout):
+    x0 = np.array([0.1, -0.2, 0.3, 0.4])
+    z = ctrl.init(x0, drrs.Step([0.2, 0.3]))
+    assert z.size == z_layout.size == ctrl.linear_rates().size
+    spec = ctrl.kernel()
+    assert L.JOINT_LAYOUTS[spec.kind].size == 4 + z.size
+    if "est.theta" in z_layout.names(nested=True):
+        # theta_hat reads the field the layout names (and the kernels read)
+        z[z_layout.slice("est.theta")] = [0.5, 0.25, 1.0, 0.0, 0.0, 1.0]
+        np.testing.assert_array_equal(ctrl.theta_hat(z), [0.5, 0.25, 1.0, 0.0, 0.0, 1.0])
+    if "pose" in z_layout.names():
+        np.testing.assert_array_equal(z[z_layout.slice("pose")], x0)  # the starting state
+
+
+def test_estimator_sizes():
+    assert FiniteTimeEstimator().linear_rates().size == L.FINITE_TIME.size
+    assert LeastSquaresEstimator().linear_rates().size == L.LEAST_SQUARES.size
+
+
+def test_kernel_offsets_are_the_layouts():
+    from drrs.fast import kernels, plant_kernels, robust_kernels
+
+    assert robust_kernels.THETA == L.ROBUST_Y.start("est.theta")
+    assert robust_kernels.N_GAINS == L.ROBUST_GAINS.size
+    assert kernels.P_THETA == L.PAPER_Y.start("est.theta")
+    assert plant_kernels.N_EFFECTS == L.EFFECTS.size
+
+
+def test_robust_kernel_description_packs_every_setting():
+    c = RobustController(frequency=7.0, t_hold=0.2)
+    g = L.ROBUST_GAINS.unpack(c.kernel().gains)
+    assert g["frequency"].item() == 7.0
+    assert g["t_hold"].item() == 0.2
+    assert g["log_a_max"].item() == pytest.approx(np.log(c.a_max))
+
+
+def test_subclasses_are_not_described_by_their_parent():
+    class Tweaked(RobustController):
+        pass
+
+    assert Tweaked().kernel() is None
+    assert drrs.fast.fast_supported(Tweaked(), drrs.Step([0.0, 0.0])) is False
