@@ -51,13 +51,14 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from drrs.checks import check_positive as _check_positive
 from drrs.commands import Command, Step
 from drrs.effects import RigEffects, applied_rotor_speed, measure, preset_effects
+from drrs.effects.plant import PlantIntegrator
 from drrs.errors import ConfigError
 from drrs.model import check_plant, theta2, theta_true
 from drrs.montecarlo import sample_plant
 from drrs.params import PlantParams, preset
-from drrs.sampled import PlantIntegrator, _check_positive
 from drrs.simulation import DEFAULT_PHI_V_LIMIT, check_start
 
 FloatArray = NDArray[np.float64]

@@ -22,10 +22,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.effects import RigEffects, quantize
+from drrs.effects.plant import PlantIntegrator
 from drrs.errors import ConfigError
 from drrs.params import PlantParams
 from drrs.rig.recorder import Recording
-from drrs.sampled import PlantIntegrator, SampledController
+from drrs.sampled import SampledController
 
 FloatArray = NDArray[np.float64]
 

@@ -10,10 +10,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.effects import RigEffects, applied_rotor_speed, measure
+from drrs.effects.plant import PlantIntegrator
 from drrs.errors import ConfigError
 from drrs.params import PlantParams
 from drrs.rig.interface import Measurement, Rig
-from drrs.sampled import PlantIntegrator
 
 FloatArray = NDArray[np.float64]
 

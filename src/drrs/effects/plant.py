@@ -1,0 +1,178 @@
+"""The plant with its rig effects, integrated between samples under zero-order hold.
+
+A sampled loop holds the rotor speed command over each period; between
+samples the extended plant (:func:`drrs.effects.dynamics_with_effects`:
+rigid body, rotor lag and saturation, gravity, friction, disturbance) is
+integrated by classical RK4. :class:`PlantIntegrator` is the compiled form a
+loop keeps for many intervals (the simulated rig, the environment, the
+sampled simulation); :func:`advance_plant` is one interval of it and
+:func:`advance_plant_reference` the same scheme in readable Python.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drrs.checks import check_positive
+from drrs.effects import RigEffects, dynamics_with_effects
+from drrs.errors import ConfigError
+from drrs.model import DEFAULT_PLANT, check_plant, theta_true
+from drrs.params import PlantParams
+from drrs.validate import check_arguments
+
+FloatArray = NDArray[np.float64]
+
+
+class PlantIntegrator:
+    """The extended plant with its rig effects, packed once for many intervals.
+
+    :meth:`advance` integrates over one interval with a command held (ZOH):
+    classical RK4 with ``ceil(duration / max_step)`` equal substeps; the right-
+    hand side is smooth between samples (Coulomb friction is smoothed), so the
+    error is ``O(max_step^4)``.
+
+    Parameters
+    ----------
+    params, effects
+        The plant.
+    theta : array (6,), optional
+        ``theta_true(params, plant)`` (default), or another ``Theta`` to integrate with.
+    plant : {"gimbal", "paper"}
+        The plant model (:mod:`drrs.model`); default the physical gimbal.
+    max_step : float
+        Largest substep [s].
+
+    Notes
+    -----
+    This is the fast path, compiled (:func:`drrs.fast.plant_kernels.advance`;
+    a real-time rig simulation calls it at every sample);
+    :func:`advance_plant_reference` is the same scheme on
+    :func:`drrs.effects.dynamics_with_effects`, and the two are tested equal.
+
+    """
+
+    def __init__(
+        self,
+        params: PlantParams,
+        effects: RigEffects,
+        *,
+        theta: FloatArray | None = None,
+        plant: str = DEFAULT_PLANT,
+        max_step: float = 1e-3,
+    ) -> None:
+        from drrs.fast import plant_kernels as pk
+        from drrs.fast.engine import plant_code
+
+        check_arguments(params=params, effects=effects, max_step=max_step)
+        self.plant = check_plant(plant)
+        self.max_step = check_positive("max_step", max_step, "seconds")
+        e = effects
+        c = np.empty(pk.N_EFFECTS)
+        c[pk.E_GRAVITY] = e.gravity_torque
+        c[pk.E_VISCOUS_V] = e.viscous_v
+        c[pk.E_VISCOUS_H] = e.viscous_h
+        c[pk.E_COULOMB_V] = e.coulomb_v
+        c[pk.E_COULOMB_H] = e.coulomb_h
+        c[pk.E_DISTURBANCE_V] = e.disturbance_v
+        c[pk.E_DISTURBANCE_H] = e.disturbance_h
+        c[pk.E_INV_COULOMB_VELOCITY] = 1.0 / e.coulomb_velocity
+        c[pk.E_LAG] = e.rotor_lag
+        c[pk.E_LIMIT] = e.rotor_limit
+        c[pk.E_INV_J2] = 1.0 / params.J2
+        c[pk.E_INV_J3] = 1.0 / params.J3
+        c[pk.E_PLANT] = plant_code(plant)
+        self._consts = c
+        th = theta_true(params, plant) if theta is None else theta
+        self._theta = np.array(th, dtype=float)
+        if self._theta.shape != (6,) or not np.all(np.isfinite(self._theta)):
+            raise ConfigError("theta must be six finite numbers (the plant's Theta)")
+        self._advance = pk.advance
+
+    def advance(self, s: FloatArray, w_cmd: FloatArray, duration: float) -> FloatArray:
+        """The extended state (6,) after ``duration`` [s] from ``s`` with ``w_cmd`` held."""
+        if duration <= 0:
+            return np.array(s, dtype=float)
+        n = max(1, math.ceil(duration / self.max_step - 1e-9))
+        out = np.empty(6)
+        self._advance(
+            np.ascontiguousarray(s, dtype=float),
+            np.ascontiguousarray(w_cmd, dtype=float),
+            n,
+            duration / n,
+            self._theta,
+            self._consts,
+            out,
+        )
+        return out
+
+
+def advance_plant(
+    s: FloatArray,
+    w_cmd: FloatArray,
+    duration: float,
+    params: PlantParams,
+    effects: RigEffects,
+    *,
+    theta: FloatArray | None = None,
+    plant: str = DEFAULT_PLANT,
+    max_step: float = 1e-3,
+) -> FloatArray:
+    """Integrate the extended plant over ``duration`` with ``w_cmd`` held (ZOH).
+
+    One interval of :class:`PlantIntegrator` (which loops over many intervals
+    should hold instead of packing the plant at every call).
+
+    Parameters
+    ----------
+    s : array (6,)
+        Extended state (:func:`drrs.effects.dynamics_with_effects`).
+    w_cmd : array (2,)
+        Rotor speed command [rad/s], held.
+    duration : float
+        Interval [s], >= 0.
+    params, effects
+        The plant.
+    theta : array (6,), optional
+        ``theta_true(params, plant)``, precomputed.
+    plant : {"gimbal", "paper"}
+        The plant model; default the physical gimbal.
+    max_step : float
+        Largest substep [s].
+
+    """
+    integrator = PlantIntegrator(params, effects, theta=theta, plant=plant, max_step=max_step)
+    return integrator.advance(s, w_cmd, duration)
+
+
+def advance_plant_reference(
+    s: FloatArray,
+    w_cmd: FloatArray,
+    duration: float,
+    params: PlantParams,
+    effects: RigEffects,
+    *,
+    plant: str = DEFAULT_PLANT,
+    max_step: float = 1e-3,
+) -> FloatArray:
+    """Readable reference of :func:`advance_plant`: RK4 on ``dynamics_with_effects``."""
+    if duration <= 0:
+        return np.array(s, dtype=float)
+    th = theta_true(params, plant)
+    n = max(1, math.ceil(duration / max_step - 1e-9))
+    dt = duration / n
+    y = np.array(s, dtype=float)
+    w = np.asarray(w_cmd, dtype=float)
+
+    def f(yy: FloatArray) -> FloatArray:
+        return dynamics_with_effects(yy, w, params, effects, theta=th, plant=plant)
+
+    for _ in range(n):
+        k1 = f(y)
+        k2 = f(y + 0.5 * dt * k1)
+        k3 = f(y + 0.5 * dt * k2)
+        k4 = f(y + dt * k3)
+        y = y + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return y

@@ -1,0 +1,169 @@
+"""Python side of the compiled sampled step: packing a sampled controller for its kernel.
+
+:func:`compiled_step_supported` says which loops the compiled step covers;
+:class:`_CompiledStep` packs a :class:`~drrs.sampled.SampledController`'s
+settings once for :func:`drrs.fast.sampled_kernels.sampled_step`, and
+:class:`FastState` is the flat state that kernel updates in place (the
+controller's :meth:`~drrs.sampled.SampledController.step_fast`).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drrs.commands import Command, Harmonic, Step
+from drrs.control.base import Controller
+from drrs.errors import ConfigError
+from drrs.fast.engine import _encode_command, fast_supported, pack_controller
+from drrs.sampled.controller import SampledState
+from drrs.sampled.rates import FilteredDifferentiator, RateEstimator, _foh_filter
+
+if TYPE_CHECKING:
+    from drrs.sampled.controller import SampledController
+
+FloatArray = NDArray[np.float64]
+
+
+def compiled_step_supported(
+    controller: Controller, estimator: RateEstimator, command: Command
+) -> bool:
+    """True if the compiled step covers this loop (exact types, no subclasses).
+
+    Covered: what the compiled closed loop covers
+    (:func:`drrs.fast.engine.fast_supported`: ``robust``, ``paper``,
+    ``oracle`` under :class:`~drrs.commands.Step` or
+    :class:`~drrs.commands.Harmonic`), with a :class:`FilteredDifferentiator`.
+    """
+    return (
+        type(estimator) is FilteredDifferentiator
+        and type(command) in (Step, Harmonic)
+        and fast_supported(controller, command)
+    )
+
+
+class FastState:
+    """Flat state of the compiled step (:meth:`SampledController.step_fast`).
+
+    Its arrays are updated in place by every step. ``xz`` is ``x_hat`` (4)
+    followed by ``z``; ``pending`` is a ring (``input_delay``, 2) of the
+    commands not yet acting, the oldest at row ``head``.
+    """
+
+    __slots__ = ("est", "head", "k", "omega", "pending", "saturated", "w_model", "xz")
+
+    def __init__(self, state: SampledState) -> None:
+        self.est = np.array(state.est, dtype=float)
+        self.xz = np.concatenate([state.x_hat, state.z]).astype(float)
+        self.omega = np.array(state.omega, dtype=float)
+        self.w_model = np.array(state.w_model, dtype=float)
+        self.pending = np.array(state.pending, dtype=float).reshape(len(state.pending), 2)
+        self.head = 0
+        self.k = int(state.k)
+        self.saturated = bool(state.saturated)
+
+    def to_state(self) -> SampledState:
+        """The same state as a :class:`SampledState` (copies)."""
+        d = self.pending.shape[0]
+        return SampledState(
+            est=self.est.copy(),
+            z=self.xz[4:].copy(),
+            x_hat=self.xz[:4].copy(),
+            omega=self.omega.copy(),
+            saturated=self.saturated,
+            k=self.k,
+            w_model=self.w_model.copy(),
+            pending=tuple(self.pending[(self.head + i) % d].copy() for i in range(d)),
+        )
+
+
+class _CompiledStep:
+    """The packed settings of a :class:`SampledController` for the compiled step."""
+
+    def __init__(self, sc: SampledController) -> None:
+        from drrs.fast.sampled_kernels import sampled_step  # numba: compiled on first use
+
+        ctrl = sc.controller
+        est = sc.estimator
+        assert isinstance(est, FilteredDifferentiator)
+        self.kind, self.law, self.g, self.theta_c, outer = pack_controller(ctrl)
+        self._fn = sampled_step
+        self.h = sc.h
+        ad, b0, b1 = _foh_filter(float(est.bandwidth), float(est.damping), float(sc.h))
+        self.ad = np.ascontiguousarray(ad, dtype=float)
+        self.b0 = np.ascontiguousarray(b0, dtype=float)
+        self.b1 = np.ascontiguousarray(b1, dtype=float)
+        self.k6 = np.ascontiguousarray(outer.k6, dtype=float)
+        self.k4 = np.ascontiguousarray(outer.k4, dtype=float)
+        self.cmd = _encode_command(sc.command)
+        self.rates = np.ascontiguousarray(sc._rates, dtype=float)
+        co = sc._co
+        self.co = tuple(
+            np.ascontiguousarray(a, dtype=float) for a in (co.e, co.e2, co.q, co.f1, co.f2, co.f3)
+        )
+        self.rotor_limit = sc.rotor_limit
+        self.anti_windup = sc.anti_windup
+        nz = self.rates.size
+        if sc.servo_slice is None:
+            self.lo, self.hi = 0, 0
+        else:
+            lo, hi, stride = sc.servo_slice.indices(nz)
+            if stride != 1:
+                raise ConfigError("the compiled step needs a servo_slice of stride 1")
+            self.lo, self.hi = lo, max(lo, hi)
+        self.lag = sc.actuator_lag
+        # row 9 holds the reference (6) and Omega (2) of the law
+        self.work = np.zeros((10, max(nz + 4, 8)))
+
+    def step_fast(self, t: float, y: FloatArray, fs: FastState) -> FloatArray:
+        """One sample on ``fs`` (updated in place); returns ``w_cmd`` (2,)."""
+        w_cmd = np.empty(2)
+        e, e2, q, f1, f2, f3 = self.co
+        finite, saturated, head = self._fn(
+            self.kind,
+            self.law,
+            float(t),
+            np.asarray(y, dtype=float),
+            fs.k == 0,
+            self.h,
+            fs.est,
+            fs.xz,
+            fs.omega,
+            fs.w_model,
+            fs.pending,
+            fs.head,
+            self.ad,
+            self.b0,
+            self.b1,
+            self.g,
+            self.theta_c,
+            self.k6,
+            self.k4,
+            self.cmd,
+            self.rates,
+            e,
+            e2,
+            q,
+            f1,
+            f2,
+            f3,
+            self.rotor_limit,
+            self.anti_windup,
+            self.lo,
+            self.hi,
+            self.lag,
+            w_cmd,
+            self.work,
+        )
+        fs.k += 1
+        if finite:
+            fs.saturated = bool(saturated)
+            fs.head = int(head)
+        return w_cmd
+
+    def step(self, t: float, y: FloatArray, state: SampledState) -> tuple[FloatArray, SampledState]:
+        fs = FastState(state)
+        w_cmd = self.step_fast(t, y, fs)
+        return w_cmd, fs.to_state()
