@@ -478,7 +478,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from drrs.montecarlo import DEFAULT_DT, DURATION, run_study, write_json_atomic
+    from drrs.montecarlo import DEFAULT_DT, DURATION, run_study
+    from drrs.runio import write_json_atomic
 
     out = check_output_path(args.out, "--out", suffix=".json")
     check_output_path(out.with_suffix(".png"), "--out (its PNG)")

@@ -1,12 +1,20 @@
-"""Reading a run back into arrays: a ``drrs simulate`` CSV or a ``drrs run`` recording.
+"""Runs on disk: the CSV and JSON files of drrs, written whole and read back.
 
-Both files become one :class:`Run`, the common input of ``drrs plot`` and
-``drrs animate``:
+Writing (each file whole or not at all, through :func:`drrs.atomic.atomic_write`):
 
-* a simulate CSV (:data:`drrs.simulation.CSV_HEADER`): true angles and rates,
+* :func:`write_result_csv`: a :class:`~drrs.result.Result` as the CSV of
+  :data:`CSV_HEADER` and, beside it, the run's description as JSON in
+  :func:`metadata_path` (what :meth:`drrs.result.Result.to_csv` does);
+* :func:`write_csv_atomic`: any array under a header;
+* :func:`write_json_atomic`: a JSON report (``NaN`` allowed, compact indent).
+
+Reading: a ``drrs simulate`` CSV or a ``drrs run`` recording becomes one
+:class:`Run`, the common input of ``drrs plot`` and ``drrs animate``:
+
+* a simulate CSV (:data:`CSV_HEADER`): true angles and rates,
   the rotor speeds acting on the arm and ``theta_hat``; it holds no reference,
   which the caller may supply as a command. The run's description beside it,
-  ``<file>.json`` (:meth:`drrs.simulation.Result.metadata`), gives the plant
+  ``<file>.json`` (:meth:`drrs.result.Result.metadata`), gives the plant
   model, controller, command label and true ``Theta`` where present;
 * a recording (:data:`drrs.rig.recorder.RECORD_COLUMNS`, first line
   ``# drrs-recording {json}``): measured angles, estimated rates and the rotor
@@ -22,19 +30,68 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.atomic import atomic_write, write_json
 from drrs.commands import Command
 from drrs.errors import ConfigError, DrrsError
-from drrs.simulation import Result
+
+if TYPE_CHECKING:
+    from drrs.result import Result
 
 FloatArray = NDArray[np.float64]
+
+#: Header of a run CSV (:meth:`drrs.result.Result.table`'s columns).
+CSV_HEADER = "t,phi_v,phi_h,dphi_v,dphi_h,omega_a,omega_b," + ",".join(
+    f"theta_hat_{i}" for i in range(1, 7)
+)
 
 _MAGIC = "# drrs-recording "
 #: Columns a simulate CSV must have; the others are used where present.
 REQUIRED_COLUMNS = ("t", "phi_v", "phi_h")
+
+
+# ---------------------------------------------------------------------------
+# Writing
+# ---------------------------------------------------------------------------
+
+
+def metadata_path(csv_path: str | Path) -> Path:
+    """Where :meth:`~drrs.result.Result.to_csv` writes the run's metadata: ``<csv_path>.json``."""
+    return Path(f"{csv_path}.json")
+
+
+def write_csv_atomic(path: str | Path, header: str, data: FloatArray) -> None:
+    """Write ``data`` under ``header`` to ``path`` via a temporary file and rename."""
+    atomic_write(
+        path,
+        lambda tmp: np.savetxt(tmp, data, delimiter=",", header=header, comments="", fmt="%.10g"),
+    )
+
+
+def write_json_atomic(path: str | Path, data: dict[str, Any]) -> None:
+    """Write ``data`` as JSON via a temporary file and rename (``NaN`` allowed, indent 1)."""
+    write_json(path, data, indent=1, allow_nan=True)
+
+
+def write_result_csv(result: Result, path: str | Path, *, metadata: bool = True) -> None:
+    """Write ``result`` as the CSV of :data:`CSV_HEADER`, atomically.
+
+    With ``metadata`` (default) the run's description
+    (:meth:`~drrs.result.Result.metadata`) is written beside it as JSON, in
+    :func:`metadata_path`.
+    """
+    write_csv_atomic(path, CSV_HEADER, result.table())
+    if metadata:
+        write_json(metadata_path(path), result.metadata())
+
+
+# ---------------------------------------------------------------------------
+# Reading
+# ---------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -233,7 +290,7 @@ def _sidecar(path: Path) -> dict[str, object]:
     """The run's description ``<path>.json`` written by ``Result.to_csv``, if readable."""
     import json
 
-    side = Path(f"{path}.json")
+    side = metadata_path(path)
     if not side.is_file():
         return {}
     try:

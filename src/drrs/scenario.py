@@ -727,7 +727,8 @@ def run_scenario(scenario: Scenario, out_dir: str | Path = ".") -> dict[str, Any
 
 def _run_montecarlo(scenario: Scenario, out: Path) -> dict[str, Any]:
     from drrs import plots
-    from drrs.montecarlo import run_study, write_json_atomic
+    from drrs.montecarlo import run_study
+    from drrs.runio import write_json_atomic
 
     s = scenario.settings
     store = s["store"]

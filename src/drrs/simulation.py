@@ -6,18 +6,20 @@ filters of the estimator exactly. The run stops early, with a clear
 ``status``, when ``|phi_v|`` reaches ``phi_v_limit`` (the Euler-angle model is
 singular at 90 deg) or when any value stops being finite; rows after the stop
 are never produced, so a :class:`Result` holds no NaN.
+
+The recording, the status rules and :class:`Result` are shared with the
+sampled loop (:mod:`drrs.result`); the files a run is written to are
+:mod:`drrs.runio`'s. Both are re-exported here under their former names.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from drrs.atomic import atomic_write
 from drrs.commands import Command, Step
 from drrs.control.base import Controller
 from drrs.control.designs import make_controller
@@ -25,6 +27,16 @@ from drrs.errors import CommandError, ConfigError
 from drrs.integrators import DyadicETDRK4
 from drrs.model import DEFAULT_PLANT, accelerations, check_plant, rotor_speed, theta_true
 from drrs.params import PlantParams
+from drrs.result import STATUS_LIMIT, STATUS_NONFINITE, RunRecorder, finite, make_result, past_limit
+
+# Re-exported: their former home (Result and the status rules are in drrs.result,
+# the CSV writing in drrs.runio).
+from drrs.result import STATUS_OK as STATUS_OK
+from drrs.result import Result as Result
+from drrs.result import status_message as status_message
+from drrs.runio import CSV_HEADER as CSV_HEADER
+from drrs.runio import metadata_path as metadata_path
+from drrs.runio import write_csv_atomic as write_csv_atomic
 from drrs.validate import check_arguments
 
 FloatArray = NDArray[np.float64]
@@ -32,120 +44,6 @@ FloatArray = NDArray[np.float64]
 DEFAULT_PHI_V_LIMIT = math.radians(80.0)
 #: Default step-halving tolerances on the plant state (absolute, relative).
 STEP_ATOL, STEP_RTOL = 1e-7, 1e-5
-CSV_HEADER = "t,phi_v,phi_h,dphi_v,dphi_h,omega_a,omega_b," + ",".join(
-    f"theta_hat_{i}" for i in range(1, 7)
-)
-
-#: Values of :attr:`Result.status`.
-STATUS_OK = "ok"
-STATUS_LIMIT = "phi_v_limit"
-STATUS_NONFINITE = "nonfinite"
-
-
-@dataclass(frozen=True)
-class Result:
-    """A sampled closed-loop trajectory.
-
-    Attributes
-    ----------
-    t : (n,) time [s]
-    x : (n, 4) state ``[phi_v, phi_h, dphi_v, dphi_h]`` [rad, rad/s]
-    omega : (n, 2) rotor speeds ``[w_a, w_b]`` [rad/s]
-    theta_hat : (n, 6) parameter vector used by the controller
-    r : (n, 2) commanded angles [rad]
-    status : ``"ok"``, ``"phi_v_limit"`` or ``"nonfinite"``
-    message : human-readable account of ``status``
-    theta_true : (6,) the plant's true ``Theta`` (in the parameters of ``plant``)
-    controller, command : labels
-    plant : the plant model that ran, ``"gimbal"`` or ``"paper"``
-
-    """
-
-    t: FloatArray
-    x: FloatArray
-    omega: FloatArray
-    theta_hat: FloatArray
-    r: FloatArray
-    status: str
-    message: str
-    theta_true: FloatArray
-    controller: str = ""
-    command: str = ""
-    meta: dict[str, object] = field(default_factory=dict)
-    plant: str = DEFAULT_PLANT
-
-    @property
-    def ok(self) -> bool:
-        """True if the run reached its full duration."""
-        return self.status == STATUS_OK
-
-    def table(self) -> FloatArray:
-        """The columns of :data:`CSV_HEADER` as an (n, 13) array."""
-        return np.column_stack([self.t, self.x, self.omega, self.theta_hat])
-
-    def to_csv(self, path: str | Path, *, metadata: bool = True) -> None:
-        """Write the CSV of :data:`CSV_HEADER` atomically (no partial file on failure).
-
-        With ``metadata`` (default) the run's description is written next to it,
-        as JSON in ``<path>.json`` (:meth:`metadata`): the CSV keeps its plain
-        header for every reader, and the plant model, controller, command and
-        status that produced it travel with it.
-        """
-        write_csv_atomic(path, CSV_HEADER, self.table())
-        if metadata:
-            from drrs.atomic import write_json
-
-            write_json(metadata_path(path), self.metadata())
-
-    def metadata(self) -> dict[str, object]:
-        """JSON-ready description of the run: plant model, controller, command, status."""
-        import drrs
-
-        return {
-            "drrs": drrs.__version__,
-            "plant": self.plant,
-            "controller": self.controller,
-            "command": self.command,
-            "status": self.status,
-            "message": self.message,
-            "theta_true": [float(v) for v in self.theta_true],
-            "columns": CSV_HEADER.split(","),
-            **{
-                k: v
-                for k, v in self.meta.items()
-                if isinstance(v, (int, float, str)) and not isinstance(v, bool)
-            },
-        }
-
-
-def metadata_path(csv_path: str | Path) -> Path:
-    """Where :meth:`Result.to_csv` writes the run's metadata: ``<csv_path>.json``."""
-    return Path(f"{csv_path}.json")
-
-
-def write_csv_atomic(path: str | Path, header: str, data: FloatArray) -> None:
-    """Write ``data`` under ``header`` to ``path`` via a temporary file and rename."""
-    atomic_write(
-        path,
-        lambda tmp: np.savetxt(tmp, data, delimiter=",", header=header, comments="", fmt="%.10g"),
-    )
-
-
-def status_message(status: str, stop: float, duration: float, phi_v_limit: float) -> str:
-    """Human-readable account of a run's ``status`` (``stop``: when it ended [s])."""
-    if status == STATUS_OK:
-        return f"completed {duration:g} s"
-    if status == STATUS_LIMIT:
-        return f"|phi_v| reached the limit of {math.degrees(phi_v_limit):.1f} deg at t={stop:.3f} s"
-    if stop == 0.0:
-        return (
-            "rotor input is not finite at t=0 (a singular Theta2_hat, or an initial state "
-            "too large for the law: check x0)"
-        )
-    return (
-        f"the loop stopped being finite after t={stop:.4f} s "
-        "(rotor input unbounded: the estimated input matrix may be singular)"
-    )
 
 
 @dataclass(frozen=True)
@@ -371,55 +269,44 @@ def simulate(
     stepper = DyadicETDRK4(nonlinear, rates, dt, check=np.arange(nx), atol=atol, rtol=rtol)
     n_steps = round(duration / dt)
     every = max(1, round(output_dt / dt))
-    rows_t: list[float] = []
-    rows_y: list[FloatArray] = []
-    rows_om: list[FloatArray] = []
+    rec = RunRecorder()
 
     def record(t: float, yy: FloatArray) -> bool:
         om = ctrl.control(t, yy[:nx], yy[nx:], command)
-        if not np.all(np.isfinite(om)):
+        if not finite(om):
             return False
-        rows_t.append(t)
-        rows_y.append(yy.copy())
-        rows_om.append(om)
+        rec.add(t, yy[:nx], rotor_speed(om), np.asarray(ctrl.theta_hat(yy[nx:]), dtype=float))
         return True
 
-    status, stop = STATUS_OK, duration
     if not record(0.0, y):
-        status, stop = STATUS_NONFINITE, 0.0
+        rec.stop(STATUS_NONFINITE, 0.0)
     else:
         with np.errstate(all="ignore"):
             for i in range(n_steps):
                 t = i * dt
                 y_new = stepper.advance(t, y)
                 t_new = (i + 1) * dt
-                if not np.all(np.isfinite(y_new)):
-                    status, stop = STATUS_NONFINITE, t
-                    if rows_t[-1] != t:
+                if not finite(y_new):
+                    rec.stop(STATUS_NONFINITE, t)
+                    if rec.last_t != t:
                         record(t, y)
                     break
                 y = y_new
-                if abs(y[0]) >= phi_v_limit:
-                    status, stop = STATUS_LIMIT, t_new
+                if past_limit(y, phi_v_limit):
+                    rec.stop(STATUS_LIMIT, t_new)
                     record(t_new, y)
                     break
                 if (i + 1) % every == 0 and not record(t_new, y):
-                    status, stop = STATUS_NONFINITE, t_new
+                    rec.stop(STATUS_NONFINITE, t_new)
                     break
 
-    ys = np.array(rows_y).reshape(-1, y.size)
-    tt = np.array(rows_t)
-    return Result(
-        t=tt,
-        x=ys[:, :nx],
-        omega=rotor_speed(np.array(rows_om).reshape(-1, 2)),
-        theta_hat=np.array([ctrl.theta_hat(yy[nx:]) for yy in rows_y]).reshape(-1, 6),
-        r=command.r_many(tt),
-        status=status,
-        message=status_message(status, stop, duration, phi_v_limit),
+    return rec.result(
+        duration=duration,
+        phi_v_limit=phi_v_limit,
+        command=command,
         theta_true=theta_p,
-        controller=getattr(ctrl, "name", type(ctrl).__name__),
-        command=command.describe(),
+        controller=ctrl,
+        plant=plant,
         meta={
             "dt": dt,
             "smallest_step": dt / 2**stepper.finest_level,
@@ -428,7 +315,6 @@ def simulate(
             "engine": "reference",
             **({} if plant_change is None else {"theta_true_after_change": theta_after}),
         },
-        plant=plant,
     )
 
 
@@ -460,17 +346,19 @@ def _simulate_fast(
         rtol=rtol,
         plant=plant,
     )
-    return Result(
-        t=t,
-        x=x,
-        omega=omega,
-        theta_hat=theta_hat,
-        r=command.r_many(t),
+    return make_result(
+        t,
+        x,
+        omega,
+        theta_hat,
         status=status,
-        message=status_message(status, stop, duration, phi_v_limit),
+        stop=stop,
+        duration=duration,
+        phi_v_limit=phi_v_limit,
+        command=command,
         theta_true=theta_true(params, plant),
-        controller=ctrl.name,
-        command=command.describe(),
+        controller=ctrl,
+        plant=plant,
         meta={
             "dt": dt,
             "smallest_step": dt / 2**finest,
@@ -478,5 +366,4 @@ def _simulate_fast(
             "rtol": rtol,
             "engine": "fast",
         },
-        plant=plant,
     )

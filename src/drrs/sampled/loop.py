@@ -26,16 +26,19 @@ from drrs.effects.plant import PlantIntegrator
 from drrs.errors import ConfigError
 from drrs.model import DEFAULT_PLANT, check_plant, theta_true
 from drrs.params import PlantParams
-from drrs.sampled.controller import DEFAULT_RATE, SampledController
-from drrs.sampled.rates import RateEstimator, angle_error_bound
-from drrs.simulation import (
-    DEFAULT_PHI_V_LIMIT,
+from drrs.result import (
+    CAUSE_COMMAND,
+    CAUSE_PLANT,
     STATUS_LIMIT,
     STATUS_NONFINITE,
-    STATUS_OK,
     Result,
-    check_start,
+    RunRecorder,
+    finite,
+    past_limit,
 )
+from drrs.sampled.controller import DEFAULT_RATE, SampledController
+from drrs.sampled.rates import RateEstimator, angle_error_bound
+from drrs.simulation import DEFAULT_PHI_V_LIMIT, check_start
 from drrs.validate import check_arguments
 
 FloatArray = NDArray[np.float64]
@@ -197,13 +200,7 @@ def simulate_sampled(
             return np.concatenate([y, ss[2:4]])
         return y
 
-    rows_t: list[float] = []
-    rows_x: list[FloatArray] = []
-    rows_w: list[FloatArray] = []
-    rows_th: list[FloatArray] = []
-    rows_y: list[FloatArray] = []
-    rows_cmd: list[FloatArray] = []
-    status, message = STATUS_OK, f"completed {n * h:g} s at {rate:g} Hz"
+    rec = RunRecorder(extra=("y", "w_cmd"))
     y = measurement(s)
     st = sc.init(y)
     with np.errstate(all="ignore"):
@@ -212,9 +209,8 @@ def simulate_sampled(
             if k > 0:
                 y = measurement(s)
             w_cmd, st = sc.step(t, y, st)
-            if not np.all(np.isfinite(w_cmd)):
-                status = STATUS_NONFINITE
-                message = f"rotor command stopped being finite at t={t:.4f} s (singular estimate?)"
+            if not finite(w_cmd):
+                rec.stop(STATUS_NONFINITE, t, CAUSE_COMMAND)
                 break
             if effects.input_delay:
                 pending.append(w_cmd)
@@ -222,57 +218,48 @@ def simulate_sampled(
             else:
                 w_applied = w_cmd
             if k % every == 0 or k == n:
-                rows_t.append(t)
-                rows_x.append(s[:4].copy())
-                rows_w.append(applied_rotor_speed(s, w_applied, effects))
-                rows_th.append(sc.theta_hat(st))
-                rows_y.append(np.asarray(y[:2], dtype=float))
-                rows_cmd.append(w_cmd)
+                rec.add(
+                    t,
+                    s,
+                    applied_rotor_speed(s, w_applied, effects),
+                    sc.theta_hat(st),
+                    y=np.asarray(y[:2], dtype=float),
+                    w_cmd=w_cmd,
+                )
             if k == n:
                 break
             s_new = integrator.advance(s, w_applied, h)
-            if not np.all(np.isfinite(s_new)):
-                status = STATUS_NONFINITE
-                message = f"plant state stopped being finite after t={t:.4f} s"
+            if not finite(s_new):
+                rec.stop(STATUS_NONFINITE, t, CAUSE_PLANT)
                 break
             s = s_new
-            if abs(s[0]) >= phi_v_limit:
-                status = STATUS_LIMIT
-                message = (
-                    f"|phi_v| reached the limit of {math.degrees(phi_v_limit):.1f} deg "
-                    f"at t={t + h:.3f} s"
+            if past_limit(s, phi_v_limit):
+                rec.stop(STATUS_LIMIT, t + h)
+                rec.add(
+                    t + h,
+                    s,
+                    applied_rotor_speed(s, w_applied, effects),
+                    sc.theta_hat(st),
+                    y=measure(s, effects, rng),
+                    w_cmd=w_cmd,
                 )
-                rows_t.append(t + h)
-                rows_x.append(s[:4].copy())
-                rows_w.append(applied_rotor_speed(s, w_applied, effects))
-                rows_th.append(sc.theta_hat(st))
-                rows_y.append(measure(s, effects, rng))
-                rows_cmd.append(w_cmd)
                 break
-    if not rows_t:
-        rows_t.append(0.0)
-        rows_x.append(s[:4].copy())
-        rows_w.append(np.zeros(2))
-        rows_th.append(sc.theta_hat(st))
-        rows_y.append(np.asarray(y[:2], dtype=float))
-        rows_cmd.append(np.zeros(2))
-    tt = np.array(rows_t)
-    return Result(
-        t=tt,
-        x=np.array(rows_x),
-        omega=np.array(rows_w),
-        theta_hat=np.array(rows_th),
-        r=command.r_many(tt),
-        status=status,
-        message=message,
+    if not len(rec):
+        rec.add(
+            0.0,
+            s,
+            np.zeros(2),
+            sc.theta_hat(st),
+            y=np.asarray(y[:2], dtype=float),
+            w_cmd=np.zeros(2),
+        )
+    return rec.result(
+        duration=n * h,
+        phi_v_limit=phi_v_limit,
+        command=command,
         theta_true=theta_p,
-        controller=getattr(ctrl, "name", type(ctrl).__name__),
-        command=command.describe(),
-        meta={
-            "rate": rate,
-            "effects": dataclasses.asdict(effects),
-            "y": np.array(rows_y),
-            "w_cmd": np.array(rows_cmd),
-        },
+        controller=ctrl,
         plant=plant,
+        meta={"rate": rate, "effects": dataclasses.asdict(effects)},
+        rate=rate,
     )
