@@ -19,9 +19,9 @@ from drrs.effects import (
     preset_effects,
     quantize,
 )
+from drrs.effects.plant import advance_plant
 from drrs.errors import ParameterError
 from drrs.model import dynamics, p
-from drrs.sampled import advance_plant
 
 PAPER = drrs.preset("paper")
 AERO = drrs.preset("quanser_aero2")
@@ -132,6 +132,36 @@ def test_saturation_without_lag_clips_the_applied_speed():
     np.testing.assert_allclose(d_sat[:4], d_ref, rtol=1e-14)
 
 
+def test_thrust_scale_scales_the_pitch_force_by_exactly_that_factor():
+    # Level arm (phi_v = 0) in helicopter mode (beta_a = 0), pitching at dv, rotor a
+    # commanded past its limit L, rotor b at rest. By hand, with C's column a
+    # [kf ell cos(beta_a) - ktau sin(beta_a), kf ell sin(beta_a) + ktau cos(beta_a)]
+    # = [kf ell, ktau] and s = 0, c = 1 (so the yaw inertia is J3):
+    #   ddphi_v = (kf ell L^2 - b_v dv + d_v) / J2
+    #   ddphi_h = (ktau L^2 + d_h) / J3
+    # Scaling the thrust kf by 1.3 scales the thrust term of ddphi_v by exactly
+    # 1.3 and leaves ddphi_h unchanged (rotor a's thrust has no yaw part here).
+    import dataclasses
+
+    par = dataclasses.replace(AERO, beta_a=0.0)
+    lim, dv, b_v, d_v, d_h = 150.0, 0.4, 2e-3, 1e-3, -5e-4
+    eff = RigEffects(rotor_limit=lim, viscous_v=b_v, disturbance_v=d_v, disturbance_h=d_h)
+    s = np.array([0.0, 0.3, dv, 0.0, 0.0, 0.0])
+    w_cmd = [400.0, 0.0]
+    rest = (-b_v * dv + d_v) / par.J2
+    for scale in (1.0, 1.3):
+        q = dataclasses.replace(par, kf=scale * par.kf)
+        ds = dynamics_with_effects(s, w_cmd, q, eff)
+        thrust = scale * par.kf * par.ell * lim**2 / par.J2
+        assert ds[:2] == pytest.approx([dv, 0.0], abs=1e-15)
+        assert ds[2] == pytest.approx(thrust + rest, rel=1e-12)
+        assert ds[3] == pytest.approx((par.ktau * lim**2 + d_h) / par.J3, rel=1e-12)
+        np.testing.assert_array_equal(ds[4:], 0.0)
+    base = dynamics_with_effects(s, w_cmd, par, eff)[2] - rest
+    scaled = dynamics_with_effects(s, w_cmd, dataclasses.replace(par, kf=1.3 * par.kf), eff)[2]
+    assert scaled - rest == pytest.approx(1.3 * base, rel=1e-12)
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.floats(-20.0, 20.0, allow_nan=False), st.sampled_from([256, 1024, 2048, 4096]))
 def test_quantization_error_is_at_most_half_a_count(angle, counts):
@@ -208,7 +238,7 @@ def test_aero2_preset_has_every_effect_on():
     ],
 )
 def test_fast_plant_step_equals_the_reference(effects):
-    from drrs.sampled import advance_plant_reference
+    from drrs.effects.plant import advance_plant_reference
 
     rng = np.random.default_rng(11)
     for _ in range(30):
@@ -230,8 +260,8 @@ def test_fast_plant_step_equals_the_reference(effects):
     ],
 )
 def test_plant_integrator_refuses_bad_settings(kwargs, match):
+    from drrs.effects.plant import PlantIntegrator
     from drrs.errors import ConfigError
-    from drrs.sampled import PlantIntegrator
 
     with pytest.raises(ConfigError, match=match):
         PlantIntegrator(AERO, preset_effects("quanser_aero2"), **kwargs)

@@ -687,3 +687,35 @@ def test_simulate_sampled_engines_agree_on_random_plants(controller, index, harm
     np.testing.assert_allclose(fast.omega, ref.omega, rtol=0, atol=1e-9 * om_scale)
     th_scale = max(1.0, float(np.max(np.abs(ref.theta_hat))))
     np.testing.assert_allclose(fast.theta_hat, ref.theta_hat, rtol=0, atol=1e-9 * th_scale)
+
+
+def test_the_sampled_names_are_served_from_their_modules():
+    # drrs.sampled keeps every name it has always had; the compiled step's
+    # names are imported on first use, so importing drrs.sampled leaves the
+    # compiled package (and numba) alone.
+    import subprocess
+    import sys
+
+    import drrs.effects.plant as plant
+    import drrs.fast.sampled_step as fast_step
+    import drrs.sampled as sampled
+    import drrs.sampled.controller as controller
+    import drrs.sampled.loop as loop
+    import drrs.sampled.rates as rates
+
+    homes = {
+        rates: "RateEstimator FilteredDifferentiator MeasuredRates angle_error_bound _foh_filter",
+        controller: "SampledState SampledController find_servo_slice DEFAULT_RATE ENGINES "
+        "AUTO _Auto",
+        loop: "simulate_sampled",
+        plant: "PlantIntegrator advance_plant advance_plant_reference",
+        fast_step: "FastState compiled_step_supported _CompiledStep",
+    }
+    for module, names in homes.items():
+        for name in names.split():
+            assert getattr(sampled, name) is getattr(module, name), name
+    with pytest.raises(AttributeError):
+        _ = sampled.no_such_name
+    code = "import sys, drrs.sampled; print(any(m.startswith('drrs.fast') for m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

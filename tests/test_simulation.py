@@ -93,24 +93,64 @@ def test_diverging_run_stops_cleanly():
     assert "limit" in res.message or "finite" in res.message
 
 
-def test_limit_is_configurable():
-    # the oracle's servo from phi_v = 0.4 rad rising at 3 rad/s overshoots past 30 deg
-    # (its linear loop peaks near 0.6 rad) and comes back well below 80 deg
+@pytest.mark.parametrize("loop", ["fast", "reference", "sampled"])
+def test_limit_is_configurable(loop):
+    # The oracle's servo from phi_v = 0.4 rad rising at 3 rad/s overshoots past 30 deg
+    # (its linear loop peaks near 0.6 rad) and comes back well below 80 deg, so a
+    # limit of 25 or 30 deg ends the run and the default limit does not.
+    from drrs.sampled import simulate_sampled
+
     kw = {
         "controller": "oracle",
         "command": drrs.Step([0.2, 0.0]),
         "duration": 5.0,
         "x0": np.array([0.4, 0.0, 3.0, 0.0]),
     }
-    for engine in ("fast", "reference"):
-        res = drrs.simulate(drrs.preset("paper"), phi_v_limit=math.radians(30), engine=engine, **kw)
-        assert res.status == "phi_v_limit", engine
-        assert abs(res.x[-1, 0]) >= math.radians(30)
-        assert np.all(np.abs(res.x[:-1, 0]) < math.radians(30))
-        assert "30.0 deg" in res.message
-        free = drrs.simulate(drrs.preset("paper"), engine=engine, **kw)
-        assert free.status == "ok"
-        assert math.radians(30) < np.max(np.abs(free.x[:, 0])) < math.radians(80)
+    if loop == "sampled":
+        step = 1.0 / 500.0  # the plant is checked at each sample
+
+        def run(**more):
+            return simulate_sampled(drrs.preset("paper"), rate=500.0, **kw, **more)
+    else:
+        step = 1e-3  # the pitch is checked after every base step dt
+
+        def run(**more):
+            return drrs.simulate(drrs.preset("paper"), engine=loop, **kw, **more)
+
+    stops = []
+    for degrees in (25.0, 30.0):
+        limit = math.radians(degrees)
+        res = run(phi_v_limit=limit)
+        assert res.status == "phi_v_limit", (loop, res.message)
+        assert not res.ok
+        # The run ends at the first check past the limit: the last row is at or
+        # beyond it by at most what the pitch rate covers in one check interval.
+        stop_angle = abs(res.x[-1, 0])
+        assert limit <= stop_angle <= limit + 1.5 * abs(res.x[-1, 2]) * step
+        assert np.all(np.abs(res.x[:-1, 0]) < limit)
+        assert f"{degrees:.1f} deg" in res.message
+        assert f"t={res.t[-1]:.3f} s" in res.message
+        stops.append(res.t[-1])
+    assert stops[0] < stops[1]  # the lower limit is reached first
+    free = run()
+    assert free.status == "ok"
+    assert math.radians(30) < np.max(np.abs(free.x[:, 0])) < math.radians(80)
+
+
+def test_json_report_is_written_whole_with_its_nans(tmp_path):
+    import json
+
+    from drrs.runio import write_json_atomic
+
+    out = tmp_path / "sub" / "report.json"
+    write_json_atomic(out, {"a": [1.0, float("nan")], "b": "x"})
+    text = out.read_text()
+    assert text.splitlines()[1].startswith(' "a"')  # indent of one space
+    data = json.loads(text)
+    assert data["b"] == "x"
+    assert data["a"][0] == 1.0
+    assert math.isnan(data["a"][1])
+    assert [p.name for p in out.parent.iterdir()] == ["report.json"]  # no temporary left
 
 
 def test_seeded_runs_are_deterministic():
