@@ -34,7 +34,7 @@ def test_pack_refuses_missing_and_unknown_names():
         L.PAPER_GAINS.pack({k: v for k, v in values.items() if k != "a2"})
     with pytest.raises(KeyError, match="unknown fields \\['a3'\\]"):
         L.PAPER_GAINS.pack({**values, "a3": 1.0})
-    with pytest.raises(KeyError, match="no field 'est.thet'"):
+    with pytest.raises(KeyError, match=r"no field 'est\.thet'"):
         L.ROBUST_Y.slice("est.thet")
     with pytest.raises(ValueError, match="repeated"):
         L.Layout(("a", 1), ("a", 2))
@@ -77,10 +77,10 @@ def test_estimator_sizes():
 def test_kernel_offsets_are_the_layouts():
     from drrs.fast import kernels, plant_kernels, robust_kernels
 
-    assert robust_kernels.THETA == L.ROBUST_Y.start("est.theta")
-    assert robust_kernels.N_GAINS == L.ROBUST_GAINS.size
-    assert kernels.P_THETA == L.PAPER_Y.start("est.theta")
-    assert plant_kernels.N_EFFECTS == L.EFFECTS.size
+    assert L.ROBUST_Y.start("est.theta") == robust_kernels.THETA
+    assert L.ROBUST_GAINS.size == robust_kernels.N_GAINS
+    assert L.PAPER_Y.start("est.theta") == kernels.P_THETA
+    assert L.EFFECTS.size == plant_kernels.N_EFFECTS
 
 
 def test_robust_kernel_description_packs_every_setting():
