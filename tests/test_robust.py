@@ -130,9 +130,12 @@ def test_singular_geometry_is_refused():
     bad = PlantParams(
         J1=1.0, J2=1e-3, J3=1.0, kf=4e-3, ktau=7.5e-4, ell=1.0, beta_a=1.5e-3, beta_b=0.0
     )
-    assert reciprocal_condition_2x2(theta2(bad)) < RobustController().estimator.rcond_min
+    rcond_min = RobustController().estimator.rcond_min
+    assert reciprocal_condition_2x2(theta2(bad)) < rcond_min
     with pytest.raises(ConfigError, match="singular geometry"):
-        make_controller("robust", bad)
+        check_geometry(bad, rcond_min=rcond_min)
+    # the factory does not judge the true plant: it never reads it
+    assert isinstance(make_controller("robust", bad), RobustController)
 
 
 def test_invalid_configuration_is_refused():

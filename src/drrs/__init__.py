@@ -8,7 +8,7 @@ The public surface::
 """
 
 from drrs.commands import Command, FunctionCommand, Harmonic, SampledCommand, Step
-from drrs.control.designs import controller_names, make_controller
+from drrs.control.registry import controller_names, make_controller
 from drrs.errors import CommandError, ConfigError, DrrsError, ParameterError
 from drrs.model import allocation_matrix, dynamics, regressor, theta_true
 from drrs.params import PlantParams, preset

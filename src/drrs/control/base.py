@@ -1,19 +1,33 @@
 """The continuous-time controller contract used by the simulator.
 
-A controller is a configured, immutable object; its dynamic state ``z`` (servo
-integrator, filters, estimates) is an explicit vector owned by the caller:
+A controller is a configured, immutable object (a frozen dataclass: its
+settings, and what is derived from them once, at construction); its dynamic
+state ``z`` (servo integrator, filters, estimates) is an explicit vector owned
+by the caller:
 
 * ``init(x0, command) -> z0``
 * ``control(t, x, z, command) -> Omega`` (2,) [rad^2/s^2]
 * ``derivative(t, x, z, Omega, command) -> dz``
 * ``linear_rates() -> L``: diagonal of the stiff linear part of ``dz`` (zeros
-  where there is none), used by the exponential integrator;
+  where there is none), used by the exponential integrator; see
+  :meth:`Controller.linear_rates` for exactly what it promises;
 * ``theta_hat(z) -> (6,)``: the parameter vector the IOL law is using.
+
+Optional hooks, with defaults on :class:`Controller`:
+
+* ``servo_slice``: the slice of ``z`` holding the servo integrator, frozen by
+  the sampled loop's anti-windup (default ``None``: none);
+* ``for_sampled_loop(*, rate_noise, actuator_lag, latency)``: the controller's
+  settings for a sampled loop on a rig (default: the controller unchanged);
+* ``kernel()``: the description of the controller for the compiled path
+  (default ``None``: the compiled path does not cover it).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,10 +38,47 @@ from drrs.control.outer import servo_gain, tracking_gain
 FloatArray = NDArray[np.float64]
 
 
+class _DefaultServoSlice:
+    """The default of ``Controller.servo_slice``; a class or instance attribute overrides it.
+
+    ``None``, except for a controller that carries an :class:`OuterLoop` as
+    ``outer`` and declares no ``servo_slice``: its integrator is ``z[0:2]``,
+    where the outer loop's ``q`` is kept by convention.
+    """
+
+    def __get__(self, obj: object, owner: type | None = None) -> slice | None:
+        if obj is not None and isinstance(getattr(obj, "outer", None), OuterLoop):
+            return slice(0, 2)
+        return None
+
+
 class Controller(ABC):
-    """Abstract base of continuous-time controllers."""
+    """Abstract base of continuous-time controllers.
+
+    Subclasses define the five methods of the contract and may override the
+    optional hooks :attr:`servo_slice`, :meth:`for_sampled_loop` and
+    :meth:`kernel`, whose defaults suit a controller without a servo
+    integrator, without settings of its own for a sampled loop, and outside
+    the compiled path.
+
+    Attributes
+    ----------
+    name : str
+        The controller's name in results.
+    servo_slice : slice or None
+        The slice of ``z`` holding the servo integrator, which the sampled
+        loop freezes while a command saturates (anti-windup); ``None``: none.
+        Declared as a class or instance attribute. Default ``None``, except
+        for a controller that carries an :class:`OuterLoop` as ``outer``: its
+        integrator is ``z[0:2]``, where the outer loop keeps ``q``.
+    """
 
     name: str = "controller"
+
+    if TYPE_CHECKING:
+        servo_slice: slice | None
+    else:
+        servo_slice = _DefaultServoSlice()
 
     @abstractmethod
     def init(self, x0: FloatArray, command: Command) -> FloatArray:
@@ -45,23 +96,78 @@ class Controller(ABC):
 
     @abstractmethod
     def linear_rates(self) -> FloatArray:
-        """Diagonal of the stiff linear part of :meth:`derivative`."""
+        """Diagonal ``L`` of the stiff linear part of :meth:`derivative`.
+
+        The exponential integrator advances ``dz = L z + N(t, x, z, Omega)``
+        treating ``L z`` exactly and ``N`` explicitly, so ``L`` must be:
+
+        * of the shape of ``z``, constant (set by the settings only), and
+          ``<= 0`` (stable);
+        * exact where it is not zero: ``dz_i = L_i z_i + N_i`` with ``N_i``
+          not depending on ``z_i``, so ``d(dz_i)/dz_i = L_i``; or else state
+          ``i`` is at rest (``dz_i = 0``, such as an estimate that is not being
+          updated), when ``N_i = -L_i z_i`` exactly;
+        * zero where there is no such part: ``dz_i`` may then depend on ``z_i``
+          in any way.
+        """
 
     @abstractmethod
     def theta_hat(self, z: FloatArray) -> FloatArray:
         """The ``Theta`` (6,) used by the law in state ``z``."""
 
+    # --- optional hooks -------------------------------------------------------------------
+    def for_sampled_loop(
+        self, *, rate_noise: float, actuator_lag: float, latency: float = 0.0
+    ) -> Controller:
+        """The settings of this controller for a sampled loop on a rig.
 
+        :class:`drrs.sampled.SampledController` replaces the controller by what
+        this returns, for a loop whose rate estimates carry errors of size
+        ``rate_noise`` [rad/s], whose rotors lag by ``actuator_lag`` [s], and
+        which answers a change of the arm's motion after ``latency`` [s].
+
+        Default: the controller itself, unchanged.
+        """
+        return self
+
+    def kernel(self) -> object | None:
+        """The description of this controller for the compiled path (:mod:`drrs.fast`).
+
+        Default ``None``: the compiled path does not cover this controller,
+        which then runs on the reference path. A subclass of a covered
+        controller inherits its description only if it changes none of the
+        contract's methods.
+        """
+        return None
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
 class OuterLoop:
     """Integral LQR servo for constant commands, LQR tracking otherwise.
 
     Its state is the servo integrator ``q`` (2,) (unused, held at 0, while
     tracking).
+
+    Parameters
+    ----------
+    q_weight, r_weight : float
+        LQR weights (``Q = q I``, ``R = r I``).
+
+    Attributes
+    ----------
+    k6 : (2, 6) the servo gain of :func:`drrs.control.outer.servo_gain`.
+    k4 : (2, 4) the tracking gain of :func:`drrs.control.outer.tracking_gain`.
+
     """
 
-    def __init__(self, *, q_weight: float = 10.0, r_weight: float = 1.0) -> None:
-        self.k6 = servo_gain(q_weight, r_weight)
-        self.k4 = tracking_gain(q_weight, r_weight)
+    q_weight: float = 10.0
+    r_weight: float = 1.0
+    k6: FloatArray = field(init=False, repr=False)
+    k4: FloatArray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "k6", servo_gain(self.q_weight, self.r_weight))
+        object.__setattr__(self, "k4", tracking_gain(self.q_weight, self.r_weight))
 
     def v(self, t: float, x: FloatArray, q: FloatArray, command: Command) -> FloatArray:
         """Desired angular acceleration ``v`` (2,) [rad/s^2]."""

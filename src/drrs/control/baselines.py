@@ -39,6 +39,7 @@ loop freezes them while a command saturates.
 from __future__ import annotations
 
 import math
+from dataclasses import InitVar, dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -82,7 +83,8 @@ def _nominal_inverse(params: PlantParams) -> FloatArray:
 class _NominalServo(Controller):
     """What both baselines share: the integral ``q`` of ``r - phi`` and a fixed ``Theta``.
 
-    Subclasses set ``self.theta`` (the nominal ``Theta``) and define :meth:`control`.
+    Subclasses (frozen dataclasses) hold ``theta``, the nominal ``Theta``, and
+    define :meth:`control`.
     """
 
     servo_slice = slice(0, 2)
@@ -104,6 +106,7 @@ class _NominalServo(Controller):
         return self.theta
 
 
+@dataclass(frozen=True, eq=False)
 class PIDController(_NominalServo):
     """Per-axis PID on the angles through the nominal ``Theta2^-1`` (see the module notes).
 
@@ -117,25 +120,44 @@ class PIDController(_NominalServo):
     bandwidth : float
         ``w`` of the pole placement [rad/s].
 
+    Attributes
+    ----------
+    kp, ki, kd : float
+        The gains of :func:`pid_gains`.
+    t2_inv : (2, 2)
+        The nominal ``Theta2^-1``.
+    theta : (6,)
+        The nominal ``Theta`` on ``plant``.
+
     Notes
     -----
     State ``z = q`` (2,), the integrals of ``r - phi``.
 
     """
 
+    params: InitVar[PlantParams]
+    plant: InitVar[str] = field(default="gimbal", kw_only=True)
+    bandwidth: float = field(default=DEFAULT_PID_BANDWIDTH, kw_only=True)
+    kp: float = field(init=False)
+    ki: float = field(init=False)
+    kd: float = field(init=False)
+    t2_inv: FloatArray = field(init=False, repr=False)
+    theta: FloatArray = field(init=False, repr=False)
+
     name = "pid"
 
-    def __init__(
-        self,
-        params: PlantParams,
-        *,
-        plant: str = "gimbal",
-        bandwidth: float = DEFAULT_PID_BANDWIDTH,
-    ) -> None:
-        self.kp, self.ki, self.kd = pid_gains(bandwidth)
-        self.bandwidth = float(bandwidth)
-        self.t2_inv = _nominal_inverse(params)
-        self.theta = theta_true(params, check_plant(plant))
+    def __post_init__(self, params: PlantParams, plant: str) -> None:
+        kp, ki, kd = pid_gains(self.bandwidth)
+        derived: dict[str, object] = {
+            "kp": kp,
+            "ki": ki,
+            "kd": kd,
+            "bandwidth": float(self.bandwidth),
+            "t2_inv": _nominal_inverse(params),
+            "theta": theta_true(params, check_plant(plant)),
+        }
+        for key, item in derived.items():
+            object.__setattr__(self, key, item)
 
     def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         e = command.r(t) - x[:2]
@@ -144,6 +166,7 @@ class PIDController(_NominalServo):
         return self.t2_inv @ v
 
 
+@dataclass(frozen=True, eq=False)
 class LQRController(_NominalServo):
     """LQR with integral action on the nominal hover model (see the module notes).
 
@@ -160,35 +183,48 @@ class LQRController(_NominalServo):
     ----------
     gain : (2, 6) ``[Kx, Kq]``, ``Omega = -Kx (x - x_d) - Kq q + Theta2^-1 ddr``.
     a6, b6 : the augmented nominal pair the gain was designed on.
+    t2_inv : (2, 2) the nominal ``Theta2^-1``.
+    theta : (6,) the nominal ``Theta`` on ``plant``.
 
     """
 
+    params: InitVar[PlantParams]
+    plant: InitVar[str] = field(default="gimbal", kw_only=True)
+    q_weight: float = field(default=10.0, kw_only=True)
+    r_weight: float = field(default=1.0, kw_only=True)
+    gain: FloatArray = field(init=False, repr=False)
+    a6: FloatArray = field(init=False, repr=False)
+    b6: FloatArray = field(init=False, repr=False)
+    t2_inv: FloatArray = field(init=False, repr=False)
+    theta: FloatArray = field(init=False, repr=False)
+
     name = "lqr"
 
-    def __init__(
-        self,
-        params: PlantParams,
-        *,
-        plant: str = "gimbal",
-        q_weight: float = 10.0,
-        r_weight: float = 1.0,
-    ) -> None:
-        for label, value in (("q_weight", q_weight), ("r_weight", r_weight)):
+    def __post_init__(self, params: PlantParams, plant: str) -> None:
+        for label, value in (("q_weight", self.q_weight), ("r_weight", self.r_weight)):
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"{label}={value!r} must be a positive number")
-        self.t2_inv = _nominal_inverse(params)
+        t2_inv = _nominal_inverse(params)
         a, b = hover_model(params)
         c = np.hstack([np.eye(2), np.zeros((2, 2))])
-        self.a6 = np.block([[a, np.zeros((4, 2))], [-c, np.zeros((2, 2))]])
-        self.b6 = np.vstack([b, np.zeros((2, 2))])
+        a6 = np.block([[a, np.zeros((4, 2))], [-c, np.zeros((2, 2))]])
+        b6 = np.vstack([b, np.zeros((2, 2))])
         # The Riccati equation is solved in the input u = Theta2 Omega, where it is
         # the unit double integrator's (R = r I), and mapped back: the same optimum as
         # R = r Theta2' Theta2 in Omega, but well conditioned whatever the plant's scale
         # (the direct CARE fails on Monte-Carlo plants whose Theta2 spans decades).
-        self.gain = self.t2_inv @ lqr(
-            self.a6, self.b6 @ _nominal_inverse(params), q_weight * np.eye(6), r_weight * np.eye(2)
+        gain = t2_inv @ lqr(
+            a6, b6 @ _nominal_inverse(params), self.q_weight * np.eye(6), self.r_weight * np.eye(2)
         )
-        self.theta = theta_true(params, check_plant(plant))
+        derived: dict[str, object] = {
+            "t2_inv": t2_inv,
+            "a6": a6,
+            "b6": b6,
+            "gain": gain,
+            "theta": theta_true(params, check_plant(plant)),
+        }
+        for key, item in derived.items():
+            object.__setattr__(self, key, item)
 
     def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         xd = np.concatenate([command.r(t), command.dr(t)])

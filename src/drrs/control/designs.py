@@ -8,22 +8,38 @@ gains and ``Theta_hat(0) = [1, -1, 0.1, 0, 0, 0.1]`` (sec. 4.1).
 
 from __future__ import annotations
 
-import inspect
-from collections.abc import Callable
+from dataclasses import InitVar, dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
 from drrs.commands import Command
 from drrs.control.base import Controller, OuterLoop
-from drrs.control.baselines import make_lqr, make_pid
 from drrs.control.iol import iol_input
-from drrs.control.robust import make_robust
+
+# The registry lived here; its names stay importable from this module.
+from drrs.control.registry import (
+    ControllerFactory,
+    controller_names,
+    make_controller,
+    register_controller,
+)
 from drrs.errors import ConfigError
 from drrs.estimation.finite_time import FiniteTimeEstimator
 from drrs.model import DEFAULT_PLANT, check_plant, theta_true
 from drrs.params import PlantParams
-from drrs.validate import check_arguments
+
+__all__ = [
+    "PAPER_THETA0",
+    "ControllerFactory",
+    "OracleController",
+    "PaperController",
+    "controller_names",
+    "make_controller",
+    "make_oracle",
+    "make_paper",
+    "register_controller",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -31,6 +47,7 @@ FloatArray = NDArray[np.float64]
 PAPER_THETA0 = np.array([1.0, -1.0, 0.1, 0.0, 0.0, 0.1])
 
 
+@dataclass(frozen=True, eq=False)
 class OracleController(Controller):
     """IOL with the true ``Theta``: the closed loop is exactly linear.
 
@@ -44,21 +61,32 @@ class OracleController(Controller):
     q_weight, r_weight : float
         LQR weights of the outer loop (``Q = q I``, ``R = r I``).
 
+    Attributes
+    ----------
+    structure : str
+        The plant model the law inverts.
+    theta : (6,)
+        The true ``Theta`` of ``params`` on that model.
+    outer : OuterLoop
+        The LQR outer loop, whose integrator is ``z``.
+
     """
 
-    name = "oracle"
+    params: InitVar[PlantParams]
+    plant: InitVar[str] = field(default=DEFAULT_PLANT, kw_only=True)
+    q_weight: float = field(default=10.0, kw_only=True)
+    r_weight: float = field(default=1.0, kw_only=True)
+    structure: str = field(init=False)
+    theta: FloatArray = field(init=False, repr=False)
+    outer: OuterLoop = field(init=False, repr=False)
 
-    def __init__(
-        self,
-        params: PlantParams,
-        *,
-        plant: str = DEFAULT_PLANT,
-        q_weight: float = 10.0,
-        r_weight: float = 1.0,
-    ):
-        self.structure = check_plant(plant)
-        self.theta = theta_true(params, plant)
-        self.outer = OuterLoop(q_weight=q_weight, r_weight=r_weight)
+    name = "oracle"
+    servo_slice = slice(0, 2)
+
+    def __post_init__(self, params: PlantParams, plant: str) -> None:
+        object.__setattr__(self, "structure", check_plant(plant))
+        object.__setattr__(self, "theta", theta_true(params, plant))
+        object.__setattr__(self, "outer", OuterLoop(q_weight=self.q_weight, r_weight=self.r_weight))
 
     def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         return np.zeros(2)
@@ -78,6 +106,7 @@ class OracleController(Controller):
         return self.theta
 
 
+@dataclass(frozen=True, eq=False, init=False)
 class PaperController(Controller):
     """The paper's adaptive IOL controller (eq. adaptive_IOL_control_law).
 
@@ -94,10 +123,21 @@ class PaperController(Controller):
     q_weight, r_weight : float
         LQR weights of the outer loop.
 
+    Notes
+    -----
+    State ``z = [q (2), estimator state]``.
+
     """
+
+    estimator: FiniteTimeEstimator
+    theta0: FloatArray = field(repr=False)
+    q_weight: float
+    r_weight: float
+    outer: OuterLoop = field(repr=False)
 
     name = "paper"
     structure = "paper"
+    servo_slice = slice(0, 2)
 
     def __init__(
         self,
@@ -107,14 +147,20 @@ class PaperController(Controller):
         q_weight: float = 10.0,
         r_weight: float = 1.0,
     ) -> None:
-        self.estimator = estimator if estimator is not None else FiniteTimeEstimator()
         theta0 = PAPER_THETA0 if theta0 is None else np.asarray(theta0, dtype=float)
         if theta0.shape != (6,) or not np.all(np.isfinite(theta0)):
             raise ConfigError("theta0 must be six finite numbers")
         if abs(theta0[2] * theta0[5] - theta0[3] * theta0[4]) == 0.0:
             raise ConfigError("theta0 gives a singular Theta2_hat; the IOL law cannot start")
-        self.theta0 = theta0
-        self.outer = OuterLoop(q_weight=q_weight, r_weight=r_weight)
+        settings: dict[str, object] = {
+            "estimator": estimator if estimator is not None else FiniteTimeEstimator(),
+            "theta0": theta0,
+            "q_weight": q_weight,
+            "r_weight": r_weight,
+            "outer": OuterLoop(q_weight=q_weight, r_weight=r_weight),
+        }
+        for key, value in settings.items():
+            object.__setattr__(self, key, value)
 
     def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         return np.concatenate([np.zeros(2), self.estimator.init(self.theta0, x0[2:4])])
@@ -137,64 +183,11 @@ class PaperController(Controller):
         return self.estimator.theta(z[2:])
 
 
-#: ``factory(params, plant) -> Controller``; ``plant`` names the model it runs on.
-ControllerFactory = Callable[..., Controller]
-
-_REGISTRY: dict[str, ControllerFactory] = {
-    "paper": lambda params, plant=DEFAULT_PLANT: PaperController(),
-    "oracle": lambda params, plant=DEFAULT_PLANT: OracleController(params, plant=plant),
-    "robust": make_robust,
-    "pid": make_pid,
-    "lqr": make_lqr,
-}
+def make_paper(params: PlantParams, plant: str = DEFAULT_PLANT) -> PaperController:
+    """Registry factory of ``paper``: the paper's design, whatever the plant."""
+    return PaperController()
 
 
-def controller_names() -> tuple[str, ...]:
-    """Names accepted by :func:`make_controller`."""
-    return tuple(_REGISTRY)
-
-
-def register_controller(name: str, factory: ControllerFactory) -> None:
-    """Add a named controller factory.
-
-    ``factory(params, plant=...)`` or ``factory(params)``: ``params`` is the
-    plant the controller may know (only an oracle reads it), ``plant`` the
-    model it runs on (``"gimbal"`` or ``"paper"``), passed when the factory
-    takes a ``plant`` argument.
-    """
-    _REGISTRY[name] = factory
-
-
-def _takes_plant(factory: ControllerFactory) -> bool:
-    try:
-        return "plant" in inspect.signature(factory).parameters
-    except (TypeError, ValueError):
-        return False
-
-
-def make_controller(
-    name: str | Controller, params: PlantParams, *, plant: str = DEFAULT_PLANT
-) -> Controller:
-    """Build a controller by name for a run on ``plant`` (an instance is returned as is).
-
-    ``params`` is the plant a controller may know: the ``oracle`` inverts it,
-    the ``pid`` and ``lqr`` baselines are tuned on it as the nominal model;
-    ``paper`` and ``robust`` do not read it.
-
-    Raises
-    ------
-    ConfigError
-        If the name or the plant is unknown.
-
-    """
-    check_arguments(controller=name, params=params)
-    check_plant(plant)
-    if isinstance(name, Controller):
-        return name
-    try:
-        factory = _REGISTRY[name]
-    except (KeyError, TypeError):
-        raise ConfigError(
-            f"unknown controller {name!r}; choose one of {', '.join(_REGISTRY)}"
-        ) from None
-    return factory(params, plant=plant) if _takes_plant(factory) else factory(params)
+def make_oracle(params: PlantParams, plant: str = DEFAULT_PLANT) -> OracleController:
+    """Registry factory of ``oracle``: IOL with the true ``Theta`` of ``params`` on ``plant``."""
+    return OracleController(params, plant=plant)

@@ -100,9 +100,9 @@ def check_geometry(params: PlantParams, *, rcond_min: float = 1e-6) -> None:
 
     Notes
     -----
-    This checks the assumption of :class:`RobustController` on a given plant
-    (used by tools that know the plant, such as the Monte-Carlo study); the
-    controller itself never reads the plant.
+    This checks the assumption of :class:`RobustController` on a given plant,
+    for tools that know the plant (the Monte-Carlo study checks its draws);
+    the controller and its factory never read the plant.
 
     """
     from drrs.estimation.least_squares import reciprocal_condition_2x2
@@ -172,6 +172,9 @@ class RobustController(Controller):
     r_weight: float = 1.0
     noise_energy: float = 0.0
     name: str = field(default="robust", init=False)
+    outer: OuterLoop = field(init=False, repr=False, compare=False)
+
+    servo_slice = slice(0, 2)
 
     def __post_init__(self) -> None:
         for fname in (
@@ -191,19 +194,12 @@ class RobustController(Controller):
             raise ConfigError(f"noise_energy={self.noise_energy!r} must be >= 0 and finite")
         if self.a_max <= self.a_start:
             raise ConfigError("a_max must exceed a_start")
-        outer = OuterLoop(q_weight=self.q_weight, r_weight=self.r_weight)
-        object.__setattr__(self, "_outer", outer)
+        object.__setattr__(self, "outer", OuterLoop(q_weight=self.q_weight, r_weight=self.r_weight))
 
     @property
     def structure(self) -> str:
         """The plant model the law and the estimator assume (``estimator.structure``)."""
         return self.estimator.structure
-
-    @property
-    def outer(self) -> OuterLoop:
-        """The LQR outer loop."""
-        out: OuterLoop = self.__dict__["_outer"]
-        return out
 
     def for_sampled_loop(
         self, *, rate_noise: float, actuator_lag: float, latency: float = 0.0
@@ -323,10 +319,8 @@ class RobustController(Controller):
 def make_robust(params: PlantParams, plant: str = "gimbal") -> RobustController:
     """Registry factory for a run on ``plant`` (the model's structure, not its parameters).
 
-    The controller never reads the plant's parameters; the factory only
-    refuses, with a clear message, a plant outside the controller's
-    assumption (see :func:`check_geometry`), which no controller could handle.
+    Neither the controller nor its factory reads the plant's parameters;
+    whether a plant lies within the controller's assumption is for a tool that
+    knows the plant to check (:func:`check_geometry`).
     """
-    ctrl = RobustController(estimator=LeastSquaresEstimator(structure=plant))
-    check_geometry(params, rcond_min=ctrl.estimator.rcond_min)
-    return ctrl
+    return RobustController(estimator=LeastSquaresEstimator(structure=plant))
