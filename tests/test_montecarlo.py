@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import drrs.montecarlo
+import drrs.montecarlo.study
 from drrs.cli import main
 from drrs.errors import ConfigError
 from drrs.montecarlo import (
@@ -130,14 +131,14 @@ def test_chunks_depend_on_n_only():
 
 def test_interrupted_study_resumes_to_the_uninterrupted_report(tmp_path, monkeypatch, capsys):
     # Two plants per payload, so the store holds chunks, not single runs.
-    monkeypatch.setattr(drrs.montecarlo, "plants_per_chunk", lambda n: 2)
+    monkeypatch.setattr(drrs.montecarlo.study, "plants_per_chunk", lambda n: 2)
     kwargs = {"controller": "oracle", "n": 6, "seed": 21, "dt": 5e-3}
     full = run_study(**kwargs, jobs=1)
     store = tmp_path / "mc.sqlite"
     # a process that dies (os._exit: no clean-up) while running plant 4 (the third chunk)
     script = textwrap.dedent(f"""
         import os
-        import drrs.montecarlo as mc
+        import drrs.montecarlo.study as mc
 
         run_one = mc.run_one
 
@@ -166,7 +167,7 @@ def test_interrupted_study_resumes_to_the_uninterrupted_report(tmp_path, monkeyp
     with ResultStore(store, config) as st:
         assert len(st) == 3
     # resuming again runs nothing and gives the same report
-    monkeypatch.setattr(drrs.montecarlo, "run_one", None)
+    monkeypatch.setattr(drrs.montecarlo.study, "run_one", None)
     assert run_study(**kwargs, jobs=1, store=store) == full
     # the chunking is part of the configuration
     monkeypatch.undo()

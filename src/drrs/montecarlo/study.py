@@ -1,36 +1,5 @@
-"""Monte-Carlo study of a controller over random plants of unknown geometry and scale.
+"""Running the Monte-Carlo study: runs, payloads, the store configuration (:mod:`drrs.montecarlo`).
 
-Each draw is a plant and a step command; every plant is run under the step
-and under the paper's harmonic command. A run succeeds when the simulation
-neither diverges nor reaches the pitch singularity and
-
-* step: ``|r - y| < 0.01 rad`` on both axes at ``t = 20 s``;
-* harmonic: the RMS of ``r - y`` over ``t in [10, 20] s`` is below 0.01 rad on
-  both axes.
-
-A plant succeeds when both its runs do; the success rate is over plants, with a
-Wilson 95 % interval (Wilson, 1927, "Probable inference, the law of succession,
-and statistical inference", JASA 22(158), 209-212; computed by
-:func:`scipy.stats.binomtest`).
-
-The distribution (:func:`sample_plant`)
----------------------------------------
-* ``beta_a, beta_b`` uniform on the circle, kept when ``|sin(beta_a - beta_b)| >= 0.25``;
-* ``J2, J3`` log-uniform on ``[1e-3, 1] kg m^2`` (three decades each),
-  ``J1`` log-uniform on ``[max(|J2 - J3|, 1e-3 (J2 + J3)), J2 + J3]``, so the
-  rigid-body triangle inequalities hold and ``J1`` spans three decades;
-* ``kf`` log-uniform on ``[4e-6, 4e-3] N s^2/rad^2`` (Quanser Aero 2 to the
-  paper's Table 1), ``ktau`` log-uniform on ``[4e-7, 4e-4] N m s^2/rad^2``,
-  ``ell`` log-uniform on ``[0.1, 1] m``;
-* step command ``r_v`` uniform on ``[-pi/4, pi/4]``, ``r_h`` uniform on
-  ``[-pi/2, pi/2]`` rad (safe angles: the pitch limit is 80 deg).
-
-Same seed, same draws, same result: the draws come from one
-:class:`numpy.random.Generator` in the parent process, and results are
-collected in draw order whatever the number of workers.
-
-Execution
----------
 The runs go through :func:`drrs.batch.run_batch`: in this process, over a
 pool of local processes, or on a Dask cluster. Plant ``i`` gives tasks
 ``2 i`` (step) and ``2 i + 1`` (harmonic); consecutive plants are bundled
@@ -40,6 +9,11 @@ each. With a :class:`~drrs.store.ResultStore` every payload is committed as it
 finishes, keyed by its chunk index; the store's configuration
 (:func:`study_config`) holds everything the records depend on, chunk size
 included, so a resumed study neither loses nor repeats a run.
+
+Worker processes find the controller by name: a built-in or an entry point of
+the group ``drrs.controllers`` directly, a controller registered at run time
+through the module path of its factory, which each payload carries
+(:func:`drrs.control.registry.worker_reference`).
 """
 
 from __future__ import annotations
@@ -47,17 +21,15 @@ from __future__ import annotations
 import hashlib
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
-from drrs.atomic import write_json
 from drrs.batch import run_batch
 from drrs.commands import Command, Harmonic, Step
-from drrs.control.designs import controller_names
+from drrs.control.registry import controller_names, ensure_registered, worker_reference
 from drrs.errors import ConfigError
 from drrs.metrics import (
     final_error,
@@ -66,123 +38,33 @@ from drrs.metrics import (
     settling_time,
 )
 from drrs.model import DEFAULT_PLANT, check_plant, theta_true
+from drrs.montecarlo.distribution import (
+    DISTRIBUTION,
+    MIN_GEOMETRY_SINE,
+    Draw,
+    sample_draws,
+)
+from drrs.montecarlo.report import (
+    DEFAULT_DT,
+    DURATION,
+    HARMONIC_TOL,
+    RECORD_SCHEMA,
+    RMS_FROM,
+    STEP_ATOL,
+    STEP_RTOL,
+    STEP_TOL,
+    _finite,
+    _finite_list,
+    build_report,
+    criteria,
+)
 from drrs.params import PlantParams
 from drrs.simulation import simulate
 from drrs.store import ResultStore, canonical
 from drrs.validate import check_arguments
 
-FloatArray = NDArray[np.float64]
-
-#: Success thresholds [rad].
-STEP_TOL = 0.01
-HARMONIC_TOL = 0.01
-DURATION = 20.0
-RMS_FROM = 10.0
-MIN_GEOMETRY_SINE = 0.25
-#: Base integration step [s] and step-halving tolerances on the plant state of
-#: the study's runs (:class:`drrs.integrators.DyadicETDRK4`: a step is halved
-#: until its error estimate is below ``STEP_ATOL + STEP_RTOL |x|``). The step
-#: control watches the plant state only; on the gimbal the robust estimate
-#: needs its filters integrated about as accurately, which a 5 ms base step
-#: gives (500/500 plants of seed 0, against 180/200 at 20 ms). Checked against
-#: ``dt = 1 ms`` on seed 1: the same verdicts on 400 robust runs of 200 plants
-#: (judged errors within 1.9e-4 rad) and 200 paper runs of 100 plants.
-DEFAULT_DT = 5e-3
-STEP_ATOL = 1e-6
-STEP_RTOL = 1e-4
-
-#: The sampling distribution, as written into the report.
-DISTRIBUTION = {
-    "beta_a, beta_b": "uniform on [-pi, pi) each, kept when |sin(beta_a - beta_b)| >= 0.25",
-    "J2, J3": "log-uniform on [1e-3, 1] kg m^2 each",
-    "J1": "log-uniform on [max(|J2 - J3|, 1e-3 (J2 + J3)), J2 + J3] kg m^2",
-    "kf": "log-uniform on [4e-6, 4e-3] N s^2/rad^2",
-    "ktau": "log-uniform on [4e-7, 4e-4] N m s^2/rad^2",
-    "ell": "log-uniform on [0.1, 1] m",
-    "step": "r_v uniform on [-pi/4, pi/4], r_h uniform on [-pi/2, pi/2] rad",
-    "harmonic": "the paper's r(t) = pi/4 [sin(t/2), cos(t/2)]",
-}
-
-#: Version of the run records; bump it when :func:`run_one` changes what it records.
-RECORD_SCHEMA = 2
-
 #: Most plants bundled into one payload (see :func:`plants_per_chunk`).
 MAX_PLANTS_PER_CHUNK = 8
-
-
-@dataclass(frozen=True)
-class Draw:
-    """One sampled plant and step command."""
-
-    index: int
-    params: PlantParams
-    step: tuple[float, float]
-
-
-def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
-    return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
-
-
-def sample_plant(rng: np.random.Generator) -> PlantParams:
-    """Draw one plant from the documented distribution (see the module docstring)."""
-    while True:
-        ba = float(rng.uniform(-math.pi, math.pi))
-        bb = float(rng.uniform(-math.pi, math.pi))
-        if abs(math.sin(ba - bb)) >= MIN_GEOMETRY_SINE:
-            break
-    j2 = _log_uniform(rng, 1e-3, 1.0)
-    j3 = _log_uniform(rng, 1e-3, 1.0)
-    lo = max(abs(j2 - j3), 1e-3 * (j2 + j3))
-    j1 = _log_uniform(rng, lo, j2 + j3)
-    # Guard the triangle inequality against rounding at the interval ends.
-    j1 = min(max(j1, abs(j2 - j3) * (1 + 1e-9)), (j2 + j3) * (1 - 1e-9))
-    return PlantParams(
-        J1=j1,
-        J2=j2,
-        J3=j3,
-        kf=_log_uniform(rng, 4e-6, 4e-3),
-        ktau=_log_uniform(rng, 4e-7, 4e-4),
-        ell=_log_uniform(rng, 0.1, 1.0),
-        beta_a=ba,
-        beta_b=bb,
-    )
-
-
-def sample_draws(n: int, seed: int) -> list[Draw]:
-    """``n`` plants with their step commands, from ``numpy.random.default_rng(seed)``."""
-    if n < 1:
-        raise ConfigError(f"n={n} must be a positive number of plants")
-    rng = np.random.default_rng(seed)
-    out = []
-    for i in range(n):
-        p = sample_plant(rng)
-        step = (
-            float(rng.uniform(-math.pi / 4, math.pi / 4)),
-            float(rng.uniform(-math.pi / 2, math.pi / 2)),
-        )
-        out.append(Draw(index=i, params=p, step=step))
-    return out
-
-
-def _finite(v: float) -> float | None:
-    v = float(v)
-    return v if math.isfinite(v) else None
-
-
-def _finite_list(a: FloatArray | Sequence[float]) -> list[float | None]:
-    return [_finite(v) for v in np.asarray(a, dtype=float)]
-
-
-def criteria(duration: float = DURATION) -> dict[str, str]:
-    """The success criteria of a study of runs ``duration`` seconds long, as in the report."""
-    return {
-        "step": f"status ok and |r - y| < {STEP_TOL} rad on both axes at t = {duration} s",
-        "harmonic": (
-            f"status ok and RMS(r - y) < {HARMONIC_TOL} rad on both axes over "
-            f"t in [{RMS_FROM}, {duration}] s"
-        ),
-        "plant": "both runs succeed",
-    }
 
 
 def run_one(
@@ -249,9 +131,19 @@ def run_one(
 Task = tuple[Draw, str, str, float, float, str]
 
 
-def _run_chunk(tasks: Sequence[Task]) -> dict[str, Any]:
+class Payload(NamedTuple):
+    """A bundle of tasks, and how a worker finds their controller."""
+
+    #: ``(name, reference)`` of the controller: ``reference`` is ``None`` for
+    #: one found by name, else the ``"module:qualname"`` of its run-time factory.
+    controller: tuple[str, str | None]
+    tasks: tuple[Task, ...]
+
+
+def _run_chunk(payload: Payload) -> dict[str, Any]:
     """Run a payload of tasks in order; ``{"runs": [record, ...]}`` (a store record)."""
-    return {"runs": [run_one(*t) for t in tasks]}
+    ensure_registered(*payload.controller)
+    return {"runs": [run_one(*t) for t in payload.tasks]}
 
 
 def plants_per_chunk(n: int) -> int:
@@ -309,12 +201,25 @@ def study_config(
     }
 
 
-def wilson_interval(k: int, n: int) -> tuple[float, float]:
-    """Wilson 95 % interval of a binomial proportion ``k / n``."""
-    from scipy.stats import binomtest
+def check_assumption(controller: str, params: PlantParams) -> None:
+    """Refuse a true plant outside the documented assumption of ``controller``.
 
-    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
-    return float(ci.low), float(ci.high)
+    The study knows the true plants, which a controller never reads: ``robust``
+    assumes a non-degenerate geometry (:func:`drrs.control.robust.check_geometry`,
+    with its estimator's ``rcond_min``). No draw of the study's distribution
+    (``|sin(beta_a - beta_b)| >= 0.25``) is refused.
+
+    Raises
+    ------
+    ConfigError
+        If the plant is outside the assumption.
+
+    """
+    if controller == "robust":
+        from drrs.control.robust import check_geometry
+        from drrs.estimation.least_squares import LeastSquaresEstimator
+
+        check_geometry(params, rcond_min=LeastSquaresEstimator().rcond_min)
 
 
 def warm_up(controller: str, draw: Draw, dt: float, plant: str = DEFAULT_PLANT) -> None:
@@ -349,7 +254,10 @@ def run_study(
     Parameters
     ----------
     controller : str
-        A registered controller name.
+        A registered controller name. Over several processes (``jobs > 1``
+        or a ``scheduler``) one registered at run time must be a module-level
+        function of an importable module (or be declared as an entry point of
+        the group ``drrs.controllers``), which the workers import.
     n : int
         Number of plants (each run under a step and the harmonic command).
     seed : int
@@ -399,11 +307,17 @@ def run_study(
     if not (math.isfinite(dt) and 0 < dt < duration):
         raise ConfigError(f"dt={dt} must be positive and below the duration")
     draws = sample_draws(n, seed)
+    for d in draws:
+        check_assumption(controller, d.params)
     tasks: list[Task] = [
         (d, controller, kind, dt, duration, plant) for d in draws for kind in ("step", "harmonic")
     ]
     per = 2 * plants_per_chunk(n)
-    payloads = [tasks[i : i + per] for i in range(0, len(tasks), per)]
+    chunks_of_tasks = [tuple(tasks[i : i + per]) for i in range(0, len(tasks), per)]
+    # Workers find a run-time registered controller through its module path.
+    many = scheduler is not None or (jobs > 1 and len(chunks_of_tasks) > 1)
+    reference = worker_reference(controller) if many else None
+    payloads = [Payload((controller, reference), c) for c in chunks_of_tasks]
     config = study_config(
         controller=controller, n=n, seed=seed, dt=dt, duration=duration, plant=plant
     )
@@ -431,7 +345,7 @@ def run_study(
             store=st,
             progress=progress,
             label="runs",
-            sizes=[len(p) for p in payloads],
+            sizes=[len(p.tasks) for p in payloads],
         )
     finally:
         if opened is not None:
@@ -442,50 +356,6 @@ def run_study(
     return build_report(
         records, controller=controller, n=n, seed=seed, dt=dt, duration=duration, plant=plant
     )
-
-
-def build_report(
-    records: Sequence[dict[str, Any]],
-    *,
-    controller: str,
-    n: int,
-    seed: int,
-    dt: float,
-    duration: float = DURATION,
-    plant: str = DEFAULT_PLANT,
-) -> dict[str, Any]:
-    """The study's report from its run records in task order (step, harmonic per plant)."""
-    by_plant = [records[2 * i]["success"] and records[2 * i + 1]["success"] for i in range(n)]
-    k = int(sum(by_plant))
-    per_command = {}
-    for kind in ("step", "harmonic"):
-        kk = sum(1 for r in records if r["command"] == kind and r["success"])
-        per_command[kind] = {
-            "successes": kk,
-            "success_rate": kk / n,
-            "ci95": wilson_interval(kk, n),
-        }
-    return {
-        "controller": controller,
-        "plant": plant,
-        "n": n,
-        "seed": seed,
-        "dt": dt,
-        "step_tolerances": {"atol": STEP_ATOL, "rtol": STEP_RTOL},
-        "successes": k,
-        "success_rate": k / n,
-        "ci95": list(wilson_interval(k, n)),
-        "per_command": per_command,
-        "criteria": criteria(duration),
-        "distribution": DISTRIBUTION,
-        "plant_success": by_plant,
-        "runs": list(records),
-    }
-
-
-def write_json_atomic(path: str | Path, data: dict[str, Any]) -> None:
-    """Write ``data`` as JSON via a temporary file and rename."""
-    write_json(path, data, indent=1, allow_nan=True)
 
 
 def table1_cases() -> dict[str, tuple[PlantParams, Command]]:
@@ -508,6 +378,7 @@ def compare_table1(
     for name, (params, command) in table1_cases().items():
         row: dict[str, Any] = {}
         for ctrl in controllers:
+            check_assumption(ctrl, params)
             res = simulate(
                 params, controller=ctrl, command=command, duration=DURATION, dt=dt, plant=plant
             )

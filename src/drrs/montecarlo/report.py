@@ -1,0 +1,116 @@
+"""How the Monte-Carlo study judges its runs and reports them (see :mod:`drrs.montecarlo`).
+
+A run succeeds when the simulation neither diverges nor reaches the pitch
+singularity and
+
+* step: ``|r - y| < 0.01 rad`` on both axes at ``t = 20 s``;
+* harmonic: the RMS of ``r - y`` over ``t in [10, 20] s`` is below 0.01 rad on
+  both axes.
+
+A plant succeeds when both its runs do; the success rate is over plants, with a
+Wilson 95 % interval (Wilson, 1927, "Probable inference, the law of succession,
+and statistical inference", JASA 22(158), 209-212; computed by
+:func:`scipy.stats.binomtest`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drrs.model import DEFAULT_PLANT
+from drrs.montecarlo.distribution import DISTRIBUTION
+
+FloatArray = NDArray[np.float64]
+
+#: Success thresholds [rad].
+STEP_TOL = 0.01
+HARMONIC_TOL = 0.01
+DURATION = 20.0
+RMS_FROM = 10.0
+#: Base integration step [s] and step-halving tolerances on the plant state of
+#: the study's runs (:class:`drrs.integrators.DyadicETDRK4`: a step is halved
+#: until its error estimate is below ``STEP_ATOL + STEP_RTOL |x|``). The step
+#: control watches the plant state only; on the gimbal the robust estimate
+#: needs its filters integrated about as accurately, which a 5 ms base step
+#: gives (500/500 plants of seed 0, against 180/200 at 20 ms). Checked against
+#: ``dt = 1 ms`` on seed 1: the same verdicts on 400 robust runs of 200 plants
+#: (judged errors within 1.9e-4 rad) and 200 paper runs of 100 plants.
+DEFAULT_DT = 5e-3
+STEP_ATOL = 1e-6
+STEP_RTOL = 1e-4
+
+#: Version of the run records; bump it when :func:`drrs.montecarlo.run_one` changes what it records.
+RECORD_SCHEMA = 2
+
+
+def _finite(v: float) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _finite_list(a: FloatArray | Sequence[float]) -> list[float | None]:
+    return [_finite(v) for v in np.asarray(a, dtype=float)]
+
+
+def criteria(duration: float = DURATION) -> dict[str, str]:
+    """The success criteria of a study of runs ``duration`` seconds long, as in the report."""
+    return {
+        "step": f"status ok and |r - y| < {STEP_TOL} rad on both axes at t = {duration} s",
+        "harmonic": (
+            f"status ok and RMS(r - y) < {HARMONIC_TOL} rad on both axes over "
+            f"t in [{RMS_FROM}, {duration}] s"
+        ),
+        "plant": "both runs succeed",
+    }
+
+
+def wilson_interval(k: int, n: int) -> tuple[float, float]:
+    """Wilson 95 % interval of a binomial proportion ``k / n``."""
+    from scipy.stats import binomtest
+
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    return float(ci.low), float(ci.high)
+
+
+def build_report(
+    records: Sequence[dict[str, Any]],
+    *,
+    controller: str,
+    n: int,
+    seed: int,
+    dt: float,
+    duration: float = DURATION,
+    plant: str = DEFAULT_PLANT,
+) -> dict[str, Any]:
+    """The study's report from its run records in task order (step, harmonic per plant)."""
+    by_plant = [records[2 * i]["success"] and records[2 * i + 1]["success"] for i in range(n)]
+    k = int(sum(by_plant))
+    per_command = {}
+    for kind in ("step", "harmonic"):
+        kk = sum(1 for r in records if r["command"] == kind and r["success"])
+        per_command[kind] = {
+            "successes": kk,
+            "success_rate": kk / n,
+            "ci95": wilson_interval(kk, n),
+        }
+    return {
+        "controller": controller,
+        "plant": plant,
+        "n": n,
+        "seed": seed,
+        "dt": dt,
+        "step_tolerances": {"atol": STEP_ATOL, "rtol": STEP_RTOL},
+        "successes": k,
+        "success_rate": k / n,
+        "ci95": list(wilson_interval(k, n)),
+        "per_command": per_command,
+        "criteria": criteria(duration),
+        "distribution": DISTRIBUTION,
+        "plant_success": by_plant,
+        "runs": list(records),
+    }
