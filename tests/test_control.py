@@ -108,3 +108,62 @@ def test_oracle_on_the_gimbal_is_exactly_linear():
     for k in (100, 250, 400):
         z_pred = z_star + scipy.linalg.expm(acl * res.t[k]) @ e0
         np.testing.assert_allclose(res.x[k], z_pred[:4], atol=1e-7)
+
+
+# --- the controller contract's optional hooks and immutability ----------------------
+
+
+@pytest.mark.parametrize("name", ["paper", "oracle", "robust", "pid", "lqr"])
+def test_builtins_are_immutable_and_declare_their_servo_integrator(name):
+    import dataclasses
+
+    ctrl = drrs.make_controller(name, drrs.preset("paper"))
+    assert dataclasses.is_dataclass(ctrl)
+    field = dataclasses.fields(ctrl)[0].name
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        setattr(ctrl, field, None)
+    # every built-in keeps its servo integral q = int (r - y) in z[0:2]
+    assert ctrl.servo_slice == slice(0, 2)
+    cmd = drrs.Step([0.3, -0.2])
+    x = np.array([0.0, 0.0, 0.0, 0.0])
+    z = ctrl.init(x, cmd)
+    if name == "robust":
+        z[2] = 1.0  # the loop is closed: the servo integrates
+    np.testing.assert_allclose(ctrl.derivative(0.0, x, z, np.zeros(2), cmd)[:2], [0.3, -0.2])
+
+
+def test_hook_defaults_of_the_base():
+    from drrs.control.base import Controller, OuterLoop
+
+    class Bare(Controller):
+        def init(self, x0, command):
+            return np.zeros(0)
+
+        def control(self, t, x, z, command):
+            return np.zeros(2)
+
+        def derivative(self, t, x, z, omega_in, command):
+            return np.zeros(0)
+
+        def linear_rates(self):
+            return np.zeros(0)
+
+        def theta_hat(self, z):
+            return np.zeros(6)
+
+    bare = Bare()
+    assert bare.servo_slice is None
+    assert bare.for_sampled_loop(rate_noise=0.1, actuator_lag=0.2, latency=0.01) is bare
+    assert bare.kernel() is None
+
+    class WithOuterLoop(Bare):
+        def __init__(self):
+            self.outer = OuterLoop()
+
+    assert WithOuterLoop().servo_slice == slice(0, 2)  # the outer loop's q, by convention
+    declared = WithOuterLoop()
+    declared.servo_slice = None  # an instance attribute overrides the default
+    assert declared.servo_slice is None
+    for name in ("paper", "oracle", "pid", "lqr"):
+        ctrl = drrs.make_controller(name, drrs.preset("paper"))
+        assert ctrl.for_sampled_loop(rate_noise=0.1, actuator_lag=0.2, latency=0.01) is ctrl
