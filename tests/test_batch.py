@@ -108,3 +108,25 @@ def test_progress_line_has_rate_and_eta():
     assert "10/10 runs" in line
     assert "/s" in line
     assert "ETA" in line
+
+
+def test_pool_workers_see_controllers_registered_at_run_time(tmp_path, monkeypatch):
+    from drrs.control import registry
+
+    (tmp_path / "rt_batch_factories.py").write_text(
+        "from drrs.control.designs import OracleController\n\n\n"
+        "def make(params, plant='gimbal'):\n"
+        "    return OracleController(params, plant=plant)\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))  # spawned workers get this sys.path
+    import rt_batch_factories
+
+    monkeypatch.setitem(registry._REGISTERED, "rt-batch", rt_batch_factories.make)
+    monkeypatch.setitem(registry._REGISTERED, "rt-lambda", lambda params: None)
+    assert registry.worker_registrations() == (("rt-batch", "rt_batch_factories:make"),)
+    jobs = [dict(p, controller="rt-batch") for p in payloads(4)]
+    pooled = run_batch(record_run, jobs, jobs=2, progress=False)
+    serial = run_batch(record_run, jobs, jobs=1, progress=False)
+    assert pooled == serial
+    oracle = run_batch(record_run, payloads(4), jobs=1, progress=False)
+    assert [r["final_error"] for r in pooled] == [r["final_error"] for r in oracle]

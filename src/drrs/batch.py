@@ -20,12 +20,19 @@ killed if they linger) and joined, and a Dask client and cluster are closed,
 with further SIGINT and SIGTERM held off until that is done. Workers ignore
 SIGINT (the parent decides), and on Linux die with their parent
 (``PR_SET_PDEATHSIG``), so no worker outlives it.
+
+Controllers registered at run time with
+:func:`~drrs.control.registry.register_controller` are registered again in
+every worker, pool or Dask, from the module path of their factory
+(:func:`~drrs.control.registry.worker_registrations`); built-ins and entry
+points of ``drrs.controllers`` are found by name there.
 """
 
 from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import logging
 import multiprocessing
 import os
@@ -176,8 +183,37 @@ def _watch_parent(parent: int) -> None:
         time.sleep(0.5)
 
 
-def _worker_init(parent: int) -> None:
-    """Set up a pool worker: leave SIGINT to the parent, die with the parent."""
+def _register(registrations: Sequence[tuple[str, str]]) -> None:
+    """Register the parent's run-time controllers in this worker (what imports)."""
+    if not registrations:
+        return
+    from drrs.control.registry import ensure_registered
+
+    for name, reference in registrations:
+        # one that does not import here is reported by name when a run asks for it
+        with contextlib.suppress(Exception):
+            ensure_registered(name, reference)
+
+
+def _call_registered(
+    registrations: Sequence[tuple[str, str]], fn: Callable[[Any], Any], payload: Any
+) -> Any:
+    """``fn(payload)`` on a Dask worker, after registering the parent's controllers."""
+    _register(registrations)
+    return fn(payload)
+
+
+def _registrations() -> tuple[tuple[str, str], ...]:
+    from drrs.control.registry import worker_registrations
+
+    return worker_registrations()
+
+
+def _worker_init(parent: int, registrations: Sequence[tuple[str, str]] = ()) -> None:
+    """Set up a pool worker: leave SIGINT to the parent, die with the parent.
+
+    Then register the parent's run-time controllers (``(name, reference)``).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if hasattr(signal, "pthread_sigmask"):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # ignored now
@@ -189,6 +225,7 @@ def _worker_init(parent: int) -> None:
     if os.getppid() != parent:  # the parent died before the line above
         os._exit(1)
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    _register(registrations)
 
 
 def dask_setup(worker: object) -> None:
@@ -244,7 +281,10 @@ def _in_process(
         return
     ctx = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(
-        max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
+        max_workers=jobs,
+        mp_context=ctx,
+        initializer=_worker_init,
+        initargs=(os.getpid(), _registrations()),
     )
     finished = False
     try:
@@ -302,7 +342,9 @@ def _on_dask(
                 raise ConfigError(
                     f"cannot reach the Dask scheduler at {scheduler!r}: {exc}"
                 ) from None
-        futures = client.map(fn, [p for _, p in items], pure=False)
+        registrations = _registrations()
+        task = functools.partial(_call_registered, registrations, fn) if registrations else fn
+        futures = client.map(task, [p for _, p in items], pure=False)
         index = {f.key: i for f, (i, _) in zip(futures, items, strict=True)}
         for fut in dask_completed(futures):
             yield index[fut.key], fut.result()

@@ -233,6 +233,25 @@ def worker_reference(name: str) -> str | None:
     return reference
 
 
+def worker_registrations() -> tuple[tuple[str, str], ...]:
+    """``(name, reference)`` of every run-time registration a worker can import.
+
+    What :func:`drrs.batch.run_batch` hands its workers, which register each
+    with :func:`ensure_registered`; registrations that cannot be imported by
+    module path are left out (a study refuses those up front, see
+    :func:`worker_reference`).
+    """
+    out = []
+    for name in _REGISTERED:
+        try:
+            reference = worker_reference(name)
+        except ConfigError:
+            continue
+        if reference is not None:
+            out.append((name, reference))
+    return tuple(out)
+
+
 def ensure_registered(name: str, reference: str | None) -> None:
     """In a worker: register ``name`` from ``reference`` (of :func:`worker_reference`).
 

@@ -83,7 +83,6 @@ from drrs.montecarlo.report import _finite as _finite
 from drrs.montecarlo.report import _finite_list as _finite_list
 from drrs.montecarlo.study import (
     MAX_PLANTS_PER_CHUNK,
-    Payload,
     Task,
     check_assumption,
     compare_table1,
@@ -110,7 +109,6 @@ __all__ = [
     "STEP_RTOL",
     "STEP_TOL",
     "Draw",
-    "Payload",
     "Task",
     "build_report",
     "check_assumption",

@@ -12,7 +12,9 @@ included, so a resumed study neither loses nor repeats a run.
 
 Worker processes find the controller by name: a built-in or an entry point of
 the group ``drrs.controllers`` directly, a controller registered at run time
-through the module path of its factory, which each payload carries
+through the module path of its factory, from which :func:`drrs.batch.run_batch`
+registers it again in each worker. A study over several processes refuses up
+front a run-time controller they cannot import
 (:func:`drrs.control.registry.worker_reference`).
 """
 
@@ -23,13 +25,13 @@ import math
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
 from drrs.batch import run_batch
 from drrs.commands import Command, Harmonic, Step
-from drrs.control.registry import controller_names, ensure_registered, worker_reference
+from drrs.control.registry import controller_names, worker_reference
 from drrs.errors import ConfigError
 from drrs.metrics import (
     final_error,
@@ -131,19 +133,9 @@ def run_one(
 Task = tuple[Draw, str, str, float, float, str]
 
 
-class Payload(NamedTuple):
-    """A bundle of tasks, and how a worker finds their controller."""
-
-    #: ``(name, reference)`` of the controller: ``reference`` is ``None`` for
-    #: one found by name, else the ``"module:qualname"`` of its run-time factory.
-    controller: tuple[str, str | None]
-    tasks: tuple[Task, ...]
-
-
-def _run_chunk(payload: Payload) -> dict[str, Any]:
+def _run_chunk(tasks: Sequence[Task]) -> dict[str, Any]:
     """Run a payload of tasks in order; ``{"runs": [record, ...]}`` (a store record)."""
-    ensure_registered(*payload.controller)
-    return {"runs": [run_one(*t) for t in payload.tasks]}
+    return {"runs": [run_one(*t) for t in tasks]}
 
 
 def plants_per_chunk(n: int) -> int:
@@ -313,11 +305,11 @@ def run_study(
         (d, controller, kind, dt, duration, plant) for d in draws for kind in ("step", "harmonic")
     ]
     per = 2 * plants_per_chunk(n)
-    chunks_of_tasks = [tuple(tasks[i : i + per]) for i in range(0, len(tasks), per)]
-    # Workers find a run-time registered controller through its module path.
-    many = scheduler is not None or (jobs > 1 and len(chunks_of_tasks) > 1)
-    reference = worker_reference(controller) if many else None
-    payloads = [Payload((controller, reference), c) for c in chunks_of_tasks]
+    payloads = [tasks[i : i + per] for i in range(0, len(tasks), per)]
+    if scheduler is not None or (jobs > 1 and len(payloads) > 1):
+        # Workers register a run-time controller again from its module path
+        # (drrs.batch); refuse now, in one line, one they cannot import.
+        worker_reference(controller)
     config = study_config(
         controller=controller, n=n, seed=seed, dt=dt, duration=duration, plant=plant
     )
@@ -345,7 +337,7 @@ def run_study(
             store=st,
             progress=progress,
             label="runs",
-            sizes=[len(p.tasks) for p in payloads],
+            sizes=[len(p) for p in payloads],
         )
     finally:
         if opened is not None:
