@@ -207,3 +207,19 @@ def test_study_runs_with_a_step_coarser_than_the_default_output_spacing():
     assert r["dt"] == 2e-2
     assert [rec["status"] for rec in r["runs"]] == ["ok", "ok"]
     assert r["success_rate"] == 1.0
+
+
+def test_the_study_checks_robust_assumption_on_its_true_plants():
+    from drrs.montecarlo import check_assumption
+    from drrs.params import PlantParams
+
+    # rows 1000x apart and |sin| = 1.5e-3: sigma_min/sigma_max of Theta2 below 1e-6
+    bad = PlantParams(
+        J1=1.0, J2=1e-3, J3=1.0, kf=4e-3, ktau=7.5e-4, ell=1.0, beta_a=1.5e-3, beta_b=0.0
+    )
+    with pytest.raises(ConfigError, match="singular geometry for the robust controller"):
+        check_assumption("robust", bad)
+    check_assumption("oracle", bad)  # the oracle assumes nothing of the kind
+    # the distribution keeps |sin(beta_a - beta_b)| >= 0.25: no draw is refused
+    for d in sample_draws(2000, seed=11):
+        check_assumption("robust", d.params)

@@ -134,9 +134,10 @@ class Controller(ABC):
         """The description of this controller for the compiled path (:mod:`drrs.fast`).
 
         Default ``None``: the compiled path does not cover this controller,
-        which then runs on the reference path. A subclass of a covered
-        controller inherits its description only if it changes none of the
-        contract's methods.
+        which then runs on the reference path. The compiled path covers
+        exactly the controllers whose description is not ``None``; a covered
+        design describes its own class only, so a subclass (which may change
+        any method) is not covered unless it describes itself.
         """
         return None
 
