@@ -47,8 +47,7 @@ def fast_supported(controller: Controller, command: Command) -> bool:
 
 def kernel_spec(controller: Controller) -> KernelSpec | None:
     """The controller's description for the kernels, or None if it has none."""
-    hook = getattr(controller, "kernel", None)
-    return None if hook is None else hook()
+    return controller.kernel()
 
 
 def encode_table(command: Command, duration: float, h: float) -> FloatArray:

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from drrs.checks import check_positive
 from drrs.commands import Command
-from drrs.control.base import Controller, OuterLoop
+from drrs.control.base import Controller
 from drrs.errors import ConfigError
 from drrs.integrators import ETDRK4Coefficients, etdrk4_step
 from drrs.model import p, rotor_speed
@@ -78,14 +78,10 @@ AUTO = _Auto()
 
 def find_servo_slice(controller: Controller) -> slice | None:
     """The slice of ``z`` holding the servo integrator (see the module's Anti-windup)."""
-    if hasattr(controller, "servo_slice"):
-        sl = controller.servo_slice
-        if sl is not None and not isinstance(sl, slice):
-            raise ConfigError("controller.servo_slice must be a slice of z or None")
-        return sl
-    if isinstance(getattr(controller, "outer", None), OuterLoop):
-        return slice(0, 2)
-    return None
+    sl = controller.servo_slice
+    if sl is not None and not isinstance(sl, slice):
+        raise ConfigError("controller.servo_slice must be a slice of z or None")
+    return sl
 
 
 class SampledController:
@@ -136,8 +132,8 @@ class SampledController:
     non-finite ``Omega`` (singular estimate) is returned as a non-finite
     command, for the caller's supervisor to act on.
 
-    A controller that has a method ``for_sampled_loop(*, rate_noise,
-    actuator_lag, latency)`` is replaced by what it returns: its
+    The controller is replaced by what its ``for_sampled_loop(*, rate_noise,
+    actuator_lag, latency)`` returns (by default itself): its
     settings for a loop whose rate estimates carry errors of size
     ``rate_noise`` [rad/s] (the rate estimator's
     :meth:`RateEstimator.rate_noise` of ``angle_error``), whose rotors lag by
@@ -177,13 +173,11 @@ class SampledController:
             raise ConfigError(f"input_delay={input_delay!r} must be a whole number of samples >= 0")
         self.input_delay = input_delay
         self.rate_noise = float(self.estimator.rate_noise(float(angle_error)))
-        adapt = getattr(controller, "for_sampled_loop", None)
-        if callable(adapt):
-            controller = adapt(
-                rate_noise=self.rate_noise,
-                actuator_lag=float(actuator_lag),
-                latency=(self.input_delay + 1) * self.h + float(self.estimator.delay()),
-            )
+        controller = controller.for_sampled_loop(
+            rate_noise=self.rate_noise,
+            actuator_lag=float(actuator_lag),
+            latency=(self.input_delay + 1) * self.h + float(self.estimator.delay()),
+        )
         self.controller = controller
         if not (rotor_limit > 0):
             raise ConfigError(f"rotor_limit={rotor_limit!r} must be positive (inf for none)")
