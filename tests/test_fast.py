@@ -326,6 +326,7 @@ def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path):
 
     here = tmp_path / "fast"
     here.mkdir()
+    (tmp_path / "effects").mkdir()
     for name in fast.KERNEL_MODULES:
         (here / name).write_text(f"# {name}\n")
     assert (tmp_path / "layout.py").exists()  # the layouts sit beside the package

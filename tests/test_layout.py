@@ -80,7 +80,7 @@ def test_kernel_offsets_are_the_layouts():
     assert L.ROBUST_Y.start("est.theta") == robust_kernels.THETA
     assert L.ROBUST_GAINS.size == robust_kernels.N_GAINS
     assert L.PAPER_Y.start("est.theta") == kernels.P_THETA
-    assert L.EFFECTS.size == plant_kernels.N_EFFECTS
+    assert drrs.effects.EFFECTS.size == plant_kernels.N_EFFECTS
 
 
 def test_robust_kernel_description_packs_every_setting():

@@ -20,8 +20,10 @@ Layouts
     the controllers' states ``z``;
 ``ORACLE_Y``, ``PAPER_Y``, ``ROBUST_Y``
     the closed loop's joint state ``y = [x, z]`` of the compiled path;
-``PAPER_GAINS``, ``ROBUST_GAINS``, ``EFFECTS``
-    the packed settings of the kernels.
+``PAPER_GAINS``, ``ROBUST_GAINS``
+    the packed settings of the controllers' kernels (the rig effects' packed
+    vector, :data:`drrs.effects.EFFECTS`, is defined with the effects, so that
+    an effect is added in two places: :mod:`drrs.effects` and its kernel).
 
 A field may itself be a layout; its sub-fields are then named with a dot:
 ``ROBUST_Y.start("est.theta")`` is where ``Theta_hat`` sits in the joint
@@ -204,23 +206,6 @@ ROBUST_GAINS = _scalars(
     "noise_energy",
     "structure",  # law structure code: 0 gimbal, 1 paper (STRUCTURE_CODES)
     "rho_ridge",
-)
-
-#: Rig effects between two samples (the plant kernel's ``e``).
-EFFECTS = _scalars(
-    "gravity",
-    "viscous_v",
-    "viscous_h",
-    "coulomb_v",
-    "coulomb_h",
-    "disturbance_v",
-    "disturbance_h",
-    "inv_coulomb_velocity",
-    "lag",
-    "limit",
-    "inv_j2",
-    "inv_j3",
-    "plant",  # plant model code (STRUCTURE_CODES)
 )
 
 #: Codes of the plant models and law structures in packed vectors.

@@ -70,7 +70,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.errors import ParameterError
-from drrs.layout import EFFECTS, STRUCTURE_CODES
+from drrs.layout import STRUCTURE_CODES, Layout
 from drrs.model import DEFAULT_PLANT, accelerations, p, theta_true
 from drrs.params import PlantParams
 
@@ -192,10 +192,34 @@ class RigEffects:
         return self == RigEffects()
 
 
+#: The effects as the plant kernel's float64 vector (:func:`packed_effects`),
+#: read by :mod:`drrs.fast.plant_kernels` by these names.
+EFFECTS = Layout(
+    *(
+        (name, 1)
+        for name in (
+            "gravity",
+            "viscous_v",
+            "viscous_h",
+            "coulomb_v",
+            "coulomb_h",
+            "disturbance_v",
+            "disturbance_h",
+            "inv_coulomb_velocity",
+            "lag",
+            "limit",
+            "inv_j2",
+            "inv_j3",
+            "plant",  # plant model code (drrs.layout.STRUCTURE_CODES)
+        )
+    )
+)
+
+
 def packed_effects(effects: RigEffects, params: PlantParams, plant: str) -> FloatArray:
     """The effects on ``params`` (plant model ``plant``) as the plant kernel's array.
 
-    Laid out by :data:`drrs.layout.EFFECTS`; :class:`drrs.sampled.PlantIntegrator`
+    Laid out by :data:`EFFECTS`; :class:`drrs.sampled.PlantIntegrator`
     passes it to :func:`drrs.fast.plant_kernels.advance`.
     """
     e = effects

@@ -10,9 +10,10 @@ The kernels are compiled once and cached on disk by numba (``cache=True``).
 numba keys each cached function on its own module's source only, so a kernel
 that calls into another kernel module would keep running stale code after that
 module changed, or after the state layouts it reads its offsets from
-(:mod:`drrs.layout`) changed. The cache is therefore keyed on those modules
-as one unit: :func:`_refresh_cache` hashes all of them and clears the cached
-functions when the hash differs from the one they were compiled under.
+(:mod:`drrs.layout`, the effects' :data:`drrs.effects.EFFECTS`) changed.
+The cache is therefore keyed on those modules as one unit:
+:func:`_refresh_cache` hashes all of them and clears the cached functions
+when the hash differs from the one they were compiled under.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ KERNEL_MODULES = (
     "sampled_kernels.py",
     "bundles.py",
     "../layout.py",
+    "../effects/__init__.py",
 )
 
 

@@ -5,7 +5,7 @@ operation for operation (the readable reference is
 :func:`drrs.sampled.advance_plant_reference` on
 :func:`drrs.effects.dynamics_with_effects`).
 
-The effects travel as one float64 array laid out by :data:`drrs.layout.EFFECTS`.
+The effects travel as one float64 array laid out by :data:`drrs.effects.EFFECTS`.
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ import math
 
 from numba import njit
 
+from drrs.effects import EFFECTS
 from drrs.fast.kernels import PLANT_GIMBAL, yaw_acceleration
-from drrs.layout import EFFECTS
 
-# layout of the effects array, drrs.layout.EFFECTS
+# layout of the effects array, drrs.effects.EFFECTS
 E_GRAVITY = EFFECTS.start("gravity")
 E_VISCOUS_V = EFFECTS.start("viscous_v")
 E_VISCOUS_H = EFFECTS.start("viscous_h")
