@@ -212,9 +212,10 @@ def test_aero2_preset_has_every_effect_on():
     eff = preset_effects("quanser_aero2")
     default = RigEffects()
     for name in EFFECT_NAMES:
-        if name == "coulomb_velocity":
-            continue
+        if name in ("coulomb_velocity", "rest_pitch"):
+            continue  # a smoothing scale; the Aero 2's CM is below the pivot when level
         assert getattr(eff, name) != getattr(default, name), name
+    assert eff.rest_pitch == 0.0
     # M_b g D_m from the manual's M_b = 1.07 kg, D_m = 2.4 mm
     assert eff.gravity_torque == pytest.approx(1.07 * 9.81 * 0.0024, rel=1e-3)
     assert AERO.J1 + AERO.J2 >= AERO.J3
@@ -235,6 +236,7 @@ def test_aero2_preset_has_every_effect_on():
         RigEffects(),
         preset_effects("quanser_aero2"),
         RigEffects(rotor_limit=100.0, coulomb_h=0.003, coulomb_v=0.001, rotor_lag=0.05),
+        RigEffects(gravity_torque=0.025, rest_pitch=-0.3),
     ],
 )
 def test_fast_plant_step_equals_the_reference(effects):
@@ -265,3 +267,28 @@ def test_plant_integrator_refuses_bad_settings(kwargs, match):
 
     with pytest.raises(ConfigError, match=match):
         PlantIntegrator(AERO, preset_effects("quanser_aero2"), **kwargs)
+
+
+@pytest.mark.parametrize("plant", ["gimbal", "paper"])
+def test_gravity_balances_at_the_rest_pitch(plant):
+    """tau_v = -G sin(phi_v - phi_r): zero at the rest pitch, -G sin(pi/4) a quarter
+    turn/2 above it, and the same law in the compiled plant step."""
+    from drrs.effects.plant import advance_plant
+
+    g, rest = 0.025, 0.2
+    eff = RigEffects(gravity_torque=g, rest_pitch=rest)
+    at_rest = np.array([rest, 0.4, 0.0, 0.0, 0.0, 0.0])  # at rest, rotors stopped
+    d = dynamics_with_effects(at_rest, [0.0, 0.0], AERO, eff, plant=plant)
+    assert d[2] == 0.0
+    above = np.array([rest + math.pi / 4, 0.4, 0.0, 0.0, 0.0, 0.0])
+    d = dynamics_with_effects(above, [0.0, 0.0], AERO, eff, plant=plant)
+    assert d[2] == pytest.approx(-g * math.sin(math.pi / 4) / AERO.J2, rel=1e-14)
+    # the compiled step holds the arm at its rest pitch (no input, no motion)
+    s = advance_plant(at_rest, np.zeros(2), 0.5, AERO, eff, plant=plant)
+    np.testing.assert_allclose(s[:4], at_rest[:4], atol=1e-15)
+
+
+@pytest.mark.parametrize("rest", [math.pi / 2, -2.0, math.nan])
+def test_rest_pitch_past_a_quarter_turn_is_refused(rest):
+    with pytest.raises(ParameterError, match="rest_pitch"):
+        RigEffects(rest_pitch=rest)

@@ -2,7 +2,8 @@
 
 The ideal plant is :func:`drrs.model.dynamics`. A rig adds, each optionally:
 
-* gravity from a centre-of-mass offset below the pivot (restoring in pitch);
+* gravity from a centre-of-mass offset from the pivot (restoring in pitch,
+  towards the arm's rest pitch);
 * viscous and Coulomb friction in pitch and yaw;
 * a constant disturbance torque;
 * a first-order lag of each rotor speed;
@@ -33,11 +34,14 @@ The effect torques are generalized torques on the two joints, added to the
 plant's equations of :mod:`drrs.model`. Pitch torques act about the pitch
 axis ``j_C``::
 
-    tau_v = -M_b g D_m sin(phi_v) - b_v dphi_v - c_v sgn(dphi_v) + d_v
+    tau_v = -M_b g D_m sin(phi_v - phi_r) - b_v dphi_v - c_v sgn(dphi_v) + d_v
     ddphi_v += tau_v / J2
 
-``phi_v = 0`` is the arm level with its centre of mass straight below the
-pivot, so gravity is restoring for either sign of ``phi_v``. Yaw torques act
+``phi_v = 0`` is the arm level; ``phi_r`` (``rest_pitch``) is the pitch at
+which the centre of mass hangs straight below the pivot, 0 for a balanced
+arm. A centre of mass at distance ``D_m`` from the pivot, at angle ``phi_r``
+from the downward vertical when the arm is level, gives exactly this torque,
+restoring towards ``phi_r`` for either sign of ``phi_v - phi_r``. Yaw torques act
 about the vertical yaw shaft::
 
     tau_h = -b_h dphi_h - c_h sgn(dphi_h) + d_h
@@ -82,6 +86,7 @@ G_STANDARD = 9.80665
 #: Names accepted by :func:`effects_with_overrides` and ``--effect NAME=VALUE``.
 EFFECT_NAMES = (
     "gravity_torque",
+    "rest_pitch",
     "viscous_v",
     "viscous_h",
     "coulomb_v",
@@ -105,6 +110,9 @@ class RigEffects:
     ----------
     gravity_torque : float
         ``M_b g D_m``, peak restoring gravity torque in pitch [N m], >= 0.
+    rest_pitch : float
+        Pitch at which gravity is in balance [rad], ``|rest_pitch| < pi/2``
+        (0: the centre of mass is below the pivot with the arm level).
     viscous_v, viscous_h : float
         Viscous friction in pitch and yaw [N m s/rad], >= 0.
     coulomb_v, coulomb_h : float
@@ -135,6 +143,7 @@ class RigEffects:
     """
 
     gravity_torque: float = 0.0
+    rest_pitch: float = 0.0
     viscous_v: float = 0.0
     viscous_h: float = 0.0
     coulomb_v: float = 0.0
@@ -168,10 +177,15 @@ class RigEffects:
                 object.__setattr__(self, f.name, int(number))
             else:
                 object.__setattr__(self, f.name, number)
-            if not f.name.startswith("disturbance") and number < 0:
+            if not f.name.startswith("disturbance") and f.name != "rest_pitch" and number < 0:
                 raise ParameterError(
                     f"effect {f.name}={value} must not be negative; it is a physical magnitude"
                 )
+        if not abs(self.rest_pitch) < math.pi / 2:
+            raise ParameterError(
+                f"effect rest_pitch={self.rest_pitch} must be within (-pi/2, pi/2) rad; "
+                "it is the pitch at which gravity balances"
+            )
         if self.coulomb_velocity <= 0:
             raise ParameterError(
                 f"effect coulomb_velocity={self.coulomb_velocity} must be positive, e.g. 5e-3 rad/s"
@@ -199,6 +213,7 @@ EFFECTS = Layout(
         (name, 1)
         for name in (
             "gravity",
+            "rest_pitch",
             "viscous_v",
             "viscous_h",
             "coulomb_v",
@@ -226,6 +241,7 @@ def packed_effects(effects: RigEffects, params: PlantParams, plant: str) -> Floa
     return EFFECTS.pack(
         {
             "gravity": e.gravity_torque,
+            "rest_pitch": e.rest_pitch,
             "viscous_v": e.viscous_v,
             "viscous_h": e.viscous_h,
             "coulomb_v": e.coulomb_v,
@@ -281,7 +297,7 @@ def effect_torques(x: FloatArray, effects: RigEffects) -> FloatArray:
     e = effects
     dv, dh = x[2], x[3]
     cv = e.coulomb_velocity
-    tv = -e.gravity_torque * math.sin(x[0]) - e.viscous_v * dv + e.disturbance_v
+    tv = -e.gravity_torque * math.sin(x[0] - e.rest_pitch) - e.viscous_v * dv + e.disturbance_v
     th = -e.viscous_h * dh + e.disturbance_h
     if e.coulomb_v:
         tv -= e.coulomb_v * math.tanh(dv / cv)

@@ -19,6 +19,7 @@ from drrs.fast.kernels import PLANT_GIMBAL, yaw_acceleration
 
 # layout of the effects array, drrs.effects.EFFECTS
 E_GRAVITY = EFFECTS.start("gravity")
+E_REST_PITCH = EFFECTS.start("rest_pitch")
 E_VISCOUS_V = EFFECTS.start("viscous_v")
 E_VISCOUS_H = EFFECTS.start("viscous_h")
 E_COULOMB_V = EFFECTS.start("coulomb_v")
@@ -45,7 +46,7 @@ def _f(pv, dv, dh, wa, wb, wa_c, wb_c, th, e):  # pragma: no cover - compiled
     ob = wb * abs(wb)
     sv = math.sin(pv)
     c = math.cos(pv)
-    tv = -e[E_GRAVITY] * sv - e[E_VISCOUS_V] * dv + e[E_DISTURBANCE_V]
+    tv = -e[E_GRAVITY] * math.sin(pv - e[E_REST_PITCH]) - e[E_VISCOUS_V] * dv + e[E_DISTURBANCE_V]
     tq = -e[E_VISCOUS_H] * dh + e[E_DISTURBANCE_H]
     if e[E_COULOMB_V] != 0.0:
         tv -= e[E_COULOMB_V] * math.tanh(dv * e[E_INV_COULOMB_VELOCITY])
