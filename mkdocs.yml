@@ -70,6 +70,7 @@ nav:
       - Scenario files: scenarios.md
       - The sampled loop and the rig runtime: rig.md
       - The robust controller: robust.md
+      - Contributing: contributing.md
   - API reference:
       - Plant: api/plant.md
       - Control: api/control.md
