@@ -374,3 +374,50 @@ def test_tabulated_commands_run_compiled_and_agree_with_the_reference():
             assert fast.meta["engine"] == "fast"
             assert fast.status == ref.status == "ok"
             assert np.max(np.abs(fast.x - ref.x)) < tol, (type(cmd).__name__, ctrl)
+
+
+def test_unresolved_runs_stop_on_both_engines_at_the_same_step():
+    """A violent run (the paper's design on a Monte-Carlo plant whose loop blows up)
+    whose step control cannot hold its tolerance even at dt/2^14 ends 'unresolved' at
+    the same base step on both engines; without the option it goes on."""
+    from drrs.montecarlo import sample_draws
+
+    d = sample_draws(100, 0)[87]
+    kw = dict(
+        controller="paper",
+        command=drrs.Step(d.step),
+        duration=20.0,
+        dt=5e-3,
+        output_dt=0.05,
+        atol=1e-6,
+        rtol=1e-4,
+    )
+    a = drrs.simulate(d.params, engine="fast", stop_unresolved=True, **kw)
+    b = drrs.simulate(d.params, engine="reference", stop_unresolved=True, **kw)
+    assert a.status == b.status == "unresolved"
+    assert not a.ok
+    assert a.t[-1] == b.t[-1] < 20.0
+    assert "could not hold its tolerance" in a.message
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-6)
+    c = drrs.simulate(d.params, engine="fast", **kw)  # default: accepted, the run goes on
+    assert c.t[-1] > a.t[-1]
+    assert c.status != "unresolved"
+
+
+def test_dyadic_etdrk4_says_when_the_deepest_step_misses_the_tolerance():
+    """dy/dt = -k y with RK4 (L = 0): stable and accurate for k h small, hopeless
+    for k h = 250 at the deepest allowed step h = dt/4."""
+    from drrs.integrators import DyadicETDRK4
+
+    def make(k):
+        return DyadicETDRK4(
+            lambda t, y: -k * y, np.zeros(1), 1.0, atol=1e-9, rtol=1e-9, max_depth=2
+        )
+
+    stiff = make(1e3)
+    y = stiff.advance(0.0, np.array([1.0]))
+    assert np.all(np.isfinite(y))
+    assert stiff.unresolved
+    calm = make(1e-3)
+    calm.advance(0.0, np.array([1.0]))
+    assert not calm.unresolved

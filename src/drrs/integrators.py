@@ -140,6 +140,9 @@ class DyadicETDRK4:
         self._coeffs: dict[int, ETDRK4Coefficients] = {}
         self.level = 0
         self.finest_level = 0
+        #: True if the last :meth:`advance` accepted a step at ``max_depth`` that
+        #: missed the tolerance (the interval is not resolved to it).
+        self.unresolved = False
 
     def _co(self, depth: int) -> ETDRK4Coefficients:
         co = self._coeffs.get(depth)
@@ -161,6 +164,8 @@ class DyadicETDRK4:
             np.all(np.abs(err[self.check]) <= self.atol + self.rtol * np.abs(yc))
         )
         if ok or depth >= self.max_depth:
+            if not ok and np.all(np.isfinite(y_new)):
+                self.unresolved = True
             return y_new, depth
         y_mid, d1 = self._advance(t, y, depth + 1)
         if not np.all(np.isfinite(y_mid)):
@@ -170,6 +175,7 @@ class DyadicETDRK4:
 
     def advance(self, t: float, y: FloatArray) -> FloatArray:
         """Advance ``y`` from ``t`` to ``t + dt``; may return non-finite values."""
+        self.unresolved = False
         level = max(0, self.level - 1)
         n = 2**level
         h = self.dt / n

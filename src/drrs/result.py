@@ -35,6 +35,9 @@ FloatArray = NDArray[np.float64]
 STATUS_OK = "ok"
 STATUS_LIMIT = "phi_v_limit"
 STATUS_NONFINITE = "nonfinite"
+#: The step control could not hold its tolerance at the smallest step
+#: (``simulate(..., stop_unresolved=True)``): the run is stopped there.
+STATUS_UNRESOLVED = "unresolved"
 
 #: What stopped being finite, for the message of a :data:`STATUS_NONFINITE` run:
 #: the closed loop's rotor input (continuous loop), the rotor command computed
@@ -150,6 +153,11 @@ def status_message(
         return f"completed {duration:g} s" + ("" if rate is None else f" at {rate:g} Hz")
     if status == STATUS_LIMIT:
         return f"|phi_v| reached the limit of {math.degrees(phi_v_limit):.1f} deg at t={stop:.3f} s"
+    if status == STATUS_UNRESOLVED:
+        return (
+            f"stopped at t={stop:.3f} s: the step control could not hold its tolerance at "
+            "its smallest step (violent closed-loop dynamics); the run is not resolved"
+        )
     if cause == CAUSE_COMMAND:
         return f"rotor command stopped being finite at t={stop:.4f} s (singular estimate?)"
     if cause == CAUSE_PLANT:

@@ -27,7 +27,15 @@ from drrs.errors import CommandError, ConfigError
 from drrs.integrators import DyadicETDRK4
 from drrs.model import DEFAULT_PLANT, accelerations, check_plant, rotor_speed, theta_true
 from drrs.params import PlantParams
-from drrs.result import STATUS_LIMIT, STATUS_NONFINITE, RunRecorder, finite, make_result, past_limit
+from drrs.result import (
+    STATUS_LIMIT,
+    STATUS_NONFINITE,
+    STATUS_UNRESOLVED,
+    RunRecorder,
+    finite,
+    make_result,
+    past_limit,
+)
 
 # Re-exported: their former home (Result and the status rules are in drrs.result,
 # the CSV writing in drrs.runio).
@@ -149,6 +157,7 @@ def simulate(
     atol: float = STEP_ATOL,
     rtol: float = STEP_RTOL,
     plant: str = DEFAULT_PLANT,
+    stop_unresolved: bool = False,
 ) -> Result:
     """Simulate the closed loop of ``params`` under ``controller``.
 
@@ -187,6 +196,14 @@ def simulate(
         The plant model: the physical gimbal (default) or the paper's printed
         equations (:mod:`drrs.model`). A controller given by name is built for
         it (the ``oracle`` inverts that model).
+    stop_unresolved : bool
+        End the run, with status ``"unresolved"``, after the first base step in
+        which a step at the smallest size (``dt / 2^14``) still missed the
+        tolerance: past that point the trajectory no longer solves the
+        equations to ``atol + rtol |x|``. Such runs are violent (rotor speeds
+        far beyond any rotor's); the Monte-Carlo study stops them here, as
+        failures, instead of paying for their halved steps. Default False: the
+        step is accepted and the run goes on.
 
     Returns
     -------
@@ -212,6 +229,7 @@ def simulate(
         atol=atol,
         rtol=rtol,
         plant=plant,
+        stop_unresolved=stop_unresolved,
     )
     command = Step() if command is None else command
     for name, value in (("duration", duration), ("dt", dt), ("output_dt", output_dt)):
@@ -236,7 +254,18 @@ def simulate(
 
         if plant_change is None and fast_supported(ctrl, command):
             return _simulate_fast(
-                params, ctrl, command, duration, x0, dt, output_dt, phi_v_limit, atol, rtol, plant
+                params,
+                ctrl,
+                command,
+                duration,
+                x0,
+                dt,
+                output_dt,
+                phi_v_limit,
+                atol,
+                rtol,
+                plant,
+                stop_unresolved,
             )
         if engine == "fast":
             raise ConfigError(
@@ -296,6 +325,10 @@ def simulate(
                     rec.stop(STATUS_LIMIT, t_new)
                     record(t_new, y)
                     break
+                if stop_unresolved and stepper.unresolved:
+                    rec.stop(STATUS_UNRESOLVED, t_new)
+                    record(t_new, y)
+                    break
                 if (i + 1) % every == 0 and not record(t_new, y):
                     rec.stop(STATUS_NONFINITE, t_new)
                     break
@@ -330,6 +363,7 @@ def _simulate_fast(
     atol: float,
     rtol: float,
     plant: str,
+    stop_unresolved: bool,
 ) -> Result:
     from drrs.fast.engine import simulate_fast
 
@@ -345,6 +379,7 @@ def _simulate_fast(
         atol=atol,
         rtol=rtol,
         plant=plant,
+        stop_unresolved=stop_unresolved,
     )
     return make_result(
         t,

@@ -212,6 +212,7 @@ CHECKS: dict[str, Callable[[str, object], object]] = {
     "progress": check_bool,
     "anti_windup": check_bool,
     "overwrite": check_bool,
+    "stop_unresolved": check_bool,
 }
 
 

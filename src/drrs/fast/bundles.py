@@ -51,7 +51,9 @@ class StepControl(NamedTuple):
     ``co``: the ETDRK4 coefficients of every halving level (6, depth + 1, n);
     ``dt``: the base step; ``every``: base steps per recorded row;
     ``phi_lim``: the pitch limit; ``atol``, ``rtol``: the step-halving
-    tolerances on the ``check`` components; ``max_depth``: the deepest halving.
+    tolerances on the ``check`` components; ``max_depth``: the deepest halving;
+    ``stop_unresolved``: end the run (status ``UNRESOLVED``) after a base
+    interval in which a step at ``max_depth`` still missed the tolerance.
     """
 
     co: FloatArray
@@ -62,3 +64,4 @@ class StepControl(NamedTuple):
     rtol: float
     max_depth: int
     check: IntArray
+    stop_unresolved: bool

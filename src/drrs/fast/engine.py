@@ -168,6 +168,7 @@ def simulate_fast(
     atol: float = 1e-7,
     rtol: float = 1e-5,
     plant: str = "gimbal",
+    stop_unresolved: bool = False,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, str, float, int]:
     """Run the compiled closed loop; inputs already validated by :func:`drrs.simulate`.
 
@@ -202,6 +203,7 @@ def simulate_fast(
         rtol=float(rtol),
         max_depth=int(MAX_DEPTH),
         check=np.arange(4),  # the plant state, as in drrs.simulation
+        stop_unresolved=bool(stop_unresolved),
     )
     y = y0.copy()
     parts: list[tuple[FloatArray, FloatArray, FloatArray]] = []
@@ -242,6 +244,7 @@ def simulate_fast(
         kernels.LIMIT: "phi_v_limit",
         kernels.NONFINITE: "nonfinite",
         kernels.NONFINITE_AT_START: "nonfinite",
+        kernels.UNRESOLVED: "unresolved",
     }
     return (
         t,

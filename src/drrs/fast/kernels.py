@@ -37,6 +37,7 @@ OK = 0
 LIMIT = 1
 NONFINITE = 2
 NONFINITE_AT_START = 3
+UNRESOLVED = 4
 
 N_PAPER = PAPER_Y.size
 N_ORACLE = ORACLE_Y.size
@@ -369,6 +370,7 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
         deepest = start
         ycur[:] = y
         finite = True
+        unresolved = False
         while pos < unit:
             h = dt / (1 << d)
             etdrk4(t + pos * dt / unit, ycur, h, d, co, lp, ynew, err, work, ref, om)
@@ -395,6 +397,8 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
                 if not fin:
                     finite = False
                     break
+                if not ok:
+                    unresolved = True  # accepted at max_depth, the tolerance missed
                 while d > start and pos % (1 << (max_depth - d + 1)) == 0:
                     d -= 1
             else:
@@ -417,6 +421,16 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
         y[:] = ycur
         if abs(y[0]) >= phi_lim:
             status = LIMIT
+            stop_time = t_new
+            control(t_new, y, lp, ref, om)
+            if math.isfinite(om[0]) and math.isfinite(om[1]):
+                t_out[rows] = t_new
+                y_out[rows] = y
+                om_out[rows] = om
+                rows += 1
+            break
+        if unresolved and sc.stop_unresolved:
+            status = UNRESOLVED
             stop_time = t_new
             control(t_new, y, lp, ref, om)
             if math.isfinite(om[0]) and math.isfinite(om[1]):

@@ -43,6 +43,11 @@ RMS_FROM = 10.0
 DEFAULT_DT = 5e-3
 STEP_ATOL = 1e-6
 STEP_RTOL = 1e-4
+#: Study runs stop when the step control cannot hold its tolerance at the
+#: smallest step (status ``"unresolved"``, a failure): violent runs, which
+#: otherwise cost most of a study's time in halved steps (see
+#: :func:`drrs.simulate`'s ``stop_unresolved``).
+STOP_UNRESOLVED = True
 
 #: Version of the run records; bump it when :func:`drrs.montecarlo.run_one` changes what it records.
 RECORD_SCHEMA = 2

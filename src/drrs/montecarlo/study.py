@@ -55,6 +55,7 @@ from drrs.montecarlo.report import (
     STEP_ATOL,
     STEP_RTOL,
     STEP_TOL,
+    STOP_UNRESOLVED,
     _finite,
     _finite_list,
     build_report,
@@ -94,6 +95,7 @@ def run_one(
         atol=STEP_ATOL,
         rtol=STEP_RTOL,
         plant=plant,
+        stop_unresolved=STOP_UNRESOLVED,
     )
     th = theta_true(draw.params, plant)
     finite = bool(np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.omega)))
@@ -188,6 +190,7 @@ def study_config(
         "dt": float(dt),
         "atol": STEP_ATOL,
         "rtol": STEP_RTOL,
+        "stop_unresolved": STOP_UNRESOLVED,
         "duration": float(duration),
         "plants_per_chunk": plants_per_chunk(n),
     }
