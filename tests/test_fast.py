@@ -421,3 +421,39 @@ def test_dyadic_etdrk4_says_when_the_deepest_step_misses_the_tolerance():
     calm = make(1e-3)
     calm.advance(0.0, np.array([1.0]))
     assert not calm.unresolved
+
+
+@pytest.mark.parametrize("controller", ["pid", "lqr"])
+@pytest.mark.parametrize(
+    "command",
+    [
+        drrs.Step([0.5, -0.7]),
+        drrs.Harmonic(),
+        drrs.FunctionCommand(
+            lambda t: [0.2 * np.sin(t), 0.1 * t],
+            dr=lambda t: [0.2 * np.cos(t), 0.1],
+            ddr=lambda t: [-0.2 * np.sin(t), 0.0],
+        ),
+    ],
+    ids=["step", "harmonic", "function"],
+)
+def test_baselines_run_compiled_and_equal_the_reference(controller, command):
+    """pid and lqr are linear laws Omega = -Kx (x - [r, dr]) + Kq q + M ddr whose
+    servo integrates r - phi under every command; the compiled kind reproduces them."""
+    from drrs.montecarlo import sample_draws
+
+    for p in (drrs.preset("paper"), sample_draws(3, 4)[2].params):
+        assert fast_supported(drrs.make_controller(controller, p), command)
+        a = drrs.simulate(p, controller=controller, command=command, duration=8.0, engine="fast")
+        b = drrs.simulate(
+            p, controller=controller, command=command, duration=8.0, engine="reference"
+        )
+        # a function command runs from a table, linear between base steps (dt^2/8 r'')
+        tol = 1e-9 if isinstance(command, (drrs.Step, drrs.Harmonic)) else 1e-6
+        assert a.status == b.status
+        assert a.t.shape == b.t.shape
+        np.testing.assert_allclose(a.x, b.x, rtol=0, atol=tol)
+        # compare Omega = w |w| (the rotor speed's square root amplifies near 0)
+        om_a, om_b = a.omega * np.abs(a.omega), b.omega * np.abs(b.omega)
+        scale = max(1.0, float(np.max(np.abs(om_b))))
+        np.testing.assert_allclose(om_a, om_b, rtol=0, atol=tol * scale)

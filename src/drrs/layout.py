@@ -104,15 +104,25 @@ class Layout:
         s, n = self._lookup(name)
         return slice(s, s + n)
 
-    def pack(self, values: Mapping[str, float]) -> FloatArray:
-        """A vector with every scalar field set from ``values`` (each name exactly once)."""
+    def pack(self, values: Mapping[str, float | FloatArray]) -> FloatArray:
+        """A vector with every field set from ``values`` (each name exactly once).
+
+        A scalar fills its field; an array must have the field's size (it is
+        flattened row-major).
+        """
         missing = [k for k in self._order if k not in values]
         unknown = [k for k in values if k not in self._order]
         if missing or unknown:
             raise KeyError(f"pack: missing fields {missing}, unknown fields {unknown}")
         out = np.empty(self.size)
         for name in self._order:
-            out[self.slice(name)] = values[name]
+            v = np.ravel(np.asarray(values[name], dtype=float))
+            sl = self.slice(name)
+            if v.size not in (1, sl.stop - sl.start):
+                raise ValueError(
+                    f"pack: field {name!r} takes {sl.stop - sl.start} values, got {v.size}"
+                )
+            out[sl] = v
         return out
 
     def unpack(self, vector: FloatArray) -> dict[str, FloatArray]:
@@ -208,14 +218,19 @@ ROBUST_GAINS = _scalars(
     "rho_ridge",
 )
 
+#: A linear law ``Omega = -Kx (x - [r, dr]) + Kq q + M ddr`` with the servo
+#: ``dq = r - phi`` (the ``pid`` and ``lqr`` baselines): ``Kx`` (2 x 4),
+#: ``Kq`` (2 x 2) and ``M`` (2 x 2), row-major.
+LINEAR_GAINS = Layout(("kx", 8), ("kq", 4), ("m", 4))
+
 #: Codes of the plant models and law structures in packed vectors.
 STRUCTURE_CODES = {"gimbal": 0, "paper": 1}
 
 #: Codes of the controller kinds of the compiled path.
-KIND_CODES = {"oracle": 0, "paper": 1, "robust": 2}
+KIND_CODES = {"oracle": 0, "paper": 1, "robust": 2, "linear": 3}
 
 #: The joint-state layout of each compiled controller kind.
-JOINT_LAYOUTS = {"oracle": ORACLE_Y, "paper": PAPER_Y, "robust": ROBUST_Y}
+JOINT_LAYOUTS = {"oracle": ORACLE_Y, "paper": PAPER_Y, "robust": ROBUST_Y, "linear": ORACLE_Y}
 
 
 class KernelSpec(NamedTuple):
@@ -224,7 +239,8 @@ class KernelSpec(NamedTuple):
     ``kind`` names the compiled controller (a key of :data:`KIND_CODES`; its
     state must have the layout ``JOINT_LAYOUTS[kind]``), ``law`` the plant
     structure its IOL law inverts, ``gains`` its packed settings
-    (:data:`PAPER_GAINS`, :data:`ROBUST_GAINS`; empty for the oracle),
+    (:data:`PAPER_GAINS`, :data:`ROBUST_GAINS`, :data:`LINEAR_GAINS`; empty
+    for the oracle),
     ``theta`` the fixed ``Theta`` of its law (unused where the law reads the
     estimate from the state), ``k6`` (2, 6) and ``k4`` (2, 4) the outer
     loop's gains for servo commands and for tracking.

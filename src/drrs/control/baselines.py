@@ -48,6 +48,7 @@ from drrs.commands import Command
 from drrs.control.base import Controller
 from drrs.control.outer import lqr
 from drrs.errors import ConfigError
+from drrs.layout import LINEAR_GAINS, KernelSpec
 from drrs.model import check_plant, theta2, theta_true
 from drrs.params import PlantParams
 
@@ -104,6 +105,19 @@ class _NominalServo(Controller):
     def theta_hat(self, z: FloatArray) -> FloatArray:
         """The nominal ``Theta`` (fixed; the baselines do not adapt)."""
         return self.theta
+
+    def linear_law(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(Kx, Kq, M)`` of the law as ``Omega = -Kx (x - [r, dr]) + Kq q + M ddr``."""
+        raise NotImplementedError
+
+    def kernel(self) -> KernelSpec | None:
+        """The compiled linear law (this class only: a subclass describes itself)."""
+        if type(self) not in (PIDController, LQRController):
+            return None
+        kx, kq, m = self.linear_law()
+        gains = LINEAR_GAINS.pack({"kx": kx.ravel(), "kq": kq.ravel(), "m": m.ravel()})
+        unused = np.zeros((2, 6)), np.zeros((2, 4))
+        return KernelSpec("linear", "gimbal", gains, self.theta, *unused)
 
 
 @dataclass(frozen=True, eq=False)
@@ -164,6 +178,11 @@ class PIDController(_NominalServo):
         de = command.dr(t) - x[2:4]
         v = self.kp * e + self.ki * z[:2] + self.kd * de + command.ddr(t)
         return self.t2_inv @ v
+
+    def linear_law(self) -> tuple[FloatArray, FloatArray, FloatArray]:  # noqa: D102
+        eye = np.eye(2)
+        kx = self.t2_inv @ np.hstack([self.kp * eye, self.kd * eye])
+        return kx, self.ki * self.t2_inv, self.t2_inv
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,6 +249,9 @@ class LQRController(_NominalServo):
         xd = np.concatenate([command.r(t), command.dr(t)])
         k = self.gain
         return -(k[:, :4] @ (x - xd)) - k[:, 4:] @ z[:2] + self.t2_inv @ command.ddr(t)
+
+    def linear_law(self) -> tuple[FloatArray, FloatArray, FloatArray]:  # noqa: D102
+        return self.gain[:, :4], -self.gain[:, 4:], self.t2_inv
 
 
 def make_pid(params: PlantParams, plant: str = "gimbal") -> PIDController:

@@ -19,12 +19,13 @@ from drrs.fast.robust_kernels import RUN as ROBUST_RUN
 from drrs.fast.robust_kernels import THETA as ROBUST_THETA
 from drrs.fast.robust_kernels import derivative as robust_derivative
 from drrs.fast.robust_kernels import excitation as robust_excitation
-from drrs.layout import KIND_CODES, ORACLE_Y, PAPER_GAINS, PAPER_Y, STRUCTURE_CODES
+from drrs.layout import KIND_CODES, LINEAR_GAINS, ORACLE_Y, PAPER_GAINS, PAPER_Y, STRUCTURE_CODES
 
 # controller kinds
 ORACLE = KIND_CODES["oracle"]
 PAPER = KIND_CODES["paper"]
 ROBUST = KIND_CODES["robust"]
+LINEAR = KIND_CODES["linear"]
 # command kinds
 STEP = 0
 HARMONIC = 1
@@ -56,6 +57,10 @@ PG_C1 = PAPER_GAINS.start("c1")
 PG_C2 = PAPER_GAINS.start("c2")
 PG_A1 = PAPER_GAINS.start("a1")
 PG_A2 = PAPER_GAINS.start("a2")
+# the linear law's gains
+LG_KX = LINEAR_GAINS.start("kx")
+LG_KQ = LINEAR_GAINS.start("kq")
+LG_M = LINEAR_GAINS.start("m")
 
 
 @njit(cache=True)
@@ -144,6 +149,9 @@ def control(t, y, lp, ref, om):  # pragma: no cover - compiled
         robust_excitation(t, y, lp.gains, om)  # identification phase
         return
     reference(t, lp.cmd, ref)
+    if kind == LINEAR:
+        _linear_law(y, lp.gains, ref, om)
+        return
     if servo(lp.cmd):
         v0 = 0.0
         v1 = 0.0
@@ -165,6 +173,24 @@ def control(t, y, lp, ref, om):  # pragma: no cover - compiled
         iol(y, y[ROBUST_THETA : ROBUST_THETA + 6], v0, v1, om, lp.law)
     else:
         iol(y, lp.theta_c, v0, v1, om, lp.law)
+
+
+@njit(cache=True)
+def _linear_law(y, g, ref, om):  # pragma: no cover - compiled
+    """``Omega = -Kx (x - [r, dr]) + Kq q + M ddr`` (baselines.py ``control``)."""
+    e0 = y[0] - ref[0, 0]
+    e1 = y[1] - ref[0, 1]
+    e2 = y[2] - ref[1, 0]
+    e3 = y[3] - ref[1, 1]
+    for i in range(2):
+        kx = LG_KX + 4 * i
+        kq = LG_KQ + 2 * i
+        m = LG_M + 2 * i
+        om[i] = (
+            -(g[kx] * e0 + g[kx + 1] * e1 + g[kx + 2] * e2 + g[kx + 3] * e3)
+            + (g[kq] * y[Q] + g[kq + 1] * y[Q + 1])
+            + (g[m] * ref[2, 0] + g[m + 1] * ref[2, 1])
+        )
 
 
 @njit(cache=True)
@@ -249,7 +275,7 @@ def nonlinear(t, y, lp, out, ref, om):  # pragma: no cover - compiled
     out[1] = dh
     out[2] = theta_p[0] * s * c * dh * dh + u0
     out[3] = yaw_acceleration(lp.plant, theta_p[1], s, c, dv, dh, u1)
-    if servo(lp.cmd):
+    if servo(lp.cmd) or lp.kind == LINEAR:  # the linear law integrates for every command
         out[Q] = ref[0, 0] - y[0]
         out[Q + 1] = ref[0, 1] - y[1]
     else:

@@ -38,9 +38,12 @@ def compiled_step_supported(
     :class:`~drrs.commands.Step` or :class:`~drrs.commands.Harmonic`, with a
     :class:`FilteredDifferentiator`.
     """
+    spec = kernel_spec(controller)
     return (
         type(estimator) is FilteredDifferentiator
         and type(command) in (Step, Harmonic)
+        and spec is not None
+        and spec.kind != "linear"  # its servo integrates under every command: not here
         and fast_supported(controller, command)
     )
 
