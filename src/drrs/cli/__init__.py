@@ -1077,7 +1077,3 @@ def _main(argv: Sequence[str] | None) -> int:
         where = f": {exc.filename}" if exc.filename else ""
         print(f"drrs {args.cmd}: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return EXIT_USAGE
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
