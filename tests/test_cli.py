@@ -453,7 +453,7 @@ def test_csv_command_and_interp_on_the_command_line(tmp_path, capsys):
 
 
 def test_long_runs_show_an_estimate_and_progress(tmp_path, capsys, monkeypatch):
-    import drrs.cli as cli_module
+    import drrs.cli.progress as cli_module
 
     monkeypatch.setattr(cli_module, "PROGRESS_AFTER", 0.0)
     monkeypatch.setattr(cli_module._Ticker, "period", 0.05)

@@ -1,0 +1,245 @@
+"""Options several subcommands share: their defaults, their declaration and their reading."""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import math
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
+
+from drrs.commands import INTERPOLATIONS, Command, parse_command
+from drrs.control.designs import controller_names
+from drrs.effects import EFFECT_NAMES, RigEffects, effects_with_overrides, preset_effects
+from drrs.errors import ConfigError
+from drrs.params import PARAMETER_NAMES, PlantParams, preset, preset_names, with_overrides
+from drrs.validate import PLANTS, parse_vector
+from drrs.validate import parse_number as _parse_number
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    FloatArray = NDArray[Any]
+
+#: Defaults shared by ``simulate``, ``run`` and ``replay``: the paper's plant,
+#: controller and step command (section 4.1).
+DEFAULT_PRESET = "paper"
+DEFAULT_CONTROLLER = "paper"
+DEFAULT_COMMAND = "step:pi/4,-pi/3"
+DEFAULT_PLANT = "gimbal"
+
+
+def _version() -> str:
+    from drrs import __version__
+
+    return __version__
+
+
+def parse_number(text: str, what: str) -> float:
+    """A number, or an expression in ``pi`` such as ``-pi/4`` or ``3*pi/4``.
+
+    See :func:`drrs.validate.parse_number` (no ``eval``; bounded magnitude).
+    """
+    return _parse_number(text, what)
+
+
+def parse_sets(items: Sequence[str]) -> dict[str, float]:
+    """Parse ``NAME=VALUE`` items of ``--set`` (values may use ``pi``, e.g. ``pi/4``)."""
+    out: dict[str, float] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise ConfigError(f"--set {item[:60]!r}: expected NAME=VALUE, e.g. --set kf=4e-3")
+        if name not in PARAMETER_NAMES:
+            raise ConfigError(
+                f"--set {item[:60]!r}: unknown parameter {name[:30]!r}; "
+                f"settable names are {' '.join(PARAMETER_NAMES)}"
+            )
+        out[name] = parse_number(text, f"--set {name}")
+    return out
+
+
+def _accepts(func: Callable[..., Any], name: str) -> bool:
+    try:
+        return name in inspect.signature(func).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def _plant_kw(func: Callable[..., Any], plant: str) -> dict[str, Any]:
+    """``{"plant": plant}`` if ``func`` takes it; ``--plant paper`` needs that."""
+    if _accepts(func, "plant"):
+        return {"plant": plant}
+    if plant != DEFAULT_PLANT:
+        raise ConfigError(
+            f"--plant {plant}: this version of drrs simulates only the {DEFAULT_PLANT}"
+        )
+    return {}
+
+
+def _params(args: argparse.Namespace) -> PlantParams:
+    return with_overrides(preset(args.preset), parse_sets(args.set))
+
+
+def _command(args: argparse.Namespace) -> Command:
+    return parse_command(args.command, interp=args.interp)
+
+
+def _x0(args: argparse.Namespace) -> FloatArray | None:
+    import numpy as np
+
+    if args.x0 is None:
+        return None
+    return np.array(parse_vector(args.x0, "--x0 PHI_V,PHI_H,DPHI_V,DPHI_H", 4))
+
+
+def _criterion(args: argparse.Namespace) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name in ("require_rms", "require_final"):
+        v = getattr(args, name)
+        if v is not None and not (math.isfinite(v) and v >= 0):
+            raise ConfigError(
+                f"--{name.replace('_', '-')} {v:g} must be a non-negative angle [rad]"
+            )
+        out[name] = v
+    if not (math.isfinite(args.rms_from) and args.rms_from >= 0):
+        raise ConfigError(f"--rms-from {args.rms_from:g} must be a non-negative time [s]")
+    return out
+
+
+def _phi_v_limit(args: argparse.Namespace) -> float:
+    v = args.phi_v_limit
+    if not (math.isfinite(v) and 0 < v < 90):
+        raise ConfigError(f"--phi-v-limit {v:g} must lie between 0 and 90 deg")
+    return math.radians(v)
+
+
+def _finite_option(name: str, value: float | None, *, positive: bool = True) -> None:
+    if value is None:
+        return
+    if not math.isfinite(value) or (positive and value <= 0):
+        raise ConfigError(f"{name} {value:g} must be a positive finite number")
+
+
+def _effects_from_args(args: argparse.Namespace, base: RigEffects | None = None) -> RigEffects:
+    if base is None:
+        base = RigEffects() if args.effects == "none" else preset_effects(args.preset)
+    overrides: dict[str, float] = {}
+    for item in args.effect:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise ConfigError(
+                f"--effect {item[:60]!r}: expected NAME=VALUE, e.g. --effect rotor_lag=0.1"
+            )
+        overrides[name] = parse_number(text, f"--effect {name[:30]}")
+    return effects_with_overrides(base, overrides)
+
+
+def _add_plant_options(s: argparse.ArgumentParser, *, from_recording: bool = False) -> None:
+    dflt = "the recording's" if from_recording else None
+    s.add_argument(
+        "--preset",
+        default=None if from_recording else DEFAULT_PRESET,
+        choices=preset_names(),
+        help="base plant parameters" + (f" (default: {dflt})" if dflt else ""),
+    )
+    s.add_argument(
+        "--plant",
+        default=None if from_recording else DEFAULT_PLANT,
+        choices=PLANTS,
+        help="plant model: gimbal (the physical equations of motion) or paper (the paper's "
+        "printed equations)" + (f" (default: {dflt})" if dflt else ""),
+    )
+    s.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help=f"override a plant parameter ({' '.join(PARAMETER_NAMES)}; SI; values may be "
+        "written pi/4); repeatable" + (f" (default: {dflt})" if dflt else ""),
+    )
+
+
+def _add_run_options(s: argparse.ArgumentParser) -> None:
+    _add_plant_options(s)
+    s.add_argument(
+        "--controller", default=DEFAULT_CONTROLLER, choices=controller_names(), help="controller"
+    )
+    s.add_argument(
+        "--command",
+        default=DEFAULT_COMMAND,
+        metavar="SPEC",
+        help="step:RV,RH | steps:T1:RV,RH;T2:RV,RH;... | harmonic | harmonic:A,W | csv:PATH "
+        "(rad, rad/s, s; default: %(default)s, the paper's step)",
+    )
+    s.add_argument(
+        "--interp",
+        default="linear",
+        choices=INTERPOLATIONS,
+        help="interpolation of a csv:PATH command",
+    )
+    s.add_argument(
+        "--x0",
+        default=None,
+        metavar="PHI_V,PHI_H,DPHI_V,DPHI_H",
+        help="initial state [rad, rad/s] (default: at rest at zero)",
+    )
+
+
+def _add_verdict_options(s: argparse.ArgumentParser) -> None:
+    s.add_argument(
+        "--require-rms",
+        type=float,
+        default=None,
+        metavar="RAD",
+        help="exit 6 unless the RMS error (largest axis) is at most this",
+    )
+    s.add_argument(
+        "--require-final",
+        type=float,
+        default=None,
+        metavar="RAD",
+        help="exit 6 unless the final error (largest axis) is at most this",
+    )
+    s.add_argument(
+        "--rms-from",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="start of the RMS error window [s]",
+    )
+
+
+def _add_sampled_options(s: argparse.ArgumentParser, *, rate_default: float | None) -> None:
+    s.add_argument(
+        "--rate",
+        type=float,
+        default=rate_default,
+        metavar="HZ",
+        help="run the controller sampled at this rate [Hz] from encoder angles, on the "
+        "plant with rig effects" + (" (default: continuous)" if rate_default is None else ""),
+    )
+    s.add_argument(
+        "--effects",
+        choices=("preset", "none"),
+        default=None,
+        help="rig effects: the preset's (default with --rate) or none (the ideal plant)",
+    )
+    s.add_argument(
+        "--effect",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help=f"override a rig effect ({' '.join(EFFECT_NAMES)}); repeatable",
+    )
+    s.add_argument("--seed", type=int, default=0, help="seed of the measurement noise")
+    s.add_argument(
+        "--actuator-lag",
+        type=float,
+        default=None,
+        metavar="S",
+        help="rotor time constant the controller is told [s] (default: the rig's rotor_lag; "
+        "0: none)",
+    )

@@ -1,0 +1,137 @@
+"""``drrs simulate``: one closed-loop run, continuous or sampled, written as CSV."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+from drrs.cli.options import (
+    _add_run_options,
+    _add_sampled_options,
+    _add_verdict_options,
+    _command,
+    _criterion,
+    _effects_from_args,
+    _finite_option,
+    _params,
+    _phi_v_limit,
+    _plant_kw,
+    _x0,
+)
+from drrs.cli.progress import _report, _Ticker
+from drrs.errors import ConfigError
+from drrs.validate import check_budget, check_output_path, estimate_run
+from drrs.verdict import verdict
+
+if TYPE_CHECKING:
+    from drrs.cli.parser import _Parser
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+
+    from drrs.simulation import check_start, simulate
+
+    out = check_output_path(args.out, "--out")
+    sampled = args.rate is not None or args.effects is not None or bool(args.effect)
+    if sampled and args.rate is None:
+        raise ConfigError(
+            "--effects and --effect apply to the sampled loop: give --rate HZ too (e.g. --rate 500)"
+        )
+    for name in ("duration", "dt", "output_dt", "rate"):
+        _finite_option(f"--{name.replace('_', '-')}", getattr(args, name))
+    if args.output_dt < args.dt and not sampled:
+        raise ConfigError(
+            f"--output-dt {args.output_dt:g} must not be smaller than --dt {args.dt:g}"
+        )
+    crit = _criterion(args)
+    limit = _phi_v_limit(args)
+    params, command, x0 = _params(args), _command(args), _x0(args)
+    check_start(x0, command, args.duration, limit)
+    est = check_budget(
+        estimate_run(duration=args.duration, dt=args.dt, output_dt=args.output_dt, rate=args.rate),
+        out=out,
+    )
+    if sampled:
+        from drrs.sampled import simulate_sampled
+
+        if args.rate is not None and args.output_dt is not None:
+            every = round(args.output_dt * args.rate)
+            if every < 1 or abs(every / args.rate - args.output_dt) > 1e-9 * max(1, args.output_dt):
+                raise ConfigError(
+                    f"--output-dt {args.output_dt:g} s is not a multiple of the sample period "
+                    f"{1 / args.rate:g} s of --rate {args.rate:g}; choose a multiple"
+                )
+        effects = _effects_from_args(args)
+        call: Callable[[], Any] = lambda: simulate_sampled(  # noqa: E731
+            params,
+            controller=args.controller,
+            command=command,
+            duration=args.duration,
+            rate=args.rate,
+            effects=effects,
+            seed=args.seed,
+            actuator_lag=args.actuator_lag,
+            output_dt=args.output_dt,
+            max_substep=args.dt,
+            phi_v_limit=limit,
+            x0=x0,
+            **_plant_kw(simulate_sampled, args.plant),
+        )
+        label = f", sampled at {args.rate:g} Hz"
+    else:
+        call = lambda: simulate(  # noqa: E731
+            params,
+            controller=args.controller,
+            command=command,
+            duration=args.duration,
+            dt=args.dt,
+            output_dt=args.output_dt,
+            phi_v_limit=limit,
+            x0=x0,
+            **_plant_kw(simulate, args.plant),
+        )
+        label = ""
+    with _Ticker("simulate", est, enabled=not args.quiet):
+        res = call()
+    v = verdict(res, rms_from=args.rms_from, **crit)
+    try:
+        res.to_csv(out)
+    except OSError as exc:
+        raise ConfigError(f"--out {args.out!r}: cannot write ({exc.strerror or exc})") from None
+    return _report(
+        "simulate",
+        f"{res.controller}, {res.command}{label}: {res.status} ({res.message})",
+        v,
+        f"{len(res.t)} rows written to {args.out}",
+    )
+
+
+def add_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """Add the ``drrs simulate`` subcommand to ``sub``."""
+    from drrs.simulation import DEFAULT_PHI_V_LIMIT
+
+    s = sub.add_parser(
+        "simulate",
+        help="simulate one closed-loop run and write it as CSV",
+        description="Simulate one closed-loop run (continuous, or sampled with --rate) and "
+        "write it as CSV; the summary gives the final and RMS error against the command.",
+    )
+    _add_run_options(s)
+    s.add_argument("--duration", type=float, default=20.0, help="length of the run [s]")
+    s.add_argument(
+        "--dt", type=float, default=1e-3, help="integration step (sampled: largest substep) [s]"
+    )
+    s.add_argument("--output-dt", type=float, default=0.01, help="CSV row spacing [s]")
+    s.add_argument(
+        "--phi-v-limit",
+        type=float,
+        default=round(math.degrees(DEFAULT_PHI_V_LIMIT), 6),
+        help="stop when |phi_v| reaches this [deg]",
+    )
+    s.add_argument("--out", required=True, help="CSV file to write")
+    _add_sampled_options(s, rate_default=None)
+    _add_verdict_options(s)
+    s.add_argument("--quiet", action="store_true", help="no estimate or progress lines")
+    s.set_defaults(func=_cmd_simulate)

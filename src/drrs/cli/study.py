@@ -1,0 +1,208 @@
+"""``drrs paper`` and ``drrs montecarlo``: many runs, in parallel, summarised."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from drrs.cli.options import DEFAULT_PLANT, _finite_option, _plant_kw
+from drrs.control.designs import controller_names
+from drrs.errors import ConfigError
+from drrs.validate import (
+    PLANTS,
+    SECONDS_PER_STEP_FAST,
+    Estimate,
+    check_budget,
+    check_output_path,
+    check_scheduler,
+)
+from drrs.verdict import EXIT_LIMIT, EXIT_NONFINITE, EXIT_OK
+
+if TYPE_CHECKING:
+    from drrs.cli.parser import _Parser
+
+#: Memory a Monte-Carlo run's record and its draw hold until the report [bytes].
+MONTECARLO_BYTES_PER_RUN = 4000.0
+
+
+def _jobs(value: int) -> int:
+    if value < 0:
+        raise ConfigError(f"--jobs {value} must be 0 (one per core) or a number of processes")
+    return (os.cpu_count() or 1) if value == 0 else value
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from drrs.experiments import run_paper
+
+    out = Path(args.out)
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise ConfigError(f"--duration {args.duration:g} must be a positive number of seconds")
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {args.out!r} exists and is not a folder; choose a folder path")
+    check_output_path(out / "metrics.json", "--out")
+    data = run_paper(out, duration=args.duration, jobs=_jobs(args.jobs), progress=not args.quiet)
+    runs: dict[str, dict[str, Any]] = {}
+    for key, suffix in (("runs", ""), ("runs_gimbal", " (gimbal)")):
+        for name, entry in (data.get(key) or {}).items():
+            runs[name + suffix] = entry
+
+    def worst(field: str) -> tuple[str, float] | None:
+        vals = [
+            (n, max(abs(v) for v in e[field] if v is not None))
+            for n, e in runs.items()
+            if isinstance(e.get(field), list) and any(v is not None for v in e[field])
+        ]
+        return max(vals, key=lambda nv: nv[1]) if vals else None
+
+    bad = {n: str(e.get("status")) for n, e in runs.items() if e.get("status") != "ok"}
+    fe, rms = worst("final_error"), worst("rms_error_after_10s")
+    parts = [
+        f"{len(runs)} runs completed"
+        if not bad
+        else f"{len(bad)} of {len(runs)} runs stopped early ("
+        + ", ".join(f"{n}: {st}" for n, st in bad.items())
+        + ")"
+    ]
+    if fe is not None:
+        parts.append(f"largest final error {fe[1]:.3g} rad ({fe[0]})")
+    if rms is not None:
+        parts.append(f"largest RMS error after 10 s {rms[1]:.3g} rad ({rms[0]})")
+    print(f"drrs paper: {'; '.join(parts)}; results in {args.out}", file=sys.stderr)
+    if "nonfinite" in bad.values():
+        return EXIT_NONFINITE
+    return EXIT_LIMIT if bad else EXIT_OK
+
+
+# --- montecarlo ----------------------------------------------------------------------
+
+
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from drrs.montecarlo import DEFAULT_DT, DURATION, run_study
+    from drrs.runio import write_json_atomic
+
+    out = check_output_path(args.out, "--out", suffix=".json")
+    check_output_path(out.with_suffix(".png"), "--out (its PNG)")
+    if args.store is not None:
+        if Path(args.store).resolve() == out.resolve():
+            raise ConfigError(f"--store {args.store!r} is the --out file; give another path")
+        if not Path(args.store).exists():
+            check_output_path(args.store, "--store")
+    if args.n < 1:
+        raise ConfigError(f"--n {args.n} must be at least 1")
+    if args.dt is not None:
+        _finite_option("--dt", args.dt)
+    jobs = _jobs(args.jobs)
+    dt = DEFAULT_DT if args.dt is None else args.dt
+    runs = 2 * args.n
+    steps = runs * (DURATION / dt)
+    check_budget(
+        Estimate(
+            steps=steps,
+            rows=runs,
+            seconds=steps * SECONDS_PER_STEP_FAST / jobs,
+            memory=runs * MONTECARLO_BYTES_PER_RUN,
+            csv_bytes=0.0,
+            unit="runs",
+        ),
+        hint="lower --n or raise --dt",
+    )
+    scheduler = check_scheduler(args.scheduler)
+    report = run_study(
+        controller=args.controller,
+        n=args.n,
+        seed=args.seed,
+        dt=dt,
+        jobs=jobs,
+        scheduler=scheduler,
+        store=args.store,
+        progress=not args.quiet,
+        **_plant_kw(run_study, args.plant),
+    )
+    write_json_atomic(out, report)
+    from drrs import plots
+
+    plots.save(plots.plot_montecarlo(report), str(out.with_suffix(".png")))
+    lo, hi = report["ci95"]
+    errs = [
+        max(e for e in r["tracking_error"] if e is not None)
+        for r in report.get("runs", [])
+        if r.get("tracking_error") and any(e is not None for e in r["tracking_error"])
+    ]
+    err_text = (
+        f"; judged error (step: final, harmonic: RMS from 10 s) median {np.median(errs):.3g} rad, "
+        f"worst {max(errs):.3g} rad"
+        if errs
+        else ""
+    )
+    print(
+        f"drrs montecarlo: {args.controller}: success {report['successes']}/{report['n']} = "
+        f"{100 * report['success_rate']:.2f} % (95 % CI {100 * lo:.2f}-{100 * hi:.2f} %)"
+        f"{err_text}; wrote {args.out} and {out.with_suffix('.png')}",
+        file=sys.stderr,
+    )
+    return EXIT_OK
+
+
+def add_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """Add the ``drrs paper`` and ``drrs montecarlo`` subcommands to ``sub``."""
+    p = sub.add_parser(
+        "paper",
+        help="reproduce every experiment of the paper's section 4",
+        description="Run the 14 experiments of the paper's section 4 and write seven figures "
+        "and metrics.json.",
+    )
+    p.add_argument("--out", required=True, help="output folder for figures and metrics.json")
+    p.add_argument("--duration", type=float, default=20.0, help="length of each run [s]")
+    p.add_argument("--jobs", type=int, default=0, help="worker processes (0: one per core)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=_cmd_paper)
+
+    m = sub.add_parser(
+        "montecarlo",
+        help="success rate of a controller over random plants (JSON and PNG)",
+        description="Run a controller on random plants of unknown geometry and scale; write "
+        "the success rate (JSON) and a PNG over the geometry plane.",
+    )
+    m.add_argument(
+        "--controller", default="robust", choices=controller_names(), help="controller studied"
+    )
+    m.add_argument(
+        "--plant",
+        default=DEFAULT_PLANT,
+        choices=PLANTS,
+        help="plant model: gimbal (physical) or paper (the paper's printed equations)",
+    )
+    m.add_argument("--n", type=int, default=500, help="number of random plants")
+    m.add_argument("--seed", type=int, default=0, help="seed of the draws")
+    m.add_argument(
+        "--dt", type=float, default=None, help="base integration step [s] (default 0.02)"
+    )
+    m.add_argument(
+        "--jobs",
+        type=int,
+        default=0,
+        help="worker processes, or Dask workers with --scheduler local (0: one per core)",
+    )
+    m.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run on Dask: 'local' starts a LocalCluster of --jobs workers, anything else is a "
+        "scheduler address (tcp://host:8786); default: this machine's processes",
+    )
+    m.add_argument(
+        "--store",
+        default=None,
+        metavar="FILE.sqlite",
+        help="SQLite store the runs stream into; the same command with the same store resumes "
+        "where it stopped",
+    )
+    m.add_argument("--quiet", action="store_true", help="no progress bar")
+    m.add_argument("--out", required=True, help="JSON file to write (the PNG goes next to it)")
+    m.set_defaults(func=_cmd_montecarlo)
