@@ -13,8 +13,7 @@ from drrs.control.designs import controller_names
 from drrs.effects import EFFECT_NAMES, RigEffects, effects_with_overrides, preset_effects
 from drrs.errors import ConfigError
 from drrs.params import PARAMETER_NAMES, PlantParams, preset, preset_names, with_overrides
-from drrs.validate import PLANTS, parse_vector
-from drrs.validate import parse_number as _parse_number
+from drrs.validate import PLANTS, parse_number, parse_vector
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
@@ -33,14 +32,6 @@ def _version() -> str:
     from drrs import __version__
 
     return __version__
-
-
-def parse_number(text: str, what: str) -> float:
-    """A number, or an expression in ``pi`` such as ``-pi/4`` or ``3*pi/4``.
-
-    See :func:`drrs.validate.parse_number` (no ``eval``; bounded magnitude).
-    """
-    return _parse_number(text, what)
 
 
 def parse_sets(items: Sequence[str]) -> dict[str, float]:
