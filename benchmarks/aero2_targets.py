@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+import _record  # benchmarks/_record.py
 import drrs
 from drrs.effects import preset_effects
 from drrs.metrics import max_abs_rotor_speed, rms_error
@@ -65,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="bandwidth of the rate filter [rad/s] (default: FilteredDifferentiator's)",
     )
+    _record.add_json_option(ap)
     args = ap.parse_args(argv)
     estimator = None if args.bandwidth is None else FilteredDifferentiator(bandwidth=args.bandwidth)
 
@@ -89,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     failures = 0
     worst = 0.0
+    cases_out = []
     for rate in rates:
         for label, plant in cases(nominal, args.mismatch):
             t0 = time.perf_counter()
@@ -111,6 +114,9 @@ def main(argv: list[str] | None = None) -> int:
             failures += not ok
             if res.ok:
                 worst = max(worst, float(np.max(rms)))
+            cases_out.append(
+                {"rate": rate, "plant": label, "status": res.status, "rms": rms.tolist(), "ok": ok}
+            )
             print(
                 f"{rate:6g}  {label:<20} {res.status:<12} {rms[0]:9.2e} {rms[1]:9.2e} "
                 f"{np.max(max_abs_rotor_speed(res)):7.1f}  {el:5.1f}  "
@@ -120,6 +126,11 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"\n{total - failures}/{total} cases meet the target; worst RMS of the completed "
         f"runs {worst:.2e} rad ({worst / args.threshold:.2f} of the threshold)"
+    )
+    _record.write(
+        args,
+        "aero2_targets",
+        {"passed": total - failures, "cases": total, "worst_rms_rad": worst, "runs": cases_out},
     )
     return 0 if failures == 0 else 1
 

@@ -43,6 +43,7 @@ import resource
 import sys
 import time
 
+import _record  # benchmarks/_record.py
 import drrs
 import drrs.montecarlo
 from drrs.montecarlo import run_one, run_study, sample_draws, wilson_interval
@@ -77,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scheduler", default=None)
     ap.add_argument("--store", default=None)
     ap.add_argument("--quiet", action="store_true")
+    _record.add_json_option(ap)
     args = ap.parse_args(argv)
     n_small = min(args.n, 10) if args.n_small is None else max(1, min(args.n_small, args.n))
     common = {"controller": args.controller, "seed": args.seed, "dt": args.dt, "plant": args.plant}
@@ -141,6 +143,24 @@ def main(argv: list[str] | None = None) -> int:
         f"peak RSS bound     {me + args.jobs * child:9.1f} MiB "
         f"= {(me + args.jobs * child) / TARGET_MIB:.3f} of the target "
         f"(self + {args.jobs} x child: every worker at its peak at once)"
+    )
+    _record.write(
+        args,
+        "montecarlo_scale",
+        {
+            "successes": report["successes"],
+            "runs": runs,
+            "wall_s": wall,
+            "runs_per_s": runs / wall,
+            "wall_over_target": wall / TARGET_WALL,
+            "baseline_ms_per_run": 1e3 * per_run,
+            "serial_estimate_s": serial,
+            "parallel_speedup": serial / wall,
+            "baseline_equals_study": bool(same),
+            "peak_rss_self_mib": me,
+            "peak_rss_child_mib": child,
+            "peak_rss_bound_mib": me + args.jobs * child,
+        },
     )
     return 0 if same else 1
 

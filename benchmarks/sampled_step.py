@@ -31,6 +31,7 @@ import time
 
 import numpy as np
 
+import _record  # benchmarks/_record.py
 import drrs
 from drrs.control.designs import make_controller
 from drrs.effects import preset_effects
@@ -54,16 +55,19 @@ def main() -> None:
     )
     ap.add_argument("--duration", type=float, default=6.0, help="length of the run [s]")
     ap.add_argument("--repeat", type=int, default=3, help="passes over the samples per engine")
+    _record.add_json_option(ap)
     args = ap.parse_args()
     names = CONTROLLERS if args.controller == "all" else (args.controller,)
+    results = {}
     for i, name in enumerate(names):
         if i:
             print()
-        bench(name, args.duration, args.repeat)
+        results[name] = bench(name, args.duration, args.repeat)
+    _record.write(args, "sampled_step", results)
 
 
-def bench(controller: str, duration: float, repeat: int) -> None:
-    """Time and compare the engines on ``controller``; print the table."""
+def bench(controller: str, duration: float, repeat: int) -> dict[str, float]:
+    """Time and compare the engines on ``controller``; print the table, return its numbers."""
     params = drrs.preset("quanser_aero2")
     eff = preset_effects("quanser_aero2")
     res = simulate_sampled(
@@ -136,12 +140,17 @@ def bench(controller: str, duration: float, repeat: int) -> None:
         print(f"{name:<10} {med[name]:12.2f} {p90:10.2f} {med['reference'] / med[name]:9.1f}  {ok}")
     w_ref = np.array(ws["reference"])
     z_ref = np.array(zs["reference"])
+    out = {f"{k}_median_us": v for k, v in med.items()}
     for name in ("compiled", "step_fast"):
         dw = (
             np.abs(np.array(ws[name]) - w_ref) / np.maximum(1.0, np.abs(w_ref).max(axis=1))[:, None]
         )
         dz = np.abs(np.array(zs[name]) - z_ref) / np.maximum(1.0, np.abs(z_ref))
         print(f"max deviation {name} vs reference: w {dw.max():.2e}, z {dz.max():.2e}")
+        out[f"{name}_speedup"] = med["reference"] / med[name]
+        out[f"{name}_max_deviation_w"] = float(dw.max())
+        out[f"{name}_max_deviation_z"] = float(dz.max())
+    return out
 
 
 if __name__ == "__main__":

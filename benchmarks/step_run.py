@@ -34,6 +34,7 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
+import _record  # benchmarks/_record.py
 import drrs
 from drrs.control.designs import make_controller
 from drrs.model import accelerations, theta_true
@@ -99,6 +100,7 @@ def main() -> None:
     ap.add_argument("--atol", type=float, default=1e-9)
     ap.add_argument("--rtol", type=float, default=1e-7)
     ap.add_argument("--plant", default="gimbal", choices=["gimbal", "paper"])
+    _record.add_json_option(ap)
     args = ap.parse_args()
     p = drrs.preset("paper")
     with tempfile.TemporaryDirectory() as cache:
@@ -126,14 +128,15 @@ def main() -> None:
     dev_loose = float(np.max(np.abs(loose.y[:2] - sol.y[:2])))
     print(f"{args.plant} plant, the paper's 20 s step under the paper's controller")
     print(f"solve_ivp LSODA rtol=1e-8 (baseline):          median {mb * 1e3:8.1f} ms")
+    dev_fast, dev_default = dev(fast(p, *settings)), dev(fast(p, *defaults))
     print(
         f"fast path dt={args.dt:g} s, tol {args.atol:g} + {args.rtol:g}|x|: median "
         f"{mf * 1e3:8.1f} ms; speed-up {mb / mf:5.1f}x (target >= 25x); "
-        f"max |angle - LSODA| {dev(fast(p, *settings)):.1e} rad"
+        f"max |angle - LSODA| {dev_fast:.1e} rad"
     )
     print(
         f"fast path at simulate's defaults (1 ms, 1e-7 + 1e-5|x|): median {md * 1e3:8.1f} ms; "
-        f"speed-up {mb / md:5.1f}x; max |angle - LSODA| {dev(fast(p, *defaults)):.1e} rad"
+        f"speed-up {mb / md:5.1f}x; max |angle - LSODA| {dev_default:.1e} rad"
     )
     print(
         f"solve_ivp LSODA rtol=1e-6 (a looser baseline): median {ml * 1e3:8.1f} ms; "
@@ -142,6 +145,22 @@ def main() -> None:
     print(
         f"one-time compilation (fresh cache, incl. import): {compile_s:.2f} s; "
         f"load from cache in a new process: {load_s:.2f} s"
+    )
+    _record.write(
+        args,
+        "step_run",
+        {
+            "lsoda_1e-8_ms": mb * 1e3,
+            "fast_ms": mf * 1e3,
+            "fast_speedup": mb / mf,
+            "fast_max_angle_error_rad": dev_fast,
+            "defaults_ms": md * 1e3,
+            "defaults_speedup": mb / md,
+            "defaults_max_angle_error_rad": dev_default,
+            "lsoda_1e-6_ms": ml * 1e3,
+            "compile_s": compile_s,
+            "load_s": load_s,
+        },
     )
 
 

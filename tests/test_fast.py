@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import drrs
+from drrs.control.designs import OracleController
 from drrs.control.robust import RobustController, check_geometry
 from drrs.errors import ConfigError
 from drrs.estimation.least_squares import LeastSquaresEstimator
@@ -92,9 +93,16 @@ def test_default_engine_is_fast_where_covered():
     res = drrs.simulate(drrs.preset("paper"), controller="oracle", command=f, duration=0.1)
     assert res.meta["engine"] == "fast"  # tabulated
     res = drrs.simulate(drrs.preset("paper"), controller="pid", duration=0.1)
-    assert res.meta["engine"] == "reference"  # no compiled kernel for the baselines
+    assert res.meta["engine"] == "fast"  # the baselines' linear-law kernel
+
+    class Tuned(OracleController):  # a subclass may change any method: not covered
+        pass
+
+    tuned = Tuned(drrs.preset("paper"))
+    res = drrs.simulate(drrs.preset("paper"), controller=tuned, duration=0.1)
+    assert res.meta["engine"] == "reference"
     with pytest.raises(ConfigError, match="fast path does not cover"):
-        drrs.simulate(drrs.preset("paper"), controller="pid", duration=0.1, engine="fast")
+        drrs.simulate(drrs.preset("paper"), controller=tuned, duration=0.1, engine="fast")
     with pytest.raises(ConfigError, match="engine"):
         drrs.simulate(drrs.preset("paper"), duration=0.1, engine="gpu")
 
