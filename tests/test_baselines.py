@@ -96,8 +96,14 @@ def test_hover_model_is_the_interop_linearization():
 def test_contract_step_converges_on_table1(name):
     p = drrs.preset("paper")
     ctrl = make_pid(p) if name == "pid" else make_lqr(p)
-    res = drrs.simulate(p, controller=ctrl, command=drrs.Step([0.3, 0.5]), duration=10.0,
-                        engine="reference", output_dt=0.05)
+    res = drrs.simulate(
+        p,
+        controller=ctrl,
+        command=drrs.Step([0.3, 0.5]),
+        duration=10.0,
+        engine="reference",
+        output_dt=0.05,
+    )
     assert res.status == "ok"
     assert np.all(np.abs(res.x[-1, :2] - [0.3, 0.5]) < 2e-3), res.x[-1]
     assert np.all(np.abs(res.x[-1, 2:]) < 1e-2)
@@ -111,8 +117,9 @@ def test_registered_by_name():
 @pytest.mark.parametrize("name", ["pid", "lqr"])
 def test_registered_in_the_sampled_loop(name):
     p = drrs.preset("paper")
-    res = simulate_sampled(p, controller=name, command=drrs.Step([0.3, 0.5]), duration=8.0,
-                           rate=200.0, output_dt=0.5)
+    res = simulate_sampled(
+        p, controller=name, command=drrs.Step([0.3, 0.5]), duration=8.0, rate=200.0, output_dt=0.5
+    )
     assert res.status == "ok"
     assert res.controller == name
     assert np.all(np.abs(res.x[-1, :2] - [0.3, 0.5]) < 1e-2), res.x[-1]
@@ -121,8 +128,15 @@ def test_registered_in_the_sampled_loop(name):
 def test_harmonic_tracking_with_feedforward():
     p = drrs.preset("paper")
     for ctrl in (make_pid(p), make_lqr(p)):
-        res = drrs.simulate(p, controller=ctrl, command=drrs.Harmonic(), duration=10.0,
-                            engine="reference", dt=4e-3, output_dt=0.04)
+        res = drrs.simulate(
+            p,
+            controller=ctrl,
+            command=drrs.Harmonic(),
+            duration=10.0,
+            engine="reference",
+            dt=4e-3,
+            output_dt=0.04,
+        )
         assert res.status == "ok"
         err = np.abs(res.r - res.x[:, :2])[res.t >= 7.0]
         assert np.max(err) < 0.05, (ctrl.name, np.max(err))

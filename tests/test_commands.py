@@ -102,7 +102,6 @@ def test_exact_peak_refuses_a_harmonic_the_samples_would_miss():
 # --- piecewise-constant commands and interpolated samples ------------------------------
 
 
-
 def test_steps_closed_form():
     c = parse_command("steps:0:0.3,1.0;5:-pi/8,0.5;12.5:0,0")
     assert isinstance(c, Steps)

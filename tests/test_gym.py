@@ -49,8 +49,12 @@ def test_registered_on_import():
         {},
         {"render_mode": "rgb_array", "observe_rates": True, "plant": "paper"},
         {"randomize": True, "command": "random_step"},
-        {"randomize": True, "command": "random_step", "effects": "quanser_aero2",
-         "observe_rates": True},
+        {
+            "randomize": True,
+            "command": "random_step",
+            "effects": "quanser_aero2",
+            "observe_rates": True,
+        },
     ],
 )
 def test_check_env(kwargs):
@@ -107,8 +111,11 @@ def test_input_delay_is_a_queue_of_commands():
 
 
 def test_seeded_determinism():
-    kw = {"randomize": True, "command": "random_step",
-          "effects": RigEffects(noise_std=1e-3, encoder_counts=4096)}
+    kw = {
+        "randomize": True,
+        "command": "random_step",
+        "effects": RigEffects(noise_std=1e-3, encoder_counts=4096),
+    }
 
     def run(seed):
         env = DRRSEnv(**kw)
@@ -173,8 +180,14 @@ def _run_env_with_sampled_controller(params, effects, controller, rate, seed, n,
     ctrl = drrs.make_controller(controller, params, plant=plant)
     eff = env.effects
     sc = SampledController(
-        ctrl, env.command, rate=rate, rotor_limit=eff.rotor_limit, actuator_lag=eff.rotor_lag,
-        input_delay=eff.input_delay, angle_error=angle_error_bound(eff), engine="reference",
+        ctrl,
+        env.command,
+        rate=rate,
+        rotor_limit=eff.rotor_limit,
+        actuator_lag=eff.rotor_lag,
+        input_delay=eff.input_delay,
+        angle_error=angle_error_bound(eff),
+        engine="reference",
     )
     obs, info = env.reset(seed=seed)
     st = sc.init(obs[:2])
@@ -211,9 +224,17 @@ def test_sampled_controller_in_env_reproduces_simulate_sampled(
     if effects is None:
         # simulate_sampled has no rotor limit here: the env's default must not bind
         assert np.max(np.abs(cmds)) < env.rotor_limit
-    res = simulate_sampled(p, controller=controller, command=drrs.Step([0.3, 0.5]),
-                           duration=duration, rate=rate, effects=eff, seed=seed,
-                           engine="reference", plant=plant)
+    res = simulate_sampled(
+        p,
+        controller=controller,
+        command=drrs.Step([0.3, 0.5]),
+        duration=duration,
+        rate=rate,
+        effects=eff,
+        seed=seed,
+        engine="reference",
+        plant=plant,
+    )
     assert res.status == "ok"
     assert res.x.shape == xs.shape
     err = float(np.max(np.abs(res.x - xs)))

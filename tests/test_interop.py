@@ -69,7 +69,11 @@ def test_input_output_response_matches_scipy(plant):
     x0 = np.array([0.1, -0.2, 0.05, 0.3])
     sys = interop.control_system(p, plant=plant)
     resp = control.input_output_response(
-        sys, t, u, x0, solve_ivp_method="LSODA",
+        sys,
+        t,
+        u,
+        x0,
+        solve_ivp_method="LSODA",
         solve_ivp_kwargs={"rtol": 1e-11, "atol": 1e-12, "max_step": 1e-3},
     )
 
@@ -90,7 +94,11 @@ def test_input_output_response_with_effects():
     t = np.linspace(0.0, 2.0, 101)
     u = np.vstack([150 + 50 * np.sin(2 * t), 120 * np.cos(1.5 * t)])
     resp = control.input_output_response(
-        sys, t, u, np.zeros(6), solve_ivp_method="LSODA",
+        sys,
+        t,
+        u,
+        np.zeros(6),
+        solve_ivp_method="LSODA",
         solve_ivp_kwargs={"rtol": 1e-11, "atol": 1e-12, "max_step": 1e-3},
     )
     theta = theta_true(p)

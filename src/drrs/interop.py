@@ -111,8 +111,9 @@ def control_system(
     def update_fx(t: float, x: FloatArray, u: FloatArray, prm: dict[str, Any]) -> FloatArray:
         s = np.zeros(6)
         s[: len(x)] = x
-        ds = dynamics_with_effects(s, np.asarray(u, dtype=float), params, effects, theta=theta,
-                                   plant=plant)
+        ds = dynamics_with_effects(
+            s, np.asarray(u, dtype=float), params, effects, theta=theta, plant=plant
+        )
         return ds if lag else ds[:4]
 
     return control.NonlinearIOSystem(

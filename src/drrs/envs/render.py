@@ -105,8 +105,16 @@ def render_arm(
     pivot = _project(np.zeros((1, 3)))
     ax.plot(pivot[:, 0], pivot[:, 1], "o", color="0.2", ms=6)
     if label:
-        ax.text(0.02, 0.97, label, transform=ax.transAxes, va="top", ha="left",
-                family="monospace", fontsize=9)
+        ax.text(
+            0.02,
+            0.97,
+            label,
+            transform=ax.transAxes,
+            va="top",
+            ha="left",
+            family="monospace",
+            fontsize=9,
+        )
     canvas.draw()  # type: ignore[no-untyped-call]
     rgba = np.asarray(canvas.buffer_rgba())  # type: ignore[no-untyped-call]
     return np.ascontiguousarray(rgba[:, :, :3], dtype=np.uint8)
