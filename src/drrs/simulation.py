@@ -200,10 +200,11 @@ def simulate(
         End the run, with status ``"unresolved"``, after the first base step in
         which a step at the smallest size (``dt / 2^14``) still missed the
         tolerance: past that point the trajectory no longer solves the
-        equations to ``atol + rtol |x|``. Such runs are violent (rotor speeds
-        far beyond any rotor's); the Monte-Carlo study stops them here, as
-        failures, instead of paying for their halved steps. Default False: the
-        step is accepted and the run goes on.
+        equations to ``atol + rtol |x|``. Such runs are mostly violent ones on
+        their way to the pitch limit, whose halved steps then cost most of
+        the run; but the stop is not a certain verdict: a run may recover (see
+        :data:`drrs.montecarlo.STOP_UNRESOLVED`). Default False: the step is
+        accepted and the run goes on.
 
     Returns
     -------

@@ -43,11 +43,13 @@ RMS_FROM = 10.0
 DEFAULT_DT = 5e-3
 STEP_ATOL = 1e-6
 STEP_RTOL = 1e-4
-#: Study runs stop when the step control cannot hold its tolerance at the
-#: smallest step (status ``"unresolved"``, a failure): violent runs, which
-#: otherwise cost most of a study's time in halved steps (see
-#: :func:`drrs.simulate`'s ``stop_unresolved``).
-STOP_UNRESOLVED = True
+#: Whether study runs stop when the step control cannot hold its tolerance at
+#: the smallest step (:func:`drrs.simulate`'s ``stop_unresolved``). Off: such
+#: a stop is not a certain verdict. On seed 0 it is 2.6 times cheaper for
+#: ``paper`` (whose violent runs cost most of its study in halved steps) but
+#: turns one success of 1000 runs into a failure (plant 374, step, on the
+#: paper's model: one unresolved base step at 0.96 s, then a clean recovery).
+STOP_UNRESOLVED = False
 
 #: Version of the run records; bump it when :func:`drrs.montecarlo.run_one` changes what it records.
 RECORD_SCHEMA = 2
