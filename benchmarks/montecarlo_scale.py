@@ -30,10 +30,12 @@ Usage (from the repository root)::
 The ``paper``, ``oracle`` and ``robust`` loops run on the compiled path
 (about 11 ms per 20 s robust run on the gimbal at the study's 5 ms default step).
 
-Options: ``--controller``, ``--n``, ``--n-small`` (default ``min(n, 10)``),
-``--jobs``, ``--seed``, ``--dt``, ``--scheduler`` (as for ``drrs montecarlo``),
-``--store FILE.sqlite`` (stream into a store; give a new file, or the study
-resumes instead of running), ``--quiet`` (no progress bar).
+Options: ``--controller``, ``--n``, ``--n-small`` (default ``min(n, 100)``:
+run times vary from plant to plant, and ten plants missed the slow ones of
+``lqr``), ``--jobs``, ``--seed``, ``--dt``, ``--scheduler`` (as for ``drrs
+montecarlo``), ``--store FILE.sqlite`` (stream into a store; give a new file,
+or the study resumes instead of running), ``--quiet`` (no progress bar),
+``--json FILE`` (the numbers as a record, see ``benchmarks/_record.py``).
 """
 
 from __future__ import annotations
@@ -80,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quiet", action="store_true")
     _record.add_json_option(ap)
     args = ap.parse_args(argv)
-    n_small = min(args.n, 10) if args.n_small is None else max(1, min(args.n_small, args.n))
+    n_small = min(args.n, 100) if args.n_small is None else max(1, min(args.n_small, args.n))
     common = {"controller": args.controller, "seed": args.seed, "dt": args.dt, "plant": args.plant}
 
     warm_up(args.controller, args.seed, args.dt, args.plant)

@@ -130,3 +130,19 @@ def test_pool_workers_see_controllers_registered_at_run_time(tmp_path, monkeypat
     assert pooled == serial
     oracle = run_batch(record_run, payloads(4), jobs=1, progress=False)
     assert [r["final_error"] for r in pooled] == [r["final_error"] for r in oracle]
+
+
+def test_pool_workers_start_with_their_share_of_blas_threads(monkeypatch):
+    """Each of the jobs workers gets cpu_count // jobs BLAS threads (at least one): with
+    one thread per core in every worker, the pools spin against each other."""
+    import os
+
+    for name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
+        monkeypatch.delenv(name, raising=False)
+    got = run_batch(
+        os.getenv, ["OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"] * 2, jobs=2, progress=False
+    )
+    assert got == [str(max(1, (os.cpu_count() or 1) // 2))] * 4
+    assert "OPENBLAS_NUM_THREADS" not in os.environ  # the parent's environment is restored
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "3")  # the user's choice is kept
+    assert run_batch(os.getenv, ["OPENBLAS_NUM_THREADS"] * 2, jobs=2, progress=False) == ["3"] * 2

@@ -272,6 +272,34 @@ def _stop_pool(pool: ProcessPoolExecutor, *, grace: float = 2.0) -> None:
         manager.join(grace)
 
 
+#: Environment variables that set the thread count of the BLAS libraries numpy
+#: and scipy may load (OpenBLAS, MKL, OpenMP-based ones).
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def _worker_blas_threads(jobs: int) -> Iterator[None]:
+    """Start the workers with ``cpu_count // jobs`` BLAS threads each (at least 1).
+
+    Each worker's numpy would otherwise start one BLAS thread per core, and
+    ``jobs`` such pools on the same cores spin against each other on the small
+    matrix work of a run (``lqr``'s Riccati solve: 2.9x slower on two workers).
+    A value the user set in the environment is kept. The variables are set
+    while the workers start (they read them when numpy loads) and restored.
+    """
+    per_worker = str(max(1, (os.cpu_count() or 1) // max(1, jobs)))
+    saved = {k: os.environ.get(k) for k in BLAS_THREAD_VARIABLES}
+    for k, v in saved.items():
+        if v is None:
+            os.environ[k] = per_worker
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+
+
 def _in_process(
     fn: Callable[[Any], Any], items: Sequence[tuple[int, Any]], jobs: int
 ) -> Generator[tuple[int, Any], None, None]:
@@ -291,7 +319,7 @@ def _in_process(
         # The workers start at the first submit. They inherit a blocked SIGINT
         # (a Ctrl-C is the parent's to handle, even while a worker imports);
         # the parent's own Ctrl-C stays pending until the mask is restored.
-        with _sigint_blocked():
+        with _sigint_blocked(), _worker_blas_threads(jobs):
             futures = {pool.submit(fn, payload): i for i, payload in items}
         for fut in as_completed(futures):
             yield futures[fut], fut.result()
