@@ -286,6 +286,8 @@ def _worker_blas_threads(jobs: int) -> Iterator[None]:
     matrix work of a run (``lqr``'s Riccati solve: 2.9x slower on two workers).
     A value the user set in the environment is kept. The variables are set
     while the workers start (they read them when numpy loads) and restored.
+    Dask's nanny workers get one thread each from Dask itself
+    (``distributed.nanny.pre-spawn-environ``).
     """
     per_worker = str(max(1, (os.cpu_count() or 1) // max(1, jobs)))
     saved = {k: os.environ.get(k) for k in BLAS_THREAD_VARIABLES}
