@@ -340,6 +340,18 @@ def etdrk4(t, y, h, d, co, lp, ynew, err, work, ref, om):  # pragma: no cover - 
 
 
 @njit(cache=True)
+def _last_row(t, y, lp, ref, om, t_out, y_out, om_out, rows):  # pragma: no cover - compiled
+    """Record the row of a run's end at ``t`` if its rotor input is finite; the new count."""
+    control(t, y, lp, ref, om)
+    if math.isfinite(om[0]) and math.isfinite(om[1]):
+        t_out[rows] = t
+        y_out[rows] = y
+        om_out[rows] = om
+        rows += 1
+    return rows
+
+
+@njit(cache=True)
 def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compiled
     """Base steps ``i_start`` to ``i_end`` of a run (simulation.py :func:`simulate`).
 
@@ -437,33 +449,13 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
             status = NONFINITE
             stop_time = t
             if t_last != t:
-                control(t, y, lp, ref, om)
-                if math.isfinite(om[0]) and math.isfinite(om[1]):
-                    t_out[rows] = t
-                    y_out[rows] = y
-                    om_out[rows] = om
-                    rows += 1
+                rows = _last_row(t, y, lp, ref, om, t_out, y_out, om_out, rows)
             break
         y[:] = ycur
-        if abs(y[0]) >= phi_lim:
-            status = LIMIT
+        if abs(y[0]) >= phi_lim or (unresolved and sc.stop_unresolved):
+            status = LIMIT if abs(y[0]) >= phi_lim else UNRESOLVED
             stop_time = t_new
-            control(t_new, y, lp, ref, om)
-            if math.isfinite(om[0]) and math.isfinite(om[1]):
-                t_out[rows] = t_new
-                y_out[rows] = y
-                om_out[rows] = om
-                rows += 1
-            break
-        if unresolved and sc.stop_unresolved:
-            status = UNRESOLVED
-            stop_time = t_new
-            control(t_new, y, lp, ref, om)
-            if math.isfinite(om[0]) and math.isfinite(om[1]):
-                t_out[rows] = t_new
-                y_out[rows] = y
-                om_out[rows] = om
-                rows += 1
+            rows = _last_row(t_new, y, lp, ref, om, t_out, y_out, om_out, rows)
             break
         if (i + 1) % every == 0:
             control(t_new, y, lp, ref, om)
