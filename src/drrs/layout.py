@@ -195,8 +195,9 @@ def _scalars(*names: str) -> Layout:
 #: The paper estimator's gains.
 PAPER_GAINS = _scalars("gamma", "lam", "c1", "c2", "a1", "a2")
 
-#: ``robust``'s settings: the estimator's, then the identification phase's.
-ROBUST_GAINS = _scalars(
+#: The gains of ``robust``'s estimator (fields of
+#: :class:`~drrs.estimation.least_squares.LeastSquaresEstimator`, same names).
+LEAST_SQUARES_GAINS = (
     "gamma",
     "lam",
     "kappa",
@@ -206,6 +207,11 @@ ROBUST_GAINS = _scalars(
     "delta",
     "rcond_min",
     "renew_min",
+)
+
+#: ``robust``'s settings: the estimator's, then the identification phase's.
+ROBUST_GAINS = _scalars(
+    *LEAST_SQUARES_GAINS,
     "log_a_max",
     "rho",
     "frequency",

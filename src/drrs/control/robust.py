@@ -75,7 +75,7 @@ from drrs.control.base import Controller, OuterLoop
 from drrs.control.iol import iol_input
 from drrs.errors import ConfigError
 from drrs.estimation.least_squares import RHO_RIDGE, LeastSquaresEstimator
-from drrs.layout import ROBUST_GAINS, ROBUST_Z, STRUCTURE_CODES, KernelSpec
+from drrs.layout import LEAST_SQUARES_GAINS, ROBUST_GAINS, ROBUST_Z, STRUCTURE_CODES, KernelSpec
 from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
@@ -333,15 +333,7 @@ class RobustController(Controller):
         e = self.estimator
         gains = ROBUST_GAINS.pack(
             {
-                "gamma": e.gamma,
-                "lam": e.lam,
-                "kappa": e.kappa,
-                "eps1": e.eps1,
-                "mu": e.mu,
-                "info_min": e.info_min,
-                "delta": e.delta,
-                "rcond_min": e.rcond_min,
-                "renew_min": e.renew_min,
+                **{name: getattr(e, name) for name in LEAST_SQUARES_GAINS},
                 "log_a_max": math.log(self.a_max),
                 "rho": self.rho,
                 "frequency": self.frequency,

@@ -146,7 +146,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.errors import ConfigError
-from drrs.layout import LEAST_SQUARES
+from drrs.layout import LEAST_SQUARES, LEAST_SQUARES_GAINS
 
 FloatArray = NDArray[np.float64]
 
@@ -251,17 +251,7 @@ class LeastSquaresEstimator:
     def __post_init__(self) -> None:
         if self.structure not in STRUCTURES:
             raise ConfigError(f"estimator structure={self.structure!r}: choose 'gimbal' or 'paper'")
-        for name in (
-            "gamma",
-            "lam",
-            "kappa",
-            "eps1",
-            "mu",
-            "info_min",
-            "delta",
-            "rcond_min",
-            "renew_min",
-        ):
+        for name in LEAST_SQUARES_GAINS:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"estimator gain {name}={v!r} must be positive and finite")
