@@ -352,6 +352,14 @@ class _OmegaIntegrator(_LinearFilter):
         return np.zeros(1)
 
 
+def _low_pass_step(wf, zeta, t):
+    """Unit-step response of wf^2 / (s^2 + 2 zeta wf s + wf^2) from rest (zeta < 1)."""
+    wd = wf * math.sqrt(1 - zeta**2)
+    return 1 - math.exp(-zeta * wf * t) * (
+        math.cos(wd * t) + zeta / math.sqrt(1 - zeta**2) * math.sin(wd * t)
+    )
+
+
 def test_actuator_model_gives_the_estimator_the_lagged_rotor_input():
     # tau dw = w_c - w from w(0) = 0: w(h) = w_c (1 - e^{-h/tau}) and the mean
     # over the period is w_c (1 - tau/h (1 - e^{-h/tau})); Omega = mean^2
@@ -363,11 +371,22 @@ def test_actuator_model_gives_the_estimator_the_lagged_rotor_input():
     e = math.exp(-h / tau)
     assert st.w_model[0] == pytest.approx(w_c * (1 - e), rel=1e-12)
     mean = w_c * (1 - tau / h * (1 - e))
-    assert st.z[0] == pytest.approx(h * mean**2, rel=1e-12)
-    # without the model the state update sees the command itself
+    assert st.omega[0] == pytest.approx(mean**2, rel=1e-12)
+    # the state update sees the last period's input through the rate filter's
+    # low-pass: nothing over the first period, then Omega_1 times the filter's
+    # step response at h over the second
+    assert st.z[0] == 0.0
+    est = sc.estimator
+    _, st2 = sc.step(h, np.zeros(2), st)
+    seen = mean**2 * _low_pass_step(est.bandwidth, est.damping, h)
+    assert st2.z[0] == pytest.approx(h * seen, rel=1e-12)
+    # without the model the state update sees the command itself (filtered)
     sc0 = SampledController(_OmegaIntegrator(w_c), Step([0.0, 0.0]), rate=1 / h)
     _, st0 = sc0.step(0.0, np.zeros(2), sc0.init(np.zeros(2)))
-    assert st0.z[0] == pytest.approx(h * w_c**2, rel=1e-12)
+    assert st0.omega[0] == pytest.approx(w_c**2, rel=1e-12)
+    _, st0 = sc0.step(h, np.zeros(2), st0)
+    seen0 = w_c**2 * _low_pass_step(est.bandwidth, est.damping, h)
+    assert st0.z[0] == pytest.approx(h * seen0, rel=1e-12)
     with pytest.raises(ConfigError, match="actuator_lag"):
         SampledController(_OmegaIntegrator(w_c), Step([0.0, 0.0]), actuator_lag=-1.0)
 
@@ -397,16 +416,25 @@ def test_every_registered_controller_runs_sampled(name):
 
 def test_input_delay_gives_the_state_update_the_command_that_acts():
     # with a delay of 2 samples the rotors are at rest over the first two
-    # periods, so the state update integrates Omega = 0 twice, then w_c^2
+    # periods, then Omega = w_c^2 acts; the state update integrates that input
+    # through the rate filter's low-pass, one period later: nothing over the
+    # first three periods, then w_c^2 s(h), then w_c^2 s(2h) (s: its step response)
     w_c, h = 100.0, 0.01
     sc = SampledController(_OmegaIntegrator(w_c), Step([0.0, 0.0]), rate=1 / h, input_delay=2)
     st = sc.init(np.zeros(2))
-    zs = []
-    for k in range(4):
+    zs, acting = [], []
+    for k in range(5):
         w, st = sc.step(k * h, np.zeros(2), st)
         np.testing.assert_allclose(w, [w_c, 0.0], rtol=1e-12)  # the command itself
         zs.append(st.z[0])
-    np.testing.assert_allclose(zs, [0.0, 0.0, h * w_c**2, 2 * h * w_c**2], rtol=1e-12)
+        acting.append(st.omega[0])
+    np.testing.assert_allclose(acting, [0.0, 0.0, w_c**2, w_c**2, w_c**2], rtol=1e-12)
+    f = sc.estimator
+    s1 = _low_pass_step(f.bandwidth, f.damping, h)
+    s2 = _low_pass_step(f.bandwidth, f.damping, 2 * h)
+    np.testing.assert_allclose(
+        zs, [0.0, 0.0, 0.0, h * w_c**2 * s1, h * w_c**2 * (s1 + s2)], rtol=1e-12
+    )
     for bad in (-1, 1.5, True):
         with pytest.raises(ConfigError, match="input_delay"):
             SampledController(_OmegaIntegrator(w_c), Step([0.0, 0.0]), input_delay=bad)
@@ -525,7 +553,11 @@ def _engines_side_by_side(
             assert np.max(np.abs(om - om_r)) <= 1e-9 * max(1.0, float(np.max(np.abs(om_r))))
         for st in (sf, ff.to_state()):
             assert np.all(np.abs(st.z - sr.z) <= 1e-9 * np.maximum(1.0, np.abs(sr.z)))
-            np.testing.assert_allclose(st.est, sr.est, rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(st.est[:6], sr.est[:6], rtol=1e-9, atol=1e-12)
+            # the input's low-pass carries the engines' difference of Omega
+            # (within 1e-9 of its size, above) through a filter of unit gain
+            scale = max(1.0, float(np.max(np.abs(sr.est[6:]))), float(np.max(np.abs(sr.omega))))
+            np.testing.assert_allclose(st.est[6:], sr.est[6:], rtol=1e-9, atol=1e-9 * scale)
             np.testing.assert_allclose(st.x_hat, sr.x_hat, rtol=1e-9, atol=1e-9)
             np.testing.assert_allclose(st.omega, sr.omega, rtol=1e-9, atol=1e-9)
             np.testing.assert_allclose(st.w_model, sr.w_model, rtol=1e-9, atol=1e-9)

@@ -9,7 +9,8 @@ under a :class:`~drrs.commands.Step` or :class:`~drrs.commands.Harmonic`
 command: rate estimation, the control law, rotor speed and limit, input
 delay, actuator-lag model, anti-windup and one ETDRK4 step of ``z``,
 operation for operation. The controller's derivative is given the ``Omega``
-acting over the period (not the law's output), as in the reference.
+that acted over the last period (not the law's output) seen through the
+rate estimate's low-pass, as in the reference.
 
 State arrays (all float64, updated in place):
 
@@ -18,7 +19,8 @@ State arrays (all float64, updated in place):
   the controller state ``z``, the layout of the compiled closed loop, so the
   control laws and derivatives of :mod:`drrs.fast.kernels` and
   :mod:`drrs.fast.robust_kernels` apply as is;
-* ``est`` (6): the differentiator's state;
+* ``est`` (10): the differentiator's state (angle filters, last angles,
+  the input's low-pass);
 * ``omega`` (2), ``w_model`` (2): as in :class:`~drrs.sampled.SampledState`;
 * ``pending`` (``delay``, 2): a ring of the commands not yet acting, the
   oldest at row ``head``.
@@ -121,7 +123,7 @@ def sampled_step(
     (its ``plant`` and ``theta_p`` unused; ``rates`` over ``xz``, zero on
     ``x_hat``), ``sl`` the sampling settings as a :class:`SampledLoop`.
     ``w_cmd`` (2) receives the command. ``work`` is scratch of shape
-    ``(10, max(xz.size, 8))``. Returns ``(finite, saturated, head)``: ``finite`` is
+    ``(10, max(xz.size, 10))``. Returns ``(finite, saturated, head)``: ``finite`` is
     False for a non-finite ``Omega`` (then ``w_cmd`` is NaN and only ``est``
     and ``x_hat`` changed, as in the reference), ``head`` the new ring head.
     """
@@ -139,6 +141,8 @@ def sampled_step(
         est[3] = 0.0
         est[4] = y[0]
         est[5] = y[1]
+        for i in range(6, 10):
+            est[i] = 0.0
     else:
         s0 = ad[0, 0] * est[0] + ad[0, 1] * est[1] + b0[0] * est[4] + b1[0] * y[0]
         s1 = ad[1, 0] * est[0] + ad[1, 1] * est[1] + b0[1] * est[4] + b1[1] * y[0]
@@ -202,6 +206,22 @@ def sampled_step(
         w_model[1] = wa1
         m0 = wa0
         m1 = wa1
+    # --- the last period's input through the rates' low-pass (FilteredDifferentiator.filter_input)
+    bz0 = b0[0] + b1[0]
+    bz1 = b0[1] + b1[1]
+    u0 = omega[0]
+    u1 = omega[1]
+    f0 = ad[0, 0] * est[6] + ad[0, 1] * est[7] + bz0 * u0
+    f1 = ad[1, 0] * est[6] + ad[1, 1] * est[7] + bz1 * u0
+    f2 = ad[0, 0] * est[8] + ad[0, 1] * est[9] + bz0 * u1
+    f3 = ad[1, 0] * est[8] + ad[1, 1] * est[9] + bz1 * u1
+    est[6] = f0
+    est[7] = f1
+    est[8] = f2
+    est[9] = f3
+    seen = work[9, 8:10]
+    seen[0] = f0
+    seen[1] = f2
     omega[0] = m0 * abs(m0)
     omega[1] = m1 * abs(m1)
     freeze = saturated and sl.anti_windup
@@ -221,12 +241,12 @@ def sampled_step(
     a = work[6, :n]
     b = work[7, :n]
     c = work[8, :n]
-    _nonlinear(lp, x, z, omega, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, nu)
+    _nonlinear(lp, x, z, seen, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, nu)
     etd_stage(co[1], co[2], z, nu, a)
-    _nonlinear(lp, x, a, omega, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, na)
+    _nonlinear(lp, x, a, seen, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, na)
     etd_stage(co[1], co[2], z, na, b)
-    _nonlinear(lp, x, b, omega, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, nb)
+    _nonlinear(lp, x, b, seen, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, nb)
     etd_stage_c(co[1], co[2], a, nu, nb, c)
-    _nonlinear(lp, x, c, omega, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, nc)
+    _nonlinear(lp, x, c, seen, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, nc)
     etd_combine(co[0], co[3], co[4], co[5], z, nu, na, nb, nc, z)
     return True, saturated, head

@@ -124,8 +124,8 @@ class _CompiledStep:
             servo_hi=int(hi),
             lag=float(sc.actuator_lag),
         )
-        # row 9 holds the reference (6) and Omega (2) of the law
-        self.work = np.zeros((10, max(nz + 4, 8)))
+        # row 9 holds the reference (6) and Omega (2) of the law, and the filtered input (2)
+        self.work = np.zeros((10, max(nz + 4, 10)))
 
     def step_fast(self, t: float, y: FloatArray, fs: FastState) -> FloatArray:
         """One sample on ``fs`` (updated in place); returns ``w_cmd`` (2,)."""

@@ -44,9 +44,11 @@ class SampledState:
     est : rate-estimator state
     z : continuous controller state
     x_hat : (4,) last estimated plant state [rad, rad/s]
-    omega : (2,) ``Omega`` [rad^2/s^2] given to the controller's state update
-        over the last period (the command after the rotor limit, or its
-        lagged value under ``actuator_lag``)
+    omega : (2,) ``Omega`` [rad^2/s^2] acting over the last period (the
+        command after the rotor limit, or its lagged value under
+        ``actuator_lag``); the controller's state update over the next period
+        is given it through the rate estimate's low-pass
+        (:meth:`RateEstimator.filter_input`)
     saturated : whether the last command hit the rotor limit
     k : number of samples taken
     w_model : (2,) rotor speeds [rad/s] of the actuator model at the next sample
@@ -268,9 +270,13 @@ class SampledController:
             omega_c = p(w_act)
         freeze = self.servo_slice if (saturated and self.anti_windup) else None
         rates = self._rates
+        # the input of the last period through the rates' low-pass, as the
+        # estimated rates see it (the controller's state update regresses one on the other)
+        omega_seen, est = self.estimator.filter_input(est, state.omega, self.h)
 
         def nonlinear(tt: float, zz: FloatArray) -> FloatArray:
-            dz = np.asarray(ctrl.derivative(tt, x_hat, zz, omega_c, cmd), dtype=float) - rates * zz
+            dz = np.asarray(ctrl.derivative(tt, x_hat, zz, omega_seen, cmd), dtype=float)
+            dz -= rates * zz
             if freeze is not None:
                 dz[freeze] = 0.0
             return dz

@@ -56,6 +56,16 @@ class RateEstimator(ABC):
     def update(self, e: FloatArray, y: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
         """Take the measurement ``y`` taken one period after the last; return ``(x_hat, e)``."""
 
+    def filter_input(self, e: FloatArray, u: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
+        """The input ``u`` (2,), held over the last period, seen through the rates' low-pass.
+
+        Returns ``(u_f, e)``: ``u_f`` is ``u`` filtered by the low-pass part of
+        the rate estimate (the rate estimate is that low-pass of the true
+        rate), so that a regression of the estimated rates on ``u_f`` has input
+        and response with the same phase. The default (no low-pass) is ``u``.
+        """
+        return np.asarray(u, dtype=float).copy(), e
+
 
 @functools.lru_cache(maxsize=32)
 def _foh_filter(bandwidth: float, damping: float, h: float) -> tuple[FloatArray, ...]:
@@ -111,7 +121,8 @@ class FilteredDifferentiator(RateEstimator):
 
     def init(self, y0: FloatArray, h: float) -> FloatArray:  # noqa: D102
         y0 = np.asarray(y0, dtype=float)
-        return np.array([y0[0], 0.0, y0[1], 0.0, y0[0], y0[1]])
+        # angle filters (p, v) x 2, last angles (2), input low-pass (p, v) x 2 at rest
+        return np.array([y0[0], 0.0, y0[1], 0.0, y0[0], y0[1], 0.0, 0.0, 0.0, 0.0])
 
     def rate_noise(self, angle_error: float) -> float:
         """Peak gain ``wf / (2 zeta)`` of the filter times the angle error [rad/s].
@@ -130,11 +141,25 @@ class FilteredDifferentiator(RateEstimator):
     def update(self, e: FloatArray, y: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:  # noqa: D102
         ad, b0, b1 = _foh_filter(float(self.bandwidth), float(self.damping), float(h))
         y = np.asarray(y, dtype=float)
-        out = np.empty(6)
+        out = np.array(e, dtype=float)
         out[0:2] = ad @ e[0:2] + b0 * e[4] + b1 * y[0]
         out[2:4] = ad @ e[2:4] + b0 * e[5] + b1 * y[1]
         out[4:6] = y[:2]
         return np.array([y[0], y[1], out[1], out[3]]), out
+
+    def filter_input(self, e: FloatArray, u: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
+        """``u`` through ``wf^2 / (s^2 + 2 zeta wf s + wf^2)``, the rate estimate's low-pass.
+
+        The rate estimate is ``s wf^2 / (s^2 + 2 zeta wf s + wf^2)`` of the
+        angle: this low-pass of the true rate. ``u`` is held over the period
+        (the exact discretization, the first-order hold with equal ends).
+        """
+        ad, b0, b1 = _foh_filter(float(self.bandwidth), float(self.damping), float(h))
+        u = np.asarray(u, dtype=float)
+        out = np.array(e, dtype=float)
+        out[6:8] = ad @ e[6:8] + (b0 + b1) * u[0]
+        out[8:10] = ad @ e[8:10] + (b0 + b1) * u[1]
+        return np.array([out[6], out[8]]), out
 
 
 @dataclass(frozen=True)
