@@ -17,14 +17,18 @@ Optional hooks, with defaults on :class:`Controller`:
 
 * ``servo_slice``: the slice of ``z`` holding the servo integrator, frozen by
   the sampled loop's anti-windup (default ``None``: none);
-* ``for_sampled_loop(*, rate_noise, actuator_lag, latency)``: the controller's
-  settings for a sampled loop on a rig (default: the controller unchanged);
+* ``for_sampled_loop(*, rate_noise, actuator_lag, latency, rotor_limit)``: the
+  controller's settings for a sampled loop on a rig (default: the controller
+  unchanged);
+* ``uses_rotor_state``: ``control`` is given the rotors' present input after
+  the state (default ``False``);
 * ``kernel()``: the description of the controller for the compiled path
   (default ``None``: the compiled path does not cover it).
 """
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -33,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.commands import Command
-from drrs.control.outer import servo_gain, tracking_gain
+from drrs.control.outer import rig_gain, servo_gain, tracking_gain
 from drrs.layout import KernelSpec
 
 FloatArray = NDArray[np.float64]
@@ -117,15 +121,27 @@ class Controller(ABC):
         """The ``Theta`` (6,) used by the law in state ``z``."""
 
     # --- optional hooks -------------------------------------------------------------------
+    #: True if :meth:`control` needs the rotors' present input: the sampled
+    #: loop then passes ``x`` as ``[phi_v, phi_h, dphi_v, dphi_h, Omega_a,
+    #: Omega_b]``, the last two the ``Omega`` [rad^2/s^2] of its model of the
+    #: lagging rotors at the sample (:meth:`derivative` still gets the 4-state).
+    uses_rotor_state: bool = False
+
     def for_sampled_loop(
-        self, *, rate_noise: float, actuator_lag: float, latency: float = 0.0
+        self,
+        *,
+        rate_noise: float,
+        actuator_lag: float,
+        latency: float = 0.0,
+        rotor_limit: float = math.inf,
     ) -> Controller:
         """The settings of this controller for a sampled loop on a rig.
 
         :class:`drrs.sampled.SampledController` replaces the controller by what
         this returns, for a loop whose rate estimates carry errors of size
-        ``rate_noise`` [rad/s], whose rotors lag by ``actuator_lag`` [s], and
-        which answers a change of the arm's motion after ``latency`` [s].
+        ``rate_noise`` [rad/s], whose rotors lag by ``actuator_lag`` [s],
+        which answers a change of the arm's motion after ``latency`` [s], and
+        whose rotor speed commands are clipped at ``rotor_limit`` [rad/s].
 
         Default: the controller itself, unchanged.
         """
@@ -148,39 +164,98 @@ class OuterLoop:
     """Integral LQR servo for constant commands, LQR tracking otherwise.
 
     Its state is the servo integrator ``q`` (2,) (unused, held at 0, while
-    tracking).
+    tracking, unless ``integral_tracking``).
 
     Parameters
     ----------
     q_weight, r_weight : float
         LQR weights (``Q = q I``, ``R = r I``).
+    lag : float
+        Time constant of the rotors [s] the law accounts for (0: none). With a
+        lag the law needs ``a``, the acceleration the rotors produce at the
+        moment (see :meth:`v`), and uses the gain ``K8`` of
+        :func:`drrs.control.outer.rig_gain` on ``[x; a; q]`` (``x`` minus the
+        desired state while tracking), with the feedforward
+        ``ddr + lag dddr``.
+    integral_tracking : bool
+        Integrate the tracking error also under a time-varying command
+        (``dq = r(t) - y``; gain ``K6``, or ``K8`` with a lag, on
+        ``[x - x_d; (a - ddr); q]``), which rejects slowly varying torques the
+        law does not model. ``False``: the paper's tracking law.
 
     Attributes
     ----------
     k6 : (2, 6) the servo gain of :func:`drrs.control.outer.servo_gain`.
     k4 : (2, 4) the tracking gain of :func:`drrs.control.outer.tracking_gain`.
+    k8 : (2, 8) the gain with the lag (``None`` without one).
 
     """
 
     q_weight: float = 10.0
     r_weight: float = 1.0
+    lag: float = 0.0
+    integral_tracking: bool = False
     k6: FloatArray = field(init=False, repr=False)
     k4: FloatArray = field(init=False, repr=False)
+    k8: FloatArray | None = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "k6", servo_gain(self.q_weight, self.r_weight))
         object.__setattr__(self, "k4", tracking_gain(self.q_weight, self.r_weight))
+        k8 = rig_gain(self.q_weight, self.r_weight, self.lag) if self.lag > 0.0 else None
+        object.__setattr__(self, "k8", k8)
 
-    def v(self, t: float, x: FloatArray, q: FloatArray, command: Command) -> FloatArray:
-        """Desired angular acceleration ``v`` (2,) [rad/s^2]."""
+    @property
+    def paper(self) -> bool:
+        """True for the paper's outer loops (no lag, no integral while tracking)."""
+        return self.lag == 0.0 and not self.integral_tracking
+
+    def v(
+        self,
+        t: float,
+        x: FloatArray,
+        q: FloatArray,
+        command: Command,
+        a: FloatArray | None = None,
+    ) -> FloatArray:
+        """Desired angular acceleration ``v`` (2,) [rad/s^2].
+
+        ``a`` (2,) is the acceleration the rotors produce now [rad/s^2],
+        needed with a ``lag`` (and ignored without one).
+        """
+        if self.k8 is not None:
+            if a is None:
+                raise ValueError("an outer loop with a rotor lag needs the rotors' acceleration a")
+            if command.constant:
+                return -(self.k8[:, :4] @ x + self.k8[:, 4:6] @ a + self.k8[:, 6:] @ q)
+            xd = np.concatenate([command.r(t), command.dr(t)])
+            ddr = command.ddr(t)
+            q_eff = q if self.integral_tracking else np.zeros(2)
+            return (
+                -(self.k8[:, :4] @ (x - xd) + self.k8[:, 4:6] @ (a - ddr) + self.k8[:, 6:] @ q_eff)
+                + ddr
+                + self.lag * _jerk(command, t)
+            )
         if command.constant:
             return -(self.k6[:, :4] @ x + self.k6[:, 4:] @ q)
         xd = np.concatenate([command.r(t), command.dr(t)])
+        if self.integral_tracking:
+            return -(self.k6[:, :4] @ (x - xd) + self.k6[:, 4:] @ q) + command.ddr(t)
         return -(self.k4 @ (x - xd)) + command.ddr(t)
 
-    @staticmethod
-    def dq(t: float, x: FloatArray, command: Command) -> FloatArray:
-        """``dq = r - y`` for constant commands, 0 otherwise."""
-        if command.constant:
+    def dq(self, t: float, x: FloatArray, command: Command) -> FloatArray:
+        """``dq = r - y`` for constant commands (and while tracking with an integral), else 0."""
+        if command.constant or self.integral_tracking:
             return command.r(t) - x[:2]
         return np.zeros(2)
+
+
+#: Half-width [s] of the central difference of ``ddr`` giving the command's jerk.
+JERK_STEP = 1e-4
+
+
+def _jerk(command: Command, t: float) -> FloatArray:
+    """``d/dt ddr`` of a time-varying command, by a central difference of ``ddr``."""
+    h = JERK_STEP
+    lo = max(t - h, 0.0)
+    return (command.ddr(t + h) - command.ddr(lo)) / (t + h - lo)

@@ -8,6 +8,8 @@ gains and ``Theta_hat(0) = [1, -1, 0.1, 0, 0, 0.1]`` (sec. 4.1).
 
 from __future__ import annotations
 
+import copy
+import math
 from dataclasses import InitVar, dataclass, field
 
 import numpy as np
@@ -15,7 +17,8 @@ from numpy.typing import NDArray
 
 from drrs.commands import Command
 from drrs.control.base import Controller, OuterLoop
-from drrs.control.iol import iol_input
+from drrs.control.disturbance import DisturbanceObserver
+from drrs.control.iol import iol_input, iol_law
 
 # The registry lived here; its names stay importable from this module.
 from drrs.control.registry import (
@@ -27,7 +30,7 @@ from drrs.control.registry import (
 from drrs.errors import ConfigError
 from drrs.estimation.finite_time import FiniteTimeEstimator
 from drrs.layout import PAPER_GAINS, PAPER_Z, KernelSpec
-from drrs.model import DEFAULT_PLANT, check_plant, theta_true
+from drrs.model import DEFAULT_PLANT, accelerations, check_plant, theta_true
 from drrs.params import PlantParams
 
 __all__ = [
@@ -52,6 +55,28 @@ _EST = PAPER_Z.slice("est")
 PAPER_THETA0 = np.array([1.0, -1.0, 0.1, 0.0, 0.0, 0.1])
 
 
+#: Bandwidth [rad/s] of the rig's disturbance observer (:func:`rig_observer_bandwidth`).
+RIG_OBSERVER_BANDWIDTH = 10.0
+
+
+def rig_observer_bandwidth(actuator_lag: float) -> float:
+    """Bandwidth [rad/s] of the rig's disturbance observer: 10 rad/s, whatever the lag.
+
+    The observer reads the modelled rotor input, not the rotors' response,
+    so the lag does not limit it. 10 rad/s is 20 times the paper's harmonic
+    (its estimate then lags a disturbance at 0.5 rad/s by 3 degrees) and
+    keeps its gain on the rate noise, ``lam``, small; on the Aero 2 preset 5
+    rad/s left 0.024 rad RMS on the harmonic and 20 rad/s amplified the noise
+    into 0.024 rad (measured, 500 Hz).
+    """
+    del actuator_lag
+    return RIG_OBSERVER_BANDWIDTH
+
+
+def _observer(bandwidth: float) -> DisturbanceObserver | None:
+    return DisturbanceObserver(bandwidth) if bandwidth > 0.0 else None
+
+
 @dataclass(frozen=True, eq=False)
 class OracleController(Controller):
     """IOL with the true ``Theta``: the closed loop is exactly linear.
@@ -65,6 +90,16 @@ class OracleController(Controller):
         the parameters of the plant it runs on, so ``ddxi = v`` exactly there.
     q_weight, r_weight : float
         LQR weights of the outer loop (``Q = q I``, ``R = r I``).
+    lag : float
+        Rotor time constant the law accounts for [s] (0: none; see
+        :class:`~drrs.control.base.OuterLoop`).
+    integral_tracking : bool
+        Integral action also under a time-varying command.
+    disturbance_bandwidth : float
+        Bandwidth of a :class:`~drrs.control.disturbance.DisturbanceObserver`
+        [rad/s] (0: none). On a rig (:meth:`for_sampled_loop`) the oracle
+        knows the plant's ``Theta`` but not its gravity, friction or
+        disturbance torques; the observer estimates those.
 
     Attributes
     ----------
@@ -73,7 +108,8 @@ class OracleController(Controller):
     theta : (6,)
         The true ``Theta`` of ``params`` on that model.
     outer : OuterLoop
-        The LQR outer loop, whose integrator is ``z``.
+        The LQR outer loop, whose integrator is ``z[0:2]``; the observer's
+        state, if any, is ``z[2:4]``.
 
     """
 
@@ -81,9 +117,13 @@ class OracleController(Controller):
     plant: InitVar[str] = field(default=DEFAULT_PLANT, kw_only=True)
     q_weight: float = field(default=10.0, kw_only=True)
     r_weight: float = field(default=1.0, kw_only=True)
+    lag: float = field(default=0.0, kw_only=True)
+    integral_tracking: bool = field(default=False, kw_only=True)
+    disturbance_bandwidth: float = field(default=0.0, kw_only=True)
     structure: str = field(init=False)
     theta: FloatArray = field(init=False, repr=False)
     outer: OuterLoop = field(init=False, repr=False)
+    observer: DisturbanceObserver | None = field(init=False, repr=False)
 
     name = "oracle"
     servo_slice = slice(0, 2)
@@ -91,28 +131,77 @@ class OracleController(Controller):
     def __post_init__(self, params: PlantParams, plant: str) -> None:
         object.__setattr__(self, "structure", check_plant(plant))
         object.__setattr__(self, "theta", theta_true(params, plant))
-        object.__setattr__(self, "outer", OuterLoop(q_weight=self.q_weight, r_weight=self.r_weight))
+        object.__setattr__(self, "outer", self._outer_loop())
+        object.__setattr__(self, "observer", _observer(self.disturbance_bandwidth))
+
+    def _outer_loop(self) -> OuterLoop:
+        return OuterLoop(
+            q_weight=self.q_weight,
+            r_weight=self.r_weight,
+            lag=self.lag,
+            integral_tracking=self.integral_tracking,
+        )
+
+    @property
+    def uses_rotor_state(self) -> bool:  # type: ignore[override]
+        """With a rotor ``lag`` the law needs the rotors' present input."""
+        return self.lag > 0.0
+
+    def for_sampled_loop(
+        self,
+        *,
+        rate_noise: float,
+        actuator_lag: float,
+        latency: float = 0.0,
+        rotor_limit: float = math.inf,
+    ) -> OracleController:
+        """The oracle on a rig: the rotors' lag in the law, and integral action while tracking.
+
+        The outer loop (:class:`~drrs.control.base.OuterLoop`) gets
+        ``lag = actuator_lag`` and ``integral_tracking``. Unchanged for rotors without lag and
+        exact measurements (``rate_noise == 0``, ``actuator_lag == 0``).
+        """
+        if actuator_lag == 0.0 and rate_noise == 0.0:
+            return self
+        c = copy.copy(self)
+        object.__setattr__(c, "lag", float(actuator_lag))
+        object.__setattr__(c, "integral_tracking", True)
+        object.__setattr__(c, "disturbance_bandwidth", rig_observer_bandwidth(actuator_lag))
+        object.__setattr__(c, "outer", c._outer_loop())
+        object.__setattr__(c, "observer", _observer(c.disturbance_bandwidth))
+        return c
 
     def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
-        return np.zeros(2)
+        if self.observer is None:
+            return np.zeros(2)
+        return np.concatenate([np.zeros(2), self.observer.init(x0)])
 
     def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
-        return iol_input(x, self.theta, self.outer.v(t, x, z, command), self.structure)
+        if self.observer is None:
+            return iol_law(self.outer, t, x, z, command, self.theta, self.structure)
+        d_hat = self.observer.estimate(x, z[2:4])
+        return iol_law(self.outer, t, x, z[:2], command, self.theta, self.structure, d_hat)
 
     def derivative(  # noqa: D102
         self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
     ) -> FloatArray:
-        return self.outer.dq(t, x, command)
+        dq = self.outer.dq(t, x, command)
+        if self.observer is None:
+            return dq
+        a = accelerations(x, omega_in, self.theta, self.structure)
+        return np.concatenate([dq, self.observer.derivative(x, z[2:4], a)])
 
     def linear_rates(self) -> FloatArray:  # noqa: D102
-        return np.zeros(2)
+        if self.observer is None:
+            return np.zeros(2)
+        return np.concatenate([np.zeros(2), self.observer.linear_rates()])
 
     def theta_hat(self, z: FloatArray) -> FloatArray:  # noqa: D102
         return self.theta
 
     def kernel(self) -> KernelSpec | None:
         """The compiled ``oracle`` (this class only: a subclass describes itself)."""
-        if type(self) is not OracleController:
+        if type(self) is not OracleController or not self.outer.paper or self.observer:
             return None
         o = self.outer
         return KernelSpec("oracle", self.structure, np.zeros(0), self.theta, o.k6, o.k4)

@@ -24,9 +24,16 @@ negative of the ``v`` used here.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+from drrs.model import accelerations
+
+if TYPE_CHECKING:
+    from drrs.commands import Command
+    from drrs.control.base import OuterLoop
 
 FloatArray = NDArray[np.float64]
 
@@ -67,3 +74,36 @@ def iol_input(
     if det == 0.0:
         return np.array([math.inf, math.inf])
     return np.array([(d * w0 - b * w1) / det, (a * w1 - cc * w0) / det])
+
+
+def iol_law(
+    outer: OuterLoop,
+    t: float,
+    x: FloatArray,
+    q: FloatArray,
+    command: Command,
+    theta: FloatArray,
+    structure: str = "gimbal",
+    d_hat: FloatArray | None = None,
+) -> FloatArray:
+    """The IOL input for the outer loop's ``v``: :func:`iol_input` of ``outer.v``.
+
+    With a rotor lag (``outer.lag > 0``) ``x`` is (6,): the state followed by
+    the rotors' present ``Omega``, and the acceleration those rotors produce,
+    ``a = accelerations(x, Omega, theta)`` of the model, is fed to the outer
+    loop (see :class:`~drrs.control.base.OuterLoop`). ``d_hat`` (2,), the
+    estimate of the acceleration the model does not explain
+    (:class:`~drrs.control.disturbance.DisturbanceObserver`), is taken off
+    ``v`` (and added to ``a``).
+    """
+    xs = x[:4]
+    if outer.lag > 0.0:
+        a = accelerations(xs, x[4:6], theta, structure)
+        if d_hat is not None:
+            a = a + d_hat
+        v = outer.v(t, xs, q, command, a)
+    else:
+        v = outer.v(t, xs, q, command)
+    if d_hat is not None:
+        v = v - d_hat
+    return iol_input(xs, theta, v, structure)

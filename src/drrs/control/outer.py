@@ -9,6 +9,13 @@ After input-output linearization each angle is a double integrator,
   ``K4`` the LQR gain of ``(A_c, B_c)``. This is the paper's
   ``v = K (x - x_d) + B_c^T dx_d`` with ``K = -K4``; the paper only says
   "same setting", so ``Q = 10 I4, R = I2`` is used by default.
+
+On a rig two things are added (:func:`rig_gain`): the rotors' first-order lag
+``tau``, with which the acceleration the rotors produce, ``a``, follows the
+commanded one ``v`` as ``tau da = v - a``, so each axis becomes a triple
+chain ``[y, dy, a]``; and the integral of the tracking error also under a
+time-varying command, which rejects the torques the law does not model
+(gravity, friction, disturbances) at low frequency.
 """
 
 from __future__ import annotations
@@ -61,6 +68,40 @@ def tracking_gain(q_weight: float = 10.0, r_weight: float = 1.0) -> FloatArray:
     ``[sqrt(q/r), sqrt(q/r + 2 sqrt(q/r))]``.
     """
     return _frozen(lqr(A_C, B_C, q_weight * np.eye(4), r_weight * np.eye(2)))
+
+
+def lag_augmented_pair(tau: float) -> tuple[FloatArray, FloatArray]:
+    """``(A8, B8)`` of ``[x; a; q]`` with ``tau da = v - a`` and ``dq = r - C_c x``.
+
+    ``x = [y, dy]`` (4), ``a`` (2) the acceleration the rotors produce, ``q``
+    (2) the integral; ``v`` the commanded acceleration. ``tau > 0``.
+    """
+    a8 = np.zeros((8, 8))
+    a8[0:2, 2:4] = np.eye(2)  # dy
+    a8[2:4, 4:6] = np.eye(2)  # ddy = a
+    a8[4:6, 4:6] = -np.eye(2) / tau
+    a8[6:8, 0:2] = -np.eye(2)
+    b8 = np.zeros((8, 2))
+    b8[4:6] = np.eye(2) / tau
+    return a8, b8
+
+
+@lru_cache(maxsize=64)
+def rig_gain(q_weight: float = 10.0, r_weight: float = 1.0, tau: float = 0.0) -> FloatArray:
+    """Gain of the rig's outer loop: ``(2, 6)`` on ``[x; q]``, or ``(2, 8)`` on ``[x; a; q]``.
+
+    ``tau = 0``: the servo gain ``K6`` (:func:`servo_gain`). ``tau > 0``: the
+    LQR gain of :func:`lag_augmented_pair` with ``Q = diag(q I4, 0 I2, q I2)``
+    (the same weights as ``K6`` on angles, rates and integral; none on
+    ``a``), ``R = r I2``. As ``tau -> 0`` it tends to ``[K6_x, 0, K6_q]``.
+    """
+    if tau == 0.0:
+        return servo_gain(q_weight, r_weight)
+    if not (tau > 0.0 and np.isfinite(tau)):
+        raise ValueError(f"tau={tau!r} must be >= 0 and finite")
+    a8, b8 = lag_augmented_pair(tau)
+    q = q_weight * np.diag([1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0])
+    return _frozen(lqr(a8, b8, q, r_weight * np.eye(2)))
 
 
 def _frozen(a: FloatArray) -> FloatArray:

@@ -72,10 +72,13 @@ from numpy.typing import NDArray
 
 from drrs.commands import Command
 from drrs.control.base import Controller, OuterLoop
-from drrs.control.iol import iol_input
+from drrs.control.designs import rig_observer_bandwidth
+from drrs.control.disturbance import DisturbanceObserver
+from drrs.control.iol import iol_law
 from drrs.errors import ConfigError
 from drrs.estimation.least_squares import RHO_RIDGE, LeastSquaresEstimator
 from drrs.layout import LEAST_SQUARES_GAINS, ROBUST_GAINS, ROBUST_Z, STRUCTURE_CODES, KernelSpec
+from drrs.model import accelerations
 from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
@@ -90,6 +93,7 @@ _MEAS = ROBUST_Z.start("meas")
 _LOGA = ROBUST_Z.start("loga")
 _POSE = ROBUST_Z.slice("pose")
 _EST = ROBUST_Z.start("est")
+_END = ROBUST_Z.stop("est")  # a disturbance observer's state, if any, follows
 
 
 def check_geometry(params: PlantParams, *, rcond_min: float = 1e-6) -> None:
@@ -158,6 +162,17 @@ class RobustController(Controller):
         (Ljung, 1999, ch. 13), so learning pauses while the signals are not
         well above the noise (the dead zone of Ioannou and Sun, 1996,
         ch. 8). Set by :meth:`for_sampled_loop`.
+    lag : float
+        Time constant of the rotors the closed-loop law accounts for [s]
+        (:class:`~drrs.control.base.OuterLoop`); set by :meth:`for_sampled_loop`.
+    integral_tracking : bool
+        Integral action also under a time-varying command; set by
+        :meth:`for_sampled_loop`.
+    disturbance_bandwidth : float
+        Bandwidth [rad/s] of a
+        :class:`~drrs.control.disturbance.DisturbanceObserver` on the estimated
+        model (0: none), whose state follows the estimator's in ``z``; set by
+        :meth:`for_sampled_loop`.
 
     """
 
@@ -173,8 +188,12 @@ class RobustController(Controller):
     q_weight: float = 10.0
     r_weight: float = 1.0
     noise_energy: float = 0.0
+    lag: float = 0.0
+    integral_tracking: bool = False
+    disturbance_bandwidth: float = 0.0
     name: str = field(default="robust", init=False)
     outer: OuterLoop = field(init=False, repr=False, compare=False)
+    observer: DisturbanceObserver | None = field(init=False, repr=False, compare=False)
 
     servo_slice = slice(0, 2)
 
@@ -196,7 +215,26 @@ class RobustController(Controller):
             raise ConfigError(f"noise_energy={self.noise_energy!r} must be >= 0 and finite")
         if self.a_max <= self.a_start:
             raise ConfigError("a_max must exceed a_start")
-        object.__setattr__(self, "outer", OuterLoop(q_weight=self.q_weight, r_weight=self.r_weight))
+        if not (math.isfinite(self.lag) and self.lag >= 0):
+            raise ConfigError(f"lag={self.lag!r} must be >= 0 seconds and finite")
+        bw = self.disturbance_bandwidth
+        observer = DisturbanceObserver(bw) if bw > 0.0 else None
+        object.__setattr__(self, "observer", observer)
+        object.__setattr__(
+            self,
+            "outer",
+            OuterLoop(
+                q_weight=self.q_weight,
+                r_weight=self.r_weight,
+                lag=self.lag,
+                integral_tracking=self.integral_tracking,
+            ),
+        )
+
+    @property
+    def uses_rotor_state(self) -> bool:  # type: ignore[override]
+        """With a rotor ``lag`` the closed-loop law needs the rotors' present input."""
+        return self.lag > 0.0
 
     @property
     def structure(self) -> str:
@@ -204,7 +242,12 @@ class RobustController(Controller):
         return self.estimator.structure
 
     def for_sampled_loop(
-        self, *, rate_noise: float, actuator_lag: float, latency: float = 0.0
+        self,
+        *,
+        rate_noise: float,
+        actuator_lag: float,
+        latency: float = 0.0,
+        rotor_limit: float = math.inf,
     ) -> RobustController:
         """The settings of this controller for a sampled loop on a rig.
 
@@ -220,6 +263,8 @@ class RobustController(Controller):
             Time from a change of the arm's motion to the controller's answer
             acting on the rotors [s]: sample period, input delay and the rate
             estimator's delay.
+        rotor_limit : float
+            Largest rotor speed command [rad/s] (``inf``: none).
 
         Returns
         -------
@@ -228,6 +273,13 @@ class RobustController(Controller):
 
             * ``frequency`` at most ``0.8 / actuator_lag``: the excitation stays
               within the rotors' bandwidth, where they pass 78 % of it;
+            * ``lag = actuator_lag``, ``integral_tracking`` and a disturbance
+              observer (:func:`~drrs.control.designs.rig_observer_bandwidth`):
+              the closed-loop law accounts for the rotors' lag, and rejects the
+              rig's unmodelled torques (gravity, friction, disturbances), when
+              the rotors lag or the measurements are noisy;
+            * ``a_max`` at most ``rotor_limit^2``: the excitation asks for no
+              rotor speed beyond the limit;
 
             and, when ``rate_noise > 0``:
 
@@ -253,6 +305,12 @@ class RobustController(Controller):
         changes: dict[str, float] = {}
         if actuator_lag > 0.0 and self.frequency > 0.8 / actuator_lag:
             changes["frequency"] = 0.8 / actuator_lag
+        if actuator_lag > 0.0 or rate_noise > 0.0:
+            changes["lag"] = float(actuator_lag)
+            changes["integral_tracking"] = True
+            changes["disturbance_bandwidth"] = rig_observer_bandwidth(actuator_lag)
+        if math.isfinite(rotor_limit) and self.a_max > rotor_limit**2 > self.a_start:
+            changes["a_max"] = float(rotor_limit) ** 2
         if rate_noise > 0.0:
             if latency > 0.0 and self.rho > math.log(2.0) / latency:
                 changes["rho"] = math.log(2.0) / latency
@@ -265,7 +323,10 @@ class RobustController(Controller):
     # --- contract -----------------------------------------------------------------------
     def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         head = np.array([0.0, 0.0, 0.0, 0.0, math.log(self.a_start), *x0[:4]])
-        return np.concatenate([head, self.estimator.init(np.zeros(6), x0[2:4], float(x0[0]))])
+        est = self.estimator.init(np.zeros(6), x0[2:4], float(x0[0]))
+        if self.observer is None:
+            return np.concatenate([head, est])
+        return np.concatenate([head, est, self.observer.init(x0)])
 
     @staticmethod
     def closed(z: FloatArray) -> bool:
@@ -274,8 +335,9 @@ class RobustController(Controller):
 
     def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         if z[_RUN] > 0.0:
-            theta = self.estimator.theta(z[_EST:])
-            return iol_input(x, theta, self.outer.v(t, x, z[_Q], command), self.structure)
+            theta = self.estimator.theta(z[_EST:_END])
+            d_hat = None if self.observer is None else self.observer.estimate(x, z[_END:])
+            return iol_law(self.outer, t, x, z[_Q], command, theta, self.structure, d_hat)
         return self.excitation(t, z)
 
     def excitation(self, t: float, z: FloatArray) -> FloatArray:
@@ -292,16 +354,19 @@ class RobustController(Controller):
     def derivative(  # noqa: D102
         self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
     ) -> FloatArray:
-        dest, target = self.estimator.derivative(z[_EST:], x, omega_in)
+        est = z[_EST:_END]
+        dest, target = self.estimator.derivative(est, x, omega_in)
         head = np.zeros(_EST)  # the starting pose stays as it is
+        tail: tuple[FloatArray, ...] = ()
+        if self.observer is not None:
+            a = accelerations(x, omega_in, self.estimator.theta(est), self.structure)
+            tail = (self.observer.derivative(x, z[_END:], a),)
         if z[_RUN] > 0.0:
             head[_Q] = self.outer.dq(t, x, command)
             head[_RUN] = 1.0
-            if self.noise_energy > 0.0 and min(self.estimator.energy(z[_EST:])) < (
-                self.noise_energy
-            ):
+            if self.noise_energy > 0.0 and min(self.estimator.energy(est)) < (self.noise_energy):
                 dest = self.estimator.hold(dest)
-            return np.concatenate([head, dest])
+            return np.concatenate([head, dest, *tail])
         p0 = _POSE.start
         measured = (
             z[_MEAS] > 0.0 or math.hypot(x[2] - z[p0 + 2], x[3] - z[p0 + 3]) >= self.rate_measurable
@@ -314,21 +379,24 @@ class RobustController(Controller):
         if measured:
             head[_MEAS] = 1.0
         if z[_MEAS] >= self.t_hold and target is not None:
-            th = self.estimator.theta(z[_EST:])
+            th = self.estimator.theta(est)
             err = float(np.linalg.norm(th[2:] - target[2:]))
             if err <= self.settle_tol * float(np.linalg.norm(target[2:])):
                 head[_RUN] = 1.0
-        return np.concatenate([head, dest])
+        return np.concatenate([head, dest, *tail])
 
     def linear_rates(self) -> FloatArray:  # noqa: D102
-        return np.concatenate([np.zeros(_EST), self.estimator.linear_rates()])
+        rates = [np.zeros(_EST), self.estimator.linear_rates()]
+        if self.observer is not None:
+            rates.append(self.observer.linear_rates())
+        return np.concatenate(rates)
 
     def theta_hat(self, z: FloatArray) -> FloatArray:  # noqa: D102
-        return self.estimator.theta(z[_EST:])
+        return self.estimator.theta(z[_EST:_END])
 
     def kernel(self) -> KernelSpec | None:
         """The compiled ``robust`` (this class only: a subclass describes itself)."""
-        if type(self) is not RobustController:
+        if type(self) is not RobustController or not self.outer.paper or self.observer:
             return None
         e = self.estimator
         gains = ROBUST_GAINS.pack(

@@ -175,14 +175,15 @@ class SampledController:
             raise ConfigError(f"input_delay={input_delay!r} must be a whole number of samples >= 0")
         self.input_delay = input_delay
         self.rate_noise = float(self.estimator.rate_noise(float(angle_error)))
+        if not (rotor_limit > 0):
+            raise ConfigError(f"rotor_limit={rotor_limit!r} must be positive (inf for none)")
         controller = controller.for_sampled_loop(
             rate_noise=self.rate_noise,
             actuator_lag=float(actuator_lag),
             latency=(self.input_delay + 1) * self.h + float(self.estimator.delay()),
+            rotor_limit=float(rotor_limit),
         )
         self.controller = controller
-        if not (rotor_limit > 0):
-            raise ConfigError(f"rotor_limit={rotor_limit!r} must be positive (inf for none)")
         self.rotor_limit = float(rotor_limit)
         self.anti_windup = bool(anti_windup)
         self.servo_slice = (
@@ -248,7 +249,8 @@ class SampledController:
             x_hat = y.copy() if self.estimator.measures_rates else np.array([y[0], y[1], 0.0, 0.0])
         else:
             x_hat, est = self.estimator.update(state.est, y, self.h)
-        omega = np.asarray(ctrl.control(t, x_hat, state.z, cmd), dtype=float)
+        x_law = np.concatenate([x_hat, p(state.w_model)]) if ctrl.uses_rotor_state else x_hat
+        omega = np.asarray(ctrl.control(t, x_law, state.z, cmd), dtype=float)
         if not np.all(np.isfinite(omega)):
             bad = np.full(2, math.nan)
             return bad, dataclasses.replace(state, est=est, x_hat=x_hat, k=state.k + 1)
