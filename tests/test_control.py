@@ -164,6 +164,76 @@ def test_hook_defaults_of_the_base():
     declared = WithOuterLoop()
     declared.servo_slice = None  # an instance attribute overrides the default
     assert declared.servo_slice is None
-    for name in ("paper", "oracle", "pid", "lqr"):
+    for name in ("paper", "pid", "lqr"):
         ctrl = drrs.make_controller(name, drrs.preset("paper"))
         assert ctrl.for_sampled_loop(rate_noise=0.1, actuator_lag=0.2, latency=0.01) is ctrl
+
+
+def test_oracle_on_a_rig_has_the_lag_in_its_law_and_an_observer():
+    from drrs.control.designs import RIG_OBSERVER_BANDWIDTH
+
+    ctrl = drrs.make_controller("oracle", drrs.preset("paper"))
+    assert ctrl.for_sampled_loop(rate_noise=0.0, actuator_lag=0.0, latency=0.01) is ctrl
+    rig = ctrl.for_sampled_loop(rate_noise=0.1, actuator_lag=0.2, latency=0.01)
+    assert (rig.lag, rig.integral_tracking) == (0.2, True)
+    assert rig.disturbance_bandwidth == RIG_OBSERVER_BANDWIDTH
+    assert rig.uses_rotor_state and not ctrl.uses_rotor_state
+    assert rig.outer.k8 is not None and rig.outer.k8.shape == (2, 8)
+    assert rig.kernel() is None  # the compiled path covers the paper's loops only
+    z0 = rig.init(np.array([0.1, 0.2, 0.3, -0.4]), drrs.Step([0.0, 0.0]))
+    np.testing.assert_array_equal(z0, [0.0, 0.0, 0.3, -0.4])  # d_hat(0) = 0
+    np.testing.assert_array_equal(rig.linear_rates(), [0, 0, -10.0, -10.0])
+    with pytest.raises(ValueError, match="acceleration"):
+        rig.outer.v(0.0, np.zeros(4), np.zeros(2), drrs.Step([0.0, 0.0]))
+
+
+def test_rig_gain_is_the_lqr_of_the_lag_augmented_chain():
+    import control as ct
+
+    from drrs.control.outer import lag_augmented_pair, rig_gain, servo_gain
+
+    tau = 0.16
+    a8, b8 = lag_augmented_pair(tau)
+    # hand-built per axis: y' = dy, dy' = a, tau a' = v - a, q' = -y
+    assert a8[0, 2] == a8[2, 4] == 1.0 and a8[4, 4] == -1 / tau and a8[6, 0] == -1.0
+    assert b8[4, 0] == 1 / tau and b8[5, 1] == 1 / tau
+    q = 10.0 * np.diag([1, 1, 1, 1, 0, 0, 1, 1])
+    k_ct, _, _ = ct.lqr(a8, b8, q, np.eye(2))  # python-control, an independent solver
+    np.testing.assert_allclose(rig_gain(10.0, 1.0, tau), k_ct, rtol=1e-8, atol=1e-10)
+    assert np.all(np.linalg.eigvals(a8 - b8 @ rig_gain(10.0, 1.0, tau)).real < 0)
+    # a fast rotor recovers the servo's K6 on [x; q], with nothing on a
+    k = rig_gain(10.0, 1.0, 1e-5)
+    k6 = servo_gain(10.0, 1.0)
+    np.testing.assert_allclose(k[:, :4], k6[:, :4], atol=1e-3)
+    np.testing.assert_allclose(k[:, 6:], k6[:, 4:], atol=1e-3)
+    assert rig_gain(10.0, 1.0, 0.0) is k6
+
+
+def test_disturbance_observer_follows_a_constant_disturbance_at_its_bandwidth():
+    from drrs.control.disturbance import DisturbanceObserver
+    from drrs.errors import ConfigError
+
+    # ddxi = a + d with a = 0 and d constant: dxi(t) = d t; the observer's
+    # d_hat(t) = d (1 - exp(-lam t)) in closed form
+    lam, d = 4.0, np.array([0.7, -1.3])
+    obs = DisturbanceObserver(lam)
+    w = obs.init(np.zeros(4))
+    h, n = 1e-4, 20000
+    for k in range(n):  # RK4 on dw = a + lam (dxi(t) - w)
+        t = k * h
+
+        def f(tt, ww):
+            return obs.derivative(np.array([0, 0, *(d * tt)]), ww, np.zeros(2))
+
+        k1 = f(t, w)
+        k2 = f(t + h / 2, w + h / 2 * k1)
+        k3 = f(t + h / 2, w + h / 2 * k2)
+        k4 = f(t + h, w + h * k3)
+        w = w + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if k + 1 in (2500, n):
+            tt = (k + 1) * h
+            got = obs.estimate(np.array([0, 0, *(d * tt)]), w)
+            np.testing.assert_allclose(got, d * (1 - np.exp(-lam * tt)), rtol=1e-9)
+    for bad in (0.0, -1.0, math.inf):
+        with pytest.raises(ConfigError, match="bandwidth"):
+            DisturbanceObserver(bad)
