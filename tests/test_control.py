@@ -177,8 +177,10 @@ def test_oracle_on_a_rig_has_the_lag_in_its_law_and_an_observer():
     rig = ctrl.for_sampled_loop(rate_noise=0.1, actuator_lag=0.2, latency=0.01)
     assert (rig.lag, rig.integral_tracking) == (0.2, True)
     assert rig.disturbance_bandwidth == RIG_OBSERVER_BANDWIDTH
-    assert rig.uses_rotor_state and not ctrl.uses_rotor_state
-    assert rig.outer.k8 is not None and rig.outer.k8.shape == (2, 8)
+    assert rig.uses_rotor_state
+    assert not ctrl.uses_rotor_state
+    assert rig.outer.k8 is not None
+    assert rig.outer.k8.shape == (2, 8)
     assert rig.kernel() is None  # the compiled path covers the paper's loops only
     z0 = rig.init(np.array([0.1, 0.2, 0.3, -0.4]), drrs.Step([0.0, 0.0]))
     np.testing.assert_array_equal(z0, [0.0, 0.0, 0.3, -0.4])  # d_hat(0) = 0
@@ -195,8 +197,11 @@ def test_rig_gain_is_the_lqr_of_the_lag_augmented_chain():
     tau = 0.16
     a8, b8 = lag_augmented_pair(tau)
     # hand-built per axis: y' = dy, dy' = a, tau a' = v - a, q' = -y
-    assert a8[0, 2] == a8[2, 4] == 1.0 and a8[4, 4] == -1 / tau and a8[6, 0] == -1.0
-    assert b8[4, 0] == 1 / tau and b8[5, 1] == 1 / tau
+    assert a8[0, 2] == a8[2, 4] == 1.0
+    assert a8[4, 4] == -1 / tau
+    assert a8[6, 0] == -1.0
+    assert b8[4, 0] == 1 / tau
+    assert b8[5, 1] == 1 / tau
     q = 10.0 * np.diag([1, 1, 1, 1, 0, 0, 1, 1])
     k_ct, _, _ = ct.lqr(a8, b8, q, np.eye(2))  # python-control, an independent solver
     np.testing.assert_allclose(rig_gain(10.0, 1.0, tau), k_ct, rtol=1e-8, atol=1e-10)
