@@ -2,6 +2,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import drrs
 from drrs.commands import FunctionCommand, Harmonic, SampledCommand, Step, Steps, parse_command
@@ -137,6 +139,63 @@ def test_malformed_steps(text):
         parse_command(text)
 
 
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("steps:", "no switches"),
+        ("steps", "no switches"),
+        (" steps: ; ", "no switches"),
+        ("steps:0,0", "switch 1 '0,0' has no ':' after its time"),
+        ("steps::0.3,1", "switch 1 ':0.3,1' has no time before ':'"),
+        ("steps:0:0.3 1.0", "needs two angles RV,RH separated by a comma, got 1 value;"),
+        ("steps:0:0.3", "needs two angles RV,RH separated by a comma, got 1 value;"),
+        ("steps:0:0,0;2:1,1,1", "switch 2 '2:1,1,1' needs two angles"),
+        ("steps:0:0,0;2:1,", "switch 2 '2:1,' needs two angles"),
+        ("steps:0:nan,0", "switch 1 '0:nan,0': angle=nan is not finite"),
+        ("steps:0:0,0;inf:1,1", "switch 2 'inf:1,1': time=inf is not finite"),
+        ("steps:0:0,0;1e300:1,1", "time=1e300 is not finite or too large"),
+        ("steps:0:0,0;x:1,1", "switch 2 'x:1,1': time: 'x' is not a number"),
+        ("steps:0:0,0;3:1,1;2:0,0", "strictly increasing, got [0, 3, 2] s; list the switches"),
+        ("steps:0:0,0;0:1,1", "strictly increasing, got [0, 0] s"),
+        ("steps:5:0,0;0:1,1", "strictly increasing, got [5, 0] s"),
+        ("steps:1:0.3,0", "first switch time must be 0 (got 1 s); start with 0:RV,RH"),
+        ("steps:-1:0.3,0", "first switch time must be 0 (got -1 s)"),
+    ],
+)
+def test_malformed_steps_say_what_is_wrong_and_how_to_write_it(text, needle):
+    with pytest.raises(CommandError) as info:
+        parse_command(text)
+    msg = str(info.value)
+    assert needle in msg
+    assert "\n" not in msg
+    if needle.startswith(("switch ", "no switches", "needs two")) and "not" not in needle:
+        assert "e.g. steps:0:0.3,1.0;5:0,0" in msg  # a syntax error shows the syntax
+
+
+def test_steps_constructor_checks_like_the_parser():
+    with pytest.raises(CommandError, match="as many values as switch times, got 2 and 1"):
+        Steps([0.0, 1.0], [[0.1, 0.2]])
+    with pytest.raises(CommandError, match="steps value must be finite"):
+        Steps([0.0], [[math.inf, 0.0]])
+    with pytest.raises(CommandError, match="steps value must be two numbers"):
+        Steps([0.0], [[0.1, 0.2, 0.3]])
+    with pytest.raises(CommandError, match="first switch time must be 0"):
+        Steps([0.5], [[0.1, 0.2]])
+    # a trailing ';' is allowed; spaces around the numbers too
+    assert parse_command("steps: 0 : 0.1 , pi/8 ; 2 : 0,0 ;") == Steps(
+        [0.0, 2.0], [[0.1, math.pi / 8], [0.0, 0.0]]
+    )
+
+
+def test_steps_past_the_pitch_limit_are_refused_only_if_reached():
+    c = parse_command("steps:0:0,0;3:1.5,0")  # 1.5 rad = 85.9 deg from t = 3 s
+    check_command(c, 2.9, math.radians(80))
+    with pytest.raises(CommandError, match=r"command pitch 85.9 deg at t=3 s reaches the phi_v"):
+        check_command(c, 3.0, math.radians(80))
+    with pytest.raises(CommandError, match=r"command pitch -85.9 deg at t=0 s"):
+        check_command(parse_command("steps:0:-1.5,0;1:0,0"), 0.5, math.radians(80))
+
+
 def test_a_single_plateau_is_a_step():
     p = drrs.preset("paper")
     kw = {"controller": "oracle", "duration": 3.0, "dt": 2e-3, "output_dt": 0.1,
@@ -197,6 +256,101 @@ def test_csv_command_defaults_to_linear_which_does_not_overshoot(tmp_path):
     assert np.max(cubic.r_many(ts)[:, 0]) > 0.52  # the natural spline overshoots a plateau
     prev = parse_command(f"csv:{path}", interp="previous")
     assert set(np.round(prev.r_many(ts)[:, 0], 12)) == {0.0, 0.5}
+
+
+def test_linear_and_previous_at_hand_chosen_points():
+    # r_v through (0, 1), (2, 3), (5, -3): slopes 1 and -2; r_h constant 0.5
+    c = SampledCommand([0.0, 2.0, 5.0], [[1.0, 0.5], [3.0, 0.5], [-3.0, 0.5]], interp="linear")
+    ts = [0.0, 1.0, 2.0, 3.5, 4.5, 5.0, 6.0, -1.0]
+    want_r = [1.0, 2.0, 3.0, 0.0, -2.0, -3.0, -3.0, 1.0]
+    want_dr = [1.0, 1.0, -2.0, -2.0, -2.0, -2.0, 0.0, 0.0]  # at a sample: the next segment's
+    for t, r, dr in zip(ts, want_r, want_dr, strict=True):
+        np.testing.assert_allclose(c.r(t), [r, 0.5], atol=1e-15)
+        np.testing.assert_allclose(c.dr(t), [dr, 0.0], atol=1e-15)
+        np.testing.assert_array_equal(c.ddr(t), [0.0, 0.0])  # no acceleration, kinks included
+    np.testing.assert_allclose(c.r_many(ts)[:, 0], want_r, atol=1e-15)
+    np.testing.assert_allclose(c.dr_many(ts)[:, 0], want_dr, atol=1e-15)
+    np.testing.assert_array_equal(c.ddr_many(ts), np.zeros((len(ts), 2)))
+    z = SampledCommand([0.0, 2.0, 5.0], [[1.0, 0.5], [3.0, 0.5], [-3.0, 0.5]], interp="previous")
+    for t, r in [(0.0, 1.0), (1.999, 1.0), (2.0, 3.0), (4.999, 3.0), (5.0, -3.0), (9.0, -3.0)]:
+        np.testing.assert_array_equal(z.r(t), [r, 0.5])
+        np.testing.assert_array_equal(z.dr(t), [0.0, 0.0])
+        np.testing.assert_array_equal(z.ddr(t), [0.0, 0.0])
+
+
+def _samples(draw):
+    n = draw(st.integers(2, 8))
+    gaps = draw(st.lists(st.floats(0.01, 5.0), min_size=n - 1, max_size=n - 1))
+    t = np.concatenate([[draw(st.floats(0.0, 3.0))], np.cumsum(gaps)])
+    t[1:] += t[0]
+    r = np.array(draw(st.lists(st.tuples(st.floats(-1.3, 1.3), st.floats(-10, 10)),
+                               min_size=n, max_size=n)))  # fmt: skip
+    return t, r
+
+
+@given(st.data())
+def test_linear_never_leaves_its_neighbours_interval(data):
+    t, r = _samples(data.draw)
+    c = SampledCommand(t, r, interp="linear")
+    q = np.array(data.draw(st.lists(st.floats(-1.0, float(t[-1]) + 1.0), min_size=1)))
+    got = c.r_many(q)
+    lo, hi = r.min(axis=0), r.max(axis=0)  # the hull of all the data
+    assert np.all(got >= lo - 1e-12)
+    assert np.all(got <= hi + 1e-12)
+    # and, inside, between the two samples around each query
+    j = np.clip(np.searchsorted(t, q, side="right") - 1, 0, t.size - 2)
+    inside = (q >= t[0]) & (q <= t[-1])
+    a, b = r[j], r[j + 1]
+    assert np.all(got[inside] >= np.minimum(a, b)[inside] - 1e-12)
+    assert np.all(got[inside] <= np.maximum(a, b)[inside] + 1e-12)
+    np.testing.assert_allclose(got, [c.r(float(x)) for x in q], atol=1e-12)
+
+
+@given(st.data())
+def test_previous_is_the_last_sample_at_or_before_t(data):
+    t, r = _samples(data.draw)
+    c = SampledCommand(t, r, interp="previous")
+    assert c.constant  # followed by the integral servo
+    for x in data.draw(st.lists(st.floats(-1.0, float(t[-1]) + 1.0), min_size=1, max_size=5)):
+        before = np.nonzero(t <= x)[0]
+        want = r[before[-1]] if before.size else r[0]
+        np.testing.assert_array_equal(c.r(x), want)
+        np.testing.assert_array_equal(c.r_many([x])[0], want)
+        np.testing.assert_array_equal(c.dr(x), [0.0, 0.0])
+
+
+def test_cubic_is_the_natural_spline():
+    # Through (0, 0), (1, 1), (2, 0) the natural spline has S''(0) = S''(2) = 0 and
+    # 4 S''(1) = 6 ((0 - 1) - (1 - 0)), so S''(1) = -3 and S(t) = -t^3/2 + 3t/2 on [0, 1].
+    c = SampledCommand([0.0, 1.0, 2.0], [[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]], interp="cubic")
+    assert c.r(0.5)[0] == pytest.approx(-(0.5**3) / 2 + 1.5 * 0.5, abs=1e-14)
+    assert c.r(1.5)[0] == pytest.approx(0.6875, abs=1e-14)  # symmetric
+    assert c.dr(0.0)[0] == pytest.approx(1.5, abs=1e-14)
+    assert c.ddr(1.0)[0] == pytest.approx(-3.0, abs=1e-13)
+    assert c.ddr(0.0)[0] == pytest.approx(0.0, abs=1e-14)
+    assert c.ddr(2.0)[0] == pytest.approx(0.0, abs=1e-14)
+    # The natural spline reproduces exactly the data of a cubic whose second derivative
+    # vanishes at both ends; p'' being linear, that cubic is a straight line.
+    t = np.linspace(-1.0, 4.0, 7)
+    line = SampledCommand(t, np.column_stack([0.3 * t - 0.1, -2.0 * t]), interp="cubic")
+    q = np.linspace(-1.0, 4.0, 41)
+    np.testing.assert_allclose(line.r_many(q), np.column_stack([0.3 * q - 0.1, -2.0 * q]),
+                               atol=1e-13)  # fmt: skip
+    np.testing.assert_allclose(line.dr_many(q), np.tile([0.3, -2.0], (q.size, 1)), atol=1e-12)
+
+
+def test_the_python_constructor_and_from_csv_take_interp(tmp_path):
+    path = tmp_path / "c.csv"
+    path.write_text("0,0,0\n1,1,2\n")
+    for interp in ("previous", "linear", "cubic"):
+        c = SampledCommand.from_csv(path, interp=interp)
+        assert c.interp == interp
+        assert c.describe() == f"samples from c.csv ({interp})"
+        assert c.constant == (interp == "previous")
+    assert SampledCommand.from_csv(path).interp == "linear"
+    assert SampledCommand([0, 1], [[0, 0], [1, 1]]).interp == "cubic"  # the constructor's
+    with pytest.raises(CommandError, match="choose one of previous, linear, cubic"):
+        parse_command(f"csv:{path}", interp="nearest")
 
 
 def test_step_accepts_pi_expressions():

@@ -197,10 +197,17 @@ class Steps(Command):
             )
         if not all(math.isfinite(v) for v in tt):
             raise CommandError(f"steps: switch times must be finite, got {tt}")
-        if tt[0] != 0.0:
-            raise CommandError(f"steps: the first switch time must be 0 (got {tt[0]:g} s)")
         if any(b <= a for a, b in itertools.pairwise(tt)):
-            raise CommandError(f"steps: switch times must be strictly increasing, got {tt}")
+            shown = ", ".join(f"{v:g}" for v in tt)
+            raise CommandError(
+                f"steps: switch times must be strictly increasing, got [{shown}] s; "
+                "list the switches in time order, each time once"
+            )
+        if tt[0] != 0.0:
+            raise CommandError(
+                f"steps: the first switch time must be 0 (got {tt[0]:g} s); start with "
+                "0:RV,RH, the reference from t = 0"
+            )
         object.__setattr__(self, "times", tuple(tt))
         object.__setattr__(self, "values", tuple(vals))
 
@@ -480,21 +487,7 @@ def parse_command(text: str, *, interp: str = "linear") -> Command:
     if kind == "step":
         return Step(numbers(arg, 2))
     if kind == "steps":
-        times: list[float] = []
-        values: list[list[float]] = []
-        for seg in arg.split(";"):
-            if not seg.strip():
-                continue
-            when, sep, pair = seg.partition(":")
-            if not sep:
-                raise CommandError(
-                    f"malformed command {text[:80]!r}: each switch is T:RV,RH; {usage}"
-                )
-            times.append(numbers(when, 1)[0])
-            values.append(numbers(pair, 2))
-        if not times:
-            raise CommandError(f"malformed command {text[:80]!r}: {usage}")
-        return Steps(times, values)
+        return _parse_steps(text, arg)
     if kind == "harmonic":
         if not arg:
             return Harmonic()
@@ -503,3 +496,45 @@ def parse_command(text: str, *, interp: str = "linear") -> Command:
     if kind == "csv" and arg:
         return SampledCommand.from_csv(arg, interp=interp)
     raise CommandError(f"malformed command {text[:80]!r}: {usage}")
+
+
+#: An example of the ``steps:`` syntax, for error messages.
+STEPS_EXAMPLE = "steps:0:0.3,1.0;5:0,0"
+
+
+def _parse_steps(text: str, arg: str) -> Steps:
+    """The :class:`Steps` of ``steps:T1:RV,RH;T2:RV,RH;...`` (``arg``: after ``steps:``).
+
+    Empty items (a trailing ``;``) are skipped. Each error names the switch
+    (counted from 1), what is wrong and how to write it.
+    """
+    from drrs.errors import ConfigError
+    from drrs.validate import parse_number
+
+    shown = f"malformed command {text[:80]!r}"
+    fix = f"write each switch as T:RV,RH, separated by ';' (e.g. {STEPS_EXAMPLE})"
+    segs = [seg for seg in arg.split(";") if seg.strip()]
+    if not segs:
+        raise CommandError(f"{shown}: no switches; {fix}")
+    times: list[float] = []
+    values: list[list[float]] = []
+    for k, seg in enumerate(segs, start=1):
+        where = f"switch {k} {seg.strip()[:40]!r}"
+        when, sep, pair = seg.partition(":")
+        if not sep:
+            raise CommandError(f"{shown}: {where} has no ':' after its time; {fix}")
+        if not when.strip():
+            raise CommandError(f"{shown}: {where} has no time before ':'; {fix}")
+        items = pair.split(",")
+        if len(items) != 2 or any(not p.strip() for p in items):
+            n = len([p for p in items if p.strip()])
+            raise CommandError(
+                f"{shown}: {where} needs two angles RV,RH separated by a comma, got {n} "
+                f"value{'' if n == 1 else 's'}; {fix}"
+            )
+        try:
+            times.append(parse_number(when, f"steps {where}: time"))
+            values.append([parse_number(p, f"steps {where}: angle") for p in items])
+        except ConfigError as exc:
+            raise CommandError(f"{shown}: {exc}") from None
+    return Steps(times, values)
