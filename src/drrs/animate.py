@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.atomic import atomic_write
+from drrs.commands import INTERPOLATIONS
 from drrs.errors import ConfigError
 from drrs.params import PlantParams
 from drrs.runio import Run
@@ -423,7 +424,17 @@ def add_parser(subparsers: Any) -> Any:
         metavar="NAME=VALUE",
         help=f"override a parameter ({' '.join(PARAMETER_NAMES)}); beta_a, beta_b, ell are drawn",
     )
-    p.add_argument("--command", default=None, help="the run's command, to draw the reference")
+    p.add_argument(
+        "--command",
+        default=None,
+        help="the run's command, to draw the reference (the syntax of drrs simulate)",
+    )
+    p.add_argument(
+        "--interp",
+        default="linear",
+        choices=INTERPOLATIONS,
+        help="interpolation of a csv:PATH command (as the run's --interp)",
+    )
     p.add_argument("--dpi", type=int, default=DEFAULT_DPI, help="frames are 9 x 4.5 inches")
     p.add_argument("--title", default=None, help="title (default: file and command)")
     p.set_defaults(func=main)
@@ -446,7 +457,7 @@ def main(args: Any) -> int:
     sets = parse_sets(args.set)
     run = read_run(args.run)
     if args.command:
-        run = run.with_command(parse_command(args.command))
+        run = run.with_command(parse_command(args.command, interp=args.interp))
     params = geometry_for(run, args.preset, sets)
     title = (
         args.title

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.commands import INTERPOLATIONS
 from drrs.runio import Run
 from drrs.simulation import Result
 
@@ -722,8 +723,15 @@ def add_parser(subparsers: Any) -> Any:
     p.add_argument(
         "--command",
         default=None,
-        help="the run's command, to draw the reference and the error: step:RV,RH | harmonic | "
-        "harmonic:A,W | csv:PATH (a recording's own command is used by default)",
+        help="the run's command, to draw the reference and the error: step:RV,RH | "
+        "steps:T1:RV,RH;T2:RV,RH;... | harmonic | harmonic:A,W | csv:PATH (a recording's own "
+        "command is used by default)",
+    )
+    p.add_argument(
+        "--interp",
+        default="linear",
+        choices=INTERPOLATIONS,
+        help="interpolation of a csv:PATH command (as the run's --interp)",
     )
     p.add_argument(
         "--rotor-scale",
@@ -752,7 +760,7 @@ def main(args: Any) -> int:
         raise ConfigError(f"--dpi {args.dpi} must lie in 1..1200")
     run = read_run(args.run)
     if args.command:
-        run = run.with_command(parse_command(args.command))
+        run = run.with_command(parse_command(args.command, interp=args.interp))
     fig = plot_run(run, title=args.title, plant=args.plant, rotor_scale=args.rotor_scale)
     save(fig, out, dpi=args.dpi)
     print(f"drrs plot: {len(run.t)} rows of {args.run} drawn to {out}", file=sys.stderr)

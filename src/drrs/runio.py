@@ -206,7 +206,7 @@ def _read_recording(path: Path) -> Run:
         from drrs.commands import parse_command
 
         try:
-            cmd = parse_command(spec)
+            cmd = parse_command(spec, interp=str(rec.meta.get("interp", "linear")))
         except (DrrsError, OSError):
             cmd = None  # e.g. csv:PATH whose file is gone: draw no reference
         if cmd is not None:
