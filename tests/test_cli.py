@@ -293,13 +293,68 @@ def test_x0_is_the_first_row_and_validated_like_a_command(tmp_path, capsys):
     np.testing.assert_allclose(np.loadtxt(out, delimiter=",", skiprows=1)[0, 1:5],
                                [0.1, -0.2, 0.3, 0])  # fmt: skip
     for bad, needle in [("0,0,0", "expected 4 comma-separated numbers"),
-                        ("1.5,0,0,0", "at or past the phi_v limit"),
+                        ("1.5,0,0,0", "(85.9 deg) is at or past the phi_v limit of 80.0 deg"),
+                        ("-1.5,0,0,0", "(-85.9 deg) is at or past the phi_v limit"),
+                        ("0,0,0,0,0", "expected 4 comma-separated numbers"),
+                        ("0;0;0;0", "expected 4 comma-separated numbers"),
+                        ("a,0,0,0", "'a' is not a number"),
+                        ("0,0,1e99,0", "is not finite or too large"),
                         ("nan,0,0,0", "is not finite")]:  # fmt: skip
         out.unlink(missing_ok=True)
         code, err = cli(["simulate", "--x0", bad, "--out", str(out)], capsys)
         assert code == 2
         assert needle in err
+        assert "--x0" in err or "x0[0]" in err
+        assert len(err.splitlines()) == 1
         assert not out.exists()
+    # the limit is --phi-v-limit's
+    code, err = cli(["simulate", "--x0", "0.9,0,0,0", "--phi-v-limit", "50", "--out", str(out)],
+                    capsys)  # fmt: skip
+    assert code == 2
+    assert "is at or past the phi_v limit of 50.0 deg" in err
+    assert not out.exists()
+
+
+def test_x0_may_start_with_a_minus(tmp_path, capsys):
+    out = tmp_path / "a.csv"
+    for spelling in (["--x0", "-pi/8,0.2,-0.3,0"], ["--x0=-pi/8,0.2,-0.3,0"]):
+        args = ["simulate", "--controller", "oracle", *spelling, "--duration", "0.2", "--dt",
+                "5e-3", "--output-dt", "0.05", "--out", str(out)]  # fmt: skip
+        code, err = cli(args, capsys)
+        assert code == 0, err
+        first = np.loadtxt(out, delimiter=",", skiprows=1)[0, 1:5]
+        np.testing.assert_allclose(first, [-math.pi / 8, 0.2, -0.3, 0.0])
+
+
+def test_x0_starts_a_sampled_run_there(tmp_path, capsys):
+    out = tmp_path / "a.csv"
+    code, err = cli(["simulate", "--controller", "oracle", "--rate", "100", "--effects", "none",
+                     "--x0", "0.2,-0.4,0.1,0.05", "--duration", "0.2", "--out", str(out)],
+                    capsys)  # fmt: skip
+    assert code == 0, err
+    np.testing.assert_allclose(np.loadtxt(out, delimiter=",", skiprows=1)[0, 1:5],
+                               [0.2, -0.4, 0.1, 0.05])  # fmt: skip
+
+
+def test_run_starts_the_rig_at_x0(tmp_path, capsys):
+    rec = tmp_path / "r.csv"
+    code, err = cli(["run", "--controller", "oracle", "--rate", "100", "--duration", "0.2",
+                     "--effect", "noise_std=0", "--x0", "0.25,-0.5,0,0", "--record", str(rec)],
+                    capsys)  # fmt: skip
+    assert code == 0, err
+    r = read_recording(rec)
+    assert r.meta["x0"] == [0.25, -0.5, 0.0, 0.0]
+    # the first sample's encoder angles: the start state to the encoder's resolution
+    first = [r.column("phi_v")[0], r.column("phi_h")[0]]
+    np.testing.assert_allclose(first, [0.25, -0.5], atol=2e-3)
+    rec.unlink()
+    for bad, needle in [("1.2,0,0,0", "is at or past the phi_v limit of 60.0 deg"),
+                        ("0,0,0", "expected 4 comma-separated numbers"),
+                        ("0,inf,0,0", "is not finite")]:  # fmt: skip
+        code, err = cli(["run", "--x0", bad, "--record", str(rec)], capsys)
+        assert code == 2
+        assert needle in err
+        assert not rec.exists()
 
 
 @pytest.mark.parametrize(
@@ -450,6 +505,65 @@ def test_csv_command_and_interp_on_the_command_line(tmp_path, capsys):
     assert "(linear)" in err  # the default for a CSV
     assert not Path(str(out) + ".tmp").exists()
     assert math.isfinite(float(np.loadtxt(out, delimiter=",", skiprows=1)[-1, 1]))
+
+
+def test_steps_command_end_to_end(tmp_path, capsys):
+    out = tmp_path / "a.csv"
+    code, err = cli(["simulate", "--controller", "oracle", "--command", "steps:0:0.3,1.0;1:0,-0.5",
+                     "--duration", "2", "--dt", "5e-3", "--output-dt", "0.05", "--out", str(out)],
+                    capsys)  # fmt: skip
+    assert code == 0, err
+    assert "steps 0 s: [0.3, 1]; 1 s: [0, -0.5] rad" in err
+    assert out.exists()
+    for bad, needle in [
+        ("steps:0:0.3,1.0;5:0,0;2:1,1", "strictly increasing, got [0, 5, 2] s"),
+        ("steps:0:0.3 1.0", "switch 1 '0:0.3 1.0' needs two angles RV,RH separated by a comma"),
+        ("steps:0:0.3,nan", "angle=nan is not finite"),
+        ("steps:0:0,0;1:pi/2,0", "command pitch 90.0 deg at t=1 s reaches the phi_v limit"),
+        ("steps:", "no switches"),
+        ("steps:2:0,0", "first switch time must be 0 (got 2 s)"),
+    ]:
+        out.unlink(missing_ok=True)
+        code, err = cli(["simulate", "--command", bad, "--duration", "2", "--out", str(out)],
+                        capsys)  # fmt: skip
+        assert code == 2, bad
+        assert needle in err, (bad, err)
+        assert len(err.splitlines()) == 1
+        assert not out.exists()
+
+
+def test_interp_chooses_how_a_csv_command_is_read(tmp_path, capsys):
+    cmd = tmp_path / "cmd.csv"
+    cmd.write_text("t,r_v,r_h\n0,0,0\n0.1,0.2,0.4\n1,0.2,0.4\n")
+    out = tmp_path / "a.csv"
+    base = ["simulate", "--controller", "oracle", "--command", f"csv:{cmd}", "--duration", "0.2",
+            "--dt", "5e-3", "--output-dt", "0.05", "--out", str(out)]  # fmt: skip
+    for interp in ("previous", "linear", "cubic"):
+        code, err = cli([*base, "--interp", interp], capsys)
+        assert code == 0, err
+        assert f"samples from cmd.csv ({interp})" in err
+    out.unlink()
+    code, err = cli([*base, "--interp", "spline"], capsys)
+    assert code == 2
+    assert "invalid choice: 'spline'" in err
+    assert not out.exists()
+    # a recording keeps the interpolation, and reading it rebuilds the command with it
+    from drrs.runio import read_run
+
+    rec = tmp_path / "r.csv"
+    code, err = cli(["run", "--controller", "oracle", "--rate", "100", "--duration", "0.2",
+                     "--command", f"csv:{cmd}", "--interp", "previous", "--record", str(rec)],
+                    capsys)  # fmt: skip
+    assert code == 0, err
+    assert read_recording(rec).meta["interp"] == "previous"
+    run = read_run(rec)
+    want = np.where(run.t[:, None] < 0.1, 0.0, [0.2, 0.4])  # held samples, no ramp
+    np.testing.assert_allclose(run.r, want, atol=1e-12)
+    parser = build_parser()
+    for cmd_name, extra in (("plot", ["x.csv", "--out", "x.png"]),
+                            ("animate", ["x.csv", "--out", "x.gif"])):  # fmt: skip
+        assert parser.parse_args([cmd_name, *extra]).interp == "linear"
+        assert parser.parse_args([cmd_name, *extra, "--interp", "cubic"]).interp == "cubic"
 
 
 def test_long_runs_show_an_estimate_and_progress(tmp_path, capsys, monkeypatch):

@@ -108,7 +108,11 @@ def check_start(
     if x.shape != (4,) or not np.all(np.isfinite(x)):
         raise ConfigError("x0 must be four finite numbers [phi_v, phi_h, dphi_v, dphi_h]")
     if abs(x[0]) >= phi_v_limit:
-        raise ConfigError(f"initial pitch {x[0]:g} rad is at or past the phi_v limit")
+        raise ConfigError(
+            f"initial pitch x0[0] = {x[0]:g} rad ({math.degrees(x[0]):.1f} deg) is at or past "
+            f"the phi_v limit of {math.degrees(phi_v_limit):.1f} deg; start with a smaller "
+            "|phi_v|"
+        )
     check_command(command, duration, phi_v_limit)
     return x
 

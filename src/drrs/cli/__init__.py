@@ -47,7 +47,7 @@ from drrs.cli.options import _phi_v_limit as _phi_v_limit
 from drrs.cli.options import _plant_kw as _plant_kw
 from drrs.cli.options import _version as _version
 from drrs.cli.options import _x0 as _x0
-from drrs.cli.parser import EPILOG, build_parser
+from drrs.cli.parser import EPILOG, build_parser, join_vector_values
 from drrs.cli.parser import _Formatter as _Formatter
 from drrs.cli.parser import _Parser as _Parser
 from drrs.cli.progress import _quiet as _quiet
@@ -101,7 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(join_vector_values(sys.argv[1:] if argv is None else argv))
     except SystemExit as exc:  # --help, --version, or a usage error (already printed)
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     _SIGNALS.cmd = args.cmd

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from drrs.cli import rig, simulate, study
@@ -41,6 +42,32 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message.splitlines()[0][:300]}\n")
+
+
+#: Options whose value is a comma-separated list of numbers, which may start with a minus.
+VECTOR_OPTIONS = ("--x0",)
+
+
+def join_vector_values(argv: Sequence[str]) -> list[str]:
+    """``argv`` with ``--x0 -0.1,0,0,0`` written as ``--x0=-0.1,0,0,0``.
+
+    argparse takes a word that starts with ``-`` for an option unless it is a
+    single negative number; a list of numbers with a comma in it is never an
+    option, so it is handed to the option before it.
+    """
+    out: list[str] = []
+    words = list(argv)
+    i = 0
+    while i < len(words):
+        word = words[i]
+        nxt = words[i + 1] if i + 1 < len(words) else None
+        if word in VECTOR_OPTIONS and nxt is not None and nxt.startswith("-") and "," in nxt:
+            out.append(f"{word}={nxt}")
+            i += 2
+            continue
+        out.append(word)
+        i += 1
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
