@@ -66,6 +66,7 @@ nav:
       - Run a rig: tutorials/rig.md
       - Train an agent: tutorials/agent.md
   - Guides:
+      - Commands and initial states: commands.md
       - Figures and animations: figures.md
       - Scenario files: scenarios.md
       - The sampled loop and the rig runtime: rig.md

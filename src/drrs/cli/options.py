@@ -169,13 +169,16 @@ def _add_run_options(s: argparse.ArgumentParser) -> None:
         "--interp",
         default="linear",
         choices=INTERPOLATIONS,
-        help="interpolation of a csv:PATH command",
+        help="interpolation of a csv:PATH command: linear (straight lines, no acceleration "
+        "fed forward), previous (hold each sample, followed like steps) or cubic (a natural "
+        "spline, which overshoots between plateaus)",
     )
     s.add_argument(
         "--x0",
         default=None,
         metavar="PHI_V,PHI_H,DPHI_V,DPHI_H",
-        help="initial state [rad, rad/s] (default: at rest at zero)",
+        help="initial state, four numbers [rad, rad, rad/s, rad/s], |PHI_V| below the pitch "
+        "limit; may start with a minus (default: at rest at zero)",
     )
 
 
