@@ -326,6 +326,22 @@ def test_x0_may_start_with_a_minus(tmp_path, capsys):
         np.testing.assert_allclose(first, [-math.pi / 8, 0.2, -0.3, 0.0])
 
 
+def test_only_a_list_after_x0_is_joined_to_it(tmp_path, capsys):
+    from drrs.cli.parser import join_vector_values
+
+    assert join_vector_values(["simulate", "--x0", "-1,0,0,0", "--quiet"]) == [
+        "simulate", "--x0=-1,0,0,0", "--quiet"]  # fmt: skip
+    unchanged = [["simulate", "--x0", "--quiet"], ["plot", "-a,b.csv"], ["--x0"],
+                 ["simulate", "--command", "-1,0"]]  # fmt: skip
+    for words in unchanged:
+        assert join_vector_values(words) == words
+    out = tmp_path / "a.csv"
+    code, err = cli(["simulate", "--x0", "-1", "--out", str(out)], capsys)  # one number
+    assert code == 2
+    assert "--x0 PHI_V,PHI_H,DPHI_V,DPHI_H: expected 4 comma-separated numbers" in err
+    assert not out.exists()
+
+
 def test_x0_starts_a_sampled_run_there(tmp_path, capsys):
     out = tmp_path / "a.csv"
     code, err = cli(["simulate", "--controller", "oracle", "--rate", "100", "--effects", "none",
