@@ -55,7 +55,16 @@ def test_bad_csv(tmp_path):
     with pytest.raises(CommandError, match=r"bad\.csv:3"):
         parse_command(f"csv:{p}")
     p.write_text("0,0,0\n0,1,0\n")
-    with pytest.raises(CommandError, match="strictly increasing"):
+    with pytest.raises(CommandError, match=r"bad\.csv:2: time 0 s does not come after"):
+        parse_command(f"csv:{p}")
+    p.write_text("0,0,0\n2,0,0\n1,0,0\n")
+    with pytest.raises(CommandError, match=r"bad\.csv:3: .*sort the rows by time"):
+        parse_command(f"csv:{p}")
+    p.write_text("0,0,0\n1,nan,0\n")
+    with pytest.raises(CommandError, match=r"bad\.csv:2: t,r_v,r_h must be finite"):
+        parse_command(f"csv:{p}")
+    p.write_text("t,r_v,r_h\n0,0,0\n")
+    with pytest.raises(CommandError, match="needs at least two rows"):
         parse_command(f"csv:{p}")
 
 

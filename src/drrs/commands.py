@@ -438,6 +438,16 @@ class SampledCommand(Command):
                         raise CommandError(
                             f"{path}:{lineno}: expected three numbers t,r_v,r_h, got {len(vals)}"
                         )
+                    if not all(math.isfinite(v) for v in vals):
+                        raise CommandError(
+                            f"{path}:{lineno}: t,r_v,r_h must be finite numbers, got {row}"
+                        )
+                    if rows and vals[0] <= rows[-1][0]:
+                        raise CommandError(
+                            f"{path}:{lineno}: time {vals[0]:g} s does not come after the "
+                            f"previous row's {rows[-1][0]:g} s; sort the rows by time, each "
+                            "time once"
+                        )
                     rows.append(vals)
         except (csv.Error, UnicodeDecodeError) as exc:
             raise CommandError(f"{path}: not a CSV of numbers t,r_v,r_h ({exc})") from None
