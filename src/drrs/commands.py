@@ -167,10 +167,12 @@ class Harmonic(Command):
 class Steps(Command):
     """A piecewise-constant command: ``values[i]`` from ``times[i]`` until ``times[i + 1]``.
 
-    ``times[0]`` must be 0 and the times strictly increasing; the last value
-    holds to the end. Between switches ``dr = ddr = 0``. Like a :class:`Step`,
-    it is followed by the integral servo (``constant`` is True: ``r`` is
-    constant between switches, and the servo integrates ``r(t) - y``).
+    ``times[0]`` must be 0, so the command is defined from the start of a run,
+    and the times strictly increasing; the last value holds to the end (and
+    the first before 0). Switch times past a run's end are never reached.
+    Between switches ``dr = ddr = 0``. Like a :class:`Step`, it is followed by
+    the integral servo (``constant`` is True: ``r`` is constant between
+    switches, and the servo integrates ``r(t) - y``).
 
     Parameters
     ----------
@@ -301,7 +303,9 @@ class SampledCommand(Command):
         ``"previous"``: each sample holds until the next (piecewise constant;
         ``dr = ddr = 0``; followed by the integral servo, like a step);
         ``"linear"``: straight lines between samples (``dr`` the segment's
-        slope, ``ddr = 0``); ``"cubic"`` (default of the constructor): a
+        slope, ``ddr = 0``: the tracking law's feedforward sees no
+        acceleration at the kinks; ``r`` never leaves the range of the two
+        samples around ``t``); ``"cubic"`` (default of the constructor): a
         natural C2 cubic spline, which overshoots between plateaus of a
         stepped signal. :meth:`from_csv` defaults to ``"linear"``.
     label : str
