@@ -469,3 +469,108 @@ def preset_effects(name: str) -> RigEffects:
         raise ParameterError(
             f"unknown effects preset {name!r}; choose one of {', '.join(_EFFECTS)}"
         ) from None
+
+
+# ---------------------------------------------------------------------------
+# Scaling a rig's effects to another plant
+# ---------------------------------------------------------------------------
+
+#: Version of the rule of :func:`scaled_to`; part of a study's store key.
+SCALING_RULE = "authority-v1"
+
+#: The effects :func:`scaled_to` scales with the pitch and with the yaw torque authority.
+PITCH_TORQUE_EFFECTS = ("gravity_torque", "viscous_v", "coulomb_v", "disturbance_v")
+YAW_TORQUE_EFFECTS = ("viscous_h", "coulomb_h", "disturbance_h")
+
+
+def allocation_norms(params: PlantParams) -> FloatArray:
+    """Row sums ``sum_j |C_ij|`` (2,) of the allocation matrix [N m s^2/rad^2].
+
+    Row ``i`` times ``w_max^2`` is the largest torque about joint ``i``
+    (pitch, yaw) that the two rotors give with ``|w| <= w_max``: each rotor
+    at the limit with the sign that adds (:func:`torque_authority`).
+    """
+    from drrs.model import allocation_matrix
+
+    return np.asarray(np.abs(allocation_matrix(params)).sum(axis=1), dtype=float)
+
+
+def torque_authority(params: PlantParams, rotor_limit: float) -> FloatArray:
+    """Torque authority ``[A_v, A_h]`` (2,) [N m] of ``params`` at a rotor speed limit.
+
+    ``A_i = w_max^2 sum_j |C_ij|``, with ``C`` the allocation matrix
+    (``[M_v, M_h] = C Omega``) and ``w_max = rotor_limit``: the largest pitch
+    (yaw) torque the rotors can produce, reached with both rotors at the limit
+    with the signs that add. It is a torque at level pitch, where the gimbal
+    and the paper's model agree; ``inf`` without a limit.
+    """
+    return allocation_norms(params) * float(rotor_limit) ** 2
+
+
+def scaled_to(effects: RigEffects, params: PlantParams, *, reference: PlantParams) -> RigEffects:
+    """The effects of a rig built for ``reference``, transferred to a rig of ``params``' size.
+
+    Rule :data:`SCALING_RULE` (``"authority-v1"``):
+
+    1. **Rotor speed limit.** The new rig's motors are sized so that each
+       joint has at least the reference rig's *acceleration authority*
+       ``alpha_i = A_i / J_i`` (torque authority, :func:`torque_authority`,
+       over the joint's inertia at level pitch: ``J2`` in pitch, ``J3`` in
+       yaw), with equality on the weaker joint::
+
+           w_max^2 = w_ref^2 max_i[(a_ref_i / J_ref_i) / (a_i / J_i)],
+           a_i = sum_j |C_ij|
+
+    2. **Torques.** Gravity torque, viscous and Coulomb friction and the
+       constant disturbance keep their fraction of the joint's torque
+       authority: pitch effects (:data:`PITCH_TORQUE_EFFECTS`) are multiplied
+       by ``s_v = A_v / A_ref_v``, yaw effects (:data:`YAW_TORQUE_EFFECTS`) by
+       ``s_h = A_h / A_ref_h``. Viscous friction [N m s/rad] takes the same
+       factor, so at every rate its torque is the same fraction of the
+       authority as on the reference rig; on the weaker joint, whose
+       acceleration authority is the reference's, the friction's time
+       constant ``J / b`` is the reference's too.
+    3. **Unchanged:** the rest pitch, the Coulomb velocity scale, the rotor
+       time constant, the encoder resolution, the angle noise and the input
+       delay (properties of the motors' dynamics, the sensors and the
+       computer, not of the rig's size).
+
+    Why scale the rotor limit: the plants of the Monte-Carlo distribution
+    span decades in inertia and rotor coefficients. At the reference's fixed
+    limit some would have a thousandth of the reference's acceleration
+    authority (unable to follow the study's commands at all, whatever the
+    controller) and others a thousand times more (never saturating); the
+    study would then measure its distribution rather than the controller.
+    Sized this way, every plant saturates, sags under gravity and sticks in
+    friction about as much as the reference rig.
+
+    ``scaled_to(effects, reference, reference=reference)`` is ``effects``.
+    Effects without a rotor limit are returned unchanged when their torque
+    effects are all zero (the ideal plant).
+
+    Raises
+    ------
+    ParameterError
+        If ``effects`` has torque effects but no rotor limit (no authority
+        to take fractions of).
+
+    """
+    torques = (*PITCH_TORQUE_EFFECTS, *YAW_TORQUE_EFFECTS)
+    if math.isinf(effects.rotor_limit):
+        if any(getattr(effects, name) for name in torques):
+            raise ParameterError(
+                "these effects have torques but no rotor_limit, so no torque authority to "
+                "scale them by; give a finite rotor_limit"
+            )
+        return effects
+    a_ref, a = allocation_norms(reference), allocation_norms(params)
+    j_ref = np.array([reference.J2, reference.J3])
+    j = np.array([params.J2, params.J3])
+    ratio = float(np.max((a_ref / j_ref) / (a / j)))
+    s = (a / a_ref) * ratio
+    changes: dict[str, float] = {"rotor_limit": effects.rotor_limit * math.sqrt(ratio)}
+    for name in PITCH_TORQUE_EFFECTS:
+        changes[name] = getattr(effects, name) * float(s[0])
+    for name in YAW_TORQUE_EFFECTS:
+        changes[name] = getattr(effects, name) * float(s[1])
+    return dataclasses.replace(effects, **changes)  # type: ignore[arg-type]
