@@ -593,7 +593,8 @@ def plot_montecarlo(
     shaded. Failed plants are marked by reason: the run diverged
     (``nonfinite``), reached the pitch limit (``phi_v_limit``), or ended with
     an error above the criterion; a plant with several failed runs shows the
-    most severe.
+    most severe. Infeasible plants (the oracle fails them too) have a marker
+    of their own; the title gives the sample rate and effects of a rig study.
 
     Parameters
     ----------
@@ -616,6 +617,9 @@ def plot_montecarlo(
     bb = np.array([runs[2 * i]["plant"]["beta_b"] for i in range(n)])
     ok = np.array(report["plant_success"], dtype=bool)
     reasons = [plant_failure_reason(runs[2 * i : 2 * i + 2]) for i in range(n)]
+    infeasible = np.array(report.get("plant_infeasible") or [False] * n, dtype=bool)
+    for i in np.flatnonzero(infeasible):
+        reasons[i] = "infeasible"
     fig = fig if fig is not None else _plt().figure(figsize=(7.8, 5.6))
     ax = fig.subplots()
     g = np.linspace(-math.pi, math.pi, 361)
@@ -640,6 +644,11 @@ def plot_montecarlo(
                 facecolors="none" if hollow else color, edgecolors=color,
                 label=f"failed: {text} ({int(sel.sum())})",
             )  # fmt: skip
+    if infeasible.any():
+        ax.scatter(
+            ba[infeasible], bb[infeasible], s=30, marker="s", zorder=4, facecolors="none",
+            edgecolors="0.35", label=f"infeasible: the oracle fails too ({int(infeasible.sum())})",
+        )  # fmt: skip
     ax.set_xlim(-math.pi, math.pi)
     ax.set_ylim(-math.pi, math.pi)
     ax.set_aspect("equal")
@@ -655,6 +664,22 @@ def plot_montecarlo(
         f"Monte-Carlo: success {100 * report['success_rate']:.1f} % "
         f"(95 % CI {100 * lo:.1f}-{100 * hi:.1f} %), n = {n}"
     )
+    if not title and infeasible.any():
+        rf, cf = report.get("success_rate_feasible"), report.get("ci95_feasible")
+        head += f"; {int(infeasible.sum())} infeasible"
+        if rf is not None and cf is not None:
+            head += f", {100 * rf:.1f} % of feasible ({100 * cf[0]:.1f}-{100 * cf[1]:.1f} %)"
+    if not title and report.get("rate") is not None:
+        eff = report.get("effects") or {}
+        name = eff.get("preset") or ("custom effects" if eff.get("values") else "ideal")
+        rig = f"{name} effects" + (" scaled per plant" if eff.get("scaling") else "")
+        head += f"\nsampled at {float(report['rate']):g} Hz, {rig}"
+    if not title and (report.get("initial") or {}).get("mode") == "random":
+        head += (
+            ", random initial state"
+            if report.get("rate") is not None
+            else ("\nrandom initial state")
+        )
     fig.suptitle(
         describe_title(head, controllers=[str(report["controller"])], plant=plant), fontsize=10
     )

@@ -206,6 +206,7 @@ CHECKS: dict[str, Callable[[str, object], object]] = {
     "jobs": check_int,
     "fsync_every": check_int,
     "engine": check_str,
+    "initial": check_str,
     "scheduler": check_optional_str,
     "store": lambda n, v: v,  # a path or a ResultStore: checked where it is opened
     "record": check_path_like,

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from drrs.cli.options import DEFAULT_PLANT, _finite_option, _plant_kw
 from drrs.control.designs import controller_names
+from drrs.effects import effects_preset_names
 from drrs.errors import ConfigError
 from drrs.validate import (
     PLANTS,
@@ -19,6 +20,7 @@ from drrs.validate import (
     check_budget,
     check_output_path,
     check_scheduler,
+    estimate_run,
 )
 from drrs.verdict import EXIT_LIMIT, EXIT_NONFINITE, EXIT_OK
 
@@ -80,10 +82,25 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 # --- montecarlo ----------------------------------------------------------------------
 
 
+def _rig_options(args: argparse.Namespace) -> tuple[float | None, str | None]:
+    """``--rate`` and ``--effects`` as :func:`drrs.montecarlo.run_study` takes them, checked."""
+    from drrs.montecarlo.rig import MAX_RATE, MIN_RATE, sampled_settings
+
+    rate = args.rate
+    if rate is not None and not (math.isfinite(rate) and MIN_RATE <= rate <= MAX_RATE):
+        raise ConfigError(
+            f"--rate {rate:g} must be a sample rate from {MIN_RATE:g} to {MAX_RATE:g} Hz, "
+            "e.g. --rate 500 (or no --rate for the continuous study)"
+        )
+    r, _ = sampled_settings(rate, args.effects)
+    return r, args.effects
+
+
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     import numpy as np
 
     from drrs.montecarlo import DEFAULT_DT, DURATION, run_study
+    from drrs.montecarlo.rig import SAMPLED_MAX_SUBSTEP
     from drrs.runio import write_json_atomic
 
     out = check_output_path(args.out, "--out", suffix=".json")
@@ -97,22 +114,41 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         raise ConfigError(f"--n {args.n} must be at least 1")
     if args.dt is not None:
         _finite_option("--dt", args.dt)
+    rate, effects = _rig_options(args)
+    if rate is not None and args.dt is not None:
+        raise ConfigError(
+            "--dt is the continuous loop's step; the sampled loop (--rate, --effects) "
+            "integrates the plant in substeps of its own: drop --dt"
+        )
     jobs = _jobs(args.jobs)
     dt = DEFAULT_DT if args.dt is None else args.dt
     runs = 2 * args.n
-    steps = runs * (DURATION / dt)
+    if rate is None:
+        steps = runs * (DURATION / dt)
+        seconds = steps * SECONDS_PER_STEP_FAST / jobs
+        hint = "lower --n or raise --dt"
+    else:
+        # The controller's runs; the oracle's re-runs of failed ones come on
+        # top (at most as many again), and stiff plants take smaller substeps.
+        one = estimate_run(duration=DURATION, dt=SAMPLED_MAX_SUBSTEP, output_dt=None, rate=rate)
+        steps = runs * one.steps
+        seconds = runs * one.seconds / jobs
+        hint = "lower --n or --rate"
     check_budget(
         Estimate(
             steps=steps,
             rows=runs,
-            seconds=steps * SECONDS_PER_STEP_FAST / jobs,
+            seconds=seconds,
             memory=runs * MONTECARLO_BYTES_PER_RUN,
             csv_bytes=0.0,
             unit="runs",
         ),
-        hint="lower --n or raise --dt",
+        hint=hint,
     )
     scheduler = check_scheduler(args.scheduler)
+    rig_kw: dict[str, Any] = {}
+    if rate is not None or args.initial != "rest":
+        rig_kw = {"rate": rate, "effects": effects, "initial": args.initial}
     report = run_study(
         controller=args.controller,
         n=args.n,
@@ -123,6 +159,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         store=args.store,
         progress=not args.quiet,
         **_plant_kw(run_study, args.plant),
+        **rig_kw,
     )
     write_json_atomic(out, report)
     from drrs import plots
@@ -140,10 +177,27 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         if errs
         else ""
     )
+    n_inf = report.get("infeasible", 0)
+    if report.get("ci95_feasible") is not None:
+        flo, fhi = report["ci95_feasible"]
+        feas_text = (
+            f"; {n_inf} infeasible, success over the {report['feasible']} feasible "
+            f"{100 * report['success_rate_feasible']:.2f} % "
+            f"(95 % CI {100 * flo:.2f}-{100 * fhi:.2f} %)"
+        )
+    else:
+        feas_text = f"; {n_inf} infeasible, none feasible"
+    rig_text = ""
+    if rate is not None:
+        rig_text = f" sampled at {rate:g} Hz, effects {effects or 'ideal'}"
+        rig_text += ", scaled per plant," if effects and effects != "paper" else ","
+    if args.initial != "rest":
+        rig_text += f" initial state {args.initial},"
     print(
-        f"drrs montecarlo: {args.controller}: success {report['successes']}/{report['n']} = "
+        f"drrs montecarlo: {args.controller}:{rig_text} success "
+        f"{report['successes']}/{report['n']} = "
         f"{100 * report['success_rate']:.2f} % (95 % CI {100 * lo:.2f}-{100 * hi:.2f} %)"
-        f"{err_text}; wrote {args.out} and {out.with_suffix('.png')}",
+        f"{feas_text}{err_text}; wrote {args.out} and {out.with_suffix('.png')}",
         file=sys.stderr,
     )
     return EXIT_OK
@@ -181,7 +235,10 @@ def add_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     m.add_argument("--n", type=int, default=500, help="number of random plants")
     m.add_argument("--seed", type=int, default=0, help="seed of the draws")
     m.add_argument(
-        "--dt", type=float, default=None, help="base integration step [s] (default 0.02)"
+        "--dt",
+        type=float,
+        default=None,
+        help="base integration step of the continuous loop [s] (default 0.005)",
     )
     m.add_argument(
         "--jobs",
@@ -202,6 +259,29 @@ def add_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
         metavar="FILE.sqlite",
         help="SQLite store the runs stream into; the same command with the same store resumes "
         "where it stopped",
+    )
+    m.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="run each plant in the sampled-data loop at this rate (1 to 10000 Hz), from "
+        "encoder angles; alone: ideal effects (exact angles, no rotor limit); default: "
+        "continuous (500 Hz with --effects)",
+    )
+    m.add_argument(
+        "--effects",
+        default=None,
+        choices=effects_preset_names(),
+        help="rig effects of the sampled loop, scaled to each plant (docs/rig.md); without "
+        "--rate the loop runs at 500 Hz",
+    )
+    m.add_argument(
+        "--initial",
+        default="rest",
+        choices=("rest", "random"),
+        help="initial state: at rest at zero, or drawn per plant (pitch within 0.3 rad, any "
+        "yaw, rates within 0.5 rad/s; docs/rig.md)",
     )
     m.add_argument("--quiet", action="store_true", help="no progress bar")
     m.add_argument("--out", required=True, help="JSON file to write (the PNG goes next to it)")

@@ -52,7 +52,18 @@ STEP_RTOL = 1e-4
 STOP_UNRESOLVED = False
 
 #: Version of the run records; bump it when :func:`drrs.montecarlo.run_one` changes what it records.
-RECORD_SCHEMA = 2
+RECORD_SCHEMA = 3
+
+#: The controller whose failure makes a run infeasible.
+ORACLE = "oracle"
+#: How the study tells an infeasible plant from a controller's failure, as in the report.
+FEASIBILITY_RULE = (
+    "a run the controller fails is run again with the oracle (the exact model's input-output "
+    "linearization, told the true plant but not the rig's effects) on the same plant, command, "
+    "initial state, rate, effects and noise; if the oracle fails too, the run is infeasible. A "
+    "plant is infeasible when one of its runs is. When the controller studied is the oracle, "
+    "its own failures are the infeasible runs."
+)
 
 
 def _finite(v: float) -> float | None:
@@ -84,6 +95,12 @@ def wilson_interval(k: int, n: int) -> tuple[float, float]:
     return float(ci.low), float(ci.high)
 
 
+def _rate_and_ci(k: int, n: int) -> tuple[float | None, list[float] | None]:
+    if n == 0:
+        return None, None
+    return k / n, list(wilson_interval(k, n))
+
+
 def build_report(
     records: Sequence[dict[str, Any]],
     *,
@@ -93,18 +110,48 @@ def build_report(
     dt: float,
     duration: float = DURATION,
     plant: str = DEFAULT_PLANT,
+    rig: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The study's report from its run records in task order (step, harmonic per plant)."""
+    """The study's report from its run records in task order (step, harmonic per plant).
+
+    ``rig`` (the study's ``rate``, ``effects`` and ``initial`` as in its
+    store key) is copied into the report; default the continuous study at rest.
+    Successes are counted over all plants (``successes``, ``success_rate``,
+    ``ci95``) and over the feasible ones (``success_rate_feasible``,
+    ``ci95_feasible``; ``None`` when no plant is feasible).
+    """
     by_plant = [records[2 * i]["success"] and records[2 * i + 1]["success"] for i in range(n)]
+    infeasible = [
+        bool(records[2 * i].get("infeasible") or records[2 * i + 1].get("infeasible"))
+        for i in range(n)
+    ]
     k = int(sum(by_plant))
+    n_inf = int(sum(infeasible))
     per_command = {}
     for kind in ("step", "harmonic"):
         kk = sum(1 for r in records if r["command"] == kind and r["success"])
+        ki = sum(1 for r in records if r["command"] == kind and r.get("infeasible"))
+        rate_f, ci_f = _rate_and_ci(kk, n - ki)
         per_command[kind] = {
             "successes": kk,
             "success_rate": kk / n,
             "ci95": wilson_interval(kk, n),
+            "infeasible": ki,
+            "success_rate_feasible": rate_f,
+            "ci95_feasible": ci_f,
         }
+    reasons = [
+        {"index": int(r["index"]), "command": r["command"], "reason": r["infeasible_reason"]}
+        for r in records
+        if r.get("infeasible")
+    ]
+    by_status: dict[str, int] = {}
+    for r in records:
+        if r.get("infeasible"):
+            key = str((r.get("oracle") or r)["status"])
+            by_status[key] = by_status.get(key, 0) + 1
+    rate_f, ci_f = _rate_and_ci(k, n - n_inf)
+    rig = {"rate": None, "effects": None, "initial": {"mode": "rest"}} if rig is None else rig
     return {
         "controller": controller,
         "plant": plant,
@@ -119,5 +166,14 @@ def build_report(
         "criteria": criteria(duration),
         "distribution": DISTRIBUTION,
         "plant_success": by_plant,
+        **rig,
+        "feasibility_rule": FEASIBILITY_RULE,
+        "infeasible": n_inf,
+        "feasible": n - n_inf,
+        "success_rate_feasible": rate_f,
+        "ci95_feasible": ci_f,
+        "plant_infeasible": infeasible,
+        "infeasible_runs": reasons,
+        "infeasible_by_status": by_status,
         "runs": list(records),
     }

@@ -32,6 +32,7 @@ import numpy as np
 from drrs.batch import run_batch
 from drrs.commands import Command, Harmonic, Step
 from drrs.control.registry import controller_names, worker_reference
+from drrs.effects import RigEffects
 from drrs.errors import ConfigError
 from drrs.metrics import (
     final_error,
@@ -49,7 +50,9 @@ from drrs.montecarlo.distribution import (
 from drrs.montecarlo.report import (
     DEFAULT_DT,
     DURATION,
+    FEASIBILITY_RULE,
     HARMONIC_TOL,
+    ORACLE,
     RECORD_SCHEMA,
     RMS_FROM,
     STEP_ATOL,
@@ -60,6 +63,19 @@ from drrs.montecarlo.report import (
     _finite_list,
     build_report,
     criteria,
+)
+from drrs.montecarlo.rig import (
+    STREAM_NOISE,
+    RunSetup,
+    check_initial,
+    effects_config,
+    finite_effects,
+    initial_config,
+    initial_state,
+    noise_entropy,
+    plant_effects,
+    plant_substep,
+    sampled_settings,
 )
 from drrs.params import PlantParams
 from drrs.simulation import simulate
@@ -77,29 +93,56 @@ def run_one(
     dt: float,
     duration: float = DURATION,
     plant: str = DEFAULT_PLANT,
+    setup: RunSetup | None = None,
 ) -> dict[str, Any]:
     """Run one plant (on the plant model ``plant``) under one command and judge it.
+
+    ``setup`` gives the initial state and, for the sampled loop, the rate,
+    the plant's effects, its substep and its noise (:class:`RunSetup`);
+    default: at rest, continuous.
 
     Returns a JSON-ready record: plain ``bool``, ``int``, ``str``, lists, and
     floats that are finite or ``None`` (so it can be stored with
     ``allow_nan=False``).
     """
+    setup = RunSetup() if setup is None else setup
     command: Command = Step(draw.step) if kind == "step" else Harmonic()
-    res = simulate(
-        draw.params,
-        controller=controller,
-        command=command,
-        duration=duration,
-        dt=dt,
-        output_dt=max(1, round(0.05 / dt)) * dt,
-        atol=STEP_ATOL,
-        rtol=STEP_RTOL,
-        plant=plant,
-        stop_unresolved=STOP_UNRESOLVED,
-    )
+    x0 = np.array(setup.x0, dtype=float)
+    if setup.rate is None:
+        res = simulate(
+            draw.params,
+            controller=controller,
+            command=command,
+            duration=duration,
+            dt=dt,
+            output_dt=max(1, round(0.05 / dt)) * dt,
+            atol=STEP_ATOL,
+            rtol=STEP_RTOL,
+            plant=plant,
+            stop_unresolved=STOP_UNRESOLVED,
+            x0=x0,
+        )
+        t_tol = 1e-9
+    else:
+        from drrs.sampled import simulate_sampled
+
+        res = simulate_sampled(
+            draw.params,
+            controller=controller,
+            command=command,
+            duration=duration,
+            rate=setup.rate,
+            effects=setup.effects,
+            x0=x0,
+            seed=np.random.default_rng(list(setup.noise_entropy)),
+            output_dt=max(1, round(0.05 * setup.rate)) / setup.rate,
+            max_substep=setup.max_substep,
+            plant=plant,
+        )
+        t_tol = 0.5 / setup.rate
     th = theta_true(draw.params, plant)
     finite = bool(np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.omega)))
-    ran = bool(res.ok and finite and res.t[-1] >= duration - 1e-9)
+    ran = bool(res.ok and finite and res.t[-1] >= duration - t_tol)
     fe = final_error(res)
     rms = rms_error(res, t_from=RMS_FROM, t_to=duration)
     if kind == "step":
@@ -128,16 +171,61 @@ def run_one(
         "theta2_relative_error": _finite(th2_err),
         "max_abs_rotor_speed": _finite_list(max_abs_rotor_speed(res)),
         "t_end": _finite(res.t[-1]),
+        "x0": [float(v) for v in setup.x0],
+        "rate": setup.rate,
+        "effects": None if setup.effects is None else finite_effects(setup.effects),
+        "max_substep": None if setup.rate is None else float(setup.max_substep),
+        "noise_entropy": list(setup.noise_entropy) if setup.rate is not None else None,
     }
 
 
-#: One run: ``(draw, controller, kind, dt, duration, plant)``, the arguments of :func:`run_one`.
-Task = tuple[Draw, str, str, float, float, str]
+def infeasibility_reason(oracle_record: dict[str, Any]) -> str:
+    """Why the oracle failed a run, in one phrase (from its record)."""
+    status = oracle_record["status"]
+    if status != "ok":
+        return f"oracle: {status} ({oracle_record['message']})"
+    errs = [e for e in oracle_record["tracking_error"] if e is not None]
+    if oracle_record["t_end"] is None or not errs:
+        return f"oracle: the run did not finish ({oracle_record['message']})"
+    tol = STEP_TOL if oracle_record["command"] == "step" else HARMONIC_TOL
+    what = "final error" if oracle_record["command"] == "step" else "RMS error"
+    return f"oracle: {what} {max(errs):.3g} rad, above {tol:g} rad"
+
+
+def _judge_feasibility(record: dict[str, Any], task: Task) -> dict[str, Any]:
+    """Add the feasibility of a run to its record (see :data:`FEASIBILITY_RULE`)."""
+    record["oracle"] = None
+    record["infeasible"] = False
+    record["infeasible_reason"] = None
+    if record["success"]:
+        return record
+    draw, controller, kind, dt, duration, plant, setup = task
+    if controller == ORACLE:
+        oracle = record
+    else:
+        oracle = run_one(draw, ORACLE, kind, dt, duration, plant, setup)
+        record["oracle"] = {
+            k: oracle[k] for k in ("status", "message", "success", "tracking_error", "t_end")
+        }
+    if not oracle["success"]:
+        record["infeasible"] = True
+        record["infeasible_reason"] = infeasibility_reason(oracle)
+    return record
+
+
+#: One run: ``(draw, controller, kind, dt, duration, plant, setup)``, the arguments of
+#: :func:`run_one`.
+Task = tuple[Draw, str, str, float, float, str, RunSetup]
 
 
 def _run_chunk(tasks: Sequence[Task]) -> dict[str, Any]:
-    """Run a payload of tasks in order; ``{"runs": [record, ...]}`` (a store record)."""
-    return {"runs": [run_one(*t) for t in tasks]}
+    """Run a payload of tasks in order; ``{"runs": [record, ...]}`` (a store record).
+
+    A failed run is followed by the oracle's run of the same plant, command,
+    setup and noise (:func:`_judge_feasibility`), in the same payload, so the
+    store keeps it with the run.
+    """
+    return {"runs": [_judge_feasibility(run_one(*t), t) for t in tasks]}
 
 
 def plants_per_chunk(n: int) -> int:
@@ -160,6 +248,7 @@ def distribution_version() -> str:
             "criteria": criteria(DURATION),
             "min_geometry_sine": MIN_GEOMETRY_SINE,
             "record_schema": RECORD_SCHEMA,
+            "feasibility": FEASIBILITY_RULE,
         }
     )
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -173,13 +262,20 @@ def study_config(
     dt: float,
     duration: float = DURATION,
     plant: str = DEFAULT_PLANT,
+    rate: float | None = None,
+    effects: str | RigEffects | None = None,
+    initial: str = "rest",
 ) -> dict[str, Any]:
     """The configuration a study's result store is keyed on.
 
     Everything the records depend on: controller, plant model, number of
-    plants, seed, step and duration, the chunk size, and
-    :func:`distribution_version`.
+    plants, seed, step and duration, the chunk size,
+    :func:`distribution_version`, and the rig: the sample rate, the effects
+    (a preset's name, values, scaling rule and reference plant, or an
+    object's values; :func:`drrs.montecarlo.rig.effects_config`) and the
+    initial-state option with its ranges.
     """
+    r, e = sampled_settings(rate, effects)
     return {
         "study": "drrs.montecarlo",
         "distribution": distribution_version(),
@@ -193,6 +289,21 @@ def study_config(
         "stop_unresolved": STOP_UNRESOLVED,
         "duration": float(duration),
         "plants_per_chunk": plants_per_chunk(n),
+        **rig_config(r, e, initial),
+    }
+
+
+def rig_config(
+    rate: float | None, effects: str | RigEffects | None, initial: str
+) -> dict[str, Any]:
+    """The study's ``rate``, ``effects`` and ``initial`` as in its store key and report."""
+    from drrs.montecarlo.rig import SAMPLED_MAX_SUBSTEP
+
+    return {
+        "rate": rate,
+        "effects": effects_config(effects),
+        "max_substep": None if rate is None else SAMPLED_MAX_SUBSTEP,
+        "initial": initial_config(initial),
     }
 
 
@@ -217,18 +328,75 @@ def check_assumption(controller: str, params: PlantParams) -> None:
         check_geometry(params, rcond_min=LeastSquaresEstimator().rcond_min)
 
 
-def warm_up(controller: str, draw: Draw, dt: float, plant: str = DEFAULT_PLANT) -> None:
-    """Compile (or load from the on-disk cache) the kernels once, before workers start."""
-    for command in (Step(draw.step), Harmonic()):
-        simulate(
-            draw.params,
-            controller=controller,
-            command=command,
-            duration=2 * dt,
-            dt=dt,
-            output_dt=dt,
-            plant=plant,
-        )
+def warm_up(
+    controller: str,
+    draw: Draw,
+    dt: float,
+    plant: str = DEFAULT_PLANT,
+    setup: RunSetup | None = None,
+) -> None:
+    """Compile (or load from the on-disk cache) the kernels once, before workers start.
+
+    With a sampled ``setup``, the sampled loop's kernels of ``controller`` and
+    of the oracle (which checks the failed runs).
+    """
+    if setup is not None and setup.rate is not None:
+        from drrs.sampled import simulate_sampled
+
+        for ctrl in dict.fromkeys((controller, ORACLE)):
+            simulate_sampled(
+                draw.params,
+                controller=ctrl,
+                command=Step(draw.step),
+                duration=2.0 / setup.rate,
+                rate=setup.rate,
+                effects=setup.effects,
+                max_substep=setup.max_substep,
+                plant=plant,
+            )
+        return
+    for ctrl in dict.fromkeys((controller, ORACLE)):
+        for command in (Step(draw.step), Harmonic()):
+            simulate(
+                draw.params,
+                controller=ctrl,
+                command=command,
+                duration=2 * dt,
+                dt=dt,
+                output_dt=dt,
+                plant=plant,
+            )
+
+
+def run_setups(
+    draws: Sequence[Draw],
+    *,
+    seed: int,
+    rate: float | None,
+    effects: str | RigEffects | None,
+    initial: str,
+    plant: str = DEFAULT_PLANT,
+) -> list[RunSetup]:
+    """The :class:`RunSetup` of every task (step, harmonic per plant), in task order."""
+    out = []
+    for d in draws:
+        x0 = initial_state(seed, d.index, initial)
+        if rate is None or effects is None:
+            out += [RunSetup(x0=x0)] * 2
+            continue
+        e = plant_effects(effects, d.params)
+        h = plant_substep(d.params, e, plant)
+        out += [
+            RunSetup(
+                x0=x0,
+                rate=rate,
+                effects=e,
+                max_substep=h,
+                noise_entropy=noise_entropy(seed, d.index, kind),
+            )
+            for kind in STREAM_NOISE
+        ]
+    return out
 
 
 def run_study(
@@ -243,6 +411,9 @@ def run_study(
     progress: bool = False,
     duration: float = DURATION,
     plant: str = DEFAULT_PLANT,
+    rate: float | None = None,
+    effects: str | RigEffects | None = None,
+    initial: str = "rest",
 ) -> dict[str, Any]:
     """Run the study and return the JSON-ready report.
 
@@ -277,6 +448,24 @@ def run_study(
     plant : {"gimbal", "paper"}
         The plant model every run uses (:mod:`drrs.model`); default the
         physical gimbal.
+    rate : float, optional
+        Run every plant in the sampled-data loop at this rate [Hz]
+        (:func:`drrs.sampled.simulate_sampled`), from 1 Hz to 10 kHz; default
+        the continuous loop (or 500 Hz when ``effects`` is given).
+    effects : str or RigEffects, optional
+        Rig effects of the sampled loop: a preset name (``"quanser_aero2"``),
+        scaled to each plant by :func:`drrs.effects.scaled_to`, or an object
+        used as given on every plant; default none (exact angles).
+    initial : {"rest", "random"}
+        Each plant starts at rest at zero, or at a state drawn per plant from
+        :data:`drrs.montecarlo.rig.INITIAL_RANGES`.
+
+    Notes
+    -----
+    A failed run is run again with the oracle; if the oracle fails too, the
+    run (and its plant) is infeasible (:data:`FEASIBILITY_RULE`), and the
+    report gives the success rate over all plants and over feasible ones.
+    The noise and initial-state seeds are in :mod:`drrs.montecarlo.rig`.
 
     """
     check_arguments(
@@ -289,8 +478,11 @@ def run_study(
         progress=progress,
         duration=duration,
         plant=plant,
+        initial=initial,
     )
     check_plant(plant)
+    check_initial(initial)
+    rate, effects = sampled_settings(rate, effects)
     if controller not in controller_names():
         raise ConfigError(
             f"unknown controller {controller!r}; choose one of {', '.join(controller_names())}"
@@ -304,8 +496,11 @@ def run_study(
     draws = sample_draws(n, seed)
     for d in draws:
         check_assumption(controller, d.params)
+    setups = run_setups(draws, seed=seed, rate=rate, effects=effects, initial=initial, plant=plant)
     tasks: list[Task] = [
-        (d, controller, kind, dt, duration, plant) for d in draws for kind in ("step", "harmonic")
+        (d, controller, kind, dt, duration, plant, setups[2 * d.index + j])
+        for d in draws
+        for j, kind in enumerate(("step", "harmonic"))
     ]
     per = 2 * plants_per_chunk(n)
     payloads = [tasks[i : i + per] for i in range(0, len(tasks), per)]
@@ -314,7 +509,15 @@ def run_study(
         # (drrs.batch); refuse now, in one line, one they cannot import.
         worker_reference(controller)
     config = study_config(
-        controller=controller, n=n, seed=seed, dt=dt, duration=duration, plant=plant
+        controller=controller,
+        n=n,
+        seed=seed,
+        dt=dt,
+        duration=duration,
+        plant=plant,
+        rate=rate,
+        effects=effects,
+        initial=initial,
     )
     if isinstance(store, ResultStore):
         differ = sorted(
@@ -331,7 +534,7 @@ def run_study(
         st = opened = None if store is None else ResultStore(store, config)
     try:
         if jobs > 1 or scheduler is not None:
-            warm_up(controller, draws[0], dt, plant)
+            warm_up(controller, draws[0], dt, plant, setups[0])
         chunks = run_batch(
             _run_chunk,
             payloads,
@@ -349,7 +552,14 @@ def run_study(
     if len(records) != len(tasks):
         raise ConfigError(f"the store holds {len(records)} runs for a study of {len(tasks)}")
     return build_report(
-        records, controller=controller, n=n, seed=seed, dt=dt, duration=duration, plant=plant
+        records,
+        controller=controller,
+        n=n,
+        seed=seed,
+        dt=dt,
+        duration=duration,
+        plant=plant,
+        rig=rig_config(rate, effects, initial),
     )
 
 
