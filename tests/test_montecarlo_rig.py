@@ -278,3 +278,17 @@ def test_cli_rig_study_writes_report_and_map(tmp_path, capsys):
     assert "sampled at 100 Hz, effects quanser_aero2, scaled per plant" in err
     assert "infeasible" in err
     assert np.isfinite(data["runs"][0]["max_substep"])
+
+
+def test_a_montecarlo_scenario_scales_a_preset_and_keeps_overrides_as_given(tmp_path):
+    from drrs.scenario import load_scenario
+
+    path = tmp_path / "mc.toml"
+    path.write_text('kind = "montecarlo"\nrate = 100.0\n[effects]\npreset = "quanser_aero2"\n')
+    assert load_scenario(path).settings["extra"] == {"rate": 100.0, "effects": "quanser_aero2"}
+    path.write_text('kind = "montecarlo"\n[effects]\npreset = "quanser_aero2"\nrotor_lag = 0.1\n')
+    extra = load_scenario(path).settings["extra"]
+    assert extra["effects"] == dataclasses.replace(AERO2_FX, rotor_lag=0.1)
+    path.write_text('kind = "montecarlo"\nrate = 1e9\n')
+    with pytest.raises(ConfigError, match=r":2: rate: rate 1e\+09 Hz is outside"):
+        load_scenario(path)

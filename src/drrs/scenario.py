@@ -36,8 +36,11 @@ A ``run`` scenario (the default kind)::
 
 A ``montecarlo`` scenario runs :func:`drrs.montecarlo.run_study`: top-level
 ``n``, ``seed``, ``dt``, ``duration``, ``jobs``, ``scheduler``, ``store``
-(relative to the output folder), ``[controller] name``, ``[plant] model``, and
-``[output] json`` and ``figure``.
+(relative to the output folder), ``rate``, ``[controller] name``, ``[plant]
+model``, ``[effects]`` and ``[output] json`` and ``figure``. An ``[effects]``
+table holding only a ``preset`` is scaled to each plant
+(:func:`drrs.effects.scaled_to`); one with overrides is used as given on every
+plant.
 
 Every key is checked: an unknown key, a value of the wrong type or out of
 range is reported with the key and its line in the file. ``--set KEY=VALUE``
@@ -626,12 +629,23 @@ def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
                 ["rate"], "this version of drrs.montecarlo.run_study has no sampled loop"
             )
         extra["rate"] = _positive(ctx, ["rate"], data["rate"])
+        from drrs.montecarlo.rig import check_rate
+
+        try:
+            check_rate(extra["rate"])
+        except ConfigError as exc:
+            raise ctx.fail(["rate"], str(exc)) from None
     if "effects" in data:
         if "effects" not in accepted:
             raise ctx.fail(
                 ["effects"], "this version of drrs.montecarlo.run_study has no rig effects"
             )
-        extra["effects"] = _effects(ctx, data["effects"], "paper")
+        effects = _effects(ctx, data["effects"], "paper")
+        table = data["effects"]
+        name = table.get("preset", "paper")
+        # A preset alone is scaled to each plant, as ``drrs montecarlo --effects``
+        # does; with overrides the effects are used as given on every plant.
+        extra["effects"] = name if set(table) == {"preset"} and name != "none" else effects
     if "plant" in data:
         from drrs.model import PLANTS
 
