@@ -273,8 +273,8 @@ def add_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
         "--effects",
         default=None,
         choices=effects_preset_names(),
-        help="rig effects of the sampled loop, scaled to each plant (docs/rig.md); without "
-        "--rate the loop runs at 500 Hz",
+        help="rig effects of the sampled loop: quanser_aero2 (the Aero 2's, scaled to each "
+        "plant's size, docs/rig.md) or paper (none); without --rate the loop runs at 500 Hz",
     )
     m.add_argument(
         "--initial",
