@@ -56,6 +56,7 @@ def simulate_sampled(
     estimator: RateEstimator | None = None,
     anti_windup: bool = True,
     actuator_lag: float | None = None,
+    angle_error: float | None = None,
     x0: FloatArray | None = None,
     seed: int | np.random.Generator = 0,
     output_dt: float | None = None,
@@ -91,6 +92,11 @@ def simulate_sampled(
         Rotor time constant the controller is told [s] (see
         :class:`SampledController`); default ``effects.rotor_lag`` (a lab
         identifies it); 0: the controller ignores the lag.
+    angle_error : float, optional
+        Size of the angle errors the controller is told [rad] (see
+        :class:`SampledController`); default :func:`angle_error_bound` of
+        ``effects`` (what the encoder and noise specs say). Give another value
+        to study a loop told the wrong specs.
     x0 : (4,), optional
         Initial plant state, default at rest at zero; the rotors start at rest.
     seed : int or numpy.random.Generator
@@ -186,7 +192,7 @@ def simulate_sampled(
         anti_windup=anti_windup,
         actuator_lag=effects.rotor_lag if actuator_lag is None else actuator_lag,
         input_delay=effects.input_delay,
-        angle_error=angle_error_bound(effects),
+        angle_error=angle_error_bound(effects) if angle_error is None else angle_error,
         engine=engine,
     )
     theta_p = theta_true(params, plant)
