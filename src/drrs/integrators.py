@@ -71,6 +71,58 @@ class ETDRK4Coefficients:
         )
 
 
+def _phi123(x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``phi_1, phi_2, phi_3`` of real ``x``: ``phi_k(x) = sum_j x^j / (j + k)!``.
+
+    Their series below ``|x| = 1`` (the closed forms cancel near 0), the closed
+    forms ``(e^x - 1)/x``, ``(e^x - 1 - x)/x^2``, ``(e^x - 1 - x - x^2/2)/x^3``
+    above. The compiled twin is ``drrs.fast.sampled_kernels._phi123``.
+    """
+    x = np.asarray(x, dtype=float)
+    small = np.abs(x) < 1.0
+    xs = np.where(small, x, 0.0)
+    p1 = np.zeros_like(x)
+    p2 = np.zeros_like(x)
+    p3 = np.zeros_like(x)
+    term = np.ones_like(x)
+    for j in range(24):
+        p1 += term / (j + 1)
+        p2 += term / ((j + 1) * (j + 2))
+        p3 += term / ((j + 1) * (j + 2) * (j + 3))
+        term *= xs / (j + 1)
+    xl = np.where(small, 1.0, x)
+    e = np.exp(xl)
+    p1 = np.where(small, p1, (e - 1.0) / xl)
+    p2 = np.where(small, p2, (e - 1.0 - xl) / (xl * xl))
+    p3 = np.where(small, p3, (e - 1.0 - xl - 0.5 * xl * xl) / (xl * xl * xl))
+    return p1, p2, p3
+
+
+def direct_coefficients(rates: FloatArray, h: float) -> ETDRK4Coefficients:
+    """:class:`ETDRK4Coefficients` of real ``rates`` by the ``phi_k`` formulas, for any ``h``.
+
+    ``q = h/2 phi_1(z/2)``, ``f1 = h (phi_1 - 3 phi_2 + 4 phi_3)``,
+    ``f2 = h (phi_2 - 2 phi_3)``, ``f3 = h (4 phi_3 - phi_2)``, ``z = rate h``:
+    a few operations per distinct rate instead of the contour means of
+    :meth:`ETDRK4Coefficients.build` (which they match to about 1e-14,
+    relative), for steps whose length changes from one to the next (a sampled
+    loop's measured intervals). The compiled twin is
+    ``drrs.fast.sampled_kernels.etd_coefficients``.
+    """
+    uniq, inv = np.unique(np.asarray(rates, dtype=float), return_inverse=True)
+    z = uniq * h
+    p1, p2, p3 = _phi123(z)
+    q1, _, _ = _phi123(0.5 * z)
+    return ETDRK4Coefficients(
+        e=np.exp(z)[inv],
+        e2=np.exp(0.5 * z)[inv],
+        q=(0.5 * h * q1)[inv],
+        f1=(h * (p1 - 3.0 * p2 + 4.0 * p3))[inv],
+        f2=(h * (p2 - 2.0 * p3))[inv],
+        f3=(h * (4.0 * p3 - p2))[inv],
+    )
+
+
 def etdrk4_step(
     nonlinear: Callable[[float, FloatArray], FloatArray],
     t: float,

@@ -21,7 +21,15 @@ State arrays (all float64, updated in place):
 * ``est`` (6): the differentiator's state;
 * ``omega`` (2), ``w_model`` (2): as in :class:`~drrs.sampled.SampledState`;
 * ``pending`` (``delay``, 2): a ring of the commands not yet acting, the
-  oldest at row ``head``.
+  oldest at row ``head``;
+* ``start`` (4 + ``z.size``): where the last advance started, ``w_start``
+  (2), ``w_act`` (2) and ``z_start``, for a sample that is not on time.
+
+The interval ``dt`` since the last sample is given (the Python side measures
+and checks it); when it is not the period ``h`` the last advance is redone
+over ``dt`` and the rate filter discretized for ``dt`` here
+(:func:`etd_coefficients`, :func:`foh_rate_filter`), as the reference does
+(sampled/controller.py, Measured intervals).
 
 """
 
@@ -50,6 +58,7 @@ from drrs.fast.robust_kernels import derivative as robust_derivative
 from drrs.layout import PLANT
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 #: Offset of ``z`` in ``xz``.
 Z0 = PLANT.size
@@ -63,7 +72,11 @@ class SampledLoop(NamedTuple):
     ``co`` (6, ``z.size``): the ETDRK4 coefficients ``e, e2, q, f1, f2, f3`` of
     ``z`` over one period, by row; ``rotor_limit``;
     ``anti_windup``: freeze the servo ``servo_lo:servo_hi`` of ``z`` while
-    saturated; ``lag``: the actuator-lag model's time constant (0: none).
+    saturated; ``lag``: the actuator-lag model's time constant (0: none);
+    ``bandwidth``, ``damping``: the rate filter's, to discretize it for an
+    interval other than ``h``; ``rate_values``, ``rate_index``: the distinct
+    linear rates of ``z`` and each component's (``rates = values[index]``),
+    for the ETDRK4 coefficients of a step other than ``h``.
     """
 
     h: float
@@ -74,6 +87,130 @@ class SampledLoop(NamedTuple):
     servo_lo: int
     servo_hi: int
     lag: float
+    bandwidth: float
+    damping: float
+    rate_values: FloatArray
+    rate_index: IntArray
+
+
+@njit(cache=True)
+def _phi123(x):  # pragma: no cover - compiled
+    """``phi_1, phi_2, phi_3`` of a real ``x``: ``phi_k(x) = sum_j x^j / (j + k)!``.
+
+    Their series below ``|x| = 1`` (the closed forms cancel near 0), the closed
+    forms ``(e^x - 1)/x``, ``(e^x - 1 - x)/x^2``, ``(e^x - 1 - x - x^2/2)/x^3`` above.
+    """
+    if abs(x) < 1.0:
+        p1 = 0.0
+        p2 = 0.0
+        p3 = 0.0
+        term = 1.0  # x^j / j!
+        for j in range(24):
+            # x^j / (j + k)! = term * j! / (j + k)!
+            p1 += term / (j + 1)
+            p2 += term / ((j + 1) * (j + 2))
+            p3 += term / ((j + 1) * (j + 2) * (j + 3))
+            term *= x / (j + 1)
+        return p1, p2, p3
+    e = math.exp(x)
+    return (e - 1.0) / x, (e - 1.0 - x) / (x * x), (e - 1.0 - x - 0.5 * x * x) / (x * x * x)
+
+
+@njit(cache=True)
+def etd_coefficients(values, index, h, co):  # pragma: no cover - compiled
+    """ETDRK4 coefficients ``e, e2, q, f1, f2, f3`` (rows of ``co``) for a step ``h``.
+
+    ``values`` are the distinct rates, ``index`` gives each component's
+    (``rates = values[index]``); integrators.py ``direct_coefficients``.
+    """
+    nv = values.size
+    tab = np.empty((6, nv))
+    for v in range(nv):
+        z = values[v] * h
+        p1, p2, p3 = _phi123(z)
+        q1, _, _ = _phi123(0.5 * z)
+        tab[0, v] = math.exp(z)
+        tab[1, v] = math.exp(0.5 * z)
+        tab[2, v] = 0.5 * h * q1
+        tab[3, v] = h * (p1 - 3.0 * p2 + 4.0 * p3)
+        tab[4, v] = h * (p2 - 2.0 * p3)
+        tab[5, v] = h * (4.0 * p3 - p2)
+    for i in range(index.size):
+        for r in range(6):
+            co[r, i] = tab[r, index[i]]
+
+
+@njit(cache=True)
+def _matmul4(a, b, out):  # pragma: no cover - compiled
+    """``out = a @ b`` for 4 x 4 matrices (``out`` distinct from both)."""
+    for i in range(4):
+        for j in range(4):
+            acc = 0.0
+            for k in range(4):
+                acc += a[i, k] * b[k, j]
+            out[i, j] = acc
+
+
+@njit(cache=True)
+def _expm4(a, out, w1, w2):  # pragma: no cover - compiled
+    """``out = exp(a)`` of a 4 x 4 matrix: scaling and squaring of its Taylor series.
+
+    ``w1``, ``w2``: 4 x 4 scratch.
+    """
+    norm = 0.0
+    for i in range(4):
+        row = 0.0
+        for j in range(4):
+            row += abs(a[i, j])
+        norm = max(norm, row)
+    s = 0
+    while norm > 0.5:
+        norm *= 0.5
+        s += 1
+    scale = 0.5**s
+    # Horner: exp(x) ~ I + x (I + x/2 (I + x/3 (... (I + x/18)))), remainder < 0.5^19 / 19!
+    for i in range(4):
+        for j in range(4):
+            out[i, j] = 1.0 if i == j else 0.0
+    for k in range(18, 0, -1):
+        c = scale / k
+        for i in range(4):
+            for j in range(4):
+                acc = 0.0
+                for m in range(4):
+                    acc += a[i, m] * out[m, j]
+                w1[i, j] = c * acc
+        for i in range(4):
+            for j in range(4):
+                out[i, j] = w1[i, j] + (1.0 if i == j else 0.0)
+    for _ in range(s):
+        _matmul4(out, out, w2)
+        for i in range(4):
+            for j in range(4):
+                out[i, j] = w2[i, j]
+
+
+@njit(cache=True)
+def foh_rate_filter(bandwidth, damping, h, out):  # pragma: no cover - compiled
+    """The rate filter's discretization ``[ad (2, 2), b0, b1]`` for an interval ``h`` into ``out``.
+
+    rates.py ``_foh_filter``: the exponential of the system augmented with
+    the sample ``u`` and its slope, ``y`` linear over the interval.
+    """
+    m = np.zeros((4, 4))
+    m[0, 1] = h
+    m[1, 0] = -(bandwidth**2) * h
+    m[1, 1] = -2.0 * damping * bandwidth * h
+    m[1, 2] = bandwidth**2 * h
+    m[2, 3] = h
+    e = np.empty((4, 4))
+    _expm4(m, e, np.empty((4, 4)), np.empty((4, 4)))
+    for i in range(2):
+        g1 = e[i, 3] / h
+        out[i, 0] = e[i, 0]
+        out[i, 1] = e[i, 1]
+        out[i, 2] = e[i, 2] - g1
+        out[i, 3] = g1
 
 
 @njit(cache=True)
@@ -112,25 +249,76 @@ def _nonlinear(lp, x, zz, om, freeze, lo, hi, full, dfull, ref, out):  # pragma:
 
 
 @njit(cache=True)
+def _advance(lp, sl, co, h, x, z, omega, w_model, wa0, wa1, freeze, work):  # pragma: no cover
+    """One step ``h`` of the lag model and of ``z`` (ETDRK4, coefficients ``co``), in place.
+
+    sampled/controller.py ``SampledController._advance``, one of its steps:
+    ``w_model`` and ``z`` are advanced with ``x`` and the command
+    ``(wa0, wa1)`` held; ``omega`` receives the ``Omega`` given to ``z``.
+    """
+    lag = sl.lag
+    if lag > 0.0:
+        decay = math.exp(-h / lag)
+        g0 = w_model[0] - wa0
+        g1 = w_model[1] - wa1
+        w_model[0] = wa0 + g0 * decay
+        w_model[1] = wa1 + g1 * decay
+        m0 = wa0 + g0 * (lag / h) * (1.0 - decay)
+        m1 = wa1 + g1 * (lag / h) * (1.0 - decay)
+    else:
+        w_model[0] = wa0
+        w_model[1] = wa1
+        m0 = wa0
+        m1 = wa1
+    omega[0] = m0 * abs(m0)
+    omega[1] = m1 * abs(m1)
+    n = z.size
+    if n == 0:
+        return
+    ref = work[9, :6].reshape((3, 2))
+    full = work[0]
+    dfull = work[1]
+    nu = work[2, :n]
+    na = work[3, :n]
+    nb = work[4, :n]
+    nc = work[5, :n]
+    a = work[6, :n]
+    b = work[7, :n]
+    c = work[8, :n]
+    lo = sl.servo_lo
+    hi = sl.servo_hi
+    _nonlinear(lp, x, z, omega, freeze, lo, hi, full, dfull, ref, nu)
+    etd_stage(co[1], co[2], z, nu, a)
+    _nonlinear(lp, x, a, omega, freeze, lo, hi, full, dfull, ref, na)
+    etd_stage(co[1], co[2], z, na, b)
+    _nonlinear(lp, x, b, omega, freeze, lo, hi, full, dfull, ref, nb)
+    etd_stage_c(co[1], co[2], a, nu, nb, c)
+    _nonlinear(lp, x, c, omega, freeze, lo, hi, full, dfull, ref, nc)
+    etd_combine(co[0], co[3], co[4], co[5], z, nu, na, nb, nc, z)
+
+
+@njit(cache=True)
 def sampled_step(
-    lp, sl, t, y, first, est, xz, omega, w_model, pending, head, w_cmd, work
+    lp, sl, t, dt, y, first, held, est, xz, omega, w_model, start, pending, head, w_cmd, work
 ):  # pragma: no cover - compiled
     """One sample (sampled.py ``SampledController.step``); state arrays updated in place.
 
     ``lp`` is the controller as a :class:`~drrs.fast.bundles.ClosedLoop`
     (its ``plant`` and ``theta_p`` unused; ``rates`` over ``xz``, zero on
     ``x_hat``), ``sl`` the sampling settings as a :class:`SampledLoop`.
+    ``dt`` is the interval since the last sample (exactly ``sl.h`` on time;
+    unused for the ``first``), ``held`` whether the last command saturated.
     ``w_cmd`` (2) receives the command. ``work`` is scratch of shape
     ``(10, max(xz.size, 8))``. Returns ``(finite, saturated, head)``: ``finite`` is
-    False for a non-finite ``Omega`` (then ``w_cmd`` is NaN and only ``est``
-    and ``x_hat`` changed, as in the reference), ``head`` the new ring head.
+    False for a non-finite ``Omega`` (then ``w_cmd`` is NaN and only ``est``,
+    ``x_hat``, ``z``, ``w_model`` and ``start`` changed, as in the reference),
+    ``head`` the new ring head.
     """
     h = sl.h
-    ad = sl.rate_filter[:, 0:2]
-    b0 = sl.rate_filter[:, 2]
-    b1 = sl.rate_filter[:, 3]
     rotor_limit = sl.rotor_limit
-    lag = sl.lag
+    n = xz.size - Z0
+    x = xz[:Z0]
+    z = xz[Z0:]
     # --- rate estimation (FilteredDifferentiator.init / update) ---
     if first:
         est[0] = y[0]
@@ -140,6 +328,28 @@ def sampled_step(
         est[4] = y[0]
         est[5] = y[1]
     else:
+        rf = sl.rate_filter
+        if dt != h:
+            # not on time: redo the last advance over dt, from where it started
+            m = max(1, int(np.rint(dt / h)))
+            hs = dt / m
+            co = np.empty((6, n))
+            etd_coefficients(sl.rate_values, sl.rate_index, hs, co)
+            for i in range(n):
+                z[i] = start[4 + i]
+            w_model[0] = start[0]
+            w_model[1] = start[1]
+            om_held = np.empty(2)
+            freeze_held = held and sl.anti_windup
+            for _ in range(m):
+                _advance(
+                    lp, sl, co, hs, x, z, om_held, w_model, start[2], start[3], freeze_held, work
+                )
+            rf = np.empty((2, 4))
+            foh_rate_filter(sl.bandwidth, sl.damping, dt, rf)
+        ad = rf[:, 0:2]
+        b0 = rf[:, 2]
+        b1 = rf[:, 3]
         s0 = ad[0, 0] * est[0] + ad[0, 1] * est[1] + b0[0] * est[4] + b1[0] * y[0]
         s1 = ad[1, 0] * est[0] + ad[1, 1] * est[1] + b0[1] * est[4] + b1[1] * y[0]
         s2 = ad[0, 0] * est[2] + ad[0, 1] * est[3] + b0[0] * est[5] + b1[0] * y[1]
@@ -158,6 +368,11 @@ def sampled_step(
     ref = work[9, :6].reshape((3, 2))
     om = work[9, 6:8]
     control(t, xz, lp, ref, om)
+    # the state at this sample: where the next advance starts
+    start[0] = w_model[0]
+    start[1] = w_model[1]
+    for i in range(n):
+        start[4 + i] = z[i]
     if not (math.isfinite(om[0]) and math.isfinite(om[1])):
         w_cmd[0] = math.nan
         w_cmd[1] = math.nan
@@ -188,45 +403,8 @@ def sampled_step(
         pending[head, 0] = w_cmd[0]
         pending[head, 1] = w_cmd[1]
         head = (head + 1) % delay
-    # --- actuator lag ---
-    if lag > 0.0:
-        decay = math.exp(-h / lag)
-        g0 = w_model[0] - wa0
-        g1 = w_model[1] - wa1
-        w_model[0] = wa0 + g0 * decay
-        w_model[1] = wa1 + g1 * decay
-        m0 = wa0 + g0 * (lag / h) * (1.0 - decay)
-        m1 = wa1 + g1 * (lag / h) * (1.0 - decay)
-    else:
-        w_model[0] = wa0
-        w_model[1] = wa1
-        m0 = wa0
-        m1 = wa1
-    omega[0] = m0 * abs(m0)
-    omega[1] = m1 * abs(m1)
-    freeze = saturated and sl.anti_windup
-    # --- one ETDRK4 step of z (integrators.py etdrk4_step) ---
-    n = xz.size - Z0
-    if n == 0:
-        return True, saturated, head
-    x = xz[:Z0]
-    z = xz[Z0:]
-    co = sl.co
-    full = work[0]
-    dfull = work[1]
-    nu = work[2, :n]
-    na = work[3, :n]
-    nb = work[4, :n]
-    nc = work[5, :n]
-    a = work[6, :n]
-    b = work[7, :n]
-    c = work[8, :n]
-    _nonlinear(lp, x, z, omega, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, nu)
-    etd_stage(co[1], co[2], z, nu, a)
-    _nonlinear(lp, x, a, omega, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, na)
-    etd_stage(co[1], co[2], z, na, b)
-    _nonlinear(lp, x, b, omega, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, nb)
-    etd_stage_c(co[1], co[2], a, nu, nb, c)
-    _nonlinear(lp, x, c, omega, freeze, sl.servo_lo, sl.servo_hi, full, dfull, ref, nc)
-    etd_combine(co[0], co[3], co[4], co[5], z, nu, na, nb, nc, z)
+    start[2] = wa0
+    start[3] = wa1
+    # --- actuator lag and one ETDRK4 step of z over the period (the prediction) ---
+    _advance(lp, sl, sl.co, h, x, z, omega, w_model, wa0, wa1, saturated and sl.anti_windup, work)
     return True, saturated, head

@@ -53,10 +53,22 @@ class FastState:
 
     Its arrays are updated in place by every step. ``xz`` is ``x_hat`` (4)
     followed by ``z``; ``pending`` is a ring (``input_delay``, 2) of the
-    commands not yet acting, the oldest at row ``head``.
+    commands not yet acting, the oldest at row ``head``; ``start`` is
+    ``w_start`` (2), ``w_act`` (2) and ``z_start`` of :class:`SampledState`.
     """
 
-    __slots__ = ("est", "head", "k", "omega", "pending", "saturated", "w_model", "xz")
+    __slots__ = (
+        "est",
+        "head",
+        "k",
+        "omega",
+        "pending",
+        "saturated",
+        "start",
+        "t_prev",
+        "w_model",
+        "xz",
+    )
 
     def __init__(self, state: SampledState) -> None:
         self.est = np.array(state.est, dtype=float)
@@ -67,6 +79,9 @@ class FastState:
         self.head = 0
         self.k = int(state.k)
         self.saturated = bool(state.saturated)
+        self.t_prev = state.t_prev
+        z_start = state.z if state.z_start.size != state.z.size else state.z_start
+        self.start = np.concatenate([state.w_start, state.w_act, z_start]).astype(float)
 
     def to_state(self) -> SampledState:
         """The same state as a :class:`SampledState` (copies)."""
@@ -80,6 +95,10 @@ class FastState:
             k=self.k,
             w_model=self.w_model.copy(),
             pending=tuple(self.pending[(self.head + i) % d].copy() for i in range(d)),
+            t_prev=self.t_prev,
+            z_start=self.start[4:].copy(),
+            w_start=self.start[0:2].copy(),
+            w_act=self.start[2:4].copy(),
         )
 
 
@@ -110,6 +129,7 @@ class _CompiledStep:
             hi = max(lo, hi)
         ad, b0, b1 = _foh_filter(float(est.bandwidth), float(est.damping), float(sc.h))
         co = sc._co
+        values, index = np.unique(rates, return_inverse=True)
 
         def f64(a: FloatArray) -> FloatArray:
             return np.ascontiguousarray(a, dtype=np.float64)
@@ -123,35 +143,49 @@ class _CompiledStep:
             servo_lo=int(lo),
             servo_hi=int(hi),
             lag=float(sc.actuator_lag),
+            bandwidth=float(est.bandwidth),
+            damping=float(est.damping),
+            rate_values=f64(values),
+            rate_index=np.ascontiguousarray(index, dtype=np.int64),
         )
         # row 9 holds the reference (6) and Omega (2) of the law
         self.work = np.zeros((10, max(nz + 4, 8)))
 
-    def step_fast(self, t: float, y: FloatArray, fs: FastState) -> FloatArray:
-        """One sample on ``fs`` (updated in place); returns ``w_cmd`` (2,)."""
+    def step_fast(self, t: float, dt: float | None, y: FloatArray, fs: FastState) -> FloatArray:
+        """One sample at ``t``, ``dt`` after the last (``None``: the first), on ``fs``.
+
+        ``fs`` is updated in place; returns ``w_cmd`` (2,). ``dt`` is checked by
+        :meth:`SampledController.interval`.
+        """
         w_cmd = np.empty(2)
         finite, saturated, head = self._fn(
             self.lp,
             self.sl,
-            float(t),
+            t,
+            self.sl.h if dt is None else dt,
             np.asarray(y, dtype=float),
             fs.k == 0,
+            fs.saturated,
             fs.est,
             fs.xz,
             fs.omega,
             fs.w_model,
+            fs.start,
             fs.pending,
             fs.head,
             w_cmd,
             self.work,
         )
         fs.k += 1
+        fs.t_prev = t
         if finite:
             fs.saturated = bool(saturated)
             fs.head = int(head)
         return w_cmd
 
-    def step(self, t: float, y: FloatArray, state: SampledState) -> tuple[FloatArray, SampledState]:
+    def step(
+        self, t: float, dt: float | None, y: FloatArray, state: SampledState
+    ) -> tuple[FloatArray, SampledState]:
         fs = FastState(state)
-        w_cmd = self.step_fast(t, y, fs)
+        w_cmd = self.step_fast(t, dt, y, fs)
         return w_cmd, fs.to_state()

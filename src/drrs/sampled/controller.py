@@ -6,6 +6,37 @@ angles (:mod:`drrs.sampled.rates`), computes the rotor speed command, and
 advances the law's state ``z`` over the period by one ETDRK4 step. Its state
 between samples is a :class:`SampledState`. The compiled form of the same
 step lives in :mod:`drrs.fast.sampled_step`.
+
+Measured intervals
+------------------
+``step(t, y, state)`` takes ``t`` as the measured time of the sample. The
+interval since the previous sample, ``dt = t - state.t_prev``, is what the
+rate estimator is updated over, and what ``z`` and the actuator-lag model
+are advanced over, so a late sample (the host stalled the process) or an
+early one (the loop catching up) is integrated over the time that actually
+passed, with the inputs that were actually held.
+
+The time of the *next* sample is not known when a command is computed, so
+each step advances ``z`` and the lag model over the nominal period ``h`` (a
+prediction for a sample on time) and keeps where it started: ``z_start``,
+``w_start``, the command acting, ``x_hat`` and the saturation flag. The next
+step measures ``dt``: if it is the period (within :data:`INTERVAL_TOLERANCE`
+of ``h``, far below a clock's resolution), the prediction is the state at
+that sample; otherwise the advance is redone from the kept start over ``dt``,
+in ``m = max(1, round(dt / h))`` equal ETDRK4 steps (none longer than 1.5
+periods, so a long gap is integrated as accurately as the nominal steps; their
+coefficients come from :func:`~drrs.integrators.direct_coefficients`, a few
+operations per distinct rate, while the period's are built once). This is
+exact for the measured interval and causal (it uses nothing the loop did not
+have), and on time it is today's step operation for operation: a loop whose
+samples are all on time gives the same commands and states bit for bit. A
+late sample costs one more advance (the discarded prediction), nothing on time.
+
+A time that does not increase is a :class:`~drrs.errors.ConfigError`, and so
+is an interval longer than :data:`MAX_INTERVAL_PERIODS` periods
+(``max_interval``): over such a gap the arm moved far from the held
+estimate, and the controller's state can no longer be trusted; a loop that
+stalls that long must stop (:func:`drrs.rig.run_realtime` trips on it).
 """
 
 from __future__ import annotations
@@ -22,7 +53,7 @@ from drrs.checks import check_positive
 from drrs.commands import Command
 from drrs.control.base import Controller
 from drrs.errors import ConfigError
-from drrs.integrators import ETDRK4Coefficients, etdrk4_step
+from drrs.integrators import ETDRK4Coefficients, direct_coefficients, etdrk4_step
 from drrs.model import p, rotor_speed
 from drrs.sampled.rates import FilteredDifferentiator, RateEstimator
 
@@ -34,6 +65,12 @@ FloatArray = NDArray[np.float64]
 #: Default sample rate of a rig loop [Hz] (Quanser examples).
 DEFAULT_RATE = 500.0
 
+#: An interval within this fraction of the period is the period (2 ns at 500 Hz).
+INTERVAL_TOLERANCE = 1e-6
+
+#: Longest interval between samples a :class:`SampledController` bridges [periods].
+MAX_INTERVAL_PERIODS = 50
+
 
 @dataclass(frozen=True)
 class SampledState:
@@ -43,15 +80,22 @@ class SampledState:
     ----------
     est : rate-estimator state
     z : continuous controller state
+    z : continuous controller state, advanced to the next nominal sample
+        ``t_prev + h``
     x_hat : (4,) last estimated plant state [rad, rad/s]
     omega : (2,) ``Omega`` [rad^2/s^2] given to the controller's state update
         over the last period (the command after the rotor limit, or its
         lagged value under ``actuator_lag``)
     saturated : whether the last command hit the rotor limit
     k : number of samples taken
-    w_model : (2,) rotor speeds [rad/s] of the actuator model at the next sample
+    w_model : (2,) rotor speeds [rad/s] of the actuator model at the next
+        nominal sample
     pending : commands (2,) [rad/s] computed but not yet acting, oldest first
         (``input_delay`` of them)
+    t_prev : time [s] of the last sample (``None`` before the first)
+    z_start, w_start : ``z`` and the model's rotor speeds at ``t_prev``, where
+        a sample that is not on time restarts the advance from
+    w_act : (2,) the command [rad/s] acting from ``t_prev`` on
 
     """
 
@@ -63,6 +107,10 @@ class SampledState:
     k: int
     w_model: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(2))
     pending: tuple[FloatArray, ...] = ()
+    t_prev: float | None = None
+    z_start: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    w_start: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(2))
+    w_act: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(2))
 
 
 #: Engines of :class:`SampledController`'s step.
@@ -127,8 +175,10 @@ class SampledController:
 
     Notes
     -----
-    ``init(y0) -> state``; ``step(t, y, state) -> (w_cmd, state)`` with ``w_cmd``
-    the rotor speed command (2,) [rad/s], to be held for one period. A
+    ``init(y0) -> state``; ``step(t, y, state) -> (w_cmd, state)`` with ``t``
+    the measured time of the sample [s] and ``w_cmd`` the rotor speed command
+    (2,) [rad/s], to be held until the next sample (see the module's Measured
+    intervals; ``max_interval`` is the longest interval bridged [s]). A
     non-finite ``Omega`` (singular estimate) is returned as a non-finite
     command, for the caller's supervisor to act on.
 
@@ -164,6 +214,7 @@ class SampledController:
         self.command = command
         self.rate = check_positive("rate", rate, "Hz")
         self.h = 1.0 / self.rate
+        self.max_interval = MAX_INTERVAL_PERIODS * self.h
         self.estimator = FilteredDifferentiator() if estimator is None else estimator
         if not (angle_error >= 0 and math.isfinite(angle_error)):
             raise ConfigError(f"angle_error={angle_error!r} must be >= 0 radians")
@@ -217,15 +268,97 @@ class SampledController:
             saturated=False,
             k=0,
             pending=tuple(np.zeros(2) for _ in range(self.input_delay)),
+            z_start=z0.copy(),
         )
 
+    def interval(self, t: float, t_prev: float | None, k: int) -> float | None:
+        """The interval [s] a sample at ``t`` is integrated over (``None``: the first).
+
+        ``t_prev`` and ``k`` are those of the state it is taken in. An
+        interval within :data:`INTERVAL_TOLERANCE` of the period is the period
+        itself; a state that has taken samples but knows no time is on time.
+
+        Raises
+        ------
+        ConfigError
+            If ``t`` is not finite, not after ``t_prev``, or more than
+            ``max_interval`` after it.
+
+        """
+        t = float(t)
+        if not math.isfinite(t):
+            raise ConfigError(f"sample time t={t!r} must be a finite number of seconds")
+        if k == 0:
+            return None
+        if t_prev is None:
+            return self.h
+        dt = t - t_prev
+        if not dt > 0.0:
+            raise ConfigError(
+                f"sample time t={t!r} s does not come after the previous sample's "
+                f"t={t_prev!r} s: sample times must increase"
+            )
+        if dt > self.max_interval:
+            raise ConfigError(
+                f"{1e3 * dt:.1f} ms since the previous sample (t={t_prev!r} s), more than "
+                f"{MAX_INTERVAL_PERIODS} periods ({1e3 * self.max_interval:g} ms): the "
+                "controller cannot bridge such a gap; stop the loop and start again"
+            )
+        if abs(dt - self.h) <= INTERVAL_TOLERANCE * self.h:
+            return self.h
+        return dt
+
+    def _advance(
+        self,
+        t0: float,
+        dt: float,
+        z: FloatArray,
+        x_hat: FloatArray,
+        w0: FloatArray,
+        w_act: FloatArray,
+        freeze: slice | None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``z`` and the lag model from ``t0`` over ``dt``, ``x_hat`` and ``w_act`` held.
+
+        In ``max(1, round(dt / h))`` equal steps; returns ``(z, w_model, omega_c)``
+        at ``t0 + dt``, ``omega_c`` being the ``Omega`` of the last step.
+        """
+        ctrl, cmd, rates = self.controller, self.command, self._rates
+        m = max(1, round(dt / self.h))
+        hs = dt / m
+        co = self._co if hs == self.h else direct_coefficients(rates, hs)
+        w_model = w0
+        omega_c = p(w_act)
+        for j in range(m):
+            if self.actuator_lag > 0:
+                # tau dw = w_act - w over the step, exactly: end value and mean.
+                decay = math.exp(-hs / self.actuator_lag)
+                gap = w_model - w_act
+                w_model = w_act + gap * decay
+                omega_c = p(w_act + gap * (self.actuator_lag / hs) * (1.0 - decay))
+            else:
+                w_model = w_act
+                omega_c = p(w_act)
+            if not z.size:
+                continue
+
+            def nonlinear(tt: float, zz: FloatArray, om: FloatArray = omega_c) -> FloatArray:
+                dz = np.asarray(ctrl.derivative(tt, x_hat, zz, om, cmd), dtype=float) - rates * zz
+                if freeze is not None:
+                    dz[freeze] = 0.0
+                return dz
+
+            z = etdrk4_step(nonlinear, t0 + j * hs, z, hs, co)[0]
+        return z, w_model, omega_c
+
     def step(self, t: float, y: FloatArray, state: SampledState) -> tuple[FloatArray, SampledState]:
-        """One sample: estimate, command, and advance ``z`` to ``t + h``.
+        """One sample: bring ``z`` to ``t``, estimate, command, and advance ``z`` to ``t + h``.
 
         Parameters
         ----------
         t : float
-            Time of the sample [s] (the nominal ``k h`` of a fixed-rate loop).
+            Measured time of the sample [s]; the interval since the previous
+            sample is the one integrated over (the module's Measured intervals).
         y : array (2,)
             Measured angles [rad] ((4,) state for :class:`MeasuredRates`).
         state : SampledState
@@ -235,21 +368,46 @@ class SampledController:
         -------
         (w_cmd (2,) [rad/s], state)
 
+        Raises
+        ------
+        ConfigError
+            For a time that does not increase or a gap longer than
+            ``max_interval`` (:meth:`interval`).
+
         """
+        dt = self.interval(t, state.t_prev, state.k)
+        t = float(t)
         if self._kernel is not None:
-            return self._kernel.step(t, y, state)
+            return self._kernel.step(t, dt, y, state)
         ctrl, cmd = self.controller, self.command
-        if state.k == 0:
+        z, w_model = state.z, state.w_model
+        if dt is None:
             # The first sample starts the estimator (plant assumed at rest).
             y = np.asarray(y, dtype=float)
             est = self.estimator.init(y, self.h)
             x_hat = y.copy() if self.estimator.measures_rates else np.array([y[0], y[1], 0.0, 0.0])
         else:
-            x_hat, est = self.estimator.update(state.est, y, self.h)
-        omega = np.asarray(ctrl.control(t, x_hat, state.z, cmd), dtype=float)
+            if dt != self.h and state.t_prev is not None:
+                # Not on time: redo the last advance over the measured interval.
+                held = self.servo_slice if (state.saturated and self.anti_windup) else None
+                z, w_model, _ = self._advance(
+                    state.t_prev, dt, state.z_start, state.x_hat, state.w_start, state.w_act, held
+                )
+            x_hat, est = self.estimator.update(state.est, y, dt)
+        omega = np.asarray(ctrl.control(t, x_hat, z, cmd), dtype=float)
         if not np.all(np.isfinite(omega)):
             bad = np.full(2, math.nan)
-            return bad, dataclasses.replace(state, est=est, x_hat=x_hat, k=state.k + 1)
+            return bad, dataclasses.replace(
+                state,
+                est=est,
+                x_hat=x_hat,
+                k=state.k + 1,
+                z=z,
+                z_start=z,
+                w_model=w_model,
+                w_start=w_model,
+                t_prev=t,
+            )
         w_unsat = rotor_speed(omega)
         saturated = bool(np.any(np.abs(w_unsat) > self.rotor_limit))
         w_cmd = np.clip(w_unsat, -self.rotor_limit, self.rotor_limit) if saturated else w_unsat
@@ -257,25 +415,8 @@ class SampledController:
             w_act, pending = state.pending[0], (*state.pending[1:], w_cmd)
         else:
             w_act, pending = w_cmd, ()
-        if self.actuator_lag > 0:
-            # tau dw = w_act - w over the period, exactly: end value and mean.
-            decay = math.exp(-self.h / self.actuator_lag)
-            gap = state.w_model - w_act
-            w_model = w_act + gap * decay
-            omega_c = p(w_act + gap * (self.actuator_lag / self.h) * (1.0 - decay))
-        else:
-            w_model = w_act
-            omega_c = p(w_act)
         freeze = self.servo_slice if (saturated and self.anti_windup) else None
-        rates = self._rates
-
-        def nonlinear(tt: float, zz: FloatArray) -> FloatArray:
-            dz = np.asarray(ctrl.derivative(tt, x_hat, zz, omega_c, cmd), dtype=float) - rates * zz
-            if freeze is not None:
-                dz[freeze] = 0.0
-            return dz
-
-        z_new = etdrk4_step(nonlinear, t, state.z, self.h, self._co)[0] if state.z.size else state.z
+        z_new, w_next, omega_c = self._advance(t, self.h, z, x_hat, w_model, w_act, freeze)
         return w_cmd, SampledState(
             est=est,
             z=z_new,
@@ -283,8 +424,12 @@ class SampledController:
             omega=omega_c,
             saturated=saturated,
             k=state.k + 1,
-            w_model=w_model,
+            w_model=w_next,
             pending=pending,
+            t_prev=t,
+            z_start=z,
+            w_start=w_model,
+            w_act=w_act,
         )
 
     def fast_state(self, state: SampledState) -> FastState:
@@ -302,7 +447,8 @@ class SampledController:
         """
         if self._kernel is None:
             raise ConfigError("step_fast needs the compiled engine (see compiled_step_supported)")
-        return self._kernel.step_fast(t, y, fs)
+        dt = self.interval(t, fs.t_prev, fs.k)
+        return self._kernel.step_fast(float(t), dt, y, fs)
 
     def theta_hat(self, state: SampledState) -> FloatArray:
         """The ``Theta`` (6,) the law is using in ``state``."""
