@@ -11,7 +11,9 @@ rig measures, the encoder angles:
 3. the controller state ``z`` is advanced over one period with the estimated
    state and the command held, by one ETDRK4 step that integrates the stiff
    linear part ``linear_rates()`` exactly (filters and forgetting integrals
-   stay stable at any rate).
+   stay stable at any rate); a sample that is not on time is integrated over
+   the interval measured since the previous one (:mod:`drrs.sampled.controller`,
+   Measured intervals).
 
 :func:`simulate_sampled` closes the loop around the continuous plant with rig
 effects (:mod:`drrs.effects`), integrated between samples under zero-order
@@ -23,7 +25,7 @@ Where each part lives
 * :mod:`drrs.sampled.rates`: the rate estimators and :func:`angle_error_bound`;
 * :mod:`drrs.sampled.controller`: :class:`SampledController` and its
   :class:`SampledState`, :func:`find_servo_slice`;
-* :mod:`drrs.sampled.loop`: :func:`simulate_sampled`;
+* :mod:`drrs.sampled.loop`: :func:`simulate_sampled`, :func:`stalled_sample_times`;
 * :mod:`drrs.effects.plant`: the plant between samples,
   :class:`PlantIntegrator`, :func:`advance_plant`;
 * :mod:`drrs.fast.sampled_step`: the compiled step's packing,
@@ -58,7 +60,7 @@ from drrs.sampled.controller import (
     find_servo_slice,
 )
 from drrs.sampled.controller import _Auto as _Auto
-from drrs.sampled.loop import simulate_sampled
+from drrs.sampled.loop import simulate_sampled, stalled_sample_times
 from drrs.sampled.rates import (
     FilteredDifferentiator,
     MeasuredRates,
@@ -100,4 +102,5 @@ __all__ = [
     "compiled_step_supported",
     "find_servo_slice",
     "simulate_sampled",
+    "stalled_sample_times",
 ]

@@ -6,6 +6,11 @@ the encoders are read (:func:`drrs.effects.measure`), a
 and the plant is integrated to the next sample with the command held
 (:class:`~drrs.effects.plant.PlantIntegrator`). It returns the same
 :class:`~drrs.simulation.Result` as :func:`drrs.simulate`.
+
+The samples are taken at the nominal times ``k h`` unless ``sample_times``
+says otherwise: :func:`stalled_sample_times` gives those of a loop on a host
+that stalls the process now and then, deterministically, so that what a late
+sample does to a run can be tested.
 """
 
 from __future__ import annotations
@@ -36,12 +41,108 @@ from drrs.result import (
     finite,
     past_limit,
 )
-from drrs.sampled.controller import DEFAULT_RATE, SampledController
+from drrs.sampled.controller import DEFAULT_RATE, MAX_INTERVAL_PERIODS, SampledController
 from drrs.sampled.rates import RateEstimator, angle_error_bound
 from drrs.simulation import DEFAULT_PHI_V_LIMIT, check_start
 from drrs.validate import check_arguments
 
 FloatArray = NDArray[np.float64]
+
+#: What :func:`simulate_sampled` tells the controller a sample's time is.
+CONTROLLER_TIMES = ("measured", "nominal")
+
+
+def stalled_sample_times(
+    duration: float,
+    rate: float = DEFAULT_RATE,
+    *,
+    seed: int = 0,
+    every: float = 0.1,
+    stall: tuple[float, float] = (0.002, 0.028),
+    compute: float = 1.5e-4,
+) -> FloatArray:
+    """Sample times [s] of a fixed-rate loop on a host that stalls the process.
+
+    Sample ``k`` is due at ``k h``. The process is stalled now and then: the
+    stalls start ``every`` seconds apart on average (each gap drawn uniformly
+    from ``[every / 2, 3 every / 2]``) and last a time drawn uniformly from
+    ``stall`` [s]; the default is what was measured on a shared 2-core virtual
+    machine, 2-28 ms about every 100 ms. A sample due during a stall is taken
+    when it ends, and the samples that fell due meanwhile are taken back to
+    back, ``compute`` seconds apart (the loop's own time per sample), until
+    the loop is back on schedule: what :func:`drrs.rig.run_realtime` does
+    with late samples.
+
+    Returns the ``round(duration * rate) + 1`` times of the samples of a
+    :func:`simulate_sampled` run, for its ``sample_times``; the same ``seed``
+    gives the same times.
+
+    Raises
+    ------
+    ConfigError
+        For a non-positive duration, rate or ``every``, a ``stall`` range that
+        is not ``0 <= low <= high < every / 2``, or a ``compute`` not in
+        ``(0, h)``.
+
+    """
+    duration = check_positive("duration", duration, "seconds")
+    rate = check_positive("rate", rate, "Hz")
+    every = check_positive("every", every, "seconds")
+    lo, hi = (float(v) for v in stall)
+    if not (0.0 <= lo <= hi < every / 2):
+        raise ConfigError(f"stall={stall!r} must be a range 0 <= low <= high < every / 2 seconds")
+    h = 1.0 / rate
+    if not (0.0 < compute < h):
+        raise ConfigError(f"compute={compute!r} s must lie in (0, {h:g}) (one period)")
+    n = round(duration * rate)
+    rng = np.random.default_rng(seed)
+    starts: list[float] = []
+    lengths: list[float] = []
+    t = 0.0
+    while t <= n * h + hi + h:
+        t += every * (0.5 + rng.random())
+        starts.append(t)
+        lengths.append(lo + (hi - lo) * rng.random())
+    times = np.empty(n + 1)
+    j = 0
+    prev = -math.inf
+    for k in range(n + 1):
+        tk = max(k * h, prev + compute)
+        while j < len(starts) and starts[j] + lengths[j] <= tk:
+            j += 1
+        if j < len(starts) and starts[j] <= tk:
+            tk = starts[j] + lengths[j]  # the process was stalled: taken when it resumes
+        times[k] = tk
+        prev = tk
+    return times
+
+
+def _check_sample_times(sample_times: FloatArray | None, n: int, h: float) -> FloatArray | None:
+    """``sample_times`` as a checked array of ``n + 1`` times, or ``None`` for ``k h``."""
+    if sample_times is None:
+        return None
+    times = np.asarray(sample_times, dtype=float)
+    if times.shape != (n + 1,):
+        raise ConfigError(
+            f"sample_times has shape {times.shape}; it must give the {n + 1} times of the "
+            f"samples of the run (round(duration * rate) + 1)"
+        )
+    if not np.all(np.isfinite(times)) or times[0] != 0.0:
+        raise ConfigError("sample_times must be finite and start at 0")
+    gaps = np.diff(times)
+    if n and not np.all(gaps > 0):
+        k = int(np.argmax(~(gaps > 0))) + 1
+        raise ConfigError(
+            f"sample_times must increase: sample {k} at {times[k]!r} s does not come after "
+            f"sample {k - 1} at {times[k - 1]!r} s"
+        )
+    if n and np.max(gaps) > MAX_INTERVAL_PERIODS * h:
+        k = int(np.argmax(gaps)) + 1
+        raise ConfigError(
+            f"sample_times: {1e3 * gaps[k - 1]:.1f} ms between samples {k - 1} and {k}, more "
+            f"than the {MAX_INTERVAL_PERIODS} periods a controller bridges"
+        )
+    return times
 
 
 def simulate_sampled(
@@ -63,6 +164,8 @@ def simulate_sampled(
     phi_v_limit: float = DEFAULT_PHI_V_LIMIT,
     engine: str = "auto",
     plant: str = DEFAULT_PLANT,
+    sample_times: FloatArray | None = None,
+    controller_times: str = "measured",
 ) -> Result:
     """Simulate the sampled-data loop: continuous plant, controller at ``rate``.
 
@@ -107,6 +210,15 @@ def simulate_sampled(
     plant : {"gimbal", "paper"}
         The plant model (:mod:`drrs.model`): the physical gimbal (default) or
         the paper's printed equations; a controller given by name is built for it.
+    sample_times : array, optional
+        The times [s] the ``round(duration * rate) + 1`` samples are taken at,
+        increasing from 0 (e.g. :func:`stalled_sample_times`); default ``k h``.
+        Between two samples the plant runs on with the last command held.
+    controller_times : {"measured", "nominal"}
+        The time the controller is given for each sample: its time (default,
+        as :func:`drrs.rig.run_realtime` gives it), or ``k h`` whatever it was,
+        to see what a controller that assumes every interval is the period
+        does with late samples.
 
     Returns
     -------
@@ -119,11 +231,13 @@ def simulate_sampled(
     ------
     ConfigError, CommandError
         For a non-positive rate, duration or step, an ``output_dt`` that is not
-        a multiple of the period, or an unsafe initial state or command.
+        a multiple of the period, ``sample_times`` of the wrong length, not
+        increasing from 0 or with a gap beyond the controller's
+        ``max_interval``, or an unsafe initial state or command.
 
     Notes
     -----
-    At sample ``k`` (``t_k = k h``) the encoders are read, the controller
+    At sample ``k`` (``t_k = k h``, or ``sample_times[k]``) the encoders are read, the controller
     computes ``w_cmd``, and the command computed ``input_delay`` samples
     earlier is held on the rotors over ``[t_k, t_{k+1})`` (rotors at rest
     before the first command arrives). The plant, with its effects, is
@@ -170,6 +284,12 @@ def simulate_sampled(
                 f"output_dt={output_dt} s is not a multiple of the sample period {h:g} s; "
                 "choose a multiple"
             )
+    times = _check_sample_times(sample_times, n, h)
+    if controller_times not in CONTROLLER_TIMES:
+        raise ConfigError(
+            f"controller_times={controller_times!r} must be one of {', '.join(CONTROLLER_TIMES)}"
+        )
+    nominal_clock = controller_times == "nominal"
     check_plant(plant)
     ctrl = make_controller(
         controller, params if controller_params is None else controller_params, plant=plant
@@ -205,10 +325,10 @@ def simulate_sampled(
     st = sc.init(y)
     with np.errstate(all="ignore"):
         for k in range(n + 1):
-            t = k * h
+            t = k * h if times is None else float(times[k])
             if k > 0:
                 y = measurement(s)
-            w_cmd, st = sc.step(t, y, st)
+            w_cmd, st = sc.step(k * h if nominal_clock else t, y, st)
             if not finite(w_cmd):
                 rec.stop(STATUS_NONFINITE, t, CAUSE_COMMAND)
                 break
@@ -228,15 +348,16 @@ def simulate_sampled(
                 )
             if k == n:
                 break
-            s_new = integrator.advance(s, w_applied, h)
+            dt = h if times is None else float(times[k + 1]) - t
+            s_new = integrator.advance(s, w_applied, dt)
             if not finite(s_new):
                 rec.stop(STATUS_NONFINITE, t, CAUSE_PLANT)
                 break
             s = s_new
             if past_limit(s, phi_v_limit):
-                rec.stop(STATUS_LIMIT, t + h)
+                rec.stop(STATUS_LIMIT, t + dt)
                 rec.add(
-                    t + h,
+                    t + dt,
                     s,
                     applied_rotor_speed(s, w_applied, effects),
                     sc.theta_hat(st),
@@ -254,7 +375,7 @@ def simulate_sampled(
             w_cmd=np.zeros(2),
         )
     return rec.result(
-        duration=n * h,
+        duration=n * h if times is None else float(times[n]),
         phi_v_limit=phi_v_limit,
         command=command,
         theta_true=theta_p,
