@@ -24,8 +24,10 @@ from drrs.sampled import (
     SampledController,
     SampledState,
     _foh_filter,
+    angle_error_bound,
     find_servo_slice,
     simulate_sampled,
+    stalled_sample_times,
 )
 from drrs.simulation import CSV_HEADER, simulate
 
@@ -719,3 +721,246 @@ def test_the_sampled_names_are_served_from_their_modules():
     code = "import sys, drrs.sampled; print(any(m.startswith('drrs.fast') for m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+# --- measured intervals (late and early samples) -----------------------------------------
+
+
+def _irregular_times(n, h, seed=0):
+    """``n`` increasing sample times from 0: on time, late (up to 14 periods) and early."""
+    rng = np.random.default_rng(seed)
+    dts = h * rng.choice(
+        [1.0, 0.4, 1.7, 6.3, 14.0, 0.07], size=n - 1, p=[0.5, 0.1, 0.1, 0.1, 0.1, 0.1]
+    )
+    dts *= 1.0 + 0.05 * rng.uniform(-1.0, 1.0, size=n - 1)
+    return np.concatenate([[0.0], np.cumsum(dts)])
+
+
+def test_differentiator_recovers_a_ramp_slope_exactly_at_irregular_samples():
+    # the first-order hold is exact for a ramp whatever the interval: after the
+    # transient the rate estimate is the slope, to rounding; assuming every
+    # interval were the period instead gets it wrong
+    fd, h = FilteredDifferentiator(bandwidth=40.0), 1e-2
+    t = _irregular_times(150, h)
+    assert t[-1] > 1.5
+    ys = np.column_stack([0.1 + 0.7 * t, -0.3 * t])
+    e = fd.init(ys[0], h)
+    e_nominal = e
+    for k in range(1, len(t)):
+        x_hat, e = fd.update(e, ys[k], t[k] - t[k - 1])
+        x_nom, e_nominal = fd.update(e_nominal, ys[k], h)
+    np.testing.assert_allclose(x_hat[2:], [0.7, -0.3], rtol=1e-9)
+    assert abs(x_nom[2] - 0.7) > 0.1
+
+
+def test_compiled_rate_filter_and_coefficients_match_the_reference_at_any_interval():
+    from drrs.fast.sampled_kernels import etd_coefficients, foh_rate_filter
+    from drrs.integrators import ETDRK4Coefficients, direct_coefficients
+
+    rates = np.array([0.0, -1e-3, -0.5, -50.0, -400.0, -1e3, -1e5, 2.0, -50.0])
+    values, index = np.unique(rates, return_inverse=True)
+    for h in (1e-6, 1.5e-4, 2e-3, 2.9e-2, 0.1):
+        ad, b0, b1 = _foh_filter(60.0, 0.9, h)
+        out = np.empty((2, 4))
+        foh_rate_filter(60.0, 0.9, h, out)
+        np.testing.assert_allclose(out, np.column_stack([ad, b0, b1]), rtol=1e-11, atol=0)
+        co = np.empty((6, rates.size))
+        etd_coefficients(values, index.astype(np.int64), h, co)
+        d = direct_coefficients(rates, h)
+        rows = np.stack([d.e, d.e2, d.q, d.f1, d.f2, d.f3])
+        np.testing.assert_allclose(co, rows, rtol=1e-15, atol=0)
+        # the direct formulas are the contour means of the period's coefficients
+        b = ETDRK4Coefficients.build(rates, h)
+        contour = np.stack([b.e, b.e2, b.q, b.f1, b.f2, b.f3])
+        np.testing.assert_allclose(rows, contour, rtol=1e-13, atol=0)
+
+
+def test_lag_model_and_filter_are_advanced_exactly_over_irregular_intervals():
+    # w from rest under a constant command: w(t) = w_c (1 - e^{-t/tau}); a filter
+    # dz = -g z + y with y held: z(t) = e^{-g t} z0 + (1 - e^{-g t}) y / g; an
+    # integrator of Omega without lag: w_c^2 t -- at every sample, whatever the intervals
+    w_c, tau, g, y, z0, h = 100.0, 0.16, 30.0, 0.4, 2.0, 1e-2
+    t = _irregular_times(120, h, seed=3)
+    lagged = SampledController(
+        _OmegaIntegrator(w_c), Step([0.0, 0.0]), rate=1 / h, actuator_lag=tau
+    )
+    plain = SampledController(_OmegaIntegrator(w_c), Step([0.0, 0.0]), rate=1 / h)
+    filt = SampledController(
+        _LinearFilter(g), Step([0.0, 0.0]), rate=1 / h, estimator=MeasuredRates()
+    )
+    sl, sp = lagged.init(np.zeros(2)), plain.init(np.zeros(2))
+    sf = dataclasses.replace(filt.init(np.array([y, 0, 0, 0])), z=np.array([z0]))
+    for tk in t:
+        _, sl = lagged.step(tk, np.zeros(2), sl)
+        _, sp = plain.step(tk, np.zeros(2), sp)
+        _, sf = filt.step(tk, np.array([y, 0, 0, 0]), sf)
+        assert sl.t_prev == tk
+        assert sl.w_start[0] == pytest.approx(w_c * (1 - math.exp(-tk / tau)), rel=1e-12, abs=1e-12)
+        assert sp.z_start[0] == pytest.approx(w_c**2 * tk, rel=1e-12, abs=1e-9)
+        e = math.exp(-g * tk)
+        assert sf.z_start[0] == pytest.approx(e * z0 + (1 - e) * y / g, rel=1e-12)
+
+
+def test_on_time_samples_give_the_nominal_run_exactly():
+    # samples at k h, given as times, are the nominal run: the same commands and
+    # states, bit for bit; times within the tolerance of the period (rounding,
+    # a clock's resolution) give the controller the same commands
+    eff = preset_effects("quanser_aero2")
+    kw = dict(controller="robust", command=Step([0.3, 1.0]), duration=1.5, rate=500.0, effects=eff)
+    ref = simulate_sampled(AERO, **kw)
+    n = round(1.5 * 500.0)
+    res = simulate_sampled(AERO, sample_times=np.arange(n + 1) * (1 / 500.0), **kw)
+    np.testing.assert_array_equal(res.meta["w_cmd"], ref.meta["w_cmd"])
+    np.testing.assert_array_equal(res.theta_hat, ref.theta_hat)
+    np.testing.assert_allclose(res.x, ref.x, rtol=0, atol=1e-12)
+    # oracle's law does not depend on t under a step: jittered times give its commands
+    jitter = 1e-10 * np.random.default_rng(0).uniform(-1, 1, n + 1)
+    for engine in ("reference", "compiled"):
+        ref = simulate_sampled(AERO, **{**kw, "controller": "oracle", "engine": engine})
+        sc = SampledController(
+            OracleController(AERO),
+            Step([0.3, 1.0]),
+            rate=500.0,
+            rotor_limit=eff.rotor_limit,
+            actuator_lag=eff.rotor_lag,
+            input_delay=eff.input_delay,
+            angle_error=angle_error_bound(eff),
+            engine=engine,
+        )
+        st = sc.init(ref.meta["y"][0])
+        for k, y in enumerate(ref.meta["y"]):
+            w, st = sc.step(k / 500.0 + jitter[k], y, st)
+            np.testing.assert_array_equal(w, ref.meta["w_cmd"][k])
+        np.testing.assert_array_equal(sc.theta_hat(st), ref.theta_hat[-1])
+
+
+@pytest.mark.parametrize("controller", ["robust", "oracle"])
+def test_compiled_step_equals_the_reference_at_irregular_intervals(controller):
+    # late (up to 14 periods), early (0.07 periods) and on-time samples, jittered
+    eff = preset_effects("quanser_aero2")
+    rate = 500.0
+    times = _irregular_times(900 if controller == "robust" else 300, 1 / rate, seed=1)
+    res = simulate_sampled(
+        AERO,
+        controller=controller,
+        command=Step([0.3, 1.0]),
+        duration=(len(times) - 1) / rate,
+        rate=rate,
+        effects=eff,
+        sample_times=times,
+    )
+    assert res.ok, res.message
+
+    def make(engine):
+        return SampledController(
+            drrs.make_controller(controller, AERO),
+            Step([0.3, 1.0]),
+            rate=rate,
+            rotor_limit=eff.rotor_limit,
+            actuator_lag=eff.rotor_lag,
+            input_delay=eff.input_delay,
+            angle_error=angle_error_bound(eff),
+            engine=engine,
+        )
+
+    ref, fast = make("reference"), make("compiled")
+    ys = res.meta["y"]
+    sr, sf = ref.init(ys[0]), fast.init(ys[0])
+    ff = fast.fast_state(fast.init(ys[0]))
+    for t, y in zip(times, ys, strict=True):
+        wr, sr = ref.step(t, y, sr)
+        wf, sf = fast.step(t, y, sf)
+        w2 = fast.step_fast(t, y, ff)
+        np.testing.assert_array_equal(wf, w2)
+        om_r = wr * np.abs(wr)
+        assert np.max(np.abs(wf * np.abs(wf) - om_r)) <= 1e-9 * max(
+            1.0, float(np.max(np.abs(om_r)))
+        )
+        for st in (sf, ff.to_state()):
+            for name in ("z", "z_start"):
+                a, b = getattr(st, name), getattr(sr, name)
+                assert np.all(np.abs(a - b) <= 1e-9 * np.maximum(1.0, np.abs(b))), name
+            for name in ("est", "x_hat", "omega", "w_model", "w_start", "w_act"):
+                a, b = getattr(st, name), getattr(sr, name)
+                assert np.max(np.abs(a - b)) <= 1e-9 * max(1.0, float(np.max(np.abs(b)))), name
+            assert (st.saturated, st.k, st.t_prev) == (sr.saturated, sr.k, sr.t_prev)
+    if controller == "robust":
+        assert RobustController.closed(sr.z)
+
+
+@pytest.mark.parametrize("engine", ["reference", "compiled"])
+def test_sample_times_that_do_not_increase_or_gap_too_long_are_refused(engine):
+    sc = SampledController(OracleController(AERO), Step([0.3, 1.0]), rate=500.0, engine=engine)
+    st = sc.init(np.zeros(2))
+    _, st = sc.step(0.0, np.zeros(2), st)
+    _, st = sc.step(0.002, np.zeros(2), st)
+    for bad, match in (
+        (0.002, "does not come after"),
+        (0.001, "does not come after"),
+        (math.nan, "finite"),
+        (0.002 + 0.1 + 1e-6, "cannot bridge"),
+    ):
+        with pytest.raises(ConfigError, match=match):
+            sc.step(bad, np.zeros(2), st)
+        if engine == "compiled":
+            with pytest.raises(ConfigError, match=match):
+                sc.step_fast(bad, np.zeros(2), sc.fast_state(st))
+    assert sc.max_interval == pytest.approx(0.1)
+    _, st = sc.step(0.002 + 0.1, np.zeros(2), st)  # 50 periods: bridged
+    assert st.k == 3
+
+
+def test_simulate_sampled_refuses_bad_sample_times():
+    kw = dict(controller="oracle", duration=0.1, rate=100.0)
+    good = np.arange(11) / 100.0
+    for times, match in (
+        (good[:-1], "shape"),
+        (good + 0.5, "start at 0"),
+        (np.where(np.arange(11) == 5, good[4], good), "must increase"),
+        (np.concatenate([good[:5], good[5:] + 1.0]), "periods"),
+    ):
+        with pytest.raises(ConfigError, match=match):
+            simulate_sampled(AERO, sample_times=times, **kw)
+    with pytest.raises(ConfigError, match="controller_times"):
+        simulate_sampled(AERO, controller_times="wall", **kw)
+    for bad in (dict(stall=(0.03, 0.01)), dict(stall=(0.0, 0.06)), dict(compute=0.0)):
+        with pytest.raises(ConfigError):
+            stalled_sample_times(1.0, 500.0, **bad)
+
+
+def test_stalled_sample_times_are_the_measured_stall_pattern():
+    h = 1 / 500.0
+    t = stalled_sample_times(20.0, 500.0, seed=0)
+    np.testing.assert_array_equal(t, stalled_sample_times(20.0, 500.0, seed=0))
+    assert not np.array_equal(t, stalled_sample_times(20.0, 500.0, seed=1))
+    gaps = np.diff(t)
+    late = gaps > 1.5 * h
+    assert t.shape == (10001,)
+    assert t[0] == 0.0
+    assert np.all(t >= np.arange(10001) * h - 1e-12)  # never before its due time
+    assert 150 < np.sum(late) < 250  # about one stall every 100 ms
+    assert gaps.max() <= 0.028 + h + 1e-12
+    assert gaps.min() == pytest.approx(1.5e-4)  # the overdue samples, back to back
+
+
+def test_aero2_step_target_holds_under_host_stalls():
+    # 2-28 ms stalls about every 100 ms; the controller integrates over the
+    # measured intervals: the Aero 2 step target (RMS < 0.02 rad over the last
+    # 5 s of 20 s at 500 Hz) holds for robust and oracle (the full comparison
+    # with nominal intervals: benchmarks/late_samples.py)
+    eff = preset_effects("quanser_aero2")
+    times = stalled_sample_times(20.0, 500.0, seed=0)
+    for controller in ("robust", "oracle"):
+        res = simulate_sampled(
+            AERO,
+            controller=controller,
+            command=Step([0.3, 1.0]),
+            duration=20.0,
+            rate=500.0,
+            effects=eff,
+            sample_times=times,
+        )
+        assert res.ok, res.message
+        np.testing.assert_allclose(res.t, times)
+        rms = rms_error(res, t_from=res.t[-1] - 5.0)
+        assert np.all(rms < 0.02), (controller, rms)
