@@ -426,3 +426,63 @@ def test_an_existing_recording_is_not_overwritten(tmp_path, capsys):
     )
     assert report.status == "completed"
     assert read_recording(path).data.shape[0] == 10
+
+
+class StallingClock(FakeClock):
+    """A fake clock whose sleeps now and then overrun: the host stalled the process."""
+
+    def __init__(self, stalls: dict[int, float]) -> None:
+        super().__init__()
+        self.stalls = stalls
+        self.n = 0
+
+    def sleep(self, dt: float) -> None:
+        self.n += 1
+        self.t += dt + self.stalls.get(self.n, 0.0)
+
+
+def test_the_loop_gives_the_controller_the_measured_time_of_late_samples(tmp_path):
+    # stalls of 25-35 ms: the late samples run at once with the reading's time;
+    # the run is the sampled-data simulation at those sample times, and the
+    # replay recomputes its commands from the recorded times
+    clock = StallingClock({10: 0.025, 40: 0.035, 41: 0.004, 120: 0.03})
+
+    class Busy(SimulatedRig):
+        def read(self):
+            clock.t += 1e-4  # the loop's own time per sample, before the reading
+            return super().read()
+
+    rig = Busy(AERO, EFF, seed=4, clock=clock)
+    report = _run(rig, clock, duration=2.0, record=tmp_path / "run.csv")
+    assert report.status == "completed", report.reason
+    rec = read_recording(tmp_path / "run.csv")
+    t = rec.column("t")
+    gaps = np.diff(t)
+    assert gaps.max() > 0.03
+    assert gaps.min() == pytest.approx(1e-4)  # the overdue samples, back to back
+    assert np.sum(gaps > 0.015) == 3
+    times = np.concatenate([t - t[0], [t[-1] - t[0] + 0.01]])
+    ref = simulate_sampled(
+        AERO,
+        controller="oracle",
+        command=CMD,
+        duration=2.0,
+        rate=100.0,
+        effects=EFF,
+        seed=4,
+        sample_times=times,
+    )
+    w = np.column_stack([rec.column("w_cmd_a"), rec.column("w_cmd_b")])
+    np.testing.assert_allclose(w, ref.meta["w_cmd"][:-1], rtol=1e-9, atol=1e-9)
+    assert rec.meta["sample_times"] == "measured"
+    assert replay_controller(rec, _ctrl()).max_difference == 0.0
+
+
+def test_the_loop_trips_on_a_reading_time_that_does_not_advance():
+    clock = FakeClock()
+    rig = ScriptedRig(lambda n, t: _healthy(n, min(t, 0.05)), clock)
+    report = _run(rig, clock)
+    assert report.status == "tripped"
+    assert "bad sample time" in report.reason
+    assert "does not come after" in report.reason
+    assert rig.stops == 1

@@ -3,9 +3,13 @@
 The loop runs on the monotonic clock. Sample ``k`` is due at ``t0 + k h``;
 the loop sleeps until then, reads the sensors, lets the supervisor check the
 reading, steps the controller, checks and writes the command, and appends the
-sample to the recording. A late sample is run at once (the controller's
-timeline stays ``k h``); a loop that falls more than ``max_lateness``
-behind is stopped. Whatever ends the loop (completion, the supervisor, an
+sample to the recording. A late sample is run at once, and the controller is
+given the time of the reading (:attr:`~drrs.rig.interface.Measurement.t`), so
+that it integrates over the interval that actually passed since the previous
+sample (:mod:`drrs.sampled.controller`, Measured intervals); a reading whose
+time does not advance, or comes more than the controller's ``max_interval``
+after the previous one, stops the loop, and so does a loop that falls more
+than ``max_lateness`` behind. Whatever ends the loop (completion, the supervisor, an
 interrupt or an error) the motors are stopped.
 
 Timing figures of a :class:`LoopReport`:
@@ -194,8 +198,8 @@ def run_realtime(
     # Warm the controller up (caches, first-call costs) outside the timed loop;
     # a controller that cannot step fails here, before anything is started.
     warm = controller.init(np.zeros(2))
-    for i in range(3):
-        _, warm = controller.step(i * h, np.zeros(2), warm)
+    for t_warm in (0.0, h, 2 * h, 3.5 * h, 3.75 * h):  # on time, late and early
+        _, warm = controller.step(t_warm, np.zeros(2), warm)
     with _realtime_priority(priority):
         rec = None
         if record is not None:
@@ -204,6 +208,8 @@ def run_realtime(
                 "controller": getattr(controller.controller, "name", "controller"),
                 "command": controller.command.describe(),
                 "rotor_limit": controller.rotor_limit,
+                # the controller was given the reading's time t, not k h
+                "sample_times": "measured",
             }
             info.update(meta or {})
             rec = Recorder(record, info, fsync_every=fsync_every, overwrite=overwrite)
@@ -239,7 +245,12 @@ def run_realtime(
                     break
                 if state is None:
                     state = controller.init(m.angles)
-                w, state = controller.step(k * h, m.angles, state)
+                try:
+                    controller.interval(m.t, state.t_prev, state.k)
+                except ConfigError as exc:
+                    status, reason = STATUS_TRIPPED, f"bad sample time: {exc}"
+                    break
+                w, state = controller.step(m.t, m.angles, state)
                 why = supervisor.check_command(w)
                 if why is not None:
                     status, reason = STATUS_TRIPPED, f"{why} at t={m.t:.3f} s"

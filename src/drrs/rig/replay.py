@@ -158,8 +158,10 @@ def replay_model(
 def replay_controller(rec: Recording, controller: SampledController) -> ControllerReplay:
     """Recompute a recording's commands from its measurements.
 
-    The controller is stepped at the nominal times ``k h`` of the record's
-    sample numbers, as the real-time loop steps it.
+    The controller is stepped at the times the real-time loop gave it: the
+    recorded reading times ``t`` (a recording whose metadata says
+    ``"sample_times": "measured"``), or else, for a recording made before the
+    loop measured them, the nominal times ``k h`` of its sample numbers.
 
     Raises
     ------
@@ -177,10 +179,14 @@ def replay_controller(rec: Recording, controller: SampledController) -> Controll
     ks = rec.column("k")
     y = np.column_stack([rec.column("phi_v"), rec.column("phi_h")])
     w_rec = np.column_stack([rec.column("w_cmd_a"), rec.column("w_cmd_b")])
+    if rec.meta.get("sample_times") == "measured":
+        times = rec.column("t")
+    else:
+        times = ks * controller.h
     out = np.empty_like(w_rec)
     state = controller.init(y[0])
     for i in range(len(ks)):
-        out[i], state = controller.step(float(ks[i]) * controller.h, y[i], state)
+        out[i], state = controller.step(float(times[i]), y[i], state)
     return ControllerReplay(
         w_cmd=out, recorded=w_rec, max_difference=float(np.max(np.abs(out - w_rec)))
     )
