@@ -11,7 +11,10 @@ into closed loop) are fed, sample by sample, to three
 * ``compiled``: ``step`` on the numba kernel (``engine="compiled"``), which
   still builds a :class:`~drrs.sampled.SampledState` per sample;
 * ``step_fast``: the numba kernel on a :class:`~drrs.sampled.FastState`
-  updated in place (no per-sample state objects).
+  updated in place (no per-sample state objects);
+* ``jittered``: ``step_fast`` given sample times off the period by up to
+  +-10 us (as a real-time loop measures them), so that every sample redoes
+  its advance over the measured interval (not compared with the reference).
 
 Prints, for each, the median and 90th percentile of the wall time per call
 [us] (``time.perf_counter_ns`` around each call, after a warm-up that also
@@ -103,6 +106,9 @@ def bench(controller: str, duration: float, repeat: int) -> dict[str, float]:
     times: dict[str, list[float]] = {"reference": [], "compiled": [], "step_fast": []}
     ws: dict[str, list[np.ndarray]] = {k: [] for k in times}
     zs: dict[str, list[np.ndarray]] = {k: [] for k in times}
+    times["jittered"] = []
+    jitter = 1e-5 * np.random.default_rng(0).uniform(-1.0, 1.0, len(ys))
+    jitter[0] = 0.0
     clock = time.perf_counter_ns
     for rep in range(repeat):
         for name, sc in (("reference", ref), ("compiled", comp)):
@@ -124,6 +130,12 @@ def bench(controller: str, duration: float, repeat: int) -> dict[str, float]:
             if rep == 0:
                 ws["step_fast"].append(w)
                 zs["step_fast"].append(fs.xz[4:].copy())
+        fs = comp.fast_state(comp.init(ys[0]))
+        for k, y in enumerate(ys):
+            t = k / RATE + jitter[k]
+            t0 = clock()
+            comp.step_fast(t, y, fs)
+            times["jittered"].append((clock() - t0) / 1e3)
 
     head = f"{controller} on quanser_aero2 with effects, {len(ys)} samples at {RATE:g} Hz"
     if controller == "robust":
