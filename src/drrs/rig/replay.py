@@ -179,10 +179,8 @@ def replay_controller(rec: Recording, controller: SampledController) -> Controll
     ks = rec.column("k")
     y = np.column_stack([rec.column("phi_v"), rec.column("phi_h")])
     w_rec = np.column_stack([rec.column("w_cmd_a"), rec.column("w_cmd_b")])
-    if rec.meta.get("sample_times") == "measured":
-        times = rec.column("t")
-    else:
-        times = ks * controller.h
+    measured = rec.meta.get("sample_times") == "measured"
+    times = rec.column("t") if measured else ks * controller.h
     out = np.empty_like(w_rec)
     state = controller.init(y[0])
     for i in range(len(ks)):
