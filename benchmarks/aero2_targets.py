@@ -1,7 +1,7 @@
 """Target check: a controller on the Quanser Aero 2 preset with every rig effect on.
 
-Holds a step of [0.3, 1.0] rad for 20 s and reports the RMS error over the last
-5 s, at each rate, on the nominal plant and on plants whose kf and inertias are
+Holds a step of [0.3, 1.0] rad (or, with ``--command harmonic``, tracks the
+paper's harmonic) for 20 s and reports the RMS error over the last 5 s, at each rate, on the nominal plant and on plants whose kf and inertias are
 off by +-30 % from what the controller is given. The target is RMS < 0.02 rad
 on both angles in every case.
 
@@ -55,6 +55,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mismatch", type=float, default=0.3, help="relative error of kf, J")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument(
+        "--command",
+        default="step",
+        choices=["step", "harmonic"],
+        help="the step [0.3, 1.0] (default) or the paper's harmonic",
+    )
+    ap.add_argument(
         "--actuator-lag",
         type=float,
         default=None,
@@ -72,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
 
     nominal = drrs.preset("quanser_aero2")
     effects = preset_effects("quanser_aero2")
-    command = drrs.Step([0.3, 1.0])
+    command = drrs.Step([0.3, 1.0]) if args.command == "step" else drrs.Harmonic()
     rates = [float(r) for r in args.rates.split(",")]
     lag = effects.rotor_lag if args.actuator_lag is None else args.actuator_lag
     print(

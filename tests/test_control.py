@@ -183,8 +183,8 @@ def test_oracle_on_a_rig_has_the_lag_in_its_law_and_an_observer():
     assert rig.outer.k8.shape == (2, 8)
     assert rig.kernel() is None  # the compiled path covers the paper's loops only
     z0 = rig.init(np.array([0.1, 0.2, 0.3, -0.4]), drrs.Step([0.0, 0.0]))
-    np.testing.assert_array_equal(z0, [0.0, 0.0, 0.3, -0.4])  # d_hat(0) = 0
-    np.testing.assert_array_equal(rig.linear_rates(), [0, 0, -10.0, -10.0])
+    np.testing.assert_array_equal(z0, [0.0, 0.0, 0.3, -0.4, 0, 0, 0, 0])  # d_hat(0) = 0
+    np.testing.assert_array_equal(rig.linear_rates(), [0, 0, -30.0, -30.0, 0, 0, 0, 0])
     with pytest.raises(ValueError, match="acceleration"):
         rig.outer.v(0.0, np.zeros(4), np.zeros(2), drrs.Step([0.0, 0.0]))
 
@@ -214,31 +214,40 @@ def test_rig_gain_is_the_lqr_of_the_lag_augmented_chain():
     assert rig_gain(10.0, 1.0, 0.0) is k6
 
 
-def test_disturbance_observer_follows_a_constant_disturbance_at_its_bandwidth():
+def test_disturbance_observer_follows_a_ramp_disturbance_with_its_triple_pole():
     from drrs.control.disturbance import DisturbanceObserver
     from drrs.errors import ConfigError
 
-    # ddxi = a + d with a = 0 and d constant: dxi(t) = d t; the observer's
-    # d_hat(t) = d (1 - exp(-lam t)) in closed form
-    lam, d = 4.0, np.array([0.7, -1.3])
+    # ddxi = a + d with a = 0 and a ramp d = d0 + d1 t: dxi = d0 t + d1 t^2 / 2.
+    # The estimation errors obey a linear system with the triple pole -lam;
+    # the observer's model (d'' = 0) holds, so the errors vanish like
+    # t^2 exp(-lam t): d_hat -> d and dd_hat -> d1 exactly.
+    lam = 4.0
+    d0, d1 = np.array([0.7, -1.3]), np.array([0.2, 0.5])
     obs = DisturbanceObserver(lam)
-    w = obs.init(np.zeros(4))
-    h, n = 1e-4, 20000
-    for k in range(n):  # RK4 on dw = a + lam (dxi(t) - w)
+    s = obs.init(np.zeros(4))
+
+    def x_at(t):
+        return np.array([0.0, 0.0, *(d0 * t + d1 * t * t / 2)])
+
+    def f(t, ss):
+        return obs.derivative(x_at(t), ss, np.zeros(2))
+
+    h, n = 1e-3, 8000  # RK4 to t = 8 s, lam t = 32
+    for k in range(n):
         t = k * h
-
-        def f(tt, ww):
-            return obs.derivative(np.array([0, 0, *(d * tt)]), ww, np.zeros(2))
-
-        k1 = f(t, w)
-        k2 = f(t + h / 2, w + h / 2 * k1)
-        k3 = f(t + h / 2, w + h / 2 * k2)
-        k4 = f(t + h, w + h * k3)
-        w = w + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        if k + 1 in (2500, n):
-            tt = (k + 1) * h
-            got = obs.estimate(np.array([0, 0, *(d * tt)]), w)
-            np.testing.assert_allclose(got, d * (1 - np.exp(-lam * tt)), rtol=1e-9)
+        k1 = f(t, s)
+        k2 = f(t + h / 2, s + h / 2 * k1)
+        k3 = f(t + h / 2, s + h / 2 * k2)
+        k4 = f(t + h, s + h * k3)
+        s = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    d_hat, dd_hat = obs.estimate(s)
+    np.testing.assert_allclose(d_hat, d0 + d1 * n * h, rtol=1e-9)
+    np.testing.assert_allclose(dd_hat, d1, rtol=1e-9)
+    # the error system's matrix (per axis, on [e_w, e_d, e_dd]) has the triple pole -lam
+    m = np.array([[-3 * lam, 1.0, 0.0], [-3 * lam**2, 0.0, 1.0], [-(lam**3), 0.0, 0.0]])
+    np.testing.assert_allclose(np.poly(m), np.poly([-lam] * 3), rtol=1e-12)
+    np.testing.assert_array_equal(obs.linear_rates(), [-12.0, -12.0, 0, 0, 0, 0])
     for bad in (0.0, -1.0, math.inf):
         with pytest.raises(ConfigError, match="bandwidth"):
             DisturbanceObserver(bad)

@@ -49,7 +49,7 @@ def test_the_reference_plant_keeps_the_preset_and_the_rest_is_unchanged():
     assert scaled_to(RigEffects(), bigger, reference=AERO2) == RigEffects()
     with pytest.raises(ParameterError, match="no rotor_limit"):
         scaled_to(dataclasses.replace(AERO2_FX, rotor_limit=math.inf), bigger, reference=AERO2)
-    assert SCALING_RULE == "authority-v1"
+    assert SCALING_RULE == "authority-v2"
 
 
 def test_doubled_inertia_doubles_the_torques_and_raises_the_limit_by_sqrt2():
@@ -75,11 +75,12 @@ def test_doubled_rotor_coefficients_keep_the_torques_at_a_lower_limit():
     assert e.gravity_torque == pytest.approx(AERO2_FX.gravity_torque, rel=1e-9)
 
 
-def test_the_weaker_joint_keeps_the_reference_authority_the_stronger_scales_up():
+def test_the_weaker_joint_keeps_the_reference_authority_and_every_effect_its_acceleration():
     # beta_b = pi/6 instead of pi/2; kl = kf ell = 6.384e-7, kt = 4e-7:
     #   pitch row |kl| + |-kl cos(pi/6) + kt sin(pi/6)| = 9.9126e-7   (weaker)
     #   yaw row   |kt| + |-kl sin(pi/6) - kt cos(pi/6)| = 1.065610e-6
-    # w^2 = 270^2 * 1.0384 / 0.99126 (pitch matches), s_h = 1.06561 / 0.99126
+    # w^2 = 270^2 * 1.0384 / 0.99126 (pitch matches); the inertias are the
+    # Aero 2's, so every torque effect stays (same accelerations)
     tilted = dataclasses.replace(AERO2, beta_b=math.pi / 6)
     e = scaled_to(AERO2_FX, tilted, reference=AERO2)
     kl, kt = 3.8e-6 * 0.168, 4e-7
@@ -88,11 +89,16 @@ def test_the_weaker_joint_keeps_the_reference_authority_the_stronger_scales_up()
     assert row_v == pytest.approx(9.9126e-7, rel=1e-4)
     assert row_h == pytest.approx(1.06561e-6, rel=1e-4)
     assert e.rotor_limit == pytest.approx(270.0 * math.sqrt((kl + kt) / row_v), rel=1e-12)
-    for name in PITCH_TORQUE_EFFECTS:
+    for name in (*PITCH_TORQUE_EFFECTS, *YAW_TORQUE_EFFECTS):
         assert getattr(e, name) == pytest.approx(getattr(AERO2_FX, name), rel=1e-12), name
+    # a light arm in pitch (J2 a tenth, J1 raised to keep a rigid body): its
+    # pitch effects a tenth, yaw's unchanged
+    light = dataclasses.replace(AERO2, J1=0.0216, J2=AERO2.J2 / 10)
+    e = scaled_to(AERO2_FX, light, reference=AERO2)
+    for name in PITCH_TORQUE_EFFECTS:
+        assert getattr(e, name) == pytest.approx(getattr(AERO2_FX, name) / 10, rel=1e-12), name
     for name in YAW_TORQUE_EFFECTS:
-        want = getattr(AERO2_FX, name) * row_h / row_v
-        assert getattr(e, name) == pytest.approx(want, rel=1e-12), name
+        assert getattr(e, name) == pytest.approx(getattr(AERO2_FX, name), rel=1e-12), name
     # on random plants the weaker joint has exactly the reference acceleration authority
     ref = torque_authority(AERO2, 270.0) / [AERO2.J2, AERO2.J3]
     for d in sample_draws(50, seed=3):

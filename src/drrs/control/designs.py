@@ -63,11 +63,9 @@ def rig_observer_bandwidth(actuator_lag: float) -> float:
     """Bandwidth [rad/s] of the rig's disturbance observer: 10 rad/s, whatever the lag.
 
     The observer reads the modelled rotor input, not the rotors' response,
-    so the lag does not limit it. 10 rad/s is 20 times the paper's harmonic
-    (its estimate then lags a disturbance at 0.5 rad/s by 3 degrees) and
-    keeps its gain on the rate noise, ``lam``, small; on the Aero 2 preset 5
-    rad/s left 0.024 rad RMS on the harmonic and 20 rad/s amplified the noise
-    into 0.024 rad (measured, 500 Hz).
+    so the lag does not limit it (the law leads its compensation by the lag,
+    :func:`~drrs.control.iol.iol_law`). 10 rad/s is 20 times the paper's
+    harmonic and keeps the observer's gains on the rate noise moderate.
     """
     del actuator_lag
     return RIG_OBSERVER_BANDWIDTH
@@ -109,7 +107,7 @@ class OracleController(Controller):
         The true ``Theta`` of ``params`` on that model.
     outer : OuterLoop
         The LQR outer loop, whose integrator is ``z[0:2]``; the observer's
-        state, if any, is ``z[2:4]``.
+        state, if any, is ``z[2:8]``.
 
     """
 
@@ -179,8 +177,8 @@ class OracleController(Controller):
     def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         if self.observer is None:
             return iol_law(self.outer, t, x, z, command, self.theta, self.structure)
-        d_hat = self.observer.estimate(x, z[2:4])
-        return iol_law(self.outer, t, x, z[:2], command, self.theta, self.structure, d_hat)
+        d_hat, dd_hat = self.observer.estimate(z[2:])
+        return iol_law(self.outer, t, x, z[:2], command, self.theta, self.structure, d_hat, dd_hat)
 
     def derivative(  # noqa: D102
         self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
@@ -189,7 +187,7 @@ class OracleController(Controller):
         if self.observer is None:
             return dq
         a = accelerations(x, omega_in, self.theta, self.structure)
-        return np.concatenate([dq, self.observer.derivative(x, z[2:4], a)])
+        return np.concatenate([dq, self.observer.derivative(x, z[2:], a)])
 
     def linear_rates(self) -> FloatArray:  # noqa: D102
         if self.observer is None:

@@ -3,21 +3,26 @@
 On a rig the arm feels torques the IOL model leaves out: gravity on a centre of
 mass below the pivot, friction, cable drag, a model error. Each makes the
 measured acceleration differ from the model's by ``d``. The observer
-estimates ``d`` per angle without differentiating a rate, from the model's
-acceleration ``a`` at the acting rotor input::
+estimates ``d`` and its rate ``dd`` per angle without differentiating a
+rate, from the model's acceleration ``a`` at the acting rotor input, as an
+extended state observer of ``ddxi = a + d``, ``d'' = 0``::
 
-    dw = a + d_hat,    d_hat = lam (dxi - w)
+    e = dxi - w
+    dw = a + d_hat + 3 lam e,    d(d_hat) = dd_hat + 3 lam^2 e,    d(dd_hat) = lam^3 e
 
-so that ``d/dt (dxi - w) = d - d_hat`` and ``d_hat`` follows ``d`` through
-``lam / (s + lam)``. The law then asks for ``v - d_hat`` (and feeds ``a +
-d_hat``, the acceleration the arm really has, to an outer loop with a rotor
-lag), which rejects ``d`` up to about ``lam``.
+whose error dynamics have the triple pole ``-lam``. The law then asks for
+``v - d_hat - tau dd_hat`` (``tau`` the rotors' lag, so that the rotors'
+answer to a changing ``d`` comes on time), and feeds ``a + d_hat``, the
+acceleration the arm really has, to an outer loop with a rotor lag. It
+rejects ``d`` up to about ``lam``.
 
-The classical form of the disturbance observer: K. Ohnishi, M. Shibata and
-T. Murakami, "Motion control for advanced mechatronics", IEEE/ASME Trans.
-Mechatronics 1(1), 1996, 56-67; its use with input-output linearization:
-W.-H. Chen, "Disturbance observer based control for nonlinear systems",
-IEEE/ASME Trans. Mechatronics 9(4), 2004, 706-710.
+The classical disturbance observer: K. Ohnishi, M. Shibata and T. Murakami,
+"Motion control for advanced mechatronics", IEEE/ASME Trans. Mechatronics
+1(1), 1996, 56-67; the extended state observer: J. Han, "From PID to active
+disturbance rejection control", IEEE Trans. Industrial Electronics 56(3),
+2009, 900-906, and its linear form with one bandwidth parameter: Z. Gao,
+"Scaling and bandwidth-parameterization based controller tuning", Proc.
+American Control Conference, 2003, 4989-4996.
 """
 
 from __future__ import annotations
@@ -35,22 +40,26 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class DisturbanceObserver:
-    """Per-angle estimate of the unmodelled acceleration ``d`` [rad/s^2].
+    """Per-angle estimate of the unmodelled acceleration ``d`` [rad/s^2] and its rate.
 
     Parameters
     ----------
     bandwidth : float
-        ``lam`` [rad/s]: ``d_hat`` follows ``d`` through ``lam / (s + lam)``.
+        ``lam`` [rad/s]: the observer's error dynamics have the triple pole
+        ``-lam``.
 
     Notes
     -----
-    Its state is ``w`` (2,) [rad/s], started at the initial rates (so
-    ``d_hat(0) = 0``). ``dw = a + lam (dxi - w)`` is linear in ``w`` with the
-    rate ``-lam``, exactly, as the exponential integrator needs
-    (:meth:`linear_rates`).
+    Its state (6,) is ``[w (2) [rad/s], d_hat (2) [rad/s^2], dd_hat (2)
+    [rad/s^3]]``, started at the initial rates and no disturbance. Only
+    ``dw`` has a linear part in its own state (``-3 lam``, exact), as the
+    exponential integrator needs (:meth:`linear_rates`).
     """
 
     bandwidth: float
+
+    #: Size of the observer's state.
+    size = 6
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.bandwidth) and self.bandwidth > 0):
@@ -60,17 +69,26 @@ class DisturbanceObserver:
 
     @staticmethod
     def init(x0: FloatArray) -> FloatArray:
-        """``w(0)``: the initial rates."""
-        return np.array(x0[2:4], dtype=float)
+        """The state at the start: ``w`` the initial rates, no disturbance."""
+        return np.concatenate([np.asarray(x0[2:4], dtype=float), np.zeros(4)])
 
-    def estimate(self, x: FloatArray, w: FloatArray) -> FloatArray:
-        """``d_hat = lam (dxi - w)`` (2,) [rad/s^2]."""
-        return self.bandwidth * (np.asarray(x[2:4], dtype=float) - w)
+    @staticmethod
+    def estimate(s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``(d_hat, dd_hat)`` (2,) each, from the observer's state ``s``."""
+        return np.asarray(s[2:4], dtype=float), np.asarray(s[4:6], dtype=float)
 
-    def derivative(self, x: FloatArray, w: FloatArray, a: FloatArray) -> FloatArray:
-        """``dw = a + d_hat``, ``a`` the model's acceleration at the acting input."""
-        return np.asarray(a, dtype=float) + self.estimate(x, w)
+    def derivative(self, x: FloatArray, s: FloatArray, a: FloatArray) -> FloatArray:
+        """``ds`` given the state ``x`` and ``a``, the model's acceleration at the acting input."""
+        lam = float(self.bandwidth)
+        e = np.asarray(x[2:4], dtype=float) - s[0:2]
+        return np.concatenate(
+            [
+                np.asarray(a, dtype=float) + s[2:4] + 3.0 * lam * e,
+                s[4:6] + 3.0 * lam**2 * e,
+                lam**3 * e,
+            ]
+        )
 
     def linear_rates(self) -> FloatArray:
-        """``-lam`` on both states."""
-        return np.full(2, -float(self.bandwidth))
+        """``-3 lam`` on ``w``, none on ``d_hat`` and ``dd_hat``."""
+        return np.concatenate([np.full(2, -3.0 * float(self.bandwidth)), np.zeros(4)])

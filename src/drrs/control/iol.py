@@ -85,6 +85,7 @@ def iol_law(
     theta: FloatArray,
     structure: str = "gimbal",
     d_hat: FloatArray | None = None,
+    dd_hat: FloatArray | None = None,
 ) -> FloatArray:
     """The IOL input for the outer loop's ``v``: :func:`iol_input` of ``outer.v``.
 
@@ -94,7 +95,8 @@ def iol_law(
     loop (see :class:`~drrs.control.base.OuterLoop`). ``d_hat`` (2,), the
     estimate of the acceleration the model does not explain
     (:class:`~drrs.control.disturbance.DisturbanceObserver`), is taken off
-    ``v`` (and added to ``a``).
+    ``v`` (and added to ``a``); with a lag, so is ``lag dd_hat`` (the
+    rotors' answer to a changing disturbance comes ``lag`` late).
     """
     xs = x[:4]
     if outer.lag > 0.0:
@@ -106,4 +108,6 @@ def iol_law(
         v = outer.v(t, xs, q, command)
     if d_hat is not None:
         v = v - d_hat
+        if dd_hat is not None and outer.lag > 0.0:
+            v = v - outer.lag * dd_hat
     return iol_input(xs, theta, v, structure)

@@ -336,8 +336,10 @@ class RobustController(Controller):
     def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         if z[_RUN] > 0.0:
             theta = self.estimator.theta(z[_EST:_END])
-            d_hat = None if self.observer is None else self.observer.estimate(x, z[_END:])
-            return iol_law(self.outer, t, x, z[_Q], command, theta, self.structure, d_hat)
+            if self.observer is None:
+                return iol_law(self.outer, t, x, z[_Q], command, theta, self.structure)
+            d_hat, dd_hat = self.observer.estimate(z[_END:])
+            return iol_law(self.outer, t, x, z[_Q], command, theta, self.structure, d_hat, dd_hat)
         return self.excitation(t, z)
 
     def excitation(self, t: float, z: FloatArray) -> FloatArray:

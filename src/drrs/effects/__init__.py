@@ -476,7 +476,7 @@ def preset_effects(name: str) -> RigEffects:
 # ---------------------------------------------------------------------------
 
 #: Version of the rule of :func:`scaled_to`; part of a study's store key.
-SCALING_RULE = "authority-v1"
+SCALING_RULE = "authority-v2"
 
 #: The effects :func:`scaled_to` scales with the pitch and with the yaw torque authority.
 PITCH_TORQUE_EFFECTS = ("gravity_torque", "viscous_v", "coulomb_v", "disturbance_v")
@@ -510,7 +510,7 @@ def torque_authority(params: PlantParams, rotor_limit: float) -> FloatArray:
 def scaled_to(effects: RigEffects, params: PlantParams, *, reference: PlantParams) -> RigEffects:
     """The effects of a rig built for ``reference``, transferred to a rig of ``params``' size.
 
-    Rule :data:`SCALING_RULE` (``"authority-v1"``):
+    Rule :data:`SCALING_RULE` (``"authority-v2"``):
 
     1. **Rotor speed limit.** The new rig's motors are sized so that each
        joint has at least the reference rig's *acceleration authority*
@@ -522,14 +522,20 @@ def scaled_to(effects: RigEffects, params: PlantParams, *, reference: PlantParam
            a_i = sum_j |C_ij|
 
     2. **Torques.** Gravity torque, viscous and Coulomb friction and the
-       constant disturbance keep their fraction of the joint's torque
-       authority: pitch effects (:data:`PITCH_TORQUE_EFFECTS`) are multiplied
-       by ``s_v = A_v / A_ref_v``, yaw effects (:data:`YAW_TORQUE_EFFECTS`) by
-       ``s_h = A_h / A_ref_h``. Viscous friction [N m s/rad] takes the same
-       factor, so at every rate its torque is the same fraction of the
-       authority as on the reference rig; on the weaker joint, whose
-       acceleration authority is the reference's, the friction's time
-       constant ``J / b`` is the reference's too.
+       constant disturbance keep the reference's *accelerations*: pitch
+       effects (:data:`PITCH_TORQUE_EFFECTS`) are multiplied by ``J2 /
+       J2_ref``, yaw effects (:data:`YAW_TORQUE_EFFECTS`) by ``J3 / J3_ref``.
+       On the weaker joint, whose acceleration authority is the reference's,
+       each effect is then the same fraction of the torque authority as on
+       the reference rig; on the stronger joint it is a smaller fraction
+       (that joint simply has more authority than the rig needs). Viscous
+       friction [N m s/rad] takes the same factor, so the friction's time
+       constant ``J / b`` is the reference's on both joints. Scaling the
+       stronger joint's effects by its own authority instead (rule
+       ``authority-v1``) made pendulums the rotors cannot follow: on a
+       plant with ``J2`` a tenth of ``J3``, gravity alone gave 51 rad/s^2
+       per rad, a natural frequency of 7 rad/s above the 0.16 s rotors'
+       bandwidth.
     3. **Unchanged:** the rest pitch, the Coulomb velocity scale, the rotor
        time constant, the encoder resolution, the angle noise and the input
        delay (properties of the motors' dynamics, the sensors and the
@@ -542,7 +548,7 @@ def scaled_to(effects: RigEffects, params: PlantParams, *, reference: PlantParam
     controller) and others a thousand times more (never saturating); the
     study would then measure its distribution rather than the controller.
     Sized this way, every plant saturates, sags under gravity and sticks in
-    friction about as much as the reference rig.
+    friction about as much as the reference rig, on the same time scales.
 
     ``scaled_to(effects, reference, reference=reference)`` is ``effects``.
     Effects without a rotor limit are returned unchanged when their torque
@@ -567,7 +573,7 @@ def scaled_to(effects: RigEffects, params: PlantParams, *, reference: PlantParam
     j_ref = np.array([reference.J2, reference.J3])
     j = np.array([params.J2, params.J3])
     ratio = float(np.max((a_ref / j_ref) / (a / j)))
-    s = (a / a_ref) * ratio
+    s = j / j_ref
     changes: dict[str, float] = {"rotor_limit": effects.rotor_limit * math.sqrt(ratio)}
     for name in PITCH_TORQUE_EFFECTS:
         changes[name] = getattr(effects, name) * float(s[0])
