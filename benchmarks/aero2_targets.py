@@ -1,12 +1,13 @@
 """Target check: a controller on the Quanser Aero 2 preset with every rig effect on.
 
 Holds a step of [0.3, 1.0] rad (or, with ``--command harmonic``, tracks the
-paper's harmonic) for 20 s and reports the RMS error over the last 5 s, at each rate, on the nominal plant and on plants whose kf and inertias are
-off by +-30 % from what the controller is given. The target is RMS < 0.02 rad
+paper's harmonic) for 20 s and reports the RMS error over the last 5 s, at
+each rate, on the nominal plant and on plants whose kf and inertias are off
+by +-30 % from what the controller is given. The target is RMS < 0.02 rad
 on both angles in every case.
 
     PYTHONPATH=src python benchmarks/aero2_targets.py --controller oracle
-    PYTHONPATH=src python benchmarks/aero2_targets.py --controller robust   # once it exists
+    PYTHONPATH=src python benchmarks/aero2_targets.py --controller robust --command harmonic
 
 Exit code 0 if every case meets the target, 1 otherwise.
 """
