@@ -30,6 +30,11 @@ FloatArray = NDArray[np.float64]
 #: Success thresholds [rad].
 STEP_TOL = 0.01
 HARMONIC_TOL = 0.01
+#: With rig effects (noise, quantization, friction): the RMS of ``r - y`` over
+#: the last :data:`RIG_WINDOW` seconds below :data:`RIG_TOL` on both axes, for
+#: both commands (a final value alone would judge one noisy sample).
+RIG_TOL = 0.02
+RIG_WINDOW = 5.0
 DURATION = 20.0
 RMS_FROM = 10.0
 #: Base integration step [s] and step-halving tolerances on the plant state of
@@ -52,7 +57,7 @@ STEP_RTOL = 1e-4
 STOP_UNRESOLVED = False
 
 #: Version of the run records; bump it when :func:`drrs.montecarlo.run_one` changes what it records.
-RECORD_SCHEMA = 3
+RECORD_SCHEMA = 4
 
 #: The controller whose failure makes a run infeasible.
 ORACLE = "oracle"
@@ -75,8 +80,17 @@ def _finite_list(a: FloatArray | Sequence[float]) -> list[float | None]:
     return [_finite(v) for v in np.asarray(a, dtype=float)]
 
 
-def criteria(duration: float = DURATION) -> dict[str, str]:
-    """The success criteria of a study of runs ``duration`` seconds long, as in the report."""
+def criteria(duration: float = DURATION, rig: bool = False) -> dict[str, str]:
+    """The success criteria of a study of runs ``duration`` seconds long, as in the report.
+
+    ``rig``: the criteria of a study with rig effects (:data:`RIG_TOL`).
+    """
+    if rig:
+        window = (
+            f"status ok and RMS(r - y) < {RIG_TOL} rad on both axes over "
+            f"t in [{duration - RIG_WINDOW:g}, {duration:g}] s"
+        )
+        return {"step": window, "harmonic": window, "plant": "both runs succeed"}
     return {
         "step": f"status ok and |r - y| < {STEP_TOL} rad on both axes at t = {duration} s",
         "harmonic": (
@@ -85,6 +99,14 @@ def criteria(duration: float = DURATION) -> dict[str, str]:
         ),
         "plant": "both runs succeed",
     }
+
+
+def has_rig_effects(rig: dict[str, Any] | None) -> bool:
+    """True if a study's rig configuration (``rig_config``) has effects other than the ideal."""
+    if not rig or rig.get("effects") is None:
+        return False
+    eff = rig["effects"]
+    return not (isinstance(eff, dict) and eff.get("ideal", False))
 
 
 def wilson_interval(k: int, n: int) -> tuple[float, float]:
@@ -163,7 +185,7 @@ def build_report(
         "success_rate": k / n,
         "ci95": list(wilson_interval(k, n)),
         "per_command": per_command,
-        "criteria": criteria(duration),
+        "criteria": criteria(duration, rig=has_rig_effects(rig)),
         "distribution": DISTRIBUTION,
         "plant_success": by_plant,
         **rig,

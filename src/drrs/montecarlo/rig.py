@@ -209,12 +209,14 @@ def effects_config(effects: str | RigEffects | None) -> dict[str, Any] | None:
             "values": finite_effects(preset_effects(effects)),
             "scaling": SCALING_RULE,
             "reference_plant": dataclasses.asdict(preset(effects)),
+            "ideal": preset_effects(effects).ideal,
         }
     return {
         "preset": None,
         "values": finite_effects(effects),
         "scaling": None,
         "reference_plant": None,
+        "ideal": effects.ideal,
     }
 
 

@@ -54,6 +54,8 @@ from drrs.montecarlo.report import (
     HARMONIC_TOL,
     ORACLE,
     RECORD_SCHEMA,
+    RIG_TOL,
+    RIG_WINDOW,
     RMS_FROM,
     STEP_ATOL,
     STEP_RTOL,
@@ -63,6 +65,7 @@ from drrs.montecarlo.report import (
     _finite_list,
     build_report,
     criteria,
+    has_rig_effects,
 )
 from drrs.montecarlo.rig import (
     STREAM_NOISE,
@@ -144,13 +147,21 @@ def run_one(
     finite = bool(np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.omega)))
     ran = bool(res.ok and finite and res.t[-1] >= duration - t_tol)
     fe = final_error(res)
-    rms = rms_error(res, t_from=RMS_FROM, t_to=duration)
-    if kind == "step":
-        success = ran and bool(np.all(np.abs(fe) < STEP_TOL))
+    rig = setup.effects is not None and not setup.effects.ideal
+    if rig:
+        # with rig effects both commands are judged on the RMS of the last seconds
+        err = rms_error(res, t_from=duration - RIG_WINDOW, t_to=duration)
+        tol = RIG_TOL
+        err_kind = f"rms_{duration - RIG_WINDOW:g}_{duration:g}s"
+    elif kind == "step":
+        tol = STEP_TOL
         err = np.abs(fe)
+        err_kind = "abs_final"
     else:
-        success = ran and bool(np.all(rms < HARMONIC_TOL))
-        err = rms
+        err = rms_error(res, t_from=RMS_FROM, t_to=duration)
+        tol = HARMONIC_TOL
+        err_kind = f"rms_{RMS_FROM:g}_{duration:g}s"
+    success = ran and bool(np.all(err < tol))
     th_hat = res.theta_hat[-1]
     th2_err = float(np.linalg.norm(th_hat[2:] - th[2:]) / np.linalg.norm(th[2:]))
     return {
@@ -165,9 +176,8 @@ def run_one(
         "success": bool(success),
         "settling_time_2pct": _finite_list(settling_time(res)) if kind == "step" else None,
         "tracking_error": _finite_list(err),
-        "tracking_error_kind": (
-            "abs_final" if kind == "step" else f"rms_{RMS_FROM:g}_{duration:g}s"
-        ),
+        "tracking_error_kind": err_kind,
+        "tracking_tolerance": float(tol),
         "theta2_relative_error": _finite(th2_err),
         "max_abs_rotor_speed": _finite_list(max_abs_rotor_speed(res)),
         "t_end": _finite(res.t[-1]),
@@ -187,8 +197,8 @@ def infeasibility_reason(oracle_record: dict[str, Any]) -> str:
     errs = [e for e in oracle_record["tracking_error"] if e is not None]
     if oracle_record["t_end"] is None or not errs:
         return f"oracle: the run did not finish ({oracle_record['message']})"
-    tol = STEP_TOL if oracle_record["command"] == "step" else HARMONIC_TOL
-    what = "final error" if oracle_record["command"] == "step" else "RMS error"
+    tol = oracle_record["tracking_tolerance"]
+    what = "final error" if oracle_record["tracking_error_kind"] == "abs_final" else "RMS error"
     return f"oracle: {what} {max(errs):.3g} rad, above {tol:g} rad"
 
 
@@ -276,6 +286,7 @@ def study_config(
     initial-state option with its ranges.
     """
     r, e = sampled_settings(rate, effects)
+    rig = rig_config(r, e, initial)
     return {
         "study": "drrs.montecarlo",
         "distribution": distribution_version(),
@@ -289,7 +300,8 @@ def study_config(
         "stop_unresolved": STOP_UNRESOLVED,
         "duration": float(duration),
         "plants_per_chunk": plants_per_chunk(n),
-        **rig_config(r, e, initial),
+        "criteria": criteria(duration, rig=has_rig_effects(rig)),
+        **rig,
     }
 
 
