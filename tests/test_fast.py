@@ -317,7 +317,9 @@ def test_fast_equals_reference_robust_at_the_monte_carlo_step_settings(harmonic)
     b = drrs.simulate(d.params, engine="reference", **kw)
     _assert_same_robust(a, b)
     assert a.meta["atol"] == b.meta["atol"] == STEP_ATOL
-    assert a.meta["smallest_step"] < DEFAULT_DT  # the halving did act
+    assert a.meta["smallest_step"] == b.meta["smallest_step"]
+    if harmonic:
+        assert a.meta["smallest_step"] < DEFAULT_DT  # the halving did act
 
 
 @pytest.mark.parametrize("bad", [0.0, -1e-6, math.nan, math.inf])
@@ -390,7 +392,7 @@ def test_unresolved_runs_stop_on_both_engines_at_the_same_step():
     the same base step on both engines; without the option it goes on."""
     from drrs.montecarlo import sample_draws
 
-    d = sample_draws(100, 0)[87]
+    d = sample_draws(100, 0)[17]
     kw = dict(
         controller="paper",
         command=drrs.Step(d.step),

@@ -1,17 +1,34 @@
-"""Fixed-step exponential time differencing (ETDRK4) for ``dy = L y + N(t, y)``.
+"""Exponential Runge-Kutta integrators for ``dy = L y + N(t, y)``, ``L`` diagonal.
 
 The closed loop has a stiff *linear* part, the regressor filters
 (``-gamma = -1e3``) and the forgetting integrals (``-lambda``); the rest
-(plant, servo, estimate) is non-stiff. With ``L`` diagonal, ETDRK4 treats the
-stiff part exactly, so a step of 1 ms stays accurate and stable although
-``gamma h = 1`` (an explicit RK4 step would have to stay under about 2.7 ms to be
-stable, and well under 1 ms to be accurate). Where ``L = 0`` the scheme is the
-classical RK4.
+(plant, servo, estimate) is non-stiff. An exponential integrator treats the
+stiff part exactly, so a step of 10 ms stays stable although ``gamma h = 10``
+(an explicit RK4 step would have to stay under about 2.7 ms to be stable).
+Where ``L = 0`` the schemes are explicit Runge-Kutta methods.
+
+Two fourth-order schemes are here:
+
+* :func:`hochbruck_ostermann_step`, the five-stage scheme of Hochbruck and
+  Ostermann, which keeps its fourth order on stiff problems and carries an
+  embedded third-order solution for the step control;
+  :class:`DyadicETDRK4`, and so :func:`drrs.simulate`, uses it.
+* :func:`etdrk4_step`, the four-stage scheme of Cox and Matthews (ETDRK4),
+  for the single controller step of a sampled loop. Its stages are accurate
+  to low order only on the stiff components, and a state they force through a
+  product loses accuracy: the estimator's ``xibar``, forced by
+  ``Phi_f^T xi_f`` with ``xi_f = xi2 - gamma z1 - z2``. On the paper's step
+  at a fixed 10 ms step, ``xibar``'s local errors are about 600 times those of
+  Hochbruck and Ostermann's scheme and, amplified by the estimate, put the
+  angles 1.9e-5 rad off (2e-8 rad with that scheme).
 
 References
 ----------
+M. Hochbruck and A. Ostermann, "Explicit exponential Runge-Kutta methods for
+semilinear parabolic problems", SIAM J. Numer. Anal. 43 (2005) 1069-1090
+(the five-stage scheme, eq. (5.19), of stiff order 4).
 S. M. Cox and P. C. Matthews, "Exponential time differencing for stiff
-systems", J. Comput. Phys. 176 (2002) 430-455 (the scheme).
+systems", J. Comput. Phys. 176 (2002) 430-455 (ETDRK4).
 A.-K. Kassam and L. N. Trefethen, "Fourth-order time-stepping for stiff PDEs",
 SIAM J. Sci. Comput. 26 (2005) 1214-1233 (the contour-integral evaluation of
 the coefficients, which avoids the cancellation of the closed forms near 0).
@@ -78,7 +95,7 @@ def etdrk4_step(
     h: float,
     co: ETDRK4Coefficients,
 ) -> tuple[FloatArray, FloatArray]:
-    """One ETDRK4 step of ``dy = L y + N(t, y)`` (``N`` = ``nonlinear``).
+    """One Cox-Matthews ETDRK4 step of ``dy = L y + N(t, y)`` (``N`` = ``nonlinear``).
 
     Returns
     -------
@@ -101,22 +118,133 @@ def etdrk4_step(
     return y_new, y_new - (y + 0.5 * h * (nu + nc))
 
 
+def _phi123(z: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``phi_1, phi_2, phi_3`` at ``z``, ``phi_k(w) = (e^w - sum_{j<k} w^j / j!) / w^k``."""
+    return (
+        _contour_mean(z, lambda w: (np.exp(w) - 1) / w),
+        _contour_mean(z, lambda w: (np.exp(w) - 1 - w) / w**2),
+        _contour_mean(z, lambda w: (np.exp(w) - 1 - w - w**2 / 2) / w**3),
+    )
+
+
+#: The fields of :class:`HochbruckOstermannCoefficients`, in the order of the
+#: compiled kernels' coefficient array (:func:`drrs.fast.kernels.hochbruck_ostermann`).
+HO_FIELDS = ("e", "e2", "a1", "b2", "c1", "c2", "d2", "d4", "w4", "w5")
+
+
+@dataclass(frozen=True)
+class HochbruckOstermannCoefficients:
+    """Coefficients of :func:`hochbruck_ostermann_step` for a diagonal ``L`` and a step ``h``.
+
+    With ``phi_k = phi_k(h L)`` and ``psi_k = phi_k(h L / 2)``: ``e = e^{hL}``,
+    ``e2 = e^{hL/2}``, ``a1 = h psi_1 / 2``, ``b2 = h psi_2``, ``c1 = h phi_1``,
+    ``c2 = h phi_2``, ``d2 = h a52`` with ``a52 = psi_2 / 2 - phi_3 + phi_2 / 4
+    - psi_3 / 2``, ``d4 = h (psi_2 / 4 - a52)``, ``w4 = h (4 phi_3 - phi_2)``
+    and ``w5 = h (4 phi_2 - 8 phi_3)``.
+    """
+
+    e: FloatArray
+    e2: FloatArray
+    a1: FloatArray
+    b2: FloatArray
+    c1: FloatArray
+    c2: FloatArray
+    d2: FloatArray
+    d4: FloatArray
+    w4: FloatArray
+    w5: FloatArray
+
+    @classmethod
+    def build(cls, rates: FloatArray, h: float) -> HochbruckOstermannCoefficients:
+        """Coefficients for ``L = diag(rates)`` and step ``h``."""
+        z = np.asarray(rates, dtype=float) * h
+        uniq, inv = np.unique(z, return_inverse=True)
+        p1, p2, p3 = _phi123(uniq)
+        s1, s2, s3 = _phi123(uniq / 2)
+        a52 = s2 / 2 - p3 + p2 / 4 - s3 / 2
+        return cls(
+            e=np.exp(z),
+            e2=np.exp(z / 2),
+            a1=(h / 2 * s1)[inv],
+            b2=(h * s2)[inv],
+            c1=(h * p1)[inv],
+            c2=(h * p2)[inv],
+            d2=(h * a52)[inv],
+            d4=(h * (s2 / 4 - a52))[inv],
+            w4=(h * (4 * p3 - p2))[inv],
+            w5=(h * (4 * p2 - 8 * p3))[inv],
+        )
+
+
+def hochbruck_ostermann_step(
+    nonlinear: Callable[[float, FloatArray], FloatArray],
+    t: float,
+    y: FloatArray,
+    h: float,
+    co: HochbruckOstermannCoefficients,
+) -> tuple[FloatArray, FloatArray]:
+    """One step of Hochbruck and Ostermann's fourth-order scheme for ``dy = L y + N(t, y)``.
+
+    Five stages, at ``t, t + h/2, t + h/2, t + h, t + h/2`` (``N(y)`` short
+    for ``N(t, y)`` at the stage's time)::
+
+        a = e2 y + a1 N(y)                   b = a + b2 (N(a) - N(y))
+        c = e y + c1 N(y) + c2 (N(a) + N(b) - 2 N(y))
+        d = a + d2 (N(a) + N(b) - 2 N(y)) + d4 (N(c) - N(y))
+        y_new = e y + c1 N(y) + w4 (N(c) - N(y)) + w5 (N(d) - N(y))
+
+    Where ``L = 0`` this is the Runge-Kutta method of order 4
+    ``y_new = y + h (N(y) + 4 N(d) + N(c)) / 6`` with ``a = y + h N(y) / 2``,
+    ``b = y + h N(a) / 2``, ``c = y + h (N(a) + N(b)) / 2`` and
+    ``d = y + h (2 N(y) + N(a) + N(b)) / 8``.
+
+    Returns
+    -------
+    y_new : array
+        The fourth-order solution at ``t + h``.
+    err : array
+        ``y_new - y_low = w5 (N(d) - (N(a) + N(b)) / 2)``, where ``y_low`` is
+        ``y_new`` with ``N(d)`` replaced by the mean of the other two stages at
+        ``t + h/2``: a third-order solution from the same stages (the classical
+        Runge-Kutta weights ``y + h (N(y) + 2 N(a) + 2 N(b) + N(c)) / 6`` where
+        ``L = 0``). It estimates the local error of ``y_low``, ``O(h^4)``, so it
+        bounds that of ``y_new``, ``O(h^5)``, by a margin that grows as the step
+        shrinks: for ``dy/dt = k y`` with ``L = 0`` it is ``(k h)^4 y / 48``,
+        against the local error ``(k h)^5 y / 120``.
+
+    """
+    nu = nonlinear(t, y)
+    a = co.e2 * y + co.a1 * nu
+    na = nonlinear(t + h / 2, a)
+    b = a + co.b2 * (na - nu)
+    nb = nonlinear(t + h / 2, b)
+    s = na + nb - 2 * nu
+    c = co.e * y + co.c1 * nu + co.c2 * s
+    nc = nonlinear(t + h, c)
+    d = a + co.d2 * s + co.d4 * (nc - nu)
+    nd = nonlinear(t + h / 2, d)
+    y_new = co.e * y + co.c1 * nu + co.w4 * (nc - nu) + co.w5 * (nd - nu)
+    return y_new, co.w5 * (nd - 0.5 * (na + nb))
+
+
 class DyadicETDRK4:
-    """ETDRK4 over base intervals of length ``dt``, halving the step where needed.
+    """Hochbruck-Ostermann steps over base intervals of length ``dt``, halved where needed.
 
-    Each interval is covered by steps ``dt / 2^k``. A step is accepted when the
-    error estimate of :func:`etdrk4_step` on the components ``check`` (indices
-    of components with ``L = 0``; default all of them) satisfies
-    ``|err| <= atol + rtol |y|`` and the result is finite; otherwise it is
-    redone as two half steps, down to
-    ``dt / 2^max_depth``. The next interval starts one level coarser than the
-    finest level the last one needed, so the step grows back after a stiff
-    transient. Where nothing is stiff this is plain ETDRK4 with step ``dt``.
+    Each interval is covered by steps ``dt / 2^k``. A step
+    (:func:`hochbruck_ostermann_step`) is accepted when its embedded error
+    estimate on the components ``check`` (default: those with ``L = 0``)
+    satisfies ``|err| <= atol + rtol |y_new|`` and the result is finite;
+    otherwise it is redone as two half steps, down to ``dt / 2^max_depth``.
+    After two accepted halves the step grows back to their parent's size, and
+    the next interval starts one level coarser than the finest level the last
+    one needed, so the step grows back after a stiff transient. Where nothing
+    needs it this is the fixed step ``dt``.
 
-    This matters where the *closed loop* is stiff, e.g. when an adaptive law's
-    estimated input gain is orders of magnitude below the true one and the
-    loop's fast pole exceeds ``1/dt``; the filter stiffness itself is handled
-    exactly by the exponential coefficients at any step.
+    The estimate is of order ``h^4``, one order below the scheme's local
+    error, so a step that meets it is accurate to better than the tolerance;
+    the accumulated (global) error is then of the order of the tolerance times
+    the length of the run in units of ``dt``, less where the loop is stable
+    and forgets its errors.
     """
 
     def __init__(
@@ -137,24 +265,24 @@ class DyadicETDRK4:
         self.atol = atol
         self.rtol = rtol
         self.max_depth = max_depth
-        self._coeffs: dict[int, ETDRK4Coefficients] = {}
+        self._coeffs: dict[int, HochbruckOstermannCoefficients] = {}
         self.level = 0
         self.finest_level = 0
         #: True if the last :meth:`advance` accepted a step at ``max_depth`` that
         #: missed the tolerance (the interval is not resolved to it).
         self.unresolved = False
 
-    def _co(self, depth: int) -> ETDRK4Coefficients:
+    def _co(self, depth: int) -> HochbruckOstermannCoefficients:
         co = self._coeffs.get(depth)
         if co is None:
-            co = ETDRK4Coefficients.build(self.rates, self.dt / 2**depth)
+            co = HochbruckOstermannCoefficients.build(self.rates, self.dt / 2**depth)
             self._coeffs[depth] = co
         return co
 
     def _advance(self, t: float, y: FloatArray, depth: int) -> tuple[FloatArray, int]:
         h = self.dt / 2**depth
         try:
-            y_new, err = etdrk4_step(self.nonlinear, t, y, h, self._co(depth))
+            y_new, err = hochbruck_ostermann_step(self.nonlinear, t, y, h, self._co(depth))
         except (ValueError, OverflowError):
             # math.sin(inf) and the like in a diverging run: a non-finite step,
             # as the compiled kernels (which return NaN) see it

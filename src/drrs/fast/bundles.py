@@ -48,7 +48,8 @@ class ClosedLoop(NamedTuple):
 class StepControl(NamedTuple):
     """How :func:`drrs.fast.kernels.run` steps and records.
 
-    ``co``: the ETDRK4 coefficients of every halving level (6, depth + 1, n);
+    ``co``: the step's coefficients of every halving level (10, depth + 1, n;
+    :data:`drrs.integrators.HO_FIELDS`);
     ``dt``: the base step; ``every``: base steps per recorded row;
     ``phi_lim``: the pitch limit; ``atol``, ``rtol``: the step-halving
     tolerances on the ``check`` components; ``max_depth``: the deepest halving;

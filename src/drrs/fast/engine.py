@@ -16,7 +16,7 @@ from drrs.commands import Command, Harmonic, Step
 from drrs.control.base import Controller
 from drrs.errors import ConfigError
 from drrs.fast.bundles import ClosedLoop, StepControl
-from drrs.integrators import ETDRK4Coefficients
+from drrs.integrators import HO_FIELDS, HochbruckOstermannCoefficients
 from drrs.layout import JOINT_LAYOUTS, KIND_CODES, STRUCTURE_CODES, KernelSpec
 from drrs.model import rotor_speed, theta_true
 from drrs.params import PlantParams
@@ -136,7 +136,10 @@ def _encode_command(command: Command) -> FloatArray:
 
 
 def _coefficients(rates: FloatArray, dt: float) -> FloatArray:
-    """ETDRK4 coefficients of every halving level (6, MAX_DEPTH + 1, n), read-only.
+    """Step coefficients of every halving level (10, MAX_DEPTH + 1, n), read-only.
+
+    The fields of :class:`~drrs.integrators.HochbruckOstermannCoefficients` in
+    the order of :data:`~drrs.integrators.HO_FIELDS`.
 
     Cached on ``(rates, dt)``: a batch of runs of one controller shares them.
     """
@@ -146,11 +149,11 @@ def _coefficients(rates: FloatArray, dt: float) -> FloatArray:
 @functools.lru_cache(maxsize=16)
 def _coefficients_cached(rates_bytes: bytes, dt: float) -> FloatArray:
     rates = np.frombuffer(rates_bytes, dtype=float)
-    co = np.empty((6, MAX_DEPTH + 1, rates.size))
+    co = np.empty((len(HO_FIELDS), MAX_DEPTH + 1, rates.size))
     for d in range(MAX_DEPTH + 1):
-        c = ETDRK4Coefficients.build(rates, dt / 2**d)
-        for k, arr in enumerate((c.e, c.e2, c.q, c.f1, c.f2, c.f3)):
-            co[k, d] = arr
+        c = HochbruckOstermannCoefficients.build(rates, dt / 2**d)
+        for k, name in enumerate(HO_FIELDS):
+            co[k, d] = getattr(c, name)
     co.flags.writeable = False
     return co
 

@@ -1,4 +1,4 @@
-"""numba kernels: plant, IOL law, outer loops, estimator, ETDRK4 with step halving.
+"""numba kernels: plant, IOL law, outer loops, estimator, exponential RK4 with step halving.
 
 Each function mirrors a reference function (named in its docstring); the
 equations are those of :mod:`drrs.model`, :mod:`drrs.control.iol`,
@@ -312,31 +312,50 @@ def etd_combine(e, f1, f2, f3, y, nu, na, nb, nc, out):  # pragma: no cover - co
 
 
 @njit(cache=True, inline="always")
-def etdrk4(t, y, h, d, co, lp, ynew, err, work, ref, om):  # pragma: no cover - compiled
-    """One ETDRK4 step at depth ``d`` (integrators.py :func:`etdrk4_step`)."""
+def hochbruck_ostermann(t, y, h, d, co, lp, ynew, work, ref, om):  # pragma: no cover - compiled
+    """One step at depth ``d`` (integrators.py :func:`hochbruck_ostermann_step`).
+
+    ``co`` holds the coefficients of every depth (``HO_FIELDS`` order); the
+    stages' ``N`` are left in ``work[0:5]`` (``N(y), N(a), N(b), N(c), N(d)``)
+    for the error estimate ``w5 (N(d) - (N(a) + N(b)) / 2)``.
+    """
     e = co[0, d]
     e2 = co[1, d]
-    q = co[2, d]
-    f1 = co[3, d]
-    f2 = co[4, d]
-    f3 = co[5, d]
+    a1 = co[2, d]
+    b2 = co[3, d]
+    c1 = co[4, d]
+    c2 = co[5, d]
+    d2 = co[6, d]
+    d4 = co[7, d]
+    w4 = co[8, d]
+    w5 = co[9, d]
     nu = work[0]
     na = work[1]
     nb = work[2]
     nc = work[3]
-    a = work[4]
-    b = work[5]
-    c = work[6]
+    nd = work[4]
+    a = work[5]
+    b = work[6]
+    c = work[7]
+    dd = work[8]
+    s = work[9]
+    n = y.size
     nonlinear(t, y, lp, nu, ref, om)
-    etd_stage(e2, q, y, nu, a)
+    for i in range(n):
+        a[i] = e2[i] * y[i] + a1[i] * nu[i]
     nonlinear(t + h / 2, a, lp, na, ref, om)
-    etd_stage(e2, q, y, na, b)
+    for i in range(n):
+        b[i] = a[i] + b2[i] * (na[i] - nu[i])
     nonlinear(t + h / 2, b, lp, nb, ref, om)
-    etd_stage_c(e2, q, a, nu, nb, c)
+    for i in range(n):
+        s[i] = na[i] + nb[i] - 2 * nu[i]
+        c[i] = e[i] * y[i] + c1[i] * nu[i] + c2[i] * s[i]
     nonlinear(t + h, c, lp, nc, ref, om)
-    etd_combine(e, f1, f2, f3, y, nu, na, nb, nc, ynew)
-    for i in range(y.size):
-        err[i] = ynew[i] - (y[i] + 0.5 * h * (nu[i] + nc[i]))
+    for i in range(n):
+        dd[i] = a[i] + d2[i] * s[i] + d4[i] * (nc[i] - nu[i])
+    nonlinear(t + h / 2, dd, lp, nd, ref, om)
+    for i in range(n):
+        ynew[i] = e[i] * y[i] + c1[i] * nu[i] + w4[i] * (nc[i] - nu[i]) + w5[i] * (nd[i] - nu[i])
 
 
 @njit(cache=True)
@@ -363,7 +382,8 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
     first). Returns ``(t_out, y_out, om_out, n_rows, status, stop_time,
     finest_level, level)``; ``stop_time`` is ``i_end dt`` while ``status`` is
     ``OK``. ``sc`` is the :class:`~drrs.fast.bundles.StepControl`, ``lp`` the
-    :class:`~drrs.fast.bundles.ClosedLoop`.
+    :class:`~drrs.fast.bundles.ClosedLoop`. The step control is that of
+    :class:`drrs.integrators.DyadicETDRK4`.
     """
     co = sc.co
     dt = sc.dt
@@ -380,9 +400,8 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
     om_out = np.empty((n_max, 2))
     ref = np.empty((3, 2))
     om = np.empty(2)
-    work = np.empty((7, ny))
+    work = np.empty((10, ny))
     ynew = np.empty(ny)
-    err = np.empty(ny)
     ycur = np.empty(ny)
     rows = 0
     finest = 0
@@ -411,15 +430,17 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
         unresolved = False
         while pos < unit:
             h = dt / (1 << d)
-            etdrk4(t + pos * dt / unit, ycur, h, d, co, lp, ynew, err, work, ref, om)
+            hochbruck_ostermann(t + pos * dt / unit, ycur, h, d, co, lp, ynew, work, ref, om)
             ok = True
             for j in range(ny):
                 if not math.isfinite(ynew[j]):
                     ok = False
                     break
             if ok:
+                w5 = co[9, d]
                 for j in check:
-                    if abs(err[j]) > atol + rtol * abs(ynew[j]):
+                    err = w5[j] * (work[4, j] - 0.5 * (work[1, j] + work[2, j]))
+                    if abs(err) > atol + rtol * abs(ynew[j]):
                         ok = False
                         break
             if ok or d >= max_depth:
