@@ -112,7 +112,7 @@ def test_limit_is_configurable(loop):
         def run(**more):
             return simulate_sampled(drrs.preset("paper"), rate=500.0, **kw, **more)
     else:
-        step = 1e-3  # the pitch is checked after every base step dt
+        step = drrs.simulation.DEFAULT_DT  # the pitch is checked after every base step dt
 
         def run(**more):
             return drrs.simulate(drrs.preset("paper"), engine=loop, **kw, **more)

@@ -1,8 +1,10 @@
 """Closed-loop simulation of plant and continuous-time controller.
 
-The joint state ``y = [x (4), z (controller)]`` is advanced by the fixed-step
-ETDRK4 scheme of :mod:`drrs.integrators`, which integrates the stiff linear
-filters of the estimator exactly. The run stops early, with a clear
+The joint state ``y = [x (4), z (controller)]`` is advanced by the exponential
+Runge-Kutta scheme of :mod:`drrs.integrators` (Hochbruck and Ostermann's
+fourth-order scheme), which integrates the stiff linear filters of the
+estimator exactly, over base intervals ``dt`` whose steps are halved where the
+embedded error estimate on the plant state misses its tolerance. The run stops early, with a clear
 ``status``, when ``|phi_v|`` reaches ``phi_v_limit`` (the Euler-angle model is
 singular at 90 deg) or when any value stops being finite; rows after the stop
 are never produced, so a :class:`Result` holds no NaN.
@@ -50,8 +52,20 @@ from drrs.validate import check_arguments
 FloatArray = NDArray[np.float64]
 
 DEFAULT_PHI_V_LIMIT = math.radians(80.0)
-#: Default step-halving tolerances on the plant state (absolute, relative).
+#: Default step-halving tolerances on the plant state (absolute, relative): a
+#: step is accepted when its embedded error estimate is at most
+#: ``STEP_ATOL + STEP_RTOL |x|`` on each of ``phi_v, phi_h`` [rad] and
+#: ``dphi_v, dphi_h`` [rad/s].
 STEP_ATOL, STEP_RTOL = 1e-7, 1e-5
+#: Largest default base step [s]: ``dt`` defaults to the largest step of at most
+#: this that divides ``output_dt`` (:func:`default_dt`). On the paper's 20 s
+#: step it holds the angles within 2e-8 rad of LSODA at ``rtol = 1e-8``.
+DEFAULT_DT = 0.01
+
+
+def default_dt(output_dt: float) -> float:
+    """The default base step for ``output_dt``: ``output_dt / ceil(output_dt / DEFAULT_DT)``."""
+    return output_dt / max(1, math.ceil(output_dt / DEFAULT_DT - 1e-9))
 
 
 @dataclass(frozen=True)
@@ -149,7 +163,7 @@ def simulate(
     command: Command | None = None,
     duration: float = 20.0,
     x0: FloatArray | None = None,
-    dt: float = 1e-3,
+    dt: float | None = None,
     output_dt: float = 0.01,
     phi_v_limit: float = DEFAULT_PHI_V_LIMIT,
     engine: str = "auto",
@@ -174,9 +188,14 @@ def simulate(
         Length of the run [s], positive.
     x0 : (4,), optional
         Initial state; default at rest at zero (the paper's).
-    dt : float
-        Base integration step [s]: ETDRK4, halved where the closed loop is stiff
-        (:class:`~drrs.integrators.DyadicETDRK4`); 1 ms is accurate for ``gamma = 1e3``.
+    dt : float, optional
+        Base step [s]. Each interval ``dt`` is one step of Hochbruck and
+        Ostermann's exponential RK4, or, where its error estimate on the plant
+        state misses ``atol + rtol |x|``, steps halved as far as needed, down
+        to ``dt / 2^14`` (:class:`~drrs.integrators.DyadicETDRK4`). Default:
+        the largest step of at most :data:`DEFAULT_DT` (10 ms) that divides
+        ``output_dt``, so 10 ms for the default ``output_dt``: the paper's
+        20 s step then ends within 2e-8 rad of LSODA at ``rtol = 1e-8``.
     output_dt : float
         Spacing of the returned samples [s], a multiple of ``dt``.
     phi_v_limit : float
@@ -190,8 +209,14 @@ def simulate(
         A change of the plant during the run; ``Result.theta_true`` stays the
         initial plant's, ``Result.meta["theta_true_after_change"]`` holds the new.
     atol, rtol : float
-        Step halving: a step is accepted when its error estimate on the plant
-        state is at most ``atol + rtol |x|`` (default ``1e-7``, ``1e-5``).
+        Step halving: a step is accepted when its error estimate on each
+        component of the plant state is at most ``atol + rtol |x|`` (default
+        ``1e-7``, ``1e-5``; rad and rad/s). The estimate is the difference
+        from an embedded third-order solution
+        (:func:`~drrs.integrators.hochbruck_ostermann_step`), of order
+        ``h^4``: it bounds the step's own local error, of order ``h^5``. The
+        tolerance holds for each step; the run's accumulated error depends on
+        how the loop propagates the errors of its steps.
     plant : {"gimbal", "paper"}
         The plant model: the physical gimbal (default) or the paper's printed
         equations (:mod:`drrs.model`). A controller given by name is built for
@@ -223,7 +248,7 @@ def simulate(
         command=command,
         duration=duration,
         x0=x0,
-        dt=dt,
+        **({} if dt is None else {"dt": dt}),
         output_dt=output_dt,
         phi_v_limit=phi_v_limit,
         engine=engine,
@@ -234,8 +259,12 @@ def simulate(
     )
     command = Step() if command is None else command
     for name, value in (("duration", duration), ("dt", dt), ("output_dt", output_dt)):
+        if name == "dt" and value is None:
+            continue
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ConfigError(f"{name}={value!r} must be a positive number of seconds")
+    if dt is None:
+        dt = default_dt(output_dt)
     if not (0 < phi_v_limit < math.pi / 2):
         raise ConfigError(
             f"phi_v_limit={phi_v_limit!r} rad must lie in (0, pi/2): the model is singular at pi/2"

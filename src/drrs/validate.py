@@ -191,7 +191,7 @@ CHECKS: dict[str, Callable[[str, object], object]] = {
     "x0": check_state,
     "plant": check_plant_name,
     "duration": check_real,
-    "dt": check_real,
+    "dt": check_optional_real,  # None: drrs.simulate's default step
     "output_dt": check_optional_real,
     "phi_v_limit": check_real,
     "rate": check_real,

@@ -31,6 +31,8 @@ CHUNK_STEPS = 2000
 
 #: Most samples of a tabulated command (six float64 columns: about 240 MB).
 MAX_TABLE = 5_000_000
+#: Largest spacing of a tabulated command's samples [s] (:func:`table_step`).
+TABLE_DT = 1e-3
 
 
 def fast_supported(controller: Controller, command: Command) -> bool:
@@ -60,7 +62,7 @@ def encode_table(command: Command, duration: float, h: float) -> FloatArray:
     and moved to the next grid point otherwise; any other command is
     interpolated linearly, whose error is at most ``h^2/8`` times the largest
     second derivative of ``r`` (and of ``dr``, ``ddr``) [rad, rad/s, rad/s^2].
-    :func:`simulate_fast` uses the base step, ``h = dt``.
+    :func:`simulate_fast` uses :func:`table_step`.
     """
     from drrs.fast import kernels
 
@@ -107,6 +109,18 @@ def closed_loop(
         gains=f64(spec.gains),
         rates=f64(rates),
     )
+
+
+def table_step(dt: float, duration: float) -> float:
+    """Spacing of a tabulated command for the base step ``dt``: ``dt / k`` <= :data:`TABLE_DT`.
+
+    The table's grid holds every base step, and its spacing does not grow with
+    ``dt``; where ``k`` would make a table of more than :data:`MAX_TABLE`
+    samples, ``k`` is the largest that does not (at least 1: ``h = dt``).
+    """
+    k = max(1, math.ceil(dt / TABLE_DT - 1e-9))
+    k_max = max(1, math.floor((MAX_TABLE - 2) * dt / duration))
+    return dt / min(k, k_max)
 
 
 def encode_command(command: Command, duration: float, h: float) -> FloatArray:
@@ -195,7 +209,7 @@ def simulate_fast(
         )
     rates = np.concatenate([np.zeros(4), ctrl.linear_rates()])
     n_steps = round(duration / dt)
-    cmd = encode_command(command, duration, dt)
+    cmd = encode_command(command, duration, table_step(dt, duration))
     lp = closed_loop(spec, cmd, rates, theta_true(params, plant), plant)
     sc = StepControl(
         co=_coefficients(rates, dt),
