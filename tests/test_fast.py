@@ -467,3 +467,15 @@ def test_baselines_run_compiled_and_equal_the_reference(controller, command):
         om_a, om_b = a.omega * np.abs(a.omega), b.omega * np.abs(b.omega)
         scale = max(1.0, float(np.max(np.abs(om_b))))
         np.testing.assert_allclose(om_a, om_b, rtol=0, atol=tol * scale)
+
+
+@pytest.mark.parametrize("plant", ["gimbal", "paper"])
+def test_fast_equals_reference_where_the_step_control_halves(plant):
+    """A 50 ms base step on the paper's step: the error estimate halves the
+    steps of the transient (to 6.25 ms), alike on both engines."""
+    kw = {"controller": "paper", "duration": 2.0, "dt": 0.05, "output_dt": 0.05, "plant": plant}
+    a = drrs.simulate(drrs.preset("paper"), engine="fast", **kw)
+    b = drrs.simulate(drrs.preset("paper"), engine="reference", **kw)
+    assert a.meta["smallest_step"] == b.meta["smallest_step"] < kw["dt"] / 4
+    _assert_same(a, b)
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-12)

@@ -1,9 +1,17 @@
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
-from drrs.integrators import DyadicETDRK4, ETDRK4Coefficients, etdrk4_step
+from drrs.integrators import (
+    HO_FIELDS,
+    DyadicETDRK4,
+    ETDRK4Coefficients,
+    HochbruckOstermannCoefficients,
+    etdrk4_step,
+    hochbruck_ostermann_step,
+)
 
 
 @pytest.mark.parametrize("z", [-1.0, -3.0, -0.5, 0.7])
@@ -68,3 +76,133 @@ def test_dyadic_stepper_halves_on_stiff_closed_loop():
         y = st.advance(i * 1e-3, y)
     assert st.finest_level >= 4
     assert abs(y[0] - math.exp(-k * 3e-3)) < 1e-10
+
+
+# --- Hochbruck-Ostermann's scheme and its error estimate ------------------------
+
+
+def test_hochbruck_ostermann_coefficients_at_zero_are_runge_kutta():
+    h = 0.1
+    co = HochbruckOstermannCoefficients.build(np.array([0.0, -1e-9]), h)
+    want = {
+        "e": 1.0,
+        "e2": 1.0,
+        "a1": h / 2,
+        "b2": h / 2,
+        "c1": h,
+        "c2": h / 2,
+        "d2": h / 8,
+        "w4": h / 6,
+        "w5": 2 * h / 3,
+    }
+    for name, value in want.items():
+        np.testing.assert_allclose(getattr(co, name), value, rtol=1e-8, err_msg=name)
+    np.testing.assert_allclose(co.d4, 0.0, atol=1e-10)
+    assert tuple(f.name for f in dataclasses.fields(co)) == HO_FIELDS
+
+
+@pytest.mark.parametrize("z", [-1.0, -3.0, -0.5, 0.7, -40.0])
+def test_hochbruck_ostermann_coefficients_match_closed_forms(z):
+    def phis(x):
+        e = math.exp(x)
+        return (e - 1) / x, (e - 1 - x) / x**2, (e - 1 - x - x * x / 2) / x**3
+
+    p1, p2, p3 = phis(z)
+    s1, s2, s3 = phis(z / 2)
+    a52 = s2 / 2 - p3 + p2 / 4 - s3 / 2
+    co = HochbruckOstermannCoefficients.build(np.array([z]), 1.0)
+    want = {
+        "e": math.exp(z),
+        "e2": math.exp(z / 2),
+        "a1": s1 / 2,
+        "b2": s2,
+        "c1": p1,
+        "c2": p2,
+        "d2": a52,
+        "d4": s2 / 4 - a52,
+        "w4": 4 * p3 - p2,
+        "w5": 4 * p2 - 8 * p3,
+    }
+    for name, value in want.items():
+        assert getattr(co, name)[0] == pytest.approx(value, rel=1e-9, abs=1e-13), name
+
+
+@pytest.mark.parametrize("kh", [0.03, 0.01, 0.003])
+def test_error_estimate_on_exponential_decay_is_the_known_leading_term(kh):
+    # dy/dt = -k y with L = 0: one step from y = 1 has the local error
+    # (k h)^5 / 120 and the estimate (k h)^4 / 48 (both to leading order),
+    # so the estimate bounds the error by 2.5 / (k h).
+    k = 3.0
+    h = kh / k
+    co = HochbruckOstermannCoefficients.build(np.zeros(1), h)
+    y, err = hochbruck_ostermann_step(lambda t, y: -k * y, 0.0, np.array([1.0]), h, co)
+    true = y[0] - math.exp(-kh)
+    assert true == pytest.approx(kh**5 / 120, rel=kh)
+    assert err[0] == pytest.approx(kh**4 / 48, rel=kh)
+    assert err[0] > true > 0
+
+
+@pytest.mark.parametrize("phase", [0.3, 2.0])
+def test_error_estimate_on_harmonic_oscillator_bounds_the_local_error(phase):
+    # x'' = -w^2 x: in the energy norm |(w x, v)| the estimate is 2.5 / (w h)
+    # times the true local error, for a step from any phase.
+    w = 2 * math.pi
+
+    def n(t, y):
+        return np.array([y[1], -w * w * y[0]])
+
+    norm = np.array([w, 1.0])
+    for h in (0.04, 0.02, 0.01):
+        co = HochbruckOstermannCoefficients.build(np.zeros(2), h)
+        y0 = np.array([math.cos(phase), -w * math.sin(phase)])
+        y, err = hochbruck_ostermann_step(n, 0.0, y0, h, co)
+        exact = np.array([math.cos(phase + w * h), -w * math.sin(phase + w * h)])
+        ratio = np.linalg.norm(err * norm) / np.linalg.norm((y - exact) * norm)
+        assert ratio == pytest.approx(2.5 / (w * h), rel=0.01)
+
+
+@pytest.mark.parametrize("tol", [1e-6, 1e-9])
+def test_dyadic_stepper_meets_its_tolerance_on_harmonic_oscillator(tol):
+    # Ten periods from a 0.25 s base step (far too coarse: the step control
+    # must halve). Each accepted step's local error is below tol (the estimate
+    # bounds it), so the final error is below tol times the number of steps.
+    w = 2 * math.pi
+    calls = [0]
+
+    def n(t, y):
+        calls[0] += 1
+        return np.array([y[1], -w * w * y[0]])
+
+    st = DyadicETDRK4(n, np.zeros(2), 0.25, atol=tol, rtol=tol)
+    y = np.array([1.0, 0.0])
+    for i in range(40):
+        y = st.advance(i * 0.25, y)
+    steps = calls[0] / 5  # five stages a step, rejected steps included
+    assert st.finest_level >= 3
+    assert not st.unresolved
+    assert np.max(np.abs(y - [1.0, 0.0])) < tol * steps
+
+
+def _forced_filter_error_ho(h: float, gamma: float = 1e3) -> float:
+    # as _forced_filter_error, with Hochbruck and Ostermann's scheme
+    rates = np.array([-gamma, 0.0])
+
+    def n(t, y):
+        return np.array([math.sin(t) + y[1], math.cos(t)])
+
+    co = HochbruckOstermannCoefficients.build(rates, h)
+    y = np.zeros(2)
+    t = 0.0
+    for _ in range(round(2.0 / h)):
+        y, _err = hochbruck_ostermann_step(n, t, y, h, co)
+        t += h
+    c0 = 2.0 / (gamma**2 + 1)
+    exact = (2 * math.sin(t) * gamma - 2 * math.cos(t)) / (gamma**2 + 1) + c0 * math.exp(-gamma * t)
+    return abs(y[0] - exact) + abs(y[1] - math.sin(t))
+
+
+def test_hochbruck_ostermann_keeps_fourth_order_on_stiff_forced_filter():
+    errs = [_forced_filter_error_ho(h) for h in (0.2, 0.1, 0.05, 0.025)]
+    assert errs[0] < 1e-6
+    orders = [math.log2(errs[i] / errs[i + 1]) for i in range(len(errs) - 1)]
+    assert min(orders) > 3.5, (errs, orders)
