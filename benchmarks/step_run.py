@@ -14,6 +14,8 @@ Prints, with median wall times:
 * with ``--dt``, ``--atol`` or ``--rtol``, the fast path at those settings too;
 * LSODA at ``rtol = 1e-6``, with its own difference from the ``rtol = 1e-8``
   solution: a looser baseline, and the fast run's ratio against it;
+* the runs alternate (fast, LSODA, LSODA looser, ``--repeat`` times), so that
+  a change of the machine's load reaches all of them alike;
 * separately, the one-time compilation cost and the cost of loading the
   compiled kernels from the on-disk cache in a fresh process.
 
@@ -112,10 +114,12 @@ def main() -> None:
     extra = {k: getattr(args, k) for k in ("dt", "atol", "rtol") if getattr(args, k) is not None}
     where = (args.plant, args.controller)
     fast(p, {}, *where)  # warm
-    t_default = [timed(fast, p, {}, *where)[0] for _ in range(args.repeat)]
-    t_extra = [timed(fast, p, extra, *where)[0] for _ in range(args.repeat)] if extra else []
-    t_base, t_loose = [], []
+    # the runs alternate, so that a change of the machine's load reaches all of them
+    t_default, t_extra, t_base, t_loose = [], [], [], []
     for _ in range(args.repeat):
+        t_default.append(timed(fast, p, {}, *where)[0])
+        if extra:
+            t_extra.append(timed(fast, p, extra, *where)[0])
         dt, sol = timed(baseline, p, 1e-8, 1e-10, *where)
         t_base.append(dt)
         dt, loose = timed(baseline, p, 1e-6, 1e-8, *where)

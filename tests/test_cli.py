@@ -312,7 +312,7 @@ def test_x0_is_the_first_row_and_validated_like_a_command(tmp_path, capsys):
         (["--set", "J1=" + "(" * 1000], "is not a number"),
         (["--set", "J1=__import__('os')"], "is not a number"),
         (["--phi-v-limit", "95"], "between 0 and 90 deg"),
-        (["--output-dt", "1e-4"], "must not be smaller than --dt"),
+        (["--dt", "1e-3", "--output-dt", "1e-4"], "must not be smaller than --dt"),
         (["--rate", "300", "--output-dt", "0.005"], "not a multiple of the sample period"),
         (["--effect", "rotor_lag=0.1"], "give --rate HZ too"),
         (["--command", "steps:1:0,0"], "first switch time must be 0"),

@@ -29,9 +29,13 @@ if TYPE_CHECKING:
     from drrs.cli.parser import _Parser
 
 
+#: The sampled loop's largest plant substep when ``--dt`` is not given [s].
+SAMPLED_SUBSTEP = 1e-3
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
 
-    from drrs.simulation import check_start, simulate
+    from drrs.simulation import check_start, default_dt, simulate
 
     out = check_output_path(args.out, "--out")
     sampled = args.rate is not None or args.effects is not None or bool(args.effect)
@@ -41,7 +45,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         )
     for name in ("duration", "dt", "output_dt", "rate"):
         _finite_option(f"--{name.replace('_', '-')}", getattr(args, name))
-    if args.output_dt < args.dt and not sampled:
+    if args.dt is not None and args.output_dt < args.dt and not sampled:
         raise ConfigError(
             f"--output-dt {args.output_dt:g} must not be smaller than --dt {args.dt:g}"
         )
@@ -50,7 +54,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     params, command, x0 = _params(args), _command(args), _x0(args)
     check_start(x0, command, args.duration, limit)
     est = check_budget(
-        estimate_run(duration=args.duration, dt=args.dt, output_dt=args.output_dt, rate=args.rate),
+        estimate_run(
+            duration=args.duration,
+            dt=(SAMPLED_SUBSTEP if sampled else default_dt(args.output_dt))
+            if args.dt is None
+            else args.dt,
+            output_dt=args.output_dt,
+            rate=args.rate,
+        ),
         out=out,
     )
     if sampled:
@@ -74,7 +85,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             seed=args.seed,
             actuator_lag=args.actuator_lag,
             output_dt=args.output_dt,
-            max_substep=args.dt,
+            max_substep=SAMPLED_SUBSTEP if args.dt is None else args.dt,
             phi_v_limit=limit,
             x0=x0,
             **_plant_kw(simulate_sampled, args.plant),
@@ -121,7 +132,11 @@ def add_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
     _add_run_options(s)
     s.add_argument("--duration", type=float, default=20.0, help="length of the run [s]")
     s.add_argument(
-        "--dt", type=float, default=1e-3, help="integration step (sampled: largest substep) [s]"
+        "--dt",
+        type=float,
+        default=None,
+        help="base integration step [s] (default: the largest of at most 10 ms dividing "
+        f"--output-dt); sampled: largest plant substep (default {SAMPLED_SUBSTEP:g} s)",
     )
     s.add_argument("--output-dt", type=float, default=0.01, help="CSV row spacing [s]")
     s.add_argument(

@@ -312,12 +312,14 @@ def etd_combine(e, f1, f2, f3, y, nu, na, nb, nc, out):  # pragma: no cover - co
 
 
 @njit(cache=True, inline="always")
-def hochbruck_ostermann(t, y, h, d, co, lp, ynew, work, ref, om):  # pragma: no cover - compiled
+def hochbruck_ostermann(t, y, h, d, co, lp, ynew, work, ref, om, have_nu):  # pragma: no cover
     """One step at depth ``d`` (integrators.py :func:`hochbruck_ostermann_step`).
 
     ``co`` holds the coefficients of every depth (``HO_FIELDS`` order); the
     stages' ``N`` are left in ``work[0:5]`` (``N(y), N(a), N(b), N(c), N(d)``)
-    for the error estimate ``w5 (N(d) - (N(a) + N(b)) / 2)``.
+    for the error estimate ``w5 (N(d) - (N(a) + N(b)) / 2)``. With
+    ``have_nu``, ``work[0]`` already holds ``N(t, y)`` (a step redone from the
+    same point, or a point whose row was just recorded) and is not recomputed.
     """
     e = co[0, d]
     e2 = co[1, d]
@@ -340,7 +342,8 @@ def hochbruck_ostermann(t, y, h, d, co, lp, ynew, work, ref, om):  # pragma: no 
     dd = work[8]
     s = work[9]
     n = y.size
-    nonlinear(t, y, lp, nu, ref, om)
+    if not have_nu:
+        nonlinear(t, y, lp, nu, ref, om)
     for i in range(n):
         a[i] = e2[i] * y[i] + a1[i] * nu[i]
     nonlinear(t + h / 2, a, lp, na, ref, om)
@@ -418,6 +421,7 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
         t_last = 0.0
     status = OK
     stop_time = i_end * dt
+    have_nu = False  # work[0] holds N at the current point (hochbruck_ostermann)
     for i in range(i_start, i_end):
         t = i * dt
         # advance one base interval with step halving
@@ -430,12 +434,15 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
         unresolved = False
         while pos < unit:
             h = dt / (1 << d)
-            hochbruck_ostermann(t + pos * dt / unit, ycur, h, d, co, lp, ynew, work, ref, om)
-            ok = True
+            hochbruck_ostermann(
+                t + pos * dt / unit, ycur, h, d, co, lp, ynew, work, ref, om, have_nu
+            )
+            fin = True
             for j in range(ny):
                 if not math.isfinite(ynew[j]):
-                    ok = False
+                    fin = False
                     break
+            ok = fin
             if ok:
                 w5 = co[9, d]
                 for j in check:
@@ -444,15 +451,11 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
                         ok = False
                         break
             if ok or d >= max_depth:
+                have_nu = False
                 ycur[:] = ynew
                 pos += 1 << (max_depth - d)
                 if d > deepest:
                     deepest = d
-                fin = True
-                for j in range(ny):
-                    if not math.isfinite(ycur[j]):
-                        fin = False
-                        break
                 if not fin:
                     finite = False
                     break
@@ -461,6 +464,7 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
                 while d > start and pos % (1 << (max_depth - d + 1)) == 0:
                     d -= 1
             else:
+                have_nu = True  # redone in halves from the same point
                 d += 1
         level = deepest
         if deepest > finest:
@@ -479,7 +483,9 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
             rows = _last_row(t_new, y, lp, ref, om, t_out, y_out, om_out, rows)
             break
         if (i + 1) % every == 0:
-            control(t_new, y, lp, ref, om)
+            # N at the row's point gives its Omega, and the next step's first stage
+            nonlinear(t_new, y, lp, work[0], ref, om)
+            have_nu = True
             if not (math.isfinite(om[0]) and math.isfinite(om[1])):
                 status = NONFINITE
                 stop_time = t_new
