@@ -320,6 +320,7 @@ def hochbruck_ostermann(t, y, h, d, co, lp, ynew, work, ref, om, have_nu):  # pr
     for the error estimate ``w5 (N(d) - (N(a) + N(b)) / 2)``. With
     ``have_nu``, ``work[0]`` already holds ``N(t, y)`` (a step redone from the
     same point, or a point whose row was just recorded) and is not recomputed.
+    Returns True if ``ynew`` is finite.
     """
     e = co[0, d]
     e2 = co[1, d]
@@ -357,8 +358,12 @@ def hochbruck_ostermann(t, y, h, d, co, lp, ynew, work, ref, om, have_nu):  # pr
     for i in range(n):
         dd[i] = a[i] + d2[i] * s[i] + d4[i] * (nc[i] - nu[i])
     nonlinear(t + h / 2, dd, lp, nd, ref, om)
+    chk = 0.0  # stays 0 while every ynew[i] is finite (inf - inf and NaN - NaN are NaN)
     for i in range(n):
-        ynew[i] = e[i] * y[i] + c1[i] * nu[i] + w4[i] * (nc[i] - nu[i]) + w5[i] * (nd[i] - nu[i])
+        v = e[i] * y[i] + c1[i] * nu[i] + w4[i] * (nc[i] - nu[i]) + w5[i] * (nd[i] - nu[i])
+        ynew[i] = v
+        chk += v - v
+    return chk == 0.0
 
 
 @njit(cache=True)
@@ -434,14 +439,9 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
         unresolved = False
         while pos < unit:
             h = dt / (1 << d)
-            hochbruck_ostermann(
+            fin = hochbruck_ostermann(
                 t + pos * dt / unit, ycur, h, d, co, lp, ynew, work, ref, om, have_nu
             )
-            fin = True
-            for j in range(ny):
-                if not math.isfinite(ynew[j]):
-                    fin = False
-                    break
             ok = fin
             if ok:
                 w5 = co[9, d]
@@ -452,7 +452,7 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
                         break
             if ok or d >= max_depth:
                 have_nu = False
-                ycur[:] = ynew
+                ycur, ynew = ynew, ycur  # the accepted step becomes the current point
                 pos += 1 << (max_depth - d)
                 if d > deepest:
                     deepest = d
