@@ -135,14 +135,15 @@ def main() -> None:
     dev_loose = float(np.max(np.abs(loose.y[:2] - sol.y[:2])))
     res = fast(p, {}, *where)
     dev_default = dev(res)
+    paper = args.controller == "paper"  # the targets are the paper controller's
     print(f"{args.plant} plant, the paper's 20 s step under the {args.controller} controller")
     print(f"solve_ivp LSODA rtol=1e-8 (baseline):          median {mb * 1e3:8.1f} ms")
     print(
         f"fast path at simulate's defaults (dt {res.meta['dt'] * 1e3:g} ms, "
         f"{res.meta['atol']:g} + {res.meta['rtol']:g}|x|, smallest step "
         f"{res.meta['smallest_step'] * 1e3:.3g} ms): median {md * 1e3:8.1f} ms; speed-up "
-        f"{mb / md:5.1f}x (target >= 25x); max |angle - LSODA| {dev_default:.1e} rad "
-        "(target <= 1e-6)"
+        f"{mb / md:5.1f}x{' (target >= 25x)' * paper}; max |angle - LSODA| "
+        f"{dev_default:.1e} rad{' (target <= 1e-6)' * paper}"
     )
     record = {
         "lsoda_1e-8_ms": mb * 1e3,
