@@ -317,7 +317,9 @@ def test_fast_equals_reference_robust_at_the_monte_carlo_step_settings(harmonic)
     b = drrs.simulate(d.params, engine="reference", **kw)
     _assert_same_robust(a, b)
     assert a.meta["atol"] == b.meta["atol"] == STEP_ATOL
-    assert a.meta["smallest_step"] < DEFAULT_DT  # the halving did act
+    assert a.meta["smallest_step"] == b.meta["smallest_step"]
+    if harmonic:
+        assert a.meta["smallest_step"] < DEFAULT_DT  # the halving did act
 
 
 @pytest.mark.parametrize("bad", [0.0, -1e-6, math.nan, math.inf])
@@ -390,7 +392,7 @@ def test_unresolved_runs_stop_on_both_engines_at_the_same_step():
     the same base step on both engines; without the option it goes on."""
     from drrs.montecarlo import sample_draws
 
-    d = sample_draws(100, 0)[87]
+    d = sample_draws(100, 0)[17]
     kw = dict(
         controller="paper",
         command=drrs.Step(d.step),
@@ -465,3 +467,15 @@ def test_baselines_run_compiled_and_equal_the_reference(controller, command):
         om_a, om_b = a.omega * np.abs(a.omega), b.omega * np.abs(b.omega)
         scale = max(1.0, float(np.max(np.abs(om_b))))
         np.testing.assert_allclose(om_a, om_b, rtol=0, atol=tol * scale)
+
+
+@pytest.mark.parametrize("plant", ["gimbal", "paper"])
+def test_fast_equals_reference_where_the_step_control_halves(plant):
+    """A 50 ms base step on the paper's step: the error estimate halves the
+    steps of the transient (to 6.25 ms), alike on both engines."""
+    kw = {"controller": "paper", "duration": 2.0, "dt": 0.05, "output_dt": 0.05, "plant": plant}
+    a = drrs.simulate(drrs.preset("paper"), engine="fast", **kw)
+    b = drrs.simulate(drrs.preset("paper"), engine="reference", **kw)
+    assert a.meta["smallest_step"] == b.meta["smallest_step"] < kw["dt"] / 4
+    _assert_same(a, b)
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-12)

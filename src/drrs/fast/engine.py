@@ -16,7 +16,7 @@ from drrs.commands import Command, Harmonic, Step
 from drrs.control.base import Controller
 from drrs.errors import ConfigError
 from drrs.fast.bundles import ClosedLoop, StepControl
-from drrs.integrators import ETDRK4Coefficients
+from drrs.integrators import HO_FIELDS, HochbruckOstermannCoefficients
 from drrs.layout import JOINT_LAYOUTS, KIND_CODES, STRUCTURE_CODES, KernelSpec
 from drrs.model import rotor_speed, theta_true
 from drrs.params import PlantParams
@@ -31,6 +31,8 @@ CHUNK_STEPS = 2000
 
 #: Most samples of a tabulated command (six float64 columns: about 240 MB).
 MAX_TABLE = 5_000_000
+#: Largest spacing of a tabulated command's samples [s] (:func:`table_step`).
+TABLE_DT = 1e-3
 
 
 def fast_supported(controller: Controller, command: Command) -> bool:
@@ -60,7 +62,7 @@ def encode_table(command: Command, duration: float, h: float) -> FloatArray:
     and moved to the next grid point otherwise; any other command is
     interpolated linearly, whose error is at most ``h^2/8`` times the largest
     second derivative of ``r`` (and of ``dr``, ``ddr``) [rad, rad/s, rad/s^2].
-    :func:`simulate_fast` uses the base step, ``h = dt``.
+    :func:`simulate_fast` uses :func:`table_step`.
     """
     from drrs.fast import kernels
 
@@ -109,6 +111,18 @@ def closed_loop(
     )
 
 
+def table_step(dt: float, duration: float) -> float:
+    """Spacing of a tabulated command for the base step ``dt``: ``dt / k`` <= :data:`TABLE_DT`.
+
+    The table's grid holds every base step, and its spacing does not grow with
+    ``dt``; where ``k`` would make a table of more than :data:`MAX_TABLE`
+    samples, ``k`` is the largest that does not (at least 1: ``h = dt``).
+    """
+    k = max(1, math.ceil(dt / TABLE_DT - 1e-9))
+    k_max = max(1, math.floor((MAX_TABLE - 2) * dt / duration))
+    return dt / min(k, k_max)
+
+
 def encode_command(command: Command, duration: float, h: float) -> FloatArray:
     """``command`` as the kernels' command array (a table unless a step or harmonic).
 
@@ -136,7 +150,10 @@ def _encode_command(command: Command) -> FloatArray:
 
 
 def _coefficients(rates: FloatArray, dt: float) -> FloatArray:
-    """ETDRK4 coefficients of every halving level (6, MAX_DEPTH + 1, n), read-only.
+    """Step coefficients of every halving level (10, MAX_DEPTH + 1, n), read-only.
+
+    The fields of :class:`~drrs.integrators.HochbruckOstermannCoefficients` in
+    the order of :data:`~drrs.integrators.HO_FIELDS`.
 
     Cached on ``(rates, dt)``: a batch of runs of one controller shares them.
     """
@@ -146,11 +163,11 @@ def _coefficients(rates: FloatArray, dt: float) -> FloatArray:
 @functools.lru_cache(maxsize=16)
 def _coefficients_cached(rates_bytes: bytes, dt: float) -> FloatArray:
     rates = np.frombuffer(rates_bytes, dtype=float)
-    co = np.empty((6, MAX_DEPTH + 1, rates.size))
+    co = np.empty((len(HO_FIELDS), MAX_DEPTH + 1, rates.size))
     for d in range(MAX_DEPTH + 1):
-        c = ETDRK4Coefficients.build(rates, dt / 2**d)
-        for k, arr in enumerate((c.e, c.e2, c.q, c.f1, c.f2, c.f3)):
-            co[k, d] = arr
+        c = HochbruckOstermannCoefficients.build(rates, dt / 2**d)
+        for k, name in enumerate(HO_FIELDS):
+            co[k, d] = getattr(c, name)
     co.flags.writeable = False
     return co
 
@@ -192,7 +209,7 @@ def simulate_fast(
         )
     rates = np.concatenate([np.zeros(4), ctrl.linear_rates()])
     n_steps = round(duration / dt)
-    cmd = encode_command(command, duration, dt)
+    cmd = encode_command(command, duration, table_step(dt, duration))
     lp = closed_loop(spec, cmd, rates, theta_true(params, plant), plant)
     sc = StepControl(
         co=_coefficients(rates, dt),

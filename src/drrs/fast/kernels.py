@@ -1,4 +1,4 @@
-"""numba kernels: plant, IOL law, outer loops, estimator, ETDRK4 with step halving.
+"""numba kernels: plant, IOL law, outer loops, estimator, exponential RK4 with step halving.
 
 Each function mirrors a reference function (named in its docstring); the
 equations are those of :mod:`drrs.model`, :mod:`drrs.control.iol`,
@@ -312,31 +312,58 @@ def etd_combine(e, f1, f2, f3, y, nu, na, nb, nc, out):  # pragma: no cover - co
 
 
 @njit(cache=True, inline="always")
-def etdrk4(t, y, h, d, co, lp, ynew, err, work, ref, om):  # pragma: no cover - compiled
-    """One ETDRK4 step at depth ``d`` (integrators.py :func:`etdrk4_step`)."""
+def hochbruck_ostermann(t, y, h, d, co, lp, ynew, work, ref, om, have_nu):  # pragma: no cover
+    """One step at depth ``d`` (integrators.py :func:`hochbruck_ostermann_step`).
+
+    ``co`` holds the coefficients of every depth (``HO_FIELDS`` order); the
+    stages' ``N`` are left in ``work[0:5]`` (``N(y), N(a), N(b), N(c), N(d)``)
+    for the error estimate ``w5 (N(d) - (N(a) + N(b)) / 2)``. With
+    ``have_nu``, ``work[0]`` already holds ``N(t, y)`` (a step redone from the
+    same point, or a point whose row was just recorded) and is not recomputed.
+    Returns True if ``ynew`` is finite.
+    """
     e = co[0, d]
     e2 = co[1, d]
-    q = co[2, d]
-    f1 = co[3, d]
-    f2 = co[4, d]
-    f3 = co[5, d]
+    a1 = co[2, d]
+    b2 = co[3, d]
+    c1 = co[4, d]
+    c2 = co[5, d]
+    d2 = co[6, d]
+    d4 = co[7, d]
+    w4 = co[8, d]
+    w5 = co[9, d]
     nu = work[0]
     na = work[1]
     nb = work[2]
     nc = work[3]
-    a = work[4]
-    b = work[5]
-    c = work[6]
-    nonlinear(t, y, lp, nu, ref, om)
-    etd_stage(e2, q, y, nu, a)
+    nd = work[4]
+    a = work[5]
+    b = work[6]
+    c = work[7]
+    dd = work[8]
+    s = work[9]
+    n = y.size
+    if not have_nu:
+        nonlinear(t, y, lp, nu, ref, om)
+    for i in range(n):
+        a[i] = e2[i] * y[i] + a1[i] * nu[i]
     nonlinear(t + h / 2, a, lp, na, ref, om)
-    etd_stage(e2, q, y, na, b)
+    for i in range(n):
+        b[i] = a[i] + b2[i] * (na[i] - nu[i])
     nonlinear(t + h / 2, b, lp, nb, ref, om)
-    etd_stage_c(e2, q, a, nu, nb, c)
+    for i in range(n):
+        s[i] = na[i] + nb[i] - 2 * nu[i]
+        c[i] = e[i] * y[i] + c1[i] * nu[i] + c2[i] * s[i]
     nonlinear(t + h, c, lp, nc, ref, om)
-    etd_combine(e, f1, f2, f3, y, nu, na, nb, nc, ynew)
-    for i in range(y.size):
-        err[i] = ynew[i] - (y[i] + 0.5 * h * (nu[i] + nc[i]))
+    for i in range(n):
+        dd[i] = a[i] + d2[i] * s[i] + d4[i] * (nc[i] - nu[i])
+    nonlinear(t + h / 2, dd, lp, nd, ref, om)
+    chk = 0.0  # stays 0 while every ynew[i] is finite (inf - inf and NaN - NaN are NaN)
+    for i in range(n):
+        v = e[i] * y[i] + c1[i] * nu[i] + w4[i] * (nc[i] - nu[i]) + w5[i] * (nd[i] - nu[i])
+        ynew[i] = v
+        chk += v - v
+    return chk == 0.0
 
 
 @njit(cache=True)
@@ -363,7 +390,8 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
     first). Returns ``(t_out, y_out, om_out, n_rows, status, stop_time,
     finest_level, level)``; ``stop_time`` is ``i_end dt`` while ``status`` is
     ``OK``. ``sc`` is the :class:`~drrs.fast.bundles.StepControl`, ``lp`` the
-    :class:`~drrs.fast.bundles.ClosedLoop`.
+    :class:`~drrs.fast.bundles.ClosedLoop`. The step control is that of
+    :class:`drrs.integrators.DyadicETDRK4`.
     """
     co = sc.co
     dt = sc.dt
@@ -380,9 +408,8 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
     om_out = np.empty((n_max, 2))
     ref = np.empty((3, 2))
     om = np.empty(2)
-    work = np.empty((7, ny))
+    work = np.empty((10, ny))
     ynew = np.empty(ny)
-    err = np.empty(ny)
     ycur = np.empty(ny)
     rows = 0
     finest = 0
@@ -399,6 +426,7 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
         t_last = 0.0
     status = OK
     stop_time = i_end * dt
+    have_nu = False  # work[0] holds N at the current point (hochbruck_ostermann)
     for i in range(i_start, i_end):
         t = i * dt
         # advance one base interval with step halving
@@ -411,27 +439,23 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
         unresolved = False
         while pos < unit:
             h = dt / (1 << d)
-            etdrk4(t + pos * dt / unit, ycur, h, d, co, lp, ynew, err, work, ref, om)
-            ok = True
-            for j in range(ny):
-                if not math.isfinite(ynew[j]):
-                    ok = False
-                    break
+            fin = hochbruck_ostermann(
+                t + pos * dt / unit, ycur, h, d, co, lp, ynew, work, ref, om, have_nu
+            )
+            ok = fin
             if ok:
+                w5 = co[9, d]
                 for j in check:
-                    if abs(err[j]) > atol + rtol * abs(ynew[j]):
+                    err = w5[j] * (work[4, j] - 0.5 * (work[1, j] + work[2, j]))
+                    if abs(err) > atol + rtol * abs(ynew[j]):
                         ok = False
                         break
             if ok or d >= max_depth:
-                ycur[:] = ynew
+                have_nu = False
+                ycur, ynew = ynew, ycur  # the accepted step becomes the current point
                 pos += 1 << (max_depth - d)
                 if d > deepest:
                     deepest = d
-                fin = True
-                for j in range(ny):
-                    if not math.isfinite(ycur[j]):
-                        fin = False
-                        break
                 if not fin:
                     finite = False
                     break
@@ -440,6 +464,7 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
                 while d > start and pos % (1 << (max_depth - d + 1)) == 0:
                     d -= 1
             else:
+                have_nu = True  # redone in halves from the same point
                 d += 1
         level = deepest
         if deepest > finest:
@@ -458,7 +483,9 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
             rows = _last_row(t_new, y, lp, ref, om, t_out, y_out, om_out, rows)
             break
         if (i + 1) % every == 0:
-            control(t_new, y, lp, ref, om)
+            # N at the row's point gives its Omega, and the next step's first stage
+            nonlinear(t_new, y, lp, work[0], ref, om)
+            have_nu = True
             if not (math.isfinite(om[0]) and math.isfinite(om[1])):
                 status = NONFINITE
                 stop_time = t_new
