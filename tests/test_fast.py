@@ -219,8 +219,14 @@ def test_fast_equals_reference_robust_on_sampled_plants(p, harmonic, r_v):
             settle_tol=2e-2,
             q_weight=20.0,
         ),
-        # the dead zone on closed-loop learning
-        RobustController().for_sampled_loop(rate_noise=2e-3, actuator_lag=0.02, latency=5e-3),
+        # the dead zone on closed-loop learning (the sampled-loop settings of the
+        # identification, with the paper's outer loop: the rig law is reference-only)
+        dataclasses.replace(
+            RobustController().for_sampled_loop(rate_noise=2e-3, actuator_lag=0.02, latency=5e-3),
+            lag=0.0,
+            integral_tracking=False,
+            disturbance_bandwidth=0.0,
+        ),
     ],
     ids=["settings", "dead-zone"],
 )

@@ -35,7 +35,7 @@ from drrs.rig import (
     replay_model,
     run_realtime,
 )
-from drrs.sampled import SampledController, simulate_sampled
+from drrs.sampled import SampledController, angle_error_bound, simulate_sampled
 
 AERO = drrs.preset("quanser_aero2")
 EFF = preset_effects("quanser_aero2")
@@ -87,11 +87,15 @@ def _healthy(n, t):
 
 
 def _ctrl(rate=100.0, rotor_limit=EFF.rotor_limit, controller=None):
+    # told the rig's specs, as `drrs run` and simulate_sampled tell it
     return SampledController(
         OracleController(AERO) if controller is None else controller,
         CMD,
         rate=rate,
         rotor_limit=rotor_limit,
+        actuator_lag=EFF.rotor_lag,
+        input_delay=EFF.input_delay,
+        angle_error=angle_error_bound(EFF),
     )
 
 

@@ -170,7 +170,7 @@ def etdrk4_step(
     return y_new, y_new - (y + 0.5 * h * (nu + nc))
 
 
-def _phi123(z: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _phi123_contour(z: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """``phi_1, phi_2, phi_3`` at ``z``, ``phi_k(w) = (e^w - sum_{j<k} w^j / j!) / w^k``."""
     return (
         _contour_mean(z, lambda w: (np.exp(w) - 1) / w),
@@ -211,8 +211,8 @@ class HochbruckOstermannCoefficients:
         """Coefficients for ``L = diag(rates)`` and step ``h``."""
         z = np.asarray(rates, dtype=float) * h
         uniq, inv = np.unique(z, return_inverse=True)
-        p1, p2, p3 = _phi123(uniq)
-        s1, s2, s3 = _phi123(uniq / 2)
+        p1, p2, p3 = _phi123_contour(uniq)
+        s1, s2, s3 = _phi123_contour(uniq / 2)
         a52 = s2 / 2 - p3 + p2 / 4 - s3 / 2
         return cls(
             e=np.exp(z),
