@@ -151,8 +151,10 @@ def test_sampled_simulate_stops_at_once_without_a_file(tmp_path):
 
 def test_continuous_simulate_stops_within_half_a_second(tmp_path):
     # the compiled run goes in chunks and holds SIGINT during each: it stops between two
-    proc = start(["simulate", "--duration", "3000", "--quiet", "--out", "o.csv"], tmp_path)
-    time.sleep(4.0)  # well into the compiled run (3000 s take minutes), past start-up
+    proc = start(
+        ["simulate", "--duration", "3000", "--dt", "0.001", "--quiet", "--out", "o.csv"], tmp_path
+    )
+    time.sleep(4.0)  # well into the compiled run (3e6 steps of 1 ms), past start-up
     t0 = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)
     try:
