@@ -259,15 +259,18 @@ def test_for_sampled_loop_settings_closed_forms():
     # a slow-enough excitation and growth are kept
     r2 = c.for_sampled_loop(rate_noise=0.05, actuator_lag=1e-3, latency=1e-4)
     assert (r2.frequency, r2.rho) == (c.frequency, c.rho)
-    # exact measurements: only the rotor-bandwidth rule applies, whatever the latency
+    # exact measurements and lagging rotors: the rotor-bandwidth rule, the growth
+    # bound (a lagging rotor answers late), the rig law; no noise settings
     r3 = c.for_sampled_loop(rate_noise=0.0, actuator_lag=0.16, latency=0.05)
     assert r3.frequency == pytest.approx(5.0)
-    assert (r3.rho, r3.rate_measurable, r3.t_hold, r3.noise_energy) == (
-        c.rho,
-        c.rate_measurable,
-        c.t_hold,
-        0.0,
-    )
+    assert r3.rho == pytest.approx(math.log(2.0) / 0.05)
+    assert (r3.rate_measurable, r3.t_hold, r3.noise_energy) == (c.rate_measurable, c.t_hold, 0.0)
+    assert (r3.lag, r3.integral_tracking) == (0.16, True)
+    assert r3.disturbance_bandwidth > 0
+    # the excitation stays within the rotor limit
+    r4 = c.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01, rotor_limit=270.0)
+    assert r4.a_max == pytest.approx(270.0**2)
+    assert r.a_max == c.a_max  # no limit given
 
 
 def test_dead_zone_holds_the_estimate_below_the_noise_energy():
@@ -322,3 +325,21 @@ def test_identification_from_a_moving_start(x0):
     assert res.ok
     assert np.all(np.abs(res.r[-1] - res.x[-1, :2]) < 1e-4)
     assert rel_err2(res.theta_hat[-1], theta_true(p)) < 0.02
+
+
+def test_a_quiet_row_holds_its_own_estimates_only():
+    from drrs.estimation.least_squares import LeastSquaresEstimator
+    from drrs.layout import LEAST_SQUARES
+
+    est = LeastSquaresEstimator()
+    dz = np.arange(1.0, LEAST_SQUARES.size + 1.0)
+    th, an = LEAST_SQUARES.slice("theta"), LEAST_SQUARES.slice("anchor")
+    held = est.hold(dz, (1,))  # yaw: Theta[1] and Theta2[1, :] = Theta[4:6]
+    for sl in (th, an):
+        np.testing.assert_array_equal(held[sl][[1, 4, 5]], 0.0)
+        np.testing.assert_array_equal(held[sl][[0, 2, 3]], dz[sl][[0, 2, 3]])
+    rest = np.ones(LEAST_SQUARES.size, dtype=bool)
+    rest[th] = rest[an] = False
+    np.testing.assert_array_equal(held[rest], dz[rest])  # the data keep being filtered
+    np.testing.assert_array_equal(est.hold(dz)[th], 0.0)  # both rows by default
+    np.testing.assert_array_equal(est.hold(dz, (0,))[th][[0, 2, 3]], 0.0)

@@ -171,9 +171,15 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         for r in report.get("runs", [])
         if r.get("tracking_error") and any(e is not None for e in r["tracking_error"])
     ]
+    from drrs.montecarlo.report import RIG_WINDOW, has_rig_effects
+
+    judged = (
+        f"RMS over the last {RIG_WINDOW:g} s"
+        if has_rig_effects(report)
+        else "step: final, harmonic: RMS from 10 s"
+    )
     err_text = (
-        f"; judged error (step: final, harmonic: RMS from 10 s) median {np.median(errs):.3g} rad, "
-        f"worst {max(errs):.3g} rad"
+        f"; judged error ({judged}) median {np.median(errs):.3g} rad, worst {max(errs):.3g} rad"
         if errs
         else ""
     )

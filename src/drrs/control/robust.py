@@ -154,8 +154,8 @@ class RobustController(Controller):
         LQR weights of the outer loop.
     noise_energy : float
         Dead zone of closed-loop learning [(rad/s)^2 s]: after the loop
-        closes, the estimate moves only while the energy ``E`` of both rows'
-        filtered outputs is at least this. With noise-free data (0, the
+        closes, each row of the estimate (pitch, yaw) moves only while the
+        energy ``E`` of that row's filtered output is at least this. With noise-free data (0, the
         default) it always learns, which lets the estimate follow a plant that
         changes; with noisy measurements the closed-loop data are correlated
         with the noise through the feedback, which biases least squares
@@ -220,6 +220,7 @@ class RobustController(Controller):
         bw = self.disturbance_bandwidth
         observer = DisturbanceObserver(bw) if bw > 0.0 else None
         object.__setattr__(self, "observer", observer)
+
         object.__setattr__(
             self,
             "outer",
@@ -280,6 +281,9 @@ class RobustController(Controller):
               the rotors lag or the measurements are noisy;
             * ``a_max`` at most ``rotor_limit^2``: the excitation asks for no
               rotor speed beyond the limit;
+            * on a rig (lag or noise): ``rho`` at most ``ln 2 / latency`` as
+              below (without noise too: a lagging rotor otherwise lets the
+              excitation overshoot the measurable level);
 
             and, when ``rate_noise > 0``:
 
@@ -309,6 +313,8 @@ class RobustController(Controller):
             changes["lag"] = float(actuator_lag)
             changes["integral_tracking"] = True
             changes["disturbance_bandwidth"] = rig_observer_bandwidth(actuator_lag)
+            if latency > 0.0 and self.rho > math.log(2.0) / latency:
+                changes["rho"] = math.log(2.0) / latency
         if math.isfinite(rotor_limit) and self.a_max > rotor_limit**2 > self.a_start:
             changes["a_max"] = float(rotor_limit) ** 2
         if rate_noise > 0.0:
@@ -323,10 +329,10 @@ class RobustController(Controller):
     # --- contract -----------------------------------------------------------------------
     def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         head = np.array([0.0, 0.0, 0.0, 0.0, math.log(self.a_start), *x0[:4]])
-        est = self.estimator.init(np.zeros(6), x0[2:4], float(x0[0]))
-        if self.observer is None:
-            return np.concatenate([head, est])
-        return np.concatenate([head, est, self.observer.init(x0)])
+        parts = [head, self.estimator.init(np.zeros(6), x0[2:4], float(x0[0]))]
+        if self.observer is not None:
+            parts.append(self.observer.init(x0))
+        return np.concatenate(parts)
 
     @staticmethod
     def closed(z: FloatArray) -> bool:
@@ -338,7 +344,7 @@ class RobustController(Controller):
             theta = self.estimator.theta(z[_EST:_END])
             if self.observer is None:
                 return iol_law(self.outer, t, x, z[_Q], command, theta, self.structure)
-            d_hat, dd_hat = self.observer.estimate(z[_END:])
+            d_hat, dd_hat = self.observer.estimate(z[_END : _END + self.observer.size])
             return iol_law(self.outer, t, x, z[_Q], command, theta, self.structure, d_hat, dd_hat)
         return self.excitation(t, z)
 
@@ -362,12 +368,16 @@ class RobustController(Controller):
         tail: tuple[FloatArray, ...] = ()
         if self.observer is not None:
             a = accelerations(x, omega_in, self.estimator.theta(est), self.structure)
-            tail = (self.observer.derivative(x, z[_END:], a),)
+            ob = z[_END : _END + self.observer.size]
+            tail = (self.observer.derivative(x, ob, a),)
         if z[_RUN] > 0.0:
             head[_Q] = self.outer.dq(t, x, command)
             head[_RUN] = 1.0
-            if self.noise_energy > 0.0 and min(self.estimator.energy(est)) < (self.noise_energy):
-                dest = self.estimator.hold(dest)
+            if self.noise_energy > 0.0:
+                energy = self.estimator.energy(est)
+                quiet = tuple(k for k, e in enumerate(energy) if e < self.noise_energy)
+                if quiet:
+                    dest = self.estimator.hold(dest, quiet)
             return np.concatenate([head, dest, *tail])
         p0 = _POSE.start
         measured = (

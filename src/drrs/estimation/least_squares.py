@@ -299,14 +299,18 @@ class LeastSquaresEstimator:
         return rates
 
     @staticmethod
-    def hold(dz: FloatArray) -> FloatArray:
-        """``dz`` with the estimates' rates set to 0.
+    def hold(dz: FloatArray, rows: tuple[int, ...] = (0, 1)) -> FloatArray:
+        """``dz`` with the rates of the estimates of ``rows`` set to 0 (0: pitch, 1: yaw).
 
-        The data keep being filtered; the estimate stays where it is.
+        The data keep being filtered; the rows' estimates (and anchors) stay
+        where they are. Row ``k`` holds ``Theta[k]`` and ``Theta2[k, :]``
+        (``Theta[2 + 2k : 4 + 2k]``).
         """
         dz = dz.copy()
-        dz[_THETA] = 0.0
-        dz[_ANCHOR] = 0.0
+        for k in rows:
+            for i in (k, 2 + 2 * k, 3 + 2 * k):
+                dz[_THETA.start + i] = 0.0
+                dz[_ANCHOR.start + i] = 0.0
         return dz
 
     @staticmethod

@@ -41,7 +41,6 @@ PHIBAR = ROBUST_Y.start("est.phibar")
 ENERGY = ROBUST_Y.start("est.energy")
 THETA = ROBUST_Y.start("est.theta")
 ANCHOR = ROBUST_Y.start("est.anchor")
-ANCHOR_END = ROBUST_Y.stop("est.anchor")
 N_ROBUST = ROBUST_Y.size
 
 # layout of the gains array, drrs.layout.ROBUST_GAINS
@@ -318,9 +317,12 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     if y[RUN] > 0.0:
         out[RUN] = 1.0
         ne = g[G_NOISE_ENERGY]
-        if ne > 0.0 and min(y[ENERGY], y[ENERGY + 1]) < ne:
-            for i in range(THETA, ANCHOR_END):
-                out[i] = 0.0  # Theta_hat and the anchor
+        if ne > 0.0:
+            for k in range(2):  # a quiet row holds its Theta_hat and anchor entries
+                if y[ENERGY + k] < ne:
+                    for i in (k, 2 + 2 * k, 3 + 2 * k):
+                        out[THETA + i] = 0.0
+                        out[ANCHOR + i] = 0.0
         return
     out[Q] = 0.0
     out[Q + 1] = 0.0

@@ -187,14 +187,17 @@ class SampledController:
     command, for the caller's supervisor to act on.
 
     The controller is replaced by what its ``for_sampled_loop(*, rate_noise,
-    actuator_lag, latency)`` returns (by default itself): its
+    actuator_lag, latency, rotor_limit)`` returns (by default itself): its
     settings for a loop whose rate estimates carry errors of size
     ``rate_noise`` [rad/s] (the rate estimator's
     :meth:`RateEstimator.rate_noise` of ``angle_error``), whose rotors lag by
-    ``actuator_lag`` [s], and which answers a change of the arm's motion after
-    ``latency = (input_delay + 1) h + delay`` [s], ``delay`` being the rate
-    estimator's :meth:`RateEstimator.delay`. ``robust`` uses it to set its
-    identification above the noise and within the rotors' bandwidth.
+    ``actuator_lag`` [s], which answers a change of the arm's motion after
+    ``latency = (input_delay + 1) h + delay + actuator_lag`` [s] (``delay``
+    being the rate estimator's :meth:`RateEstimator.delay`; the rotors reach
+    a new speed ``actuator_lag`` late), and whose commands are clipped at
+    ``rotor_limit``. ``robust`` uses it to set its identification above the
+    noise, within the rotors' bandwidth and limit; ``robust`` and ``oracle``
+    put the lag in their law.
 
     """
 
@@ -233,7 +236,9 @@ class SampledController:
         controller = controller.for_sampled_loop(
             rate_noise=self.rate_noise,
             actuator_lag=float(actuator_lag),
-            latency=(self.input_delay + 1) * self.h + float(self.estimator.delay()),
+            latency=(self.input_delay + 1) * self.h
+            + float(self.estimator.delay())
+            + float(actuator_lag),
             rotor_limit=float(rotor_limit),
         )
         self.controller = controller
