@@ -1048,3 +1048,38 @@ def test_aero2_step_target_holds_under_host_stalls():
         np.testing.assert_allclose(res.t, times)
         rms = rms_error(res, t_from=res.t[-1] - 5.0)
         assert np.all(rms < 0.02), (controller, rms)
+
+
+class _FixedOmega(_OmegaIntegrator):
+    """Commands a fixed Omega (2,)."""
+
+    def __init__(self, omega):
+        super().__init__(0.0)
+        self.omega = np.asarray(omega, dtype=float)
+
+    def control(self, t, x, z, command):
+        return self.omega
+
+
+@pytest.mark.parametrize("engine", ["reference", "compiled"])
+def test_a_command_past_the_rotor_limit_is_scaled_keeping_the_moments_direction(engine):
+    # w = [300, -150] rad/s (Omega = [9e4, -2.25e4]) at a 270 rad/s limit: both
+    # speeds times 270 / 300, so Omega is scaled by 0.81 and keeps its direction
+    if engine == "compiled":  # the oracle's first command, about [5.6, 1.7] rad/s, past 2
+        ctrl, limit, w_unsat = drrs.make_controller("oracle", PAPER), 2.0, None
+    else:
+        ctrl, limit = _FixedOmega([9e4, -2.25e4]), 270.0
+        w_unsat = np.array([300.0, -150.0])
+    sc = SampledController(ctrl, Step([0.3, 1.0]), rate=500.0, rotor_limit=limit, engine=engine)
+    st = sc.init(np.array([-0.5, -1.0]))  # far from the step: the oracle saturates too
+    w, st = sc.step(0.0, np.array([-0.5, -1.0]), st)
+    assert st.saturated
+    assert sc.engine == engine
+    assert max(abs(w)) == pytest.approx(limit, rel=1e-12)
+    if w_unsat is not None:
+        np.testing.assert_allclose(w, w_unsat * 270.0 / 300.0, rtol=1e-12)
+    else:  # the same law unsaturated, scaled
+        free = SampledController(ctrl, Step([0.3, 1.0]), rate=500.0, engine=engine)
+        w_free, _ = free.step(0.0, np.array([-0.5, -1.0]), free.init(np.array([-0.5, -1.0])))
+        assert max(abs(w_free)) > limit
+        np.testing.assert_allclose(w, w_free * limit / max(abs(w_free)), rtol=1e-12)

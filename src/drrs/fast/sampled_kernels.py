@@ -410,9 +410,10 @@ def sampled_step(
         w_cmd[i] = w
         if abs(w) > rotor_limit:
             saturated = True
-    if saturated:
+    if saturated:  # scaled as a whole: Omega keeps its direction (SampledController)
+        peak = max(abs(w_cmd[0]), abs(w_cmd[1]))
         for i in range(2):
-            w_cmd[i] = min(max(w_cmd[i], -rotor_limit), rotor_limit)
+            w_cmd[i] = w_cmd[i] * (rotor_limit / peak)
     # --- input delay ---
     delay = pending.shape[0]
     wa0 = w_cmd[0]

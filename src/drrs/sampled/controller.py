@@ -150,7 +150,12 @@ class SampledController:
     estimator : RateEstimator, optional
         Default :class:`FilteredDifferentiator`.
     rotor_limit : float
-        Limit of the rotor speed command [rad/s] (``inf``: none).
+        Limit of the rotor speed command [rad/s] (``inf``: none). A command
+        past it is scaled down as a whole (both speeds by ``limit / peak``,
+        so ``Omega`` keeps its direction and the moments their balance), not
+        clipped rotor by rotor: on a plant whose pitch responds far more than
+        its yaw, clipping one rotor of a yaw command leaves a pitch moment
+        that throws the arm to the pitch limit.
     anti_windup : bool
         Freeze the servo integrator while a command saturates.
     servo_slice : slice or None, optional
@@ -434,8 +439,11 @@ class SampledController:
                 t_prev=t,
             )
         w_unsat = rotor_speed(omega)
-        saturated = bool(np.any(np.abs(w_unsat) > self.rotor_limit))
-        w_cmd = np.clip(w_unsat, -self.rotor_limit, self.rotor_limit) if saturated else w_unsat
+        peak = float(np.max(np.abs(w_unsat)))
+        saturated = peak > self.rotor_limit
+        # past the limit both speeds are scaled by limit / peak: Omega keeps its
+        # direction, so the law's balance of pitch and yaw moments is kept
+        w_cmd = w_unsat * (self.rotor_limit / peak) if saturated else w_unsat
         if state.pending:
             w_act, pending = state.pending[0], (*state.pending[1:], w_cmd)
         else:
