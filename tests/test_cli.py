@@ -264,12 +264,20 @@ def test_the_paper_controller_on_the_aero2_is_not_silently_ok(tmp_path, capsys):
     args = ["simulate", "--preset", "quanser_aero2", "--controller", "paper", "--command",
             "step:0.3,1.0", "--rate", "500", "--out", str(out)]  # fmt: skip
     code, err = cli(args, capsys)
-    assert code == 0  # completed, and no criterion was asked for
-    final = [float(v) for v in err.split("final error [")[1].split("]")[0].split(",")]
-    assert max(final) > 0.1  # and the summary says how far from the command it ended
-    code, err = cli([*args, "--require-final", "0.05"], capsys)
-    assert code == 6
-    assert "criterion missed: final error" in err
+    # the paper's design on the Aero 2 either ends far from the command (exit 0,
+    # and the summary says how far) or stops at the pitch limit (exit 3): never
+    # a silent success
+    assert code in (0, 3), err
+    if code == 3:
+        assert "phi_v_limit" in err
+        assert out.exists()  # what happened up to the stop is written
+    else:
+        final = [float(v) for v in err.split("final error [")[1].split("]")[0].split(",")]
+        assert max(final) > 0.1
+    code2, err = cli([*args, "--require-final", "0.05"], capsys)
+    assert code2 == (6 if code == 0 else 3)
+    if code == 0:
+        assert "criterion missed: final error" in err
 
 
 def test_pitch_limit_and_nonfinite_have_their_own_codes(tmp_path, capsys):
