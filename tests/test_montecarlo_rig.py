@@ -243,7 +243,9 @@ def test_sampled_study_with_scaled_effects_is_deterministic_and_resumes(tmp_path
         run_study(**{**kwargs, "initial": "rest"}, jobs=1, store=store)
     with pytest.raises(ConfigError, match="differs in: rate"):
         run_study(**{**kwargs, "rate": 200.0}, jobs=1, store=store)
-    with ResultStore(store, study_config(**{k: v for k, v in kwargs.items()}, dt=5e-3)) as st:
+    from drrs.montecarlo import DEFAULT_DT
+
+    with ResultStore(store, study_config(**dict(kwargs), dt=DEFAULT_DT)) as st:
         assert len(st) == 2
 
 

@@ -39,13 +39,16 @@ DURATION = 20.0
 RMS_FROM = 10.0
 #: Base integration step [s] and step-halving tolerances on the plant state of
 #: the study's runs (:class:`drrs.integrators.DyadicETDRK4`: a step is halved
-#: until its error estimate is below ``STEP_ATOL + STEP_RTOL |x|``). The step
-#: control watches the plant state only; on the gimbal the robust estimate
-#: needs its filters integrated about as accurately, which a 5 ms base step
-#: gives (500/500 plants of seed 0, against 180/200 at 20 ms). Checked against
-#: ``dt = 1 ms`` on seed 1: the same verdicts on 400 robust runs of 200 plants
-#: (judged errors within 1.9e-4 rad) and 200 paper runs of 100 plants.
-DEFAULT_DT = 5e-3
+#: until its embedded error estimate is below ``STEP_ATOL + STEP_RTOL |x|``).
+#: With Hochbruck and Ostermann's scheme (stiff order 4) a 20 ms base step
+#: integrates the estimators' filters as accurately as the plant: against the
+#: former 5 ms step, the same verdicts on every run of seed 0 (500 robust
+#: plants, 1000 runs, judged errors within 5.5e-4 rad) and of seed 1 (100
+#: plants, step and harmonic, for each of robust, oracle, paper, pid and lqr;
+#: every status the same but one violent failing paper run, plant 70's
+#: harmonic, that ends nonfinite or ok as the step changes). With Cox and
+#: Matthews' ETDRK4 it took 5 ms (180/200 robust plants at 20 ms).
+DEFAULT_DT = 2e-2
 STEP_ATOL = 1e-6
 STEP_RTOL = 1e-4
 #: Whether study runs stop when the step control cannot hold its tolerance at
