@@ -62,6 +62,10 @@ def max_rss_mib(who: int) -> float:
     return rss / (1024.0 * 1024.0) if sys.platform == "darwin" else rss / 1024.0
 
 
+#: The keys the study adds to a run's record (``montecarlo.study._judge_feasibility``).
+FEASIBILITY_KEYS = {"oracle", "infeasible", "infeasible_reason"}
+
+
 def warm_up(controller: str, seed: int, dt: float, plant: str) -> None:
     """Load the kernels of both commands and the report's scipy.stats here (not timed)."""
     wilson_interval(1, 2)
@@ -110,7 +114,12 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     runs = 2 * args.n
     serial = per_run * runs
-    same = small == [report["runs"][2 * d.index + k] for d in chosen for k in (0, 1)]
+    # the study adds each record's feasibility (its oracle check) to what run_one records
+    study = [report["runs"][2 * d.index + k] for d in chosen for k in (0, 1)]
+    same = all(
+        rec == {key: full[key] for key in rec} and set(full) - set(rec) <= FEASIBILITY_KEYS
+        for rec, full in zip(small, study, strict=True)
+    )
 
     where = f"scheduler {args.scheduler}" if args.scheduler else "processes"
     print(
