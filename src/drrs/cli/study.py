@@ -244,7 +244,7 @@ def add_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
         "--dt",
         type=float,
         default=None,
-        help="base integration step of the continuous loop [s] (default 0.005)",
+        help="base integration step of the continuous loop [s] (default 0.02)",
     )
     m.add_argument(
         "--jobs",
