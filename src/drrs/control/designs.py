@@ -55,20 +55,12 @@ _EST = PAPER_Z.slice("est")
 PAPER_THETA0 = np.array([1.0, -1.0, 0.1, 0.0, 0.0, 0.1])
 
 
-#: Bandwidth [rad/s] of the rig's disturbance observer (:func:`rig_observer_bandwidth`).
+#: Bandwidth [rad/s] of the rig's disturbance observer, whatever the rotors' lag:
+#: the observer reads the modelled rotor input, not the rotors' response, so the
+#: lag does not limit it (the law leads its compensation by the lag,
+#: :func:`~drrs.control.iol.iol_law`). 10 rad/s is 20 times the paper's
+#: harmonic and keeps the observer's gains on the rate noise moderate.
 RIG_OBSERVER_BANDWIDTH = 10.0
-
-
-def rig_observer_bandwidth(actuator_lag: float) -> float:
-    """Bandwidth [rad/s] of the rig's disturbance observer: 10 rad/s, whatever the lag.
-
-    The observer reads the modelled rotor input, not the rotors' response,
-    so the lag does not limit it (the law leads its compensation by the lag,
-    :func:`~drrs.control.iol.iol_law`). 10 rad/s is 20 times the paper's
-    harmonic and keeps the observer's gains on the rate noise moderate.
-    """
-    del actuator_lag
-    return RIG_OBSERVER_BANDWIDTH
 
 
 def _observer(bandwidth: float) -> DisturbanceObserver | None:
@@ -164,7 +156,7 @@ class OracleController(Controller):
         c = copy.copy(self)
         object.__setattr__(c, "lag", float(actuator_lag))
         object.__setattr__(c, "integral_tracking", True)
-        object.__setattr__(c, "disturbance_bandwidth", rig_observer_bandwidth(actuator_lag))
+        object.__setattr__(c, "disturbance_bandwidth", RIG_OBSERVER_BANDWIDTH)
         object.__setattr__(c, "outer", c._outer_loop())
         object.__setattr__(c, "observer", _observer(c.disturbance_bandwidth))
         return c

@@ -72,7 +72,7 @@ from numpy.typing import NDArray
 
 from drrs.commands import Command
 from drrs.control.base import Controller, OuterLoop
-from drrs.control.designs import rig_observer_bandwidth
+from drrs.control.designs import RIG_OBSERVER_BANDWIDTH
 from drrs.control.disturbance import DisturbanceObserver
 from drrs.control.iol import iol_law
 from drrs.errors import ConfigError
@@ -274,23 +274,22 @@ class RobustController(Controller):
 
             * ``frequency`` at most ``0.8 / actuator_lag``: the excitation stays
               within the rotors' bandwidth, where they pass 78 % of it;
-            * ``lag = actuator_lag``, ``integral_tracking`` and a disturbance
-              observer (:func:`~drrs.control.designs.rig_observer_bandwidth`):
-              the closed-loop law accounts for the rotors' lag, and rejects the
-              rig's unmodelled torques (gravity, friction, disturbances), when
-              the rotors lag or the measurements are noisy;
             * ``a_max`` at most ``rotor_limit^2``: the excitation asks for no
               rotor speed beyond the limit;
-            * on a rig (lag or noise): ``rho`` at most ``ln 2 / latency`` as
-              below (without noise too: a lagging rotor otherwise lets the
-              excitation overshoot the measurable level);
+
+            and on a rig (the rotors lag or the measurements are noisy):
+
+            * ``lag = actuator_lag``, ``integral_tracking`` and a disturbance
+              observer (:data:`~drrs.control.designs.RIG_OBSERVER_BANDWIDTH`):
+              the closed-loop law accounts for the rotors' lag, and rejects the
+              rig's unmodelled torques (gravity, friction, disturbances);
+            * ``rho`` at most ``ln 2 / latency``: the excitation at most doubles
+              before its response is seen, instead of overshooting the
+              measurable level by a factor ``exp(rho latency)`` (a lagging
+              rotor answers late even without noise);
 
             and, when ``rate_noise > 0``:
 
-            * ``rho`` at most ``ln 2 / latency``: the excitation at most doubles
-              before its response is seen, instead of overshooting the
-              measurable level (now set by the noise, and much larger) by a
-              factor ``exp(rho latency)``;
             * ``rate_measurable`` at least ``2 rate_noise``: the response
               counts as measured only above the noise;
             * ``t_hold`` at least one period ``2 pi / frequency`` of the
@@ -312,14 +311,12 @@ class RobustController(Controller):
         if actuator_lag > 0.0 or rate_noise > 0.0:
             changes["lag"] = float(actuator_lag)
             changes["integral_tracking"] = True
-            changes["disturbance_bandwidth"] = rig_observer_bandwidth(actuator_lag)
+            changes["disturbance_bandwidth"] = RIG_OBSERVER_BANDWIDTH
             if latency > 0.0 and self.rho > math.log(2.0) / latency:
                 changes["rho"] = math.log(2.0) / latency
         if math.isfinite(rotor_limit) and self.a_max > rotor_limit**2 > self.a_start:
             changes["a_max"] = float(rotor_limit) ** 2
         if rate_noise > 0.0:
-            if latency > 0.0 and self.rho > math.log(2.0) / latency:
-                changes["rho"] = math.log(2.0) / latency
             freq = float(changes.get("frequency", self.frequency))
             changes["rate_measurable"] = max(self.rate_measurable, 2.0 * rate_noise)
             changes["t_hold"] = max(self.t_hold, 2.0 * math.pi / freq)
