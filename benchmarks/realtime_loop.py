@@ -18,7 +18,6 @@ import argparse
 import os
 import sys
 import tempfile
-import time
 
 import numpy as np
 
@@ -27,25 +26,18 @@ from drrs.control.designs import make_controller
 from drrs.effects import preset_effects
 from drrs.rig import SimulatedRig, read_recording, run_realtime
 from drrs.sampled import SampledController
+from loop_compute import idle_loop as idle_lateness  # benchmarks/loop_compute.py
 
 
 def idle_loop(rate: float, duration: float) -> tuple[float, float, float]:
     """The same schedule with no work: the machine's own stalls.
 
     Returns the fraction of periods whose wake-up came a full period late
-    (a miss even for a loop that does nothing), the p99 and the max lateness [s].
+    (a miss even for a loop that does nothing), the p99 and the max lateness [s]
+    (the wake-ups of :func:`loop_compute.idle_loop`).
     """
+    late = idle_lateness(rate, duration)
     h = 1.0 / rate
-    n = round(duration * rate)
-    late = np.zeros(n)
-    t0 = time.monotonic()
-    for k in range(n):
-        due = t0 + k * h
-        now = time.monotonic()
-        if now < due:
-            time.sleep(due - now)
-            now = time.monotonic()
-        late[k] = now - due
     return float(np.mean(late > h)), float(np.percentile(late, 99)), float(np.max(late))
 
 
