@@ -170,13 +170,19 @@ def test_hook_defaults_of_the_base():
 
 
 def test_oracle_on_a_rig_has_the_lag_in_its_law_and_an_observer():
-    from drrs.control.designs import RIG_OBSERVER_BANDWIDTH
+    from drrs.control.designs import RIG_OBSERVER_BANDWIDTH, RIG_Q_WEIGHT, OracleController
+    from drrs.control.outer import rig_gain
 
     ctrl = drrs.make_controller("oracle", drrs.preset("paper"))
     assert ctrl.for_sampled_loop(rate_noise=0.0, actuator_lag=0.0, latency=0.01) is ctrl
     rig = ctrl.for_sampled_loop(rate_noise=0.1, actuator_lag=0.2, latency=0.01)
     assert (rig.lag, rig.integral_tracking) == (0.2, True)
     assert rig.disturbance_bandwidth == RIG_OBSERVER_BANDWIDTH
+    # the rig's outer loop is stiffer than the paper's q = 10, and its gain is that LQR's
+    assert (ctrl.q_weight, rig.q_weight) == (10.0, RIG_Q_WEIGHT)
+    np.testing.assert_array_equal(rig.outer.k8, rig_gain(RIG_Q_WEIGHT, 1.0, 0.2))
+    stiffer = OracleController(drrs.preset("paper"), q_weight=4 * RIG_Q_WEIGHT)
+    assert stiffer.for_sampled_loop(rate_noise=0.1, actuator_lag=0.2).q_weight == 4 * RIG_Q_WEIGHT
     assert rig.uses_rotor_state
     assert not ctrl.uses_rotor_state
     assert rig.outer.k8 is not None

@@ -63,6 +63,15 @@ PAPER_THETA0 = np.array([1.0, -1.0, 0.1, 0.0, 0.0, 0.1])
 RIG_OBSERVER_BANDWIDTH = 10.0
 
 
+#: Smallest LQR weight ``q`` (``Q = q I``, ``R = I``) of the rig's outer loop
+#: (:func:`~drrs.control.outer.rig_gain`). The paper's ``q = 10`` leaves the
+#: lagged loop soft: on the Monte-Carlo plants with the Aero 2's effects the
+#: integral action and the rotors' lag then hunt against Coulomb friction and
+#: the encoder's steps, a pitch limit cycle of 0.02-0.04 rad on 6 of 50 plants
+#: at 500 Hz and 14 of 50 at 100 Hz; with ``q = 100`` none (docs/rig.md).
+RIG_Q_WEIGHT = 100.0
+
+
 def _observer(bandwidth: float) -> DisturbanceObserver | None:
     return DisturbanceObserver(bandwidth) if bandwidth > 0.0 else None
 
@@ -148,7 +157,9 @@ class OracleController(Controller):
         """The oracle on a rig: the rotors' lag in the law, and integral action while tracking.
 
         The outer loop (:class:`~drrs.control.base.OuterLoop`) gets
-        ``lag = actuator_lag`` and ``integral_tracking``. Unchanged for rotors without lag and
+        ``lag = actuator_lag``, ``integral_tracking``, a ``q_weight`` of at
+        least :data:`RIG_Q_WEIGHT`, and a disturbance observer of
+        :data:`RIG_OBSERVER_BANDWIDTH`. Unchanged for rotors without lag and
         exact measurements (``rate_noise == 0``, ``actuator_lag == 0``).
         """
         if actuator_lag == 0.0 and rate_noise == 0.0:
@@ -156,6 +167,7 @@ class OracleController(Controller):
         c = copy.copy(self)
         object.__setattr__(c, "lag", float(actuator_lag))
         object.__setattr__(c, "integral_tracking", True)
+        object.__setattr__(c, "q_weight", max(float(c.q_weight), RIG_Q_WEIGHT))
         object.__setattr__(c, "disturbance_bandwidth", RIG_OBSERVER_BANDWIDTH)
         object.__setattr__(c, "outer", c._outer_loop())
         object.__setattr__(c, "observer", _observer(c.disturbance_bandwidth))
