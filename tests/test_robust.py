@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -42,8 +43,12 @@ def run_open_loop(
     amplitude: float,
     duration: float,
     second_rotor: float = 1.0,
+    torque: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> tuple[np.ndarray, list[np.ndarray], list[bool]]:
-    """Excite the plant open loop with ``A [cos 7t, b sin 11t]`` and run the estimator."""
+    """Excite the plant open loop with ``A [cos 7t, b sin 11t]`` and run the estimator.
+
+    ``torque(x)``, if given, is an acceleration (2,) added to the plant's.
+    """
     theta = theta_true(params)
     dt = 2e-3
     rates = np.concatenate([np.zeros(4), est.linear_rates()])
@@ -56,6 +61,8 @@ def run_open_loop(
         x, z = y[:4], y[4:]
         om = omega(t)
         dd = accelerations(x, om, theta)
+        if torque is not None:
+            dd = dd + torque(x)
         dz, _ = est.derivative(z, x, om)
         return np.concatenate([[x[2], x[3], dd[0], dd[1]], dz]) - rates * y
 
@@ -106,6 +113,46 @@ def test_estimator_is_scale_invariant():
     e2 = rel_err2(th2[-1], theta_true(p2))
     assert e1 < 1e-4
     assert e2 == pytest.approx(e1, abs=1e-9)
+
+
+def test_torque_regression_removes_the_bias_of_a_rigs_torques():
+    """Gravity towards a rest pitch, viscous friction and constant torques, left out of
+    the regression, bias Theta2 (4 % after 6 s here); as known structure of unknown
+    size (torques=True) the noise-free least squares is exact again."""
+    params = preset("paper")
+    j1, j2, j3 = params.J1, params.J2, params.J3
+
+    def torque(x: np.ndarray) -> np.ndarray:
+        s, c = math.sin(x[0]), math.cos(x[0])
+        pitch = -3.0 * j2 * math.sin(x[0] - 0.2) - 0.5 * j2 * x[2] + 0.3 * j2
+        yaw = -0.4 * j3 * x[3] - 0.2 * j3
+        return np.array([pitch / j2, yaw / (j1 * s * s + j3 * c * c)])
+
+    errors = {}
+    for torques in (False, True):
+        est = LeastSquaresEstimator(torques=torques)
+        _, thetas, _ = run_open_loop(params, est, 2.0, 6.0, torque=torque)
+        errors[torques] = rel_err2(thetas[-1], theta_true(params))
+    assert errors[False] > 0.02
+    assert errors[True] < 2e-4  # the pitch row converges last: 9e-4 at 3 s, 6e-5 at 6 s
+
+
+def test_partial_out_is_the_augmented_least_squares():
+    """The Schur complements give the Theta part of the least squares of [Phi, N]."""
+    from drrs.estimation.least_squares import partial_out
+
+    rng = np.random.default_rng(3)
+    phi, n = rng.normal(size=(40, 3)), rng.normal(size=(40, 2))
+    y = phi @ [1.0, -2.0, 0.5] + n @ [3.0, 0.7] + 0.1 * rng.normal(size=40)
+    pb, xb, e = partial_out(n.T @ n, n.T @ phi, n.T @ y, phi.T @ phi, phi.T @ y, float(y @ y))
+    full = np.linalg.lstsq(np.hstack([phi, n]), y, rcond=None)[0]
+    np.testing.assert_allclose(np.linalg.solve(pb, xb), full[:3], rtol=1e-7)
+    # the energy left is that of the residual of the regression on N alone
+    resid = y - n @ np.linalg.lstsq(n, y, rcond=None)[0]
+    assert e == pytest.approx(float(resid @ resid), rel=1e-7)
+    # no information on the torque regressors yet: the data unchanged
+    z = np.zeros((2, 2))
+    assert partial_out(z, np.zeros((2, 3)), np.zeros(2), pb, xb, e)[2] == e
 
 
 def test_reciprocal_condition_closed_form():
@@ -267,6 +314,9 @@ def test_for_sampled_loop_settings_closed_forms():
     assert (r3.rate_measurable, r3.t_hold, r3.noise_energy) == (c.rate_measurable, c.t_hold, 0.0)
     assert (r3.lag, r3.integral_tracking) == (0.16, True)
     assert r3.disturbance_bandwidth > 0
+    from drrs.control.designs import RIG_Q_WEIGHT
+
+    assert (c.q_weight, r3.q_weight) == (10.0, RIG_Q_WEIGHT)  # a stiffer rig loop
     # the excitation stays within the rotor limit
     r4 = c.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01, rotor_limit=270.0)
     assert r4.a_max == pytest.approx(270.0**2)

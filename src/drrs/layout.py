@@ -15,7 +15,8 @@ Layouts
     the paper's finite-time estimator (:mod:`drrs.estimation.finite_time`);
 ``LEAST_SQUARES``
     the normalized least-squares estimator of ``robust``
-    (:mod:`drrs.estimation.least_squares`);
+    (:mod:`drrs.estimation.least_squares`), and ``TORQUE_REGRESSION``, the
+    state it adds when it takes a rig's torques as known structure;
 ``ORACLE_Z``, ``PAPER_Z``, ``ROBUST_Z``
     the controllers' states ``z``;
 ``ORACLE_Y``, ``PAPER_Y``, ``ROBUST_Y``
@@ -159,6 +160,22 @@ LEAST_SQUARES = Layout(
     ("energy", 2),
     ("theta", 6),
     ("anchor", 6),
+)
+
+#: The rig's torques as known structure of ``robust``'s estimator
+#: (``LeastSquaresEstimator(torques=True)``), after its state: the filtered
+#: torque regressors, pitch (3: ``sin phi_v``, ``cos phi_v``, ``dphi_v``) then
+#: yaw (2: ``1``, ``dphi_h``); per row their information ``P_nn`` (3x3, 2x2),
+#: its cross term with the row's own regressors ``P_n`` (3x3, 2x3) and their
+#: products with the output ``x_n`` (3, 2).
+TORQUE_REGRESSION = Layout(
+    ("nf", 5),
+    ("pnn_v", 9),
+    ("pnn_h", 4),
+    ("pn_v", 9),
+    ("pn_h", 6),
+    ("xn_v", 3),
+    ("xn_h", 2),
 )
 
 # --- controller states z ---------------------------------------------------------

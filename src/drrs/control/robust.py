@@ -72,7 +72,7 @@ from numpy.typing import NDArray
 
 from drrs.commands import Command
 from drrs.control.base import Controller, OuterLoop
-from drrs.control.designs import RIG_OBSERVER_BANDWIDTH
+from drrs.control.designs import RIG_OBSERVER_BANDWIDTH, RIG_Q_WEIGHT
 from drrs.control.disturbance import DisturbanceObserver
 from drrs.control.iol import iol_law
 from drrs.errors import ConfigError
@@ -93,7 +93,8 @@ _MEAS = ROBUST_Z.start("meas")
 _LOGA = ROBUST_Z.start("loga")
 _POSE = ROBUST_Z.slice("pose")
 _EST = ROBUST_Z.start("est")
-_END = ROBUST_Z.stop("est")  # a disturbance observer's state, if any, follows
+# the estimator's state may be longer than ROBUST_Z's (a rig's torque
+# regression); a disturbance observer's state, if any, follows it: see _end
 
 
 def check_geometry(params: PlantParams, *, rcond_min: float = 1e-6) -> None:
@@ -238,6 +239,11 @@ class RobustController(Controller):
         return self.lag > 0.0
 
     @property
+    def _end(self) -> int:
+        """End of the estimator's state in ``z``."""
+        return _EST + self.estimator.n_states
+
+    @property
     def structure(self) -> str:
         """The plant model the law and the estimator assume (``estimator.structure``)."""
         return self.estimator.structure
@@ -279,10 +285,12 @@ class RobustController(Controller):
 
             and on a rig (the rotors lag or the measurements are noisy):
 
-            * ``lag = actuator_lag``, ``integral_tracking`` and a disturbance
+            * ``lag = actuator_lag``, ``integral_tracking``, ``q_weight`` at
+              least :data:`~drrs.control.designs.RIG_Q_WEIGHT` and a disturbance
               observer (:data:`~drrs.control.designs.RIG_OBSERVER_BANDWIDTH`):
               the closed-loop law accounts for the rotors' lag, and rejects the
               rig's unmodelled torques (gravity, friction, disturbances);
+
             * ``rho`` at most ``ln 2 / latency``: the excitation at most doubles
               before its response is seen, instead of overshooting the
               measurable level by a factor ``exp(rho latency)`` (a lagging
@@ -305,19 +313,20 @@ class RobustController(Controller):
 
             Unchanged for exact measurements and rotors without lag.
         """
-        changes: dict[str, float] = {}
+        changes: dict[str, object] = {}
         if actuator_lag > 0.0 and self.frequency > 0.8 / actuator_lag:
             changes["frequency"] = 0.8 / actuator_lag
         if actuator_lag > 0.0 or rate_noise > 0.0:
             changes["lag"] = float(actuator_lag)
             changes["integral_tracking"] = True
             changes["disturbance_bandwidth"] = RIG_OBSERVER_BANDWIDTH
+            changes["q_weight"] = max(self.q_weight, RIG_Q_WEIGHT)
             if latency > 0.0 and self.rho > math.log(2.0) / latency:
                 changes["rho"] = math.log(2.0) / latency
         if math.isfinite(rotor_limit) and self.a_max > rotor_limit**2 > self.a_start:
             changes["a_max"] = float(rotor_limit) ** 2
         if rate_noise > 0.0:
-            freq = float(changes.get("frequency", self.frequency))
+            freq = float(changes.get("frequency", self.frequency))  # type: ignore[arg-type]
             changes["rate_measurable"] = max(self.rate_measurable, 2.0 * rate_noise)
             changes["t_hold"] = max(self.t_hold, 2.0 * math.pi / freq)
             changes["noise_energy"] = 100.0 * rate_noise**2 / self.estimator.lam
@@ -338,10 +347,10 @@ class RobustController(Controller):
 
     def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
         if z[_RUN] > 0.0:
-            theta = self.estimator.theta(z[_EST:_END])
+            theta = self.estimator.theta(z[_EST : self._end])
             if self.observer is None:
                 return iol_law(self.outer, t, x, z[_Q], command, theta, self.structure)
-            d_hat, dd_hat = self.observer.estimate(z[_END : _END + self.observer.size])
+            d_hat, dd_hat = self.observer.estimate(z[self._end : self._end + self.observer.size])
             return iol_law(self.outer, t, x, z[_Q], command, theta, self.structure, d_hat, dd_hat)
         return self.excitation(t, z)
 
@@ -359,13 +368,13 @@ class RobustController(Controller):
     def derivative(  # noqa: D102
         self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
     ) -> FloatArray:
-        est = z[_EST:_END]
+        est = z[_EST : self._end]
         dest, target = self.estimator.derivative(est, x, omega_in)
         head = np.zeros(_EST)  # the starting pose stays as it is
         tail: tuple[FloatArray, ...] = ()
         if self.observer is not None:
             a = accelerations(x, omega_in, self.estimator.theta(est), self.structure)
-            ob = z[_END : _END + self.observer.size]
+            ob = z[self._end : self._end + self.observer.size]
             tail = (self.observer.derivative(x, ob, a),)
         if z[_RUN] > 0.0:
             head[_Q] = self.outer.dq(t, x, command)
@@ -401,7 +410,7 @@ class RobustController(Controller):
         return np.concatenate(rates)
 
     def theta_hat(self, z: FloatArray) -> FloatArray:  # noqa: D102
-        return self.estimator.theta(z[_EST:_END])
+        return self.estimator.theta(z[_EST : self._end])
 
     def kernel(self) -> KernelSpec | None:
         """The compiled ``robust`` (this class only: a subclass describes itself)."""

@@ -122,6 +122,33 @@ from ``t_i`` on, ``|Theta_hat(t) - Theta| <= (1 + kappa (t - t_i))
 e^{-kappa (t - t_i)} |Theta_hat(t_i) - Theta|`` (two first-order stages in
 series).
 
+*The rig's torques* (``torques=True``). On a rig the arm also feels
+gravity on a centre of mass off the pivot, viscous and Coulomb friction and
+slowly varying disturbance torques. They move with the pitch and the rates,
+so with the response to the excitation: left out of the regression they bias
+``Theta``. With ``torques`` each row carries them as regressors of known
+structure and unknown size, per unit of the row's inertia::
+
+    pitch:  alpha sin(phi_v) + beta cos(phi_v) - b_v dphi_v
+    yaw:    d_h - b_h dphi_h
+
+(``alpha sin + beta cos`` is a gravity torque towards any rest pitch, and a
+constant torque about the pitch axis to first order in the pitch; the
+viscous column also takes the first harmonic of Coulomb friction under a
+periodic excitation.) Filtered by ``R(s)`` like the others and normalized
+like their row, they are partialled out (Frisch-Waugh-Lovell): the row's
+data become the Schur complements
+
+    Phibar - P_n^T P_nn^-1 P_n,   xibar - P_n^T P_nn^-1 x_n,   E - x_n^T P_nn^-1 x_n
+
+of the information ``P_nn`` of the torque regressors and their cross terms
+``P_n``, ``x_n`` with the row's regressors and output, each with the row's
+forgetting. This is exactly the least-squares solution of the augmented
+regression for ``Theta`` (the torque coefficients are not needed by the
+law: the disturbance observer of the rig law rejects the torques
+themselves), so the anchor, the ridge, the projection and the tests on the
+data above hold unchanged on the torque-free part of the information.
+
 References
 ----------
 V. Adetola and M. Guay, "Finite-time parameter estimation in adaptive control
@@ -146,7 +173,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.errors import ConfigError
-from drrs.layout import LEAST_SQUARES, LEAST_SQUARES_GAINS
+from drrs.layout import LEAST_SQUARES, LEAST_SQUARES_GAINS, TORQUE_REGRESSION
 
 FloatArray = NDArray[np.float64]
 
@@ -164,6 +191,12 @@ _ENERGY = LEAST_SQUARES.slice("energy")
 _THETA = LEAST_SQUARES.slice("theta")
 _ANCHOR = LEAST_SQUARES.slice("anchor")
 N_STATES = LEAST_SQUARES.size
+# the torque regression's state follows (drrs.layout.TORQUE_REGRESSION), offset by N_STATES
+_T = {name: N_STATES + TORQUE_REGRESSION.start(name) for name in TORQUE_REGRESSION.names()}
+#: Number of torque regressors per row (pitch, yaw), see *The rig's torques*.
+TORQUE_REGRESSORS = (3, 2)
+#: Relative ridge on the torque regressors' information (numerical safety only).
+TORQUE_RIDGE = 1e-9
 
 #: Plant structures the estimator's yaw row can assume (see the module notes).
 STRUCTURES = ("gimbal", "paper")
@@ -234,6 +267,10 @@ class LeastSquaresEstimator:
         Relative information rate below which forgetting slows down [-].
     structure : {"gimbal", "paper"}
         The plant model of the yaw row (see the module notes).
+    torques : bool
+        Take a rig's gravity, friction and constant torques as known
+        structure (see *The rig's torques*); adds
+        :data:`~drrs.layout.TORQUE_REGRESSION` to the state.
 
     """
 
@@ -247,6 +284,7 @@ class LeastSquaresEstimator:
     rcond_min: float = 1e-6
     renew_min: float = 1e-3
     structure: str = "gimbal"
+    torques: bool = False
 
     def __post_init__(self) -> None:
         if self.structure not in STRUCTURES:
@@ -258,7 +296,10 @@ class LeastSquaresEstimator:
         if self.info_min >= 1.0 or self.rcond_min >= 1.0:
             raise ConfigError("info_min and rcond_min are fractions and must be below 1")
 
-    n_states = N_STATES
+    @property
+    def n_states(self) -> int:
+        """Size of the estimator's state."""
+        return N_STATES + (TORQUE_REGRESSION.size if self.torques else 0)
 
     @property
     def gimbal(self) -> bool:
@@ -278,7 +319,7 @@ class LeastSquaresEstimator:
 
         ``xi2_0`` are the initial rates [rad/s], ``phi_v0`` the initial pitch [rad].
         """
-        z = np.zeros(N_STATES)
+        z = np.zeros(self.n_states)
         rates = np.asarray(xi2_0, dtype=float)
         z[_Z1] = rates / self.gamma
         if self.gimbal:
@@ -291,8 +332,10 @@ class LeastSquaresEstimator:
 
     def linear_rates(self) -> FloatArray:
         """Diagonal of the stiff linear part of :meth:`derivative` (filters, followers)."""
-        rates = np.zeros(N_STATES)
+        rates = np.zeros(self.n_states)
         rates[_Z1] = rates[_Z2] = rates[_PHIF] = -self.gamma
+        if self.torques:
+            rates[_T["nf"] : _T["nf"] + sum(TORQUE_REGRESSORS)] = -self.gamma
         # The followers are linear (rate kappa) while their solution is accepted
         # and at rest otherwise; treating -kappa exactly keeps them stable at any step.
         rates[_THETA] = rates[_ANCHOR] = -self.kappa
@@ -323,12 +366,23 @@ class LeastSquaresEstimator:
         """``Theta_hat`` (6,) held in ``z``: the paper's or the gimbal's parameters."""
         return z[_THETA]
 
-    @staticmethod
-    def data(z: FloatArray, row: int) -> tuple[FloatArray, FloatArray, float]:
-        """``(Phibar (3, 3), xibar (3,), E)`` of row ``row`` (0: pitch, 1: yaw)."""
+    def data(self, z: FloatArray, row: int) -> tuple[FloatArray, FloatArray, float]:
+        """``(Phibar (3, 3), xibar (3,), E)`` of row ``row`` (0: pitch, 1: yaw).
+
+        With ``torques``, the data with the torque regressors partialled out
+        (see *The rig's torques*).
+        """
         pb = z[_PHIBAR].reshape(2, 3, 3)[row]
         xb = z[_XIBAR].reshape(2, 3)[row]
-        return pb, xb, float(z[_ENERGY][row])
+        e = float(z[_ENERGY][row])
+        if not self.torques:
+            return pb, xb, e
+        m = TORQUE_REGRESSORS[row]
+        suffix = "_v" if row == 0 else "_h"
+        pnn = z[_T["pnn" + suffix] : _T["pnn" + suffix] + m * m].reshape(m, m)
+        pn = z[_T["pn" + suffix] : _T["pn" + suffix] + 3 * m].reshape(m, 3)
+        xn = z[_T["xn" + suffix] : _T["xn" + suffix] + m]
+        return partial_out(pnn, pn, xn, pb, xb, e)
 
     def informative(self, z: FloatArray) -> bool:
         """True when both rows have informative input data (see ``info_min``)."""
@@ -425,7 +479,7 @@ class LeastSquaresEstimator:
         s, c = math.sin(x[0]), math.cos(x[0])
         z1, z2 = z[_Z1], z[_Z2]
         phif = z[_PHIF]
-        dz = np.empty(N_STATES)
+        dz = np.empty(self.n_states)
         dz[_Z2] = -g * z2
         if self.gimbal:
             s2dh = s * s * x[3]
@@ -472,6 +526,9 @@ class LeastSquaresEstimator:
         norm = 1.0
         if self.gimbal:
             norm = 1.0 / (c * c + max(float(z[_THETA.start + 1]), 0.0) * s * s)
+        if self.torques:
+            nf = z[_T["nf"] : _T["nf"] + 5]
+            dz[_T["nf"] : _T["nf"] + 5] = -g * nf + np.array([s, c, x[2], 1.0, x[3]])
         for k in (0, 1):
             nk = norm if k == 1 else 1.0
             f = freg[3 * k : 3 * k + 3] * nk
@@ -482,6 +539,8 @@ class LeastSquaresEstimator:
             dpb[k] = -lam * pbs[k] + np.outer(f, f)
             dxb[k] = -lam * xbs[k] + f * xik
             dz[_ENERGY.start + k] = -lam * z[_ENERGY.start + k] + xik * xik
+            if self.torques:
+                self._torque_data(dz, z, nf[0:3] if k == 0 else nf[3:5] * nk, f, xik, lam, k)
         dz[_PHIBAR] = dpb.ravel()
         dz[_XIBAR] = dxb.ravel()
         anchor = self.anchor_target(z)
@@ -495,3 +554,56 @@ class LeastSquaresEstimator:
         else:
             dz[_THETA] = self.kappa * (target - z[_THETA])
         return dz, target
+
+    @staticmethod
+    def _torque_data(
+        dz: FloatArray,
+        z: FloatArray,
+        fn: FloatArray,
+        f: FloatArray,
+        xi: float,
+        lam: float,
+        row: int,
+    ) -> None:
+        """Write the rates of row ``row``'s torque data into ``dz`` (same forgetting ``lam``)."""
+        suffix = "_v" if row == 0 else "_h"
+        for name, value in (
+            ("pnn", np.outer(fn, fn)),
+            ("pn", np.outer(fn, f)),
+            ("xn", fn * xi),
+        ):
+            sl = slice(_T[name + suffix], _T[name + suffix] + value.size)
+            dz[sl] = -lam * z[sl] + value.ravel()
+
+
+def partial_out(
+    pnn: FloatArray, pn: FloatArray, xn: FloatArray, pb: FloatArray, xb: FloatArray, e: float
+) -> tuple[FloatArray, FloatArray, float]:
+    """A row's data with the torque regressors partialled out (Schur complements).
+
+    ``pnn`` (m, m) is the information of the torque regressors, ``pn`` (m, 3)
+    and ``xn`` (m,) their products with the row's regressors and output;
+    ``pb`` (3, 3), ``xb`` (3,), ``e`` the row's own data. Returns
+    ``(pb - pn^T S^-1 pn, xb - pn^T S^-1 xn, e - xn^T S^-1 xn)`` with ``S =
+    pnn`` after Jacobi scaling and a relative ridge :data:`TORQUE_RIDGE`; a
+    regressor with no information yet is left out.
+    """
+    d = np.diag(pnn)
+    keep = d > 0.0
+    if not keep.any():
+        return pb, xb, e
+    sd = np.sqrt(d[keep])
+    s = pnn[np.ix_(keep, keep)] / np.outer(sd, sd) + TORQUE_RIDGE * np.eye(sd.size)
+    b = pn[keep] / sd[:, None]
+    c = xn[keep] / sd
+    try:
+        sol = np.linalg.solve(s, np.column_stack([b, c]))
+    except np.linalg.LinAlgError:
+        return pb, xb, e
+    if not np.all(np.isfinite(sol)):
+        return pb, xb, e
+    pb_out = pb - b.T @ sol[:, :3]
+    pb_out = 0.5 * (pb_out + pb_out.T)
+    xb_out = xb - b.T @ sol[:, 3]
+    e_out = max(e - float(c @ sol[:, 3]), 0.0)
+    return pb_out, xb_out, e_out
