@@ -67,9 +67,11 @@ RIG_OBSERVER_BANDWIDTH = 10.0
 #: (:func:`~drrs.control.outer.rig_gain`). The paper's ``q = 10`` leaves the
 #: lagged loop soft: on the Monte-Carlo plants with the Aero 2's effects the
 #: integral action and the rotors' lag then hunt against Coulomb friction and
-#: the encoder's steps, a pitch limit cycle of 0.02-0.04 rad on 6 of 50 plants
-#: at 500 Hz and 14 of 50 at 100 Hz; with ``q = 100`` none (docs/rig.md).
-RIG_Q_WEIGHT = 100.0
+#: the encoder's steps (a pitch limit cycle of 0.02-0.04 rad), and the
+#: harmonic lags. Measured with the oracle on 500 plants (seed 0): q = 100
+#: holds 479/500 at 100 Hz, q = 300 498/500 at 100 Hz and 499/500 at 500 Hz
+#: (docs/rig.md).
+RIG_Q_WEIGHT = 300.0
 
 
 def _observer(bandwidth: float) -> DisturbanceObserver | None:
