@@ -83,7 +83,7 @@ def test_iol_gives_ddxi_equal_v_on_both_plants(plant):
         om = iol_input(x, th, v, plant)
         np.testing.assert_allclose(accelerations(x, om, th, plant), v, rtol=1e-9, atol=1e-9)
         om_fast = np.empty(2)
-        kernels.iol(x, th, v[0], v[1], om_fast, plant_code(plant))
+        kernels.iol(x, th, v[0], v[1], om_fast, plant_code(plant), math.sin(x[0]), math.cos(x[0]))
         np.testing.assert_allclose(om_fast, om, rtol=1e-12)
 
 

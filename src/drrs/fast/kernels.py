@@ -119,10 +119,11 @@ def yaw_acceleration(plant, th1, s, c, dv, dh, u1):  # pragma: no cover - compil
 
 
 @njit(cache=True)
-def iol(x, th, v0, v1, om, law):  # pragma: no cover - compiled
-    """IOL law of structure ``law`` into ``om`` (control/iol.py :func:`iol_input`)."""
-    s = math.sin(x[0])
-    c = math.cos(x[0])
+def iol(x, th, v0, v1, om, law, s, c):  # pragma: no cover - compiled
+    """IOL law of structure ``law`` into ``om`` (control/iol.py :func:`iol_input`).
+
+    ``s, c`` are ``sin, cos`` of the pitch ``x[0]`` (the caller has them).
+    """
     w0 = v0 - th[0] * s * c * x[3] * x[3]
     if law == PLANT_PAPER:
         tan_dvdh = s / c * x[2] * x[3]
@@ -142,6 +143,12 @@ def iol(x, th, v0, v1, om, law):  # pragma: no cover - compiled
 @njit(cache=True, inline="always")
 def control(t, y, lp, ref, om):  # pragma: no cover - compiled
     """Rotor input of the closed loop ``lp`` (designs.py, robust.py ``control``)."""
+    control_sc(t, y, lp, ref, om, math.sin(y[0]), math.cos(y[0]))
+
+
+@njit(cache=True, inline="always")
+def control_sc(t, y, lp, ref, om, s, c):  # pragma: no cover - compiled
+    """:func:`control` given ``s, c = sin, cos`` of the pitch ``y[0]``."""
     kind = lp.kind
     k6 = lp.k6
     k4 = lp.k4
@@ -168,11 +175,11 @@ def control(t, y, lp, ref, om):  # pragma: no cover - compiled
         v0 = -(k4[0, 0] * e0 + k4[0, 1] * e1 + k4[0, 2] * e2 + k4[0, 3] * e3) + ref[2, 0]
         v1 = -(k4[1, 0] * e0 + k4[1, 1] * e1 + k4[1, 2] * e2 + k4[1, 3] * e3) + ref[2, 1]
     if kind == PAPER:
-        iol(y, y[P_THETA : P_THETA + 6], v0, v1, om, lp.law)
+        iol(y, y[P_THETA : P_THETA + 6], v0, v1, om, lp.law, s, c)
     elif kind == ROBUST:
-        iol(y, y[ROBUST_THETA : ROBUST_THETA + 6], v0, v1, om, lp.law)
+        iol(y, y[ROBUST_THETA : ROBUST_THETA + 6], v0, v1, om, lp.law, s, c)
     else:
-        iol(y, lp.theta_c, v0, v1, om, lp.law)
+        iol(y, lp.theta_c, v0, v1, om, lp.law, s, c)
 
 
 @njit(cache=True)
@@ -263,10 +270,10 @@ def _paper_derivative(y, om, est, out, s, c):  # pragma: no cover - compiled
 @njit(cache=True, inline="always")
 def nonlinear(t, y, lp, out, ref, om):  # pragma: no cover - compiled
     """``N(t, y) = f(t, y) - L y`` of the closed loop ``lp`` (simulation.py ``nonlinear``)."""
-    control(t, y, lp, ref, om)
-    theta_p = lp.theta_p
     s = math.sin(y[0])
     c = math.cos(y[0])
+    control_sc(t, y, lp, ref, om, s, c)  # the law and the plant share sin, cos
+    theta_p = lp.theta_p
     dv = y[2]
     dh = y[3]
     u0 = theta_p[2] * om[0] + theta_p[3] * om[1]
