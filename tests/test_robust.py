@@ -137,6 +137,15 @@ def test_torque_regression_removes_the_bias_of_a_rigs_torques():
     assert errors[True] < 2e-4  # the pitch row converges last: 9e-4 at 3 s, 6e-5 at 6 s
 
 
+def test_torque_regression_option_is_validated():
+    with pytest.raises(ConfigError, match="torques='yes' must be True or False"):
+        LeastSquaresEstimator(torques="yes")  # type: ignore[arg-type]
+    est = LeastSquaresEstimator(torques=True)
+    assert est.n_states == LeastSquaresEstimator().n_states + 38
+    # the option is reference-only: a controller using it leaves the compiled path
+    assert RobustController(estimator=est).kernel() is None
+
+
 def test_partial_out_is_the_augmented_least_squares():
     """The Schur complements give the Theta part of the least squares of [Phi, N]."""
     from drrs.estimation.least_squares import partial_out

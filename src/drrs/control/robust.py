@@ -416,6 +416,8 @@ class RobustController(Controller):
         """The compiled ``robust`` (this class only: a subclass describes itself)."""
         if type(self) is not RobustController or not self.outer.paper or self.observer:
             return None
+        if self.estimator.torques:  # the torque regression is reference-only
+            return None
         e = self.estimator
         gains = ROBUST_GAINS.pack(
             {

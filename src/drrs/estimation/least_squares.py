@@ -295,6 +295,8 @@ class LeastSquaresEstimator:
                 raise ConfigError(f"estimator gain {name}={v!r} must be positive and finite")
         if self.info_min >= 1.0 or self.rcond_min >= 1.0:
             raise ConfigError("info_min and rcond_min are fractions and must be below 1")
+        if not isinstance(self.torques, bool):
+            raise ConfigError(f"estimator torques={self.torques!r} must be True or False")
 
     @property
     def n_states(self) -> int:
