@@ -290,7 +290,6 @@ class RobustController(Controller):
               observer (:data:`~drrs.control.designs.RIG_OBSERVER_BANDWIDTH`):
               the closed-loop law accounts for the rotors' lag, and rejects the
               rig's unmodelled torques (gravity, friction, disturbances);
-
             * ``rho`` at most ``ln 2 / latency``: the excitation at most doubles
               before its response is seen, instead of overshooting the
               measurable level by a factor ``exp(rho latency)`` (a lagging
@@ -313,7 +312,7 @@ class RobustController(Controller):
 
             Unchanged for exact measurements and rotors without lag.
         """
-        changes: dict[str, object] = {}
+        changes: dict[str, float] = {}
         if actuator_lag > 0.0 and self.frequency > 0.8 / actuator_lag:
             changes["frequency"] = 0.8 / actuator_lag
         if actuator_lag > 0.0 or rate_noise > 0.0:
@@ -326,7 +325,7 @@ class RobustController(Controller):
         if math.isfinite(rotor_limit) and self.a_max > rotor_limit**2 > self.a_start:
             changes["a_max"] = float(rotor_limit) ** 2
         if rate_noise > 0.0:
-            freq = float(changes.get("frequency", self.frequency))  # type: ignore[arg-type]
+            freq = float(changes.get("frequency", self.frequency))
             changes["rate_measurable"] = max(self.rate_measurable, 2.0 * rate_noise)
             changes["t_hold"] = max(self.t_hold, 2.0 * math.pi / freq)
             changes["noise_energy"] = 100.0 * rate_noise**2 / self.estimator.lam
