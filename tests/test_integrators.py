@@ -33,23 +33,27 @@ def test_coefficients_at_zero_are_rk4():
     np.testing.assert_allclose(co.q, 0.05, rtol=1e-8)
 
 
-def _forced_filter_error(h: float, gamma: float = 1e3) -> float:
+def _forced_filter_error(h: float, gamma: float = 1e3, scheme: str = "etdrk4") -> float:
     # y' = -gamma y + sin(t) + y_slow,  y_slow' = cos(t): y_slow = sin(t); y has a
     # closed form: y = (2 sin t * gamma - 2 cos t) / (gamma^2 + 1) + C e^{-gamma t}.
+    # scheme: Cox-Matthews ETDRK4 ("etdrk4") or Hochbruck and Ostermann's ("ho").
     rates = np.array([-gamma, 0.0])
 
     def n(t, y):
         return np.array([math.sin(t) + y[1], math.cos(t)])
 
-    co = ETDRK4Coefficients.build(rates, h)
-    c0 = 2.0 / (gamma**2 + 1)
-    y = np.array([0.0, 0.0])
-    y[0] = 0.0
+    if scheme == "etdrk4":
+        co = ETDRK4Coefficients.build(rates, h)
+        step = etdrk4_step
+    else:
+        co = HochbruckOstermannCoefficients.build(rates, h)
+        step = hochbruck_ostermann_step
+    y = np.zeros(2)
     t = 0.0
-    steps = round(2.0 / h)
-    for _ in range(steps):
-        y, _err = etdrk4_step(n, t, y, h, co)
+    for _ in range(round(2.0 / h)):
+        y, _err = step(n, t, y, h, co)
         t += h
+    c0 = 2.0 / (gamma**2 + 1)
     exact = (2 * math.sin(t) * gamma - 2 * math.cos(t)) / (gamma**2 + 1) + c0 * math.exp(-gamma * t)
     return abs(y[0] - exact) + abs(y[1] - math.sin(t))
 
@@ -183,26 +187,8 @@ def test_dyadic_stepper_meets_its_tolerance_on_harmonic_oscillator(tol):
     assert np.max(np.abs(y - [1.0, 0.0])) < tol * steps
 
 
-def _forced_filter_error_ho(h: float, gamma: float = 1e3) -> float:
-    # as _forced_filter_error, with Hochbruck and Ostermann's scheme
-    rates = np.array([-gamma, 0.0])
-
-    def n(t, y):
-        return np.array([math.sin(t) + y[1], math.cos(t)])
-
-    co = HochbruckOstermannCoefficients.build(rates, h)
-    y = np.zeros(2)
-    t = 0.0
-    for _ in range(round(2.0 / h)):
-        y, _err = hochbruck_ostermann_step(n, t, y, h, co)
-        t += h
-    c0 = 2.0 / (gamma**2 + 1)
-    exact = (2 * math.sin(t) * gamma - 2 * math.cos(t)) / (gamma**2 + 1) + c0 * math.exp(-gamma * t)
-    return abs(y[0] - exact) + abs(y[1] - math.sin(t))
-
-
 def test_hochbruck_ostermann_keeps_fourth_order_on_stiff_forced_filter():
-    errs = [_forced_filter_error_ho(h) for h in (0.2, 0.1, 0.05, 0.025)]
+    errs = [_forced_filter_error(h, scheme="ho") for h in (0.2, 0.1, 0.05, 0.025)]
     assert errs[0] < 1e-6
     orders = [math.log2(errs[i] / errs[i + 1]) for i in range(len(errs) - 1)]
     assert min(orders) > 3.5, (errs, orders)
