@@ -597,7 +597,7 @@ def test_long_runs_show_an_estimate_and_progress(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(cli_module._Ticker, "period", 0.05)
     out = tmp_path / "a.csv"
     args = ["simulate", "--preset", "quanser_aero2", "--controller", "oracle", "--rate", "500",
-            "--command", "step:0.3,1.0", "--duration", "4", "--out", str(out)]  # fmt: skip
+            "--command", "step:0.3,1.0", "--duration", "200", "--out", str(out)]  # fmt: skip
     code, err = cli(args, capsys)
     assert code == 0
     lines = err.splitlines()

@@ -187,7 +187,23 @@ def test_oracle_on_a_rig_has_the_lag_in_its_law_and_an_observer():
     assert not ctrl.uses_rotor_state
     assert rig.outer.k8 is not None
     assert rig.outer.k8.shape == (2, 8)
-    assert rig.kernel() is None  # the compiled path covers the paper's loops only
+    # the compiled sampled step runs the rig law (its lag, gain, integral and
+    # observer as described); the continuous compiled loop, without a model of
+    # the rotors, does not
+    spec = rig.kernel()
+    assert spec is not None
+    assert spec.rig is not None
+    assert (spec.rig.lag, spec.rig.integral_tracking, spec.rig.observer) == (
+        0.2,
+        True,
+        RIG_OBSERVER_BANDWIDTH,
+    )
+    np.testing.assert_array_equal(spec.rig.k8, rig.outer.k8)
+    assert ctrl.kernel().rig is None
+    from drrs.fast import fast_supported
+
+    assert fast_supported(ctrl, drrs.Step())
+    assert not fast_supported(rig, drrs.Step())
     z0 = rig.init(np.array([0.1, 0.2, 0.3, -0.4]), drrs.Step([0.0, 0.0]))
     np.testing.assert_array_equal(z0, [0.0, 0.0, 0.3, -0.4, 0, 0, 0, 0])  # d_hat(0) = 0
     np.testing.assert_array_equal(rig.linear_rates(), [0, 0, -30.0, -30.0, 0, 0, 0, 0])

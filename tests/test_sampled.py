@@ -17,6 +17,7 @@ from drrs.control.designs import OracleController
 from drrs.control.robust import RobustController
 from drrs.effects import RigEffects, preset_effects
 from drrs.errors import ConfigError
+from drrs.fast import fast_supported
 from drrs.metrics import overshoot, rms_error
 from drrs.sampled import (
     FilteredDifferentiator,
@@ -497,11 +498,15 @@ def _engines_side_by_side(
     rate: float,
     duration: float,
     rotor_limit: float | None = None,
+    rig: bool = True,
 ) -> list[SampledState]:
     """Step both engines on the measurements of one closed-loop run; compare every sample.
 
     The run uses the preset's rig effects (``rotor_limit`` replaces its rotor
-    limit). Returns the reference states, one per sample.
+    limit). The controllers are told the rotors' lag and the angles' error
+    (``robust`` and the oracle then take their rig law), or, with ``rig``
+    False, neither (their paper loops, on the same measurements). Returns
+    the reference states, one per sample.
     """
     from drrs.control.designs import make_controller
     from drrs.sampled import angle_error_bound
@@ -522,10 +527,9 @@ def _engines_side_by_side(
     )
     assert res.ok, res.message
 
-    # robust and the oracle switch to their rig law (reference path only) when
-    # told of a rotor lag or an angle error; the compiled step covers their
-    # paper loops, so those two are told neither (the measurements stay the rig's)
-    paper_loop = controller in ("robust", "oracle")
+    # told of neither a lag nor an angle error, robust and the oracle keep
+    # their paper loops (the measurements stay the rig's)
+    paper_loop = not rig and controller in ("robust", "oracle")
 
     def make(engine: str) -> SampledController:
         return SampledController(
@@ -542,7 +546,7 @@ def _engines_side_by_side(
     ref, fast = make("reference"), make("compiled")
     assert (ref.engine, fast.engine) == ("reference", "compiled")
     ys = res.meta["y"]
-    assert len(ys) >= 3000
+    assert len(ys) >= 1000
     sr, sf = ref.init(ys[0]), fast.init(ys[0])
     ff = fast.fast_state(fast.init(ys[0]))
     states = []
@@ -576,15 +580,21 @@ def _engines_side_by_side(
 
 
 @pytest.mark.parametrize("command", COMMANDS, ids=["step", "harmonic"])
-def test_compiled_sampled_step_equals_the_reference(command: Command):
+@pytest.mark.parametrize("rig", [False, True], ids=["paper-loop", "rig-law"])
+def test_compiled_sampled_step_equals_the_reference(command: Command, rig: bool):
     # the robust controller on the Aero 2 with every effect, stepped side by
     # side by both engines on the measurements of one closed-loop run, through
-    # the identification phase into closed loop
-    states = _engines_side_by_side("robust", "quanser_aero2", command, rate=500.0, duration=6.0)
+    # the identification phase into closed loop: with its rig law (rotor lag,
+    # integral tracking, disturbance observer; at 100 Hz, where its
+    # identification ends at about 10 s) and with the paper's loop
+    rate, duration = (100.0, 14.0) if rig else (500.0, 6.0)
+    states = _engines_side_by_side(
+        "robust", "quanser_aero2", command, rate=rate, duration=duration, rig=rig
+    )
     closed_at = next((k for k, s in enumerate(states) if RobustController.closed(s.z)), None)
     # the runs go through the loop's identification phase and into closed loop
     assert closed_at is not None
-    assert 0 < closed_at < len(states) - 1000
+    assert 0 < closed_at < len(states) - 2 * rate
     assert any(s.saturated for s in states)
 
 
@@ -611,42 +621,32 @@ SIDE_BY_SIDE = {
 
 @pytest.mark.parametrize("command", COMMANDS, ids=["step", "harmonic"])
 @pytest.mark.parametrize("case", list(SIDE_BY_SIDE))
-@pytest.mark.parametrize("controller", ["paper", "oracle"])
+@pytest.mark.parametrize("controller", ["paper", "oracle", "oracle-paper-loop"])
 def test_compiled_sampled_step_equals_the_reference_for_paper_and_oracle(
     controller: str, case: str, command: Command
 ):
+    # the oracle with its rig law (told the lag and the angles' error) and with
+    # the paper's loop on the same measurements
+    name = controller.removesuffix("-paper-loop")
     preset, rate, duration, limits = SIDE_BY_SIDE[case]
     states = _engines_side_by_side(
-        controller,
+        name,
         preset,
         command,
         rate=rate,
         duration=duration,
-        rotor_limit=None if limits is None else limits[controller, command.constant],
+        rotor_limit=None if limits is None else limits[name, command.constant],
+        rig=name == controller,
     )
     n_saturated = sum(s.saturated for s in states)
-    if limits is None:
-        assert n_saturated == 0
-    else:  # both branches of the limit and of the anti-windup are exercised
+    if limits is not None:  # both branches of the limit and of the anti-windup are exercised
         assert 0 < n_saturated < len(states)
-
-
-def _compiled_effects(controller: str, eff: RigEffects) -> tuple[RigEffects, float | None]:
-    """Effects and told lag of a loop the compiled step covers for ``controller``.
-
-    ``robust`` and the oracle take their rig law (reference path only) when
-    the angles carry errors or the rotors are said to lag: for them the
-    encoders are exact and the lag (still acting) is not told.
-    """
-    if controller in ("robust", "oracle"):
-        return dataclasses.replace(eff, encoder_counts=0, noise_std=0.0), 0.0
-    return eff, None
 
 
 @pytest.mark.parametrize("controller", ["robust", "paper", "oracle"])
 @pytest.mark.parametrize("preset", ["quanser_aero2", "paper"])
 def test_simulate_sampled_engines_give_equal_results(controller: str, preset: str):
-    eff, lag = _compiled_effects(controller, preset_effects(preset))
+    eff, lag = preset_effects(preset), None
     runs = {
         engine: simulate_sampled(
             drrs.preset(preset),
@@ -676,12 +676,17 @@ def test_sampled_engine_selection():
 
     robust = make_controller("robust", AERO)
     assert SampledController(robust, Step()).engine == "compiled"
-    # told of a lag or an angle error, robust and the oracle take the rig law:
-    # the reference path only
+    # told of a lag or an angle error, robust and the oracle take the rig law,
+    # which the compiled step covers too (and the continuous compiled loop not:
+    # it has no model of the rotors)
     for name in ("robust", "oracle"):
         ctrl = make_controller(name, AERO)
-        assert SampledController(ctrl, Step(), actuator_lag=0.16).engine == "reference"
-        assert SampledController(ctrl, Step(), angle_error=1e-3).engine == "reference"
+        for told in ({"actuator_lag": 0.16}, {"angle_error": 1e-3}):
+            sc = SampledController(ctrl, Step(), **told)
+            assert sc.controller.kernel().rig is not None
+            assert sc.engine == "compiled"
+            assert not fast_supported(sc.controller, Step())
+        assert fast_supported(ctrl, Step())
     assert SampledController(robust, Step(), engine="reference").engine == "reference"
     assert SampledController(robust, Step(), estimator=MeasuredRates()).engine == "reference"
     for name in ("paper", "oracle"):
@@ -725,7 +730,7 @@ def test_simulate_sampled_engines_agree_on_random_plants(controller, index, harm
 
     params = sample_plant(np.random.default_rng(index))
     command = drrs.Harmonic() if harmonic else Step([0.2, -0.4])
-    eff, lag = _compiled_effects(controller, preset_effects("quanser_aero2"))
+    eff, lag = preset_effects("quanser_aero2"), None
     runs = {
         engine: simulate_sampled(
             params,
@@ -885,8 +890,7 @@ def test_on_time_samples_give_the_nominal_run_exactly():
     # oracle's law does not depend on t under a step: jittered times give its commands
     jitter = 1e-10 * np.random.default_rng(0).uniform(-1, 1, n + 1)
     for engine in ("reference", "compiled"):
-        # the compiled step covers the oracle's paper loop: exact angles, no told lag
-        e, lag = (eff, eff.rotor_lag) if engine == "reference" else _compiled_effects("oracle", eff)
+        e, lag = eff, eff.rotor_lag
         run = {**kw, "controller": "oracle", "engine": engine, "effects": e, "actuator_lag": lag}
         ref = simulate_sampled(AERO, **run)
         sc = SampledController(
@@ -909,10 +913,12 @@ def test_on_time_samples_give_the_nominal_run_exactly():
 @pytest.mark.parametrize("controller", ["robust", "oracle"])
 def test_compiled_step_equals_the_reference_at_irregular_intervals(controller):
     # late (up to 14 periods), early (0.07 periods) and on-time samples, jittered
-    # (the loop the compiled step covers: exact angles, the lag acting but not told)
-    eff, lag = _compiled_effects(controller, preset_effects("quanser_aero2"))
-    rate = 500.0
-    times = _irregular_times(900 if controller == "robust" else 300, 1 / rate, seed=1)
+    # (the Aero 2 with every effect: the controllers' rig laws)
+    eff = preset_effects("quanser_aero2")
+    lag = eff.rotor_lag
+    # robust at 100 Hz, whose rig identification ends within the run's 14 s
+    rate = 100.0 if controller == "robust" else 500.0
+    times = _irregular_times(500 if controller == "robust" else 300, 1 / rate, seed=1)
     res = simulate_sampled(
         AERO,
         controller=controller,

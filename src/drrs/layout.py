@@ -256,6 +256,26 @@ KIND_CODES = {"oracle": 0, "paper": 1, "robust": 2, "linear": 3}
 JOINT_LAYOUTS = {"oracle": ORACLE_Y, "paper": PAPER_Y, "robust": ROBUST_Y, "linear": ORACLE_Y}
 
 
+class RigLaw(NamedTuple):
+    """The parts a rig adds to a law (:class:`~drrs.control.base.OuterLoop`).
+
+    ``lag``: the rotors' time constant the law accounts for [s] (0: none);
+    ``k8`` (2, 8): the outer loop's gain on ``[x; a; q]`` with that lag
+    (:func:`~drrs.control.outer.rig_gain`; zeros without a lag);
+    ``integral_tracking``: the servo integrates also under a time-varying
+    command; ``observer``: the bandwidth of the disturbance observer
+    [rad/s] (0: none), whose state (6) follows the controller's own in ``z``.
+    Only the compiled sampled step (:mod:`drrs.fast.sampled_kernels`) runs
+    these laws: they need the rotors' present input, which only a sampled
+    loop's model of the rotors gives.
+    """
+
+    lag: float
+    k8: FloatArray
+    integral_tracking: bool
+    observer: float
+
+
 class KernelSpec(NamedTuple):
     """What a controller tells the compiled path (:meth:`Controller.kernel`).
 
@@ -266,7 +286,9 @@ class KernelSpec(NamedTuple):
     for the oracle),
     ``theta`` the fixed ``Theta`` of its law (unused where the law reads the
     estimate from the state), ``k6`` (2, 6) and ``k4`` (2, 4) the outer
-    loop's gains for servo commands and for tracking.
+    loop's gains for servo commands and for tracking; ``rig`` the parts a
+    rig adds to the law (:class:`RigLaw`), ``None`` for the paper's outer
+    loops.
     """
 
     kind: str
@@ -275,3 +297,4 @@ class KernelSpec(NamedTuple):
     theta: FloatArray
     k6: FloatArray
     k4: FloatArray
+    rig: RigLaw | None = None

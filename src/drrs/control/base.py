@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 
 from drrs.commands import Command
 from drrs.control.outer import rig_gain, servo_gain, tracking_gain
-from drrs.layout import KernelSpec
+from drrs.layout import KernelSpec, RigLaw
 
 FloatArray = NDArray[np.float64]
 
@@ -209,6 +209,17 @@ class OuterLoop:
     def paper(self) -> bool:
         """True for the paper's outer loops (no lag, no integral while tracking)."""
         return self.lag == 0.0 and not self.integral_tracking
+
+    def rig_law(self, observer: float = 0.0) -> RigLaw | None:
+        """The rig parts of the loop for the compiled path (``None`` for the paper's loops).
+
+        ``observer`` is the bandwidth of the law's disturbance observer
+        [rad/s] (0: none).
+        """
+        if self.paper and observer == 0.0:
+            return None
+        k8 = np.zeros((2, 8)) if self.k8 is None else np.array(self.k8)
+        return RigLaw(float(self.lag), k8, bool(self.integral_tracking), float(observer))
 
     def v(
         self,

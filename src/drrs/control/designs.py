@@ -204,11 +204,16 @@ class OracleController(Controller):
         return self.theta
 
     def kernel(self) -> KernelSpec | None:
-        """The compiled ``oracle`` (this class only: a subclass describes itself)."""
-        if type(self) is not OracleController or not self.outer.paper or self.observer:
+        """The compiled ``oracle`` (this class only: a subclass describes itself).
+
+        Its rig law (a rotor lag, integral tracking, a disturbance observer)
+        runs in the compiled sampled step only.
+        """
+        if type(self) is not OracleController:
             return None
         o = self.outer
-        return KernelSpec("oracle", self.structure, np.zeros(0), self.theta, o.k6, o.k4)
+        rig = o.rig_law(self.disturbance_bandwidth)
+        return KernelSpec("oracle", self.structure, np.zeros(0), self.theta, o.k6, o.k4, rig)
 
 
 @dataclass(frozen=True, eq=False, init=False)

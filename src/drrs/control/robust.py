@@ -412,8 +412,12 @@ class RobustController(Controller):
         return self.estimator.theta(z[_EST : self._end])
 
     def kernel(self) -> KernelSpec | None:
-        """The compiled ``robust`` (this class only: a subclass describes itself)."""
-        if type(self) is not RobustController or not self.outer.paper or self.observer:
+        """The compiled ``robust`` (this class only: a subclass describes itself).
+
+        Its rig law (a rotor lag, integral tracking, a disturbance observer)
+        runs in the compiled sampled step only.
+        """
+        if type(self) is not RobustController:
             return None
         if self.estimator.torques:  # the torque regression is reference-only
             return None
@@ -434,7 +438,8 @@ class RobustController(Controller):
             }
         )
         o = self.outer
-        return KernelSpec("robust", self.structure, gains, np.zeros(6), o.k6, o.k4)
+        rig = o.rig_law(self.disturbance_bandwidth)
+        return KernelSpec("robust", self.structure, gains, np.zeros(6), o.k6, o.k4, rig)
 
 
 def make_robust(params: PlantParams, plant: str = "gimbal") -> RobustController:

@@ -75,6 +75,16 @@ class PlantIntegrator:
             raise ConfigError("theta must be six finite numbers (the plant's Theta)")
         self._advance = pk.advance
 
+    @property
+    def theta(self) -> FloatArray:
+        """The ``Theta`` (6,) integrated with (a copy)."""
+        return self._theta.copy()
+
+    @property
+    def consts(self) -> FloatArray:
+        """The packed effects of the compiled plant (a copy; see ``packed_effects``)."""
+        return np.array(self._consts, dtype=float)
+
     def advance(self, s: FloatArray, w_cmd: FloatArray, duration: float) -> FloatArray:
         """The extended state (6,) after ``duration`` [s] from ``s`` with ``w_cmd`` held."""
         if duration <= 0:

@@ -42,9 +42,13 @@ def fast_supported(controller: Controller, command: Command) -> bool:
     describes it (the built-in ``oracle``, ``paper`` and ``robust``, any
     settings; their subclasses are not, unless they describe themselves),
     under any command: :class:`Step` and :class:`Harmonic` exactly, every
-    other command through a table (:func:`encode_table`).
+    other command through a table (:func:`encode_table`). A rig law
+    (:class:`~drrs.layout.RigLaw`) is not: it needs the rotors' present
+    input, which only a sampled loop models
+    (:func:`drrs.fast.sampled_step.compiled_step_supported`).
     """
-    return kernel_spec(controller) is not None and isinstance(command, Command)
+    spec = kernel_spec(controller)
+    return spec is not None and spec.rig is None and isinstance(command, Command)
 
 
 def kernel_spec(controller: Controller) -> KernelSpec | None:

@@ -46,18 +46,27 @@ from numba import njit
 from numpy.typing import NDArray
 
 from drrs.fast.kernels import (
+    N_ORACLE,
     PAPER,
     ROBUST,
     STEP,
     Q,
-    control,
+    control_sc,
     etd_combine,
     etd_stage,
     etd_stage_c,
+    iol,
     paper_derivative,
     reference,
+    servo,
+    yaw_acceleration,
 )
+from drrs.fast.plant_kernels import advance as plant_advance
+from drrs.fast.robust_kernels import N_ROBUST
+from drrs.fast.robust_kernels import RUN as ROBUST_RUN
+from drrs.fast.robust_kernels import THETA as ROBUST_THETA
 from drrs.fast.robust_kernels import derivative as robust_derivative
+from drrs.fast.robust_kernels import excitation as robust_excitation
 from drrs.layout import PLANT
 
 FloatArray = NDArray[np.float64]
@@ -79,7 +88,12 @@ class SampledLoop(NamedTuple):
     ``bandwidth``, ``damping``: the rate filter's, to discretize it for an
     interval other than ``h``; ``rate_values``, ``rate_index``: the distinct
     linear rates of ``z`` and each component's (``rates = values[index]``),
-    for the ETDRK4 coefficients of a step other than ``h``.
+    for the ETDRK4 coefficients of a step other than ``h``; ``rig``: the law
+    is a rig law (:class:`~drrs.layout.RigLaw`), of the lag ``law_lag``,
+    gain ``k8``, ``integral_tracking`` and disturbance observer of bandwidth
+    ``observer`` (0: none), whose state follows the controller's own layout
+    in ``z``; ``jerk_step``: the half-width of the central difference of the
+    command's ``ddr`` (control/base.py ``JERK_STEP``).
     """
 
     h: float
@@ -94,6 +108,12 @@ class SampledLoop(NamedTuple):
     damping: float
     rate_values: FloatArray
     rate_index: IntArray
+    rig: bool
+    law_lag: float
+    k8: FloatArray
+    integral_tracking: bool
+    observer: float
+    jerk_step: float
 
 
 @njit(cache=True)
@@ -217,24 +237,167 @@ def foh_rate_filter(bandwidth, damping, h, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _nonlinear(lp, x, zz, om, freeze, lo, hi, full, dfull, ref, out):  # pragma: no cover
+def _observer_start(kind):  # pragma: no cover - compiled
+    """Where a rig law's disturbance observer starts in the joint state ``[x, z]``."""
+    return N_ROBUST if kind == ROBUST else N_ORACLE
+
+
+@njit(cache=True)
+def _law_theta(lp, y, th):  # pragma: no cover - compiled
+    """The ``Theta`` of the law in the joint state ``y`` into ``th`` (6)."""
+    if lp.kind == ROBUST:
+        for i in range(6):
+            th[i] = y[ROBUST_THETA + i]
+    else:
+        for i in range(6):
+            th[i] = lp.theta_c[i]
+
+
+@njit(cache=True)
+def _accelerations(law, x, om, th, out):  # pragma: no cover - compiled
+    """``ddxi`` of the model ``law`` for ``th`` and ``om`` (model.py ``accelerations``)."""
+    s = math.sin(x[0])
+    c = math.cos(x[0])
+    dv = x[2]
+    dh = x[3]
+    u0 = th[2] * om[0] + th[3] * om[1]
+    u1 = th[4] * om[0] + th[5] * om[1]
+    out[0] = th[0] * s * c * dh * dh + u0
+    out[1] = yaw_acceleration(law, th[1], s, c, dv, dh, u1)
+
+
+@njit(cache=True)
+def rig_control(t, y, lp, sl, w_model, work, om):  # pragma: no cover - compiled
+    """The rig law's rotor input into ``om`` (iol.py ``iol_law``, base.py ``OuterLoop.v``).
+
+    ``y`` is the joint state ``[x_hat, z]``, ``w_model`` the model of the
+    lagging rotors' speeds at the sample. With a lag, the acceleration the
+    rotors produce, ``a`` (plus the observer's ``d_hat``), closes the loop
+    through ``K8``, and the feedforward of a time-varying command is ``ddr +
+    lag dddr``, ``dddr`` by the central difference of ``ddr`` of half-width
+    ``sl.jerk_step`` (base.py ``_jerk``); the observer's ``d_hat`` (and ``lag
+    dd_hat``) is taken off ``v``.
+    """
+    kind = lp.kind
+    if kind == ROBUST and not (y[ROBUST_RUN] > 0.0):
+        robust_excitation(t, y, lp.gains, om)  # identification phase
+        return
+    ref = work[9, :6].reshape((3, 2))
+    th = work[10, 0:6]
+    acc = work[10, 18:20]
+    _law_theta(lp, y, th)
+    cmd = lp.cmd
+    reference(t, cmd, ref)
+    constant = servo(cmd)
+    lag = sl.law_lag
+    ob = _observer_start(kind)
+    has_obs = sl.observer > 0.0
+    q0 = y[Q]
+    q1 = y[Q + 1]
+    if not constant and not sl.integral_tracking:
+        q0 = 0.0
+        q1 = 0.0
+    if constant:
+        e0, e1, e2, e3 = y[0], y[1], y[2], y[3]
+    else:
+        e0 = y[0] - ref[0, 0]
+        e1 = y[1] - ref[0, 1]
+        e2 = y[2] - ref[1, 0]
+        e3 = y[3] - ref[1, 1]
+    if lag > 0.0:
+        wm = work[10, 20:22]
+        wm[0] = w_model[0] * abs(w_model[0])
+        wm[1] = w_model[1] * abs(w_model[1])
+        _accelerations(lp.law, y, wm, th, acc)
+        a0 = acc[0]
+        a1 = acc[1]
+        if has_obs:
+            a0 += y[ob + 2]
+            a1 += y[ob + 3]
+        if not constant:
+            a0 -= ref[2, 0]
+            a1 -= ref[2, 1]
+        k8 = sl.k8
+        v0 = -(
+            (k8[0, 0] * e0 + k8[0, 1] * e1 + k8[0, 2] * e2 + k8[0, 3] * e3)
+            + (k8[0, 4] * a0 + k8[0, 5] * a1)
+            + (k8[0, 6] * q0 + k8[0, 7] * q1)
+        )
+        v1 = -(
+            (k8[1, 0] * e0 + k8[1, 1] * e1 + k8[1, 2] * e2 + k8[1, 3] * e3)
+            + (k8[1, 4] * a0 + k8[1, 5] * a1)
+            + (k8[1, 6] * q0 + k8[1, 7] * q1)
+        )
+        if not constant:
+            hi = work[10, 6:12].reshape((3, 2))
+            lo_ref = work[10, 12:18].reshape((3, 2))
+            jh = sl.jerk_step
+            lo = max(t - jh, 0.0)
+            reference(t + jh, cmd, hi)
+            reference(lo, cmd, lo_ref)
+            span = t + jh - lo
+            v0 += ref[2, 0] + lag * ((hi[2, 0] - lo_ref[2, 0]) / span)
+            v1 += ref[2, 1] + lag * ((hi[2, 1] - lo_ref[2, 1]) / span)
+    elif constant or sl.integral_tracking:
+        k6 = lp.k6
+        v0 = -(
+            (k6[0, 0] * e0 + k6[0, 1] * e1 + k6[0, 2] * e2 + k6[0, 3] * e3)
+            + (k6[0, 4] * q0 + k6[0, 5] * q1)
+        )
+        v1 = -(
+            (k6[1, 0] * e0 + k6[1, 1] * e1 + k6[1, 2] * e2 + k6[1, 3] * e3)
+            + (k6[1, 4] * q0 + k6[1, 5] * q1)
+        )
+        if not constant:
+            v0 += ref[2, 0]
+            v1 += ref[2, 1]
+    else:
+        k4 = lp.k4
+        v0 = -(k4[0, 0] * e0 + k4[0, 1] * e1 + k4[0, 2] * e2 + k4[0, 3] * e3) + ref[2, 0]
+        v1 = -(k4[1, 0] * e0 + k4[1, 1] * e1 + k4[1, 2] * e2 + k4[1, 3] * e3) + ref[2, 1]
+    if has_obs:
+        v0 -= y[ob + 2]
+        v1 -= y[ob + 3]
+        if lag > 0.0:
+            v0 -= lag * y[ob + 4]
+            v1 -= lag * y[ob + 5]
+    iol(y, th, v0, v1, om, lp.law, math.sin(y[0]), math.cos(y[0]))
+
+
+@njit(cache=True)
+def _law(t, xz, lp, sl, w_model, work, om):  # pragma: no cover - compiled
+    """The controller's rotor input at the sample: its rig law, or the paper's (kernels.py)."""
+    if sl.rig:
+        rig_control(t, xz, lp, sl, w_model, work, om)
+    else:
+        control_sc(t, xz, lp, work[9, :6].reshape((3, 2)), om, math.sin(xz[0]), math.cos(xz[0]))
+
+
+@njit(cache=True)
+def _nonlinear(lp, sl, t, x, zz, om, freeze, lo, hi, work, out):  # pragma: no cover
     """``derivative(x, zz, om) - rates * zz``, servo frozen (sampled.py ``nonlinear``).
 
     ``lp.kind`` selects the derivative: the servo's ``dq`` alone (``oracle``),
-    followed by the estimator's (``paper``, ``robust``).
+    followed by the estimator's (``paper``, ``robust``); a rig law's
+    disturbance observer follows (disturbance.py ``derivative``, on the
+    model's acceleration at ``om`` with the law's ``Theta`` of ``zz``).
+    ``t`` is the time of the stage (a servo integrating a time-varying command).
     """
     kind = lp.kind
     g = lp.gains
     cmd = lp.cmd
     rates = lp.rates
+    full = work[0]
+    dfull = work[1]
+    ref = work[9, :6].reshape((3, 2))
     n = zz.size
     for i in range(4):
         full[i] = x[i]
     for i in range(n):
         full[Z0 + i] = zz[i]
-    # servo dq = r - y for a step (OuterLoop.dq), 0 otherwise; the reference is constant
-    if cmd[0] == STEP:
-        reference(0.0, cmd, ref)
+    # servo dq = r - y for a step (OuterLoop.dq) or while tracking with an integral, else 0
+    if cmd[0] == STEP or (sl.rig and sl.integral_tracking):
+        reference(t, cmd, ref)
         dfull[Q] = ref[0, 0] - x[0]
         dfull[Q + 1] = ref[0, 1] - x[1]
     else:
@@ -244,6 +407,21 @@ def _nonlinear(lp, x, zz, om, freeze, lo, hi, full, dfull, ref, out):  # pragma:
         robust_derivative(full, om, g, dfull)
     elif kind == PAPER:
         paper_derivative(full, om, g, dfull)
+    lam = sl.observer
+    if sl.rig and lam > 0.0:
+        th = work[10, 0:6]
+        acc = work[10, 18:20]
+        _law_theta(lp, full, th)
+        _accelerations(lp.law, x, om, th, acc)
+        ob = _observer_start(kind)
+        e0 = x[2] - full[ob]
+        e1 = x[3] - full[ob + 1]
+        dfull[ob] = acc[0] + full[ob + 2] + 3.0 * lam * e0
+        dfull[ob + 1] = acc[1] + full[ob + 3] + 3.0 * lam * e1
+        dfull[ob + 2] = full[ob + 4] + 3.0 * lam**2 * e0
+        dfull[ob + 3] = full[ob + 5] + 3.0 * lam**2 * e1
+        dfull[ob + 4] = lam**3 * e0
+        dfull[ob + 5] = lam**3 * e1
     for i in range(n):
         out[i] = dfull[Z0 + i] - rates[Z0 + i] * zz[i]
     if freeze:
@@ -253,13 +431,13 @@ def _nonlinear(lp, x, zz, om, freeze, lo, hi, full, dfull, ref, out):  # pragma:
 
 @njit(cache=True)
 def _advance(
-    lp, sl, co, dt, m, x, z, seen, omega, w_model, wa0, wa1, freeze, work
+    lp, sl, co, t0, dt, m, x, z, seen, omega, w_model, wa0, wa1, freeze, work
 ):  # pragma: no cover
     """The lag model over ``dt`` and ``z`` over ``m`` ETDRK4 steps ``dt / m``, in place.
 
     sampled/controller.py ``SampledController._advance``: ``w_model`` and
-    ``z`` are advanced with ``x``, the command ``(wa0, wa1)`` and the state
-    update's input ``seen`` held (coefficients ``co`` for the step
+    ``z`` are advanced from ``t0`` with ``x``, the command ``(wa0, wa1)`` and
+    the state update's input ``seen`` held (coefficients ``co`` for the step
     ``dt / m``); ``omega`` receives the mean ``Omega`` of the rotors over ``dt``.
     """
     lag = sl.lag
@@ -281,9 +459,6 @@ def _advance(
     n = z.size
     if n == 0:
         return
-    ref = work[9, :6].reshape((3, 2))
-    full = work[0]
-    dfull = work[1]
     nu = work[2, :n]
     na = work[3, :n]
     nb = work[4, :n]
@@ -293,14 +468,16 @@ def _advance(
     c = work[8, :n]
     lo = sl.servo_lo
     hi = sl.servo_hi
-    for _ in range(m):
-        _nonlinear(lp, x, z, seen, freeze, lo, hi, full, dfull, ref, nu)
+    hs = dt / m
+    for j in range(m):
+        tj = t0 + j * hs
+        _nonlinear(lp, sl, tj, x, z, seen, freeze, lo, hi, work, nu)
         etd_stage(co[1], co[2], z, nu, a)
-        _nonlinear(lp, x, a, seen, freeze, lo, hi, full, dfull, ref, na)
+        _nonlinear(lp, sl, tj + hs / 2, x, a, seen, freeze, lo, hi, work, na)
         etd_stage(co[1], co[2], z, na, b)
-        _nonlinear(lp, x, b, seen, freeze, lo, hi, full, dfull, ref, nb)
+        _nonlinear(lp, sl, tj + hs / 2, x, b, seen, freeze, lo, hi, work, nb)
         etd_stage_c(co[1], co[2], a, nu, nb, c)
-        _nonlinear(lp, x, c, seen, freeze, lo, hi, full, dfull, ref, nc)
+        _nonlinear(lp, sl, tj + hs, x, c, seen, freeze, lo, hi, work, nc)
         etd_combine(co[0], co[3], co[4], co[5], z, nu, na, nb, nc, z)
 
 
@@ -316,7 +493,7 @@ def sampled_step(
     ``dt`` is the interval since the last sample (exactly ``sl.h`` on time;
     unused for the ``first``), ``held`` whether the last command saturated.
     ``w_cmd`` (2) receives the command. ``work`` is scratch of shape
-    ``(10, max(xz.size, 10))``. Returns ``(finite, saturated, head)``: ``finite`` is
+    ``(11, max(xz.size, 22))``. Returns ``(finite, saturated, head)``: ``finite`` is
     False for a non-finite ``Omega`` (then ``w_cmd`` is NaN and only ``est``,
     ``x_hat``, ``z``, ``w_model`` and ``start`` changed, as in the reference),
     ``head`` the new ring head.
@@ -353,6 +530,7 @@ def sampled_step(
                 lp,
                 sl,
                 co,
+                t - dt,
                 dt,
                 m,
                 x,
@@ -385,9 +563,8 @@ def sampled_step(
     xz[2] = est[1]
     xz[3] = est[3]
     # --- the law ---
-    ref = work[9, :6].reshape((3, 2))
     om = work[9, 6:8]
-    control(t, xz, lp, ref, om)
+    _law(t, xz, lp, sl, w_model, work, om)
     # the state at this sample: where the next advance starts
     start[0] = w_model[0]
     start[1] = w_model[1]
@@ -447,6 +624,7 @@ def sampled_step(
         lp,
         sl,
         sl.co,
+        t,
         h,
         1,
         x,
@@ -460,3 +638,252 @@ def sampled_step(
         work,
     )
     return True, saturated, head
+
+
+# --- the whole sampled loop -------------------------------------------------------
+
+#: Status codes of :func:`sampled_run`.
+RUN_OK = 0
+RUN_LIMIT = 1
+RUN_NONFINITE_COMMAND = 2
+RUN_NONFINITE_PLANT = 3
+
+
+class SampledPlant(NamedTuple):
+    """The plant side of :func:`sampled_run` (sampled/loop.py ``simulate_sampled``).
+
+    ``theta``, ``consts``: the plant's ``Theta`` and packed effects
+    (:func:`drrs.effects.packed_effects`); ``max_step``: the largest RK4
+    substep [s]; ``noise_std`` [rad] and ``resolution`` [rad]: the encoders'
+    noise and grid (:func:`drrs.effects.measure`); ``lag``, ``limit``: the
+    rotors' time constant [s] and limit [rad/s] (the recorded speeds,
+    :func:`drrs.effects.applied_rotor_speed`); ``phi_lim``: the pitch at
+    which the run stops [rad].
+    """
+
+    theta: FloatArray
+    consts: FloatArray
+    max_step: float
+    noise_std: float
+    resolution: float
+    lag: float
+    limit: float
+    phi_lim: float
+
+
+@njit(cache=True)
+def _measure(s, plant, noise, out):  # pragma: no cover - compiled
+    """Noisy, quantized angles of ``s`` into ``out`` (effects ``measure``); ``noise``: N(0, 1)."""
+    for i in range(2):
+        v = s[i]
+        if plant.noise_std > 0.0:
+            v = v + plant.noise_std * noise[i]
+        if plant.resolution != 0.0:
+            v = plant.resolution * np.rint(v / plant.resolution)
+        out[i] = v
+
+
+@njit(cache=True)
+def _record(
+    row, t, s, w_app, plant, xz, theta_at, lp, y, w_cmd, out_t, out_x, out_w, out_th, out_y, out_c
+):  # pragma: no cover - compiled
+    """One row of the run (sampled/loop.py ``rec.add``)."""
+    out_t[row] = t
+    for i in range(4):
+        out_x[row, i] = s[i]
+    for i in range(2):
+        if plant.lag > 0.0:
+            out_w[row, i] = s[4 + i]
+        else:
+            out_w[row, i] = min(max(w_app[i], -plant.limit), plant.limit)
+        out_y[row, i] = y[i]
+        out_c[row, i] = w_cmd[i]
+    for i in range(6):
+        out_th[row, i] = xz[theta_at + i] if theta_at >= 0 else lp.theta_c[i]
+
+
+@njit(cache=True)
+def sampled_run(
+    lp,
+    sl,
+    plant,
+    k0,
+    k1,
+    n,
+    times,
+    nominal,
+    every,
+    noise,
+    theta_at,
+    tol,
+    s,
+    ring,
+    state,
+    est,
+    xz,
+    omega,
+    w_model,
+    start,
+    pending,
+    y,
+    out_t,
+    out_x,
+    out_w,
+    out_th,
+    out_y,
+    out_c,
+    work,
+):  # pragma: no cover - compiled
+    """Samples ``k0 .. k1 - 1`` of the sampled loop (sampled/loop.py ``simulate_sampled``).
+
+    At each sample the encoders are read (``noise[k]``: the sample's N(0, 1)
+    draws), the controller steps (:func:`sampled_step`; given the sample's
+    time, or ``k h`` if ``nominal``), the command computed ``ring.shape[0]``
+    samples earlier acts, a row is recorded every ``every`` samples and at
+    the last (``n``), and the plant (:func:`drrs.fast.plant_kernels.advance`)
+    is integrated to the next sample (``times``, or ``k h`` if it is empty).
+    ``tol`` is the controller's interval tolerance (relative to the period).
+
+    ``s`` (6) is the plant's extended state, ``y`` (2) receives the last
+    measured angles; ``state`` (float64) carries
+    ``[row, head, ring_head, saturated, k, t_prev, status, stop, k_next]``
+    between calls. The controller's arrays are those of
+    :class:`~drrs.fast.sampled_step.FastState`, updated in place. The run
+    ends at ``k1``, at ``n``, or with a status (``RUN_*``), whose time is
+    ``state[7]``.
+    """
+    h = sl.h
+    row = int(state[0])
+    head = int(state[1])
+    rh = int(state[2])
+    held = state[3] > 0.0
+    kc = int(state[4])
+    t_prev = state[5]
+    delay = ring.shape[0]
+    w_cmd = np.empty(2)
+    w_app = np.empty(2)
+    s_new = np.empty(6)
+    status = RUN_OK
+    stop = 0.0
+    k = k0
+    while k < k1:
+        t = k * h if times.size == 0 else times[k]
+        _measure(s, plant, noise[k], y)
+        tc = k * h if nominal else t
+        first = kc == 0
+        dt = h
+        if not first:
+            dt = tc - t_prev
+            if abs(dt - h) <= tol * h:
+                dt = h
+        finite, saturated, new_head = sampled_step(
+            lp,
+            sl,
+            tc,
+            dt,
+            y,
+            first,
+            held,
+            est,
+            xz,
+            omega,
+            w_model,
+            start,
+            pending,
+            head,
+            w_cmd,
+            work,
+        )
+        kc += 1
+        t_prev = tc
+        if finite:
+            held = saturated
+            head = new_head
+        if not (math.isfinite(w_cmd[0]) and math.isfinite(w_cmd[1])):
+            status = RUN_NONFINITE_COMMAND
+            stop = t
+            break
+        if delay > 0:
+            w_app[0] = ring[rh, 0]
+            w_app[1] = ring[rh, 1]
+            ring[rh, 0] = w_cmd[0]
+            ring[rh, 1] = w_cmd[1]
+            rh = (rh + 1) % delay
+        else:
+            w_app[0] = w_cmd[0]
+            w_app[1] = w_cmd[1]
+        if k % every == 0 or k == n:
+            _record(
+                row,
+                t,
+                s,
+                w_app,
+                plant,
+                xz,
+                theta_at,
+                lp,
+                y,
+                w_cmd,
+                out_t,
+                out_x,
+                out_w,
+                out_th,
+                out_y,
+                out_c,
+            )
+            row += 1
+        if k == n:
+            k += 1
+            break
+        dtp = h if times.size == 0 else times[k + 1] - t
+        if dtp > 0.0:
+            m = max(1, math.ceil(dtp / plant.max_step - 1e-9))
+            plant_advance(s, w_app, m, dtp / m, plant.theta, plant.consts, s_new)
+        else:
+            for i in range(6):
+                s_new[i] = s[i]
+        ok = True
+        for i in range(6):
+            if not math.isfinite(s_new[i]):
+                ok = False
+        if not ok:
+            status = RUN_NONFINITE_PLANT
+            stop = t
+            break
+        for i in range(6):
+            s[i] = s_new[i]
+        if abs(s[0]) >= plant.phi_lim:
+            status = RUN_LIMIT
+            stop = t + dtp
+            _measure(s, plant, noise[k + 1], y)
+            _record(
+                row,
+                t + dtp,
+                s,
+                w_app,
+                plant,
+                xz,
+                theta_at,
+                lp,
+                y,
+                w_cmd,
+                out_t,
+                out_x,
+                out_w,
+                out_th,
+                out_y,
+                out_c,
+            )
+            row += 1
+            k += 1
+            break
+        k += 1
+    state[0] = row
+    state[1] = head
+    state[2] = rh
+    state[3] = 1.0 if held else 0.0
+    state[4] = kc
+    state[5] = t_prev
+    state[6] = status
+    state[7] = stop
+    state[8] = k

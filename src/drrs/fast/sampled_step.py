@@ -15,9 +15,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.commands import Command, Harmonic, Step
-from drrs.control.base import Controller
+from drrs.control.base import JERK_STEP, Controller
 from drrs.errors import ConfigError
-from drrs.fast.engine import _encode_command, closed_loop, fast_supported, kernel_spec
+from drrs.fast.engine import _encode_command, closed_loop, kernel_spec
 from drrs.sampled.controller import SampledState
 from drrs.sampled.rates import FilteredDifferentiator, RateEstimator, _foh_filter
 
@@ -32,9 +32,9 @@ def compiled_step_supported(
 ) -> bool:
     """True if the compiled step covers this loop (exact types, no subclasses).
 
-    Covered: what the compiled closed loop covers
-    (:func:`drrs.fast.engine.fast_supported`: the controllers that describe
-    their kernel, the built-in ``robust``, ``paper`` and ``oracle``) under
+    Covered: the controllers that describe their kernel (the built-in
+    ``robust``, ``paper`` and ``oracle``, with or without their rig law:
+    a rotor lag, integral tracking, a disturbance observer) under
     :class:`~drrs.commands.Step` or :class:`~drrs.commands.Harmonic`, with a
     :class:`FilteredDifferentiator`.
     """
@@ -44,7 +44,6 @@ def compiled_step_supported(
         and type(command) in (Step, Harmonic)
         and spec is not None
         and spec.kind != "linear"  # its servo integrates under every command: not here
-        and fast_supported(controller, command)
     )
 
 
@@ -117,6 +116,7 @@ class _CompiledStep:
         assert isinstance(est, FilteredDifferentiator)
         spec = kernel_spec(ctrl)
         assert spec is not None
+        rig = spec.rig
         self._fn = sampled_step
         rates = np.ascontiguousarray(sc._rates, dtype=float)
         nz = rates.size
@@ -151,9 +151,17 @@ class _CompiledStep:
             damping=float(est.damping),
             rate_values=f64(values),
             rate_index=np.ascontiguousarray(index, dtype=np.int64),
+            rig=rig is not None,
+            law_lag=0.0 if rig is None else float(rig.lag),
+            k8=f64(np.zeros((2, 8)) if rig is None else rig.k8),
+            integral_tracking=rig is not None and bool(rig.integral_tracking),
+            observer=0.0 if rig is None else float(rig.observer),
+            jerk_step=float(JERK_STEP),
         )
-        # row 9 holds the reference (6) and Omega (2) of the law, and the filtered input (2)
-        self.work = np.zeros((10, max(nz + 4, 10)))
+        # row 9 holds the reference (6) and Omega (2) of the law, and the filtered input (2);
+        # row 10 the rig law's Theta (6), the command at t +- JERK_STEP (6 + 6), a (2)
+        # and the rotors' Omega (2)
+        self.work = np.zeros((11, max(nz + 4, 22)))
 
     def step_fast(self, t: float, dt: float | None, y: FloatArray, fs: FastState) -> FloatArray:
         """One sample at ``t``, ``dt`` after the last (``None``: the first), on ``fs``.

@@ -33,12 +33,15 @@ from drrs.model import DEFAULT_PLANT, check_plant, theta_true
 from drrs.params import PlantParams
 from drrs.result import (
     CAUSE_COMMAND,
+    CAUSE_LOOP,
     CAUSE_PLANT,
     STATUS_LIMIT,
     STATUS_NONFINITE,
+    STATUS_OK,
     Result,
     RunRecorder,
     finite,
+    make_result,
     past_limit,
 )
 from drrs.sampled.controller import DEFAULT_RATE, MAX_INTERVAL_PERIODS, SampledController
@@ -326,6 +329,48 @@ def simulate_sampled(
             return np.concatenate([y, ss[2:4]])
         return y
 
+    meta = {"rate": rate, "effects": dataclasses.asdict(effects)}
+    stop_duration = n * h if times is None else float(times[n])
+    if sc.engine == "compiled":
+        # the whole loop in compiled calls (drrs.fast.sampled_loop), tested equal to the loop below
+        from drrs.fast import sampled_kernels as sk
+        from drrs.fast.sampled_loop import run_compiled
+
+        rows = run_compiled(
+            sc,
+            integrator,
+            effects,
+            x0,
+            rng,
+            n=n,
+            times=times,
+            nominal=nominal_clock,
+            every=every,
+            phi_v_limit=phi_v_limit,
+        )
+        status, cause = {
+            sk.RUN_OK: (STATUS_OK, CAUSE_LOOP),
+            sk.RUN_LIMIT: (STATUS_LIMIT, CAUSE_LOOP),
+            sk.RUN_NONFINITE_COMMAND: (STATUS_NONFINITE, CAUSE_COMMAND),
+            sk.RUN_NONFINITE_PLANT: (STATUS_NONFINITE, CAUSE_PLANT),
+        }[rows.status]
+        return make_result(
+            rows.t,
+            rows.x,
+            rows.omega,
+            rows.theta_hat,
+            status=status,
+            stop=stop_duration if status == STATUS_OK else rows.stop,
+            duration=stop_duration,
+            phi_v_limit=phi_v_limit,
+            command=command,
+            theta_true=theta_p,
+            controller=ctrl,
+            plant=plant,
+            meta={**meta, "y": rows.y, "w_cmd": rows.w_cmd},
+            rate=rate,
+            cause=cause,
+        )
     rec = RunRecorder(extra=("y", "w_cmd"))
     y = measurement(s)
     st = sc.init(y)
@@ -381,12 +426,12 @@ def simulate_sampled(
             w_cmd=np.zeros(2),
         )
     return rec.result(
-        duration=n * h if times is None else float(times[n]),
+        duration=stop_duration,
         phi_v_limit=phi_v_limit,
         command=command,
         theta_true=theta_p,
         controller=ctrl,
         plant=plant,
-        meta={"rate": rate, "effects": dataclasses.asdict(effects)},
+        meta=meta,
         rate=rate,
     )
