@@ -1,7 +1,8 @@
 """Scale of the Monte-Carlo study: wall time and peak memory of ``run_study``.
 
 Targets: 10 000 plants (20 000 runs) of the ``robust`` controller within 60 s
-and 2 GiB. Runs :func:`drrs.montecarlo.run_study` on ``--n`` plants with
+and 2 GiB; of the sampled loop with a rig's effects (``--rate 500 --effects
+quanser_aero2``) within 180 s. Runs :func:`drrs.montecarlo.run_study` on ``--n`` plants with
 ``--jobs`` workers (or on Dask with ``--scheduler``) and prints
 
 * wall time (process or cluster start-up included), runs per second, and the
@@ -26,15 +27,18 @@ Usage (from the repository root)::
     PYTHONPATH=src python benchmarks/montecarlo_scale.py --controller robust --n 2
     PYTHONPATH=src python benchmarks/montecarlo_scale.py --controller paper --n 200 \
         --scheduler local
+    PYTHONPATH=src python benchmarks/montecarlo_scale.py --rate 500 --effects quanser_aero2
 
 The ``paper``, ``oracle`` and ``robust`` loops run on the compiled path
 (about 11 ms per 20 s robust run on the gimbal at the study's 5 ms default step).
 
 Options: ``--controller``, ``--n``, ``--n-small`` (default ``min(n, 100)``:
 run times vary from plant to plant, and ten plants missed the slow ones of
-``lqr``), ``--jobs``, ``--seed``, ``--dt``, ``--scheduler`` (as for ``drrs
-montecarlo``), ``--store FILE.sqlite`` (stream into a store; give a new file,
-or the study resumes instead of running), ``--quiet`` (no progress bar),
+``lqr``), ``--jobs``, ``--seed``, ``--dt``, ``--rate``, ``--effects``,
+``--scheduler`` (as for ``drrs montecarlo``; the baseline runs the study's own
+setups: the sampled loop, each plant's effects, substep and noise),
+``--store FILE.sqlite`` (stream into a store; give a new file, or the study
+resumes instead of running), ``--quiet`` (no progress bar),
 ``--json FILE`` (the numbers as a record, see ``benchmarks/_record.py``).
 """
 
@@ -49,9 +53,12 @@ import _record  # benchmarks/_record.py
 import drrs
 import drrs.montecarlo
 from drrs.montecarlo import run_one, run_study, sample_draws, wilson_interval
+from drrs.montecarlo.study import RunSetup, run_setups
 
 TARGET_N = 10_000
 TARGET_WALL = 60.0
+#: The target of the sampled loop with a rig's effects [s].
+TARGET_WALL_SAMPLED = 180.0
 TARGET_MIB = 2048.0
 
 
@@ -66,10 +73,10 @@ def max_rss_mib(who: int) -> float:
 FEASIBILITY_KEYS = {"oracle", "infeasible", "infeasible_reason"}
 
 
-def warm_up(controller: str, seed: int, dt: float, plant: str) -> None:
+def warm_up(controller: str, seed: int, dt: float, plant: str, setup: RunSetup | None) -> None:
     """Load the kernels of both commands and the report's scipy.stats here (not timed)."""
     wilson_interval(1, 2)
-    drrs.montecarlo.warm_up(controller, sample_draws(1, seed)[0], dt, plant)
+    drrs.montecarlo.warm_up(controller, sample_draws(1, seed)[0], dt, plant, setup)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -81,6 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--dt", type=float, default=drrs.montecarlo.DEFAULT_DT)
+    ap.add_argument("--rate", type=float, default=None, help="sampled loop at this rate [Hz]")
+    ap.add_argument("--effects", default=None, help="rig effects preset of the sampled loop")
     ap.add_argument("--scheduler", default=None)
     ap.add_argument("--store", default=None)
     ap.add_argument("--quiet", action="store_true")
@@ -88,16 +97,19 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     n_small = min(args.n, 100) if args.n_small is None else max(1, min(args.n_small, args.n))
     common = {"controller": args.controller, "seed": args.seed, "dt": args.dt, "plant": args.plant}
+    sampled = {"rate": args.rate, "effects": args.effects}
+    target = TARGET_WALL_SAMPLED if args.rate is not None and args.effects else TARGET_WALL
 
-    warm_up(args.controller, args.seed, args.dt, args.plant)
     # Baseline: n_small plants spread evenly over the study, run here one by one.
     draws = sample_draws(args.n, args.seed)
     chosen = draws[:: max(1, args.n // n_small)][:n_small]
+    setups = run_setups(chosen, seed=args.seed, initial="rest", plant=args.plant, **sampled)
+    warm_up(args.controller, args.seed, args.dt, args.plant, setups[0])
     t0 = time.perf_counter()
     small = [
-        run_one(d, args.controller, kind, args.dt, plant=args.plant)
-        for d in chosen
-        for kind in ("step", "harmonic")
+        run_one(d, args.controller, kind, args.dt, plant=args.plant, setup=setups[2 * i + k])
+        for i, d in enumerate(chosen)
+        for k, kind in enumerate(("step", "harmonic"))
     ]
     t_small = time.perf_counter() - t0
     per_run = t_small / len(small)
@@ -110,6 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         scheduler=args.scheduler,
         store=args.store,
         progress=not args.quiet,
+        **sampled,
     )
     wall = time.perf_counter() - t0
     runs = 2 * args.n
@@ -122,9 +135,14 @@ def main(argv: list[str] | None = None) -> int:
     )
 
     where = f"scheduler {args.scheduler}" if args.scheduler else "processes"
+    loop = (
+        f"sampled {args.rate:g} Hz, effects {args.effects}"
+        if args.rate is not None
+        else "continuous"
+    )
     print(
-        f"controller {args.controller} ({args.plant} plant), {args.n} plants = {runs} runs, "
-        f"{args.jobs} jobs ({where})"
+        f"controller {args.controller} ({args.plant} plant, {loop}), {args.n} plants = "
+        f"{runs} runs, {args.jobs} jobs ({where})"
     )
     print(
         f"success {report['successes']}/{args.n} = {100 * report['success_rate']:.1f} %; "
@@ -132,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"wall time          {wall:9.2f} s")
     print(f"runs per second    {runs / wall:9.1f}")
-    print(f"wall / 60 s target {wall / TARGET_WALL:9.3f}")
+    print(f"wall / {target:.0f} s target {wall / target:8.3f}")
     print(
         f"baseline           {t_small:9.2f} s for {len(small)} runs in one process "
         f"({1e3 * per_run:.1f} ms per run)"
@@ -163,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
             "runs": runs,
             "wall_s": wall,
             "runs_per_s": runs / wall,
-            "wall_over_target": wall / TARGET_WALL,
+            "wall_over_target": wall / target,
             "baseline_ms_per_run": 1e3 * per_run,
             "serial_estimate_s": serial,
             "parallel_speedup": serial / wall,

@@ -830,10 +830,10 @@ def test_compiled_rate_filter_and_coefficients_match_the_reference_at_any_interv
     for h in (1e-6, 1.5e-4, 2e-3, 2.9e-2, 0.1):
         ad, b0, b1 = _foh_filter(60.0, 0.9, h)
         out = np.empty((2, 4))
-        foh_rate_filter(60.0, 0.9, h, out)
+        foh_rate_filter(60.0, 0.9, h, out, np.full((4, 4, 4), np.nan))
         np.testing.assert_allclose(out, np.column_stack([ad, b0, b1]), rtol=1e-11, atol=0)
         co = np.empty((6, rates.size))
-        etd_coefficients(values, index.astype(np.int64), h, co)
+        etd_coefficients(values, index.astype(np.int64), h, co, np.full((6, values.size), np.nan))
         d = direct_coefficients(rates, h)
         rows = np.stack([d.e, d.e2, d.q, d.f1, d.f2, d.f3])
         np.testing.assert_allclose(co, rows, rtol=1e-15, atol=0)

@@ -24,6 +24,7 @@ from pathlib import Path
 #: The modules compiled by numba, which call each other, and the modules whose
 #: constants and types they compile in (paths relative to this package).
 KERNEL_MODULES = (
+    "jit.py",
     "kernels.py",
     "robust_kernels.py",
     "plant_kernels.py",

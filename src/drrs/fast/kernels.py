@@ -15,6 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
+from drrs.fast.jit import allocating_kernel, scalar_kernel
 from drrs.fast.robust_kernels import RUN as ROBUST_RUN
 from drrs.fast.robust_kernels import THETA as ROBUST_THETA
 from drrs.fast.robust_kernels import derivative as robust_derivative
@@ -63,13 +64,13 @@ LG_KQ = LINEAR_GAINS.start("kq")
 LG_M = LINEAR_GAINS.start("m")
 
 
-@njit(cache=True)
+@scalar_kernel
 def servo(cmd):  # pragma: no cover - compiled
     """True for a command followed by the integral servo (``Command.constant``)."""
     return cmd[0] == STEP or (cmd[0] == TABLE and cmd[1] == 1.0)
 
 
-@njit(cache=True)
+@scalar_kernel
 def reference(t, cmd, out):  # pragma: no cover - compiled
     """``r, dr, ddr`` of a command into ``out`` (3, 2) (commands.py).
 
@@ -109,7 +110,7 @@ def reference(t, cmd, out):  # pragma: no cover - compiled
             out[2, k] = -a * w * w * math.sin(arg)
 
 
-@njit(cache=True)
+@scalar_kernel
 def yaw_acceleration(plant, th1, s, c, dv, dh, u1):  # pragma: no cover - compiled
     """``ddphi_h`` of the plant model ``plant`` for ``u1 = Theta2[1] Omega`` (model.py)."""
     if plant == PLANT_GIMBAL:
@@ -118,7 +119,7 @@ def yaw_acceleration(plant, th1, s, c, dv, dh, u1):  # pragma: no cover - compil
     return tn * dv * dh + th1 * tn * dv * dh + u1 / c
 
 
-@njit(cache=True)
+@scalar_kernel
 def iol(x, th, v0, v1, om, law, s, c):  # pragma: no cover - compiled
     """IOL law of structure ``law`` into ``om`` (control/iol.py :func:`iol_input`).
 
@@ -182,7 +183,7 @@ def control_sc(t, y, lp, ref, om, s, c):  # pragma: no cover - compiled
         iol(y, lp.theta_c, v0, v1, om, lp.law, s, c)
 
 
-@njit(cache=True)
+@scalar_kernel
 def _linear_law(y, g, ref, om):  # pragma: no cover - compiled
     """``Omega = -Kx (x - [r, dr]) + Kq q + M ddr`` (baselines.py ``control``)."""
     e0 = y[0] - ref[0, 0]
@@ -200,7 +201,7 @@ def _linear_law(y, g, ref, om):  # pragma: no cover - compiled
         )
 
 
-@njit(cache=True)
+@scalar_kernel
 def paper_derivative(y, om, est, out):  # pragma: no cover - compiled
     """``dz/dt`` of the estimator into ``out[P_Z1:]`` (finite_time.py ``derivative``).
 
@@ -211,7 +212,7 @@ def paper_derivative(y, om, est, out):  # pragma: no cover - compiled
     _paper_derivative(y, om, est, out, math.sin(y[0]), math.cos(y[0]))
 
 
-@njit(cache=True)
+@scalar_kernel
 def _paper_derivative(y, om, est, out, s, c):  # pragma: no cover - compiled
     """:func:`paper_derivative` given ``s, c = sin, cos(phi_v)`` (computed once per stage)."""
     tn = s / c
@@ -297,21 +298,21 @@ def nonlinear(t, y, lp, out, ref, om):  # pragma: no cover - compiled
         out[i] -= rates[i] * y[i]
 
 
-@njit(cache=True)
+@scalar_kernel
 def etd_stage(e2, q, y, n, out):  # pragma: no cover - compiled
     """``out = e2 y + q n``: the stages ``a`` and ``b`` of ETDRK4 (integrators.py)."""
     for i in range(out.size):
         out[i] = e2[i] * y[i] + q[i] * n[i]
 
 
-@njit(cache=True)
+@scalar_kernel
 def etd_stage_c(e2, q, a, nu, nb, out):  # pragma: no cover - compiled
     """``out = e2 a + q (2 nb - nu)``: the stage ``c`` of ETDRK4."""
     for i in range(out.size):
         out[i] = e2[i] * a[i] + q[i] * (2 * nb[i] - nu[i])
 
 
-@njit(cache=True)
+@scalar_kernel
 def etd_combine(e, f1, f2, f3, y, nu, na, nb, nc, out):  # pragma: no cover - compiled
     """``out = e y + f1 nu + 2 f2 (na + nb) + f3 nc``: the new state (``out`` may be ``y``)."""
     for i in range(out.size):
@@ -373,19 +374,21 @@ def hochbruck_ostermann(t, y, h, d, co, lp, ynew, work, ref, om, have_nu):  # pr
     return chk == 0.0
 
 
-@njit(cache=True)
+@scalar_kernel
 def _last_row(t, y, lp, ref, om, t_out, y_out, om_out, rows):  # pragma: no cover - compiled
     """Record the row of a run's end at ``t`` if its rotor input is finite; the new count."""
     control(t, y, lp, ref, om)
     if math.isfinite(om[0]) and math.isfinite(om[1]):
         t_out[rows] = t
-        y_out[rows] = y
-        om_out[rows] = om
+        for i in range(y.size):
+            y_out[rows, i] = y[i]
+        om_out[rows, 0] = om[0]
+        om_out[rows, 1] = om[1]
         rows += 1
     return rows
 
 
-@njit(cache=True)
+@allocating_kernel
 def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compiled
     """Base steps ``i_start`` to ``i_end`` of a run (simulation.py :func:`simulate`).
 

@@ -12,9 +12,8 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
 from drrs.effects import EFFECTS
+from drrs.fast.jit import scalar_kernel
 from drrs.fast.kernels import PLANT_GIMBAL, yaw_acceleration
 
 # layout of the effects array, drrs.effects.EFFECTS
@@ -35,7 +34,7 @@ E_PLANT = EFFECTS.start("plant")
 N_EFFECTS = EFFECTS.size
 
 
-@njit(cache=True)
+@scalar_kernel
 def _f(pv, dv, dh, wa, wb, wa_c, wb_c, th, e):  # pragma: no cover - compiled
     """Accelerations and rotor-speed rates of the extended plant (effects.py)."""
     lag = e[E_LAG]
@@ -65,7 +64,7 @@ def _f(pv, dv, dh, wa, wb, wa_c, wb_c, th, e):  # pragma: no cover - compiled
     return ddv, ddh, 0.0, 0.0
 
 
-@njit(cache=True)
+@scalar_kernel
 def advance(s, w_cmd, n, dt, th, e, out):  # pragma: no cover - compiled
     """``n`` RK4 substeps of ``dt`` with the command ``w_cmd`` held, from ``s`` into ``out``."""
     lim = e[E_LIMIT]

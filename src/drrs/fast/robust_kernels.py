@@ -22,8 +22,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from drrs.fast.jit import scalar_kernel
 from drrs.layout import ROBUST_GAINS, ROBUST_Y, STRUCTURE_CODES
 
 # layout of y (plant x first), drrs.layout.ROBUST_Y
@@ -67,7 +66,7 @@ N_GAINS = ROBUST_GAINS.size
 GIMBAL = STRUCTURE_CODES["gimbal"]
 
 
-@njit(cache=True)
+@scalar_kernel
 def excitation(t, y, g, om):  # pragma: no cover - compiled
     """Rotor input of the identification phase (robust.py ``control``, open branch)."""
     a = math.exp(min(y[LOGA], g[G_LOG_A_MAX]))
@@ -76,7 +75,7 @@ def excitation(t, y, g, om):  # pragma: no cover - compiled
     om[1] = a * math.sin(wt)
 
 
-@njit(cache=True)
+@scalar_kernel
 def rcond2(m00, m01, m10, m11):  # pragma: no cover - compiled
     """``sigma_min / sigma_max`` of a 2x2 matrix (least_squares.py ``reciprocal_condition_2x2``)."""
     f = m00 * m00 + m01 * m01 + m10 * m10 + m11 * m11
@@ -87,7 +86,7 @@ def rcond2(m00, m01, m10, m11):  # pragma: no cover - compiled
     return d / smax2
 
 
-@njit(cache=True)
+@scalar_kernel
 def informative(y, g):  # pragma: no cover - compiled
     """Both rows' input data informative (least_squares.py ``informative``)."""
     for row in range(2):
@@ -102,7 +101,7 @@ def informative(y, g):  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True)
+@scalar_kernel
 def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
     """Regularized, projected least squares ``(ok, theta1, theta2_1, theta2_2)`` of a row.
 
@@ -196,7 +195,7 @@ def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
     return True, s0, s1, s2
 
 
-@njit(cache=True)
+@scalar_kernel
 def solve(y, g, use_anchor):  # pragma: no cover - compiled
     """Both rows, gated on ``Theta2``'s conditioning (least_squares.py ``_solve``).
 
@@ -213,7 +212,7 @@ def solve(y, g, use_anchor):  # pragma: no cover - compiled
     return True, (v0, h0, v1, v2, h1, h2)
 
 
-@njit(cache=True)
+@scalar_kernel
 def derivative(y, om, g, out):  # pragma: no cover - compiled
     """``dz/dt`` of the controller into ``out[4:]`` (robust.py ``derivative``).
 

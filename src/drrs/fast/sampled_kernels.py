@@ -45,6 +45,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from drrs.fast.jit import allocating_kernel, scalar_kernel
 from drrs.fast.kernels import (
     N_ORACLE,
     PAPER,
@@ -116,7 +117,26 @@ class SampledLoop(NamedTuple):
     jerk_step: float
 
 
-@njit(cache=True)
+class Scratch(NamedTuple):
+    """The scratch arrays of :func:`sampled_step` (owned by the caller, reused every sample).
+
+    ``work`` (11, ``max(xz.size, 22)``): the joint state and its derivative,
+    the ETDRK4 stages, the law's input, ``Theta`` and accelerations; ``refs``
+    (3, 3, 2): a command's ``r, dr, ddr`` at ``t`` and ``t +- jerk_step``;
+    for a sample that is not on time, ``co`` (6, ``z.size``) and ``tab`` (6,
+    distinct rates): the ETDRK4 coefficients, ``rf`` (2, 4): the rate filter,
+    ``mats`` (4, 4, 4): its matrix exponential.
+    """
+
+    work: FloatArray
+    refs: FloatArray
+    co: FloatArray
+    tab: FloatArray
+    rf: FloatArray
+    mats: FloatArray
+
+
+@scalar_kernel
 def _phi123(x):  # pragma: no cover - compiled
     """``phi_1, phi_2, phi_3`` of a real ``x``: ``phi_k(x) = sum_j x^j / (j + k)!``.
 
@@ -139,15 +159,15 @@ def _phi123(x):  # pragma: no cover - compiled
     return (e - 1.0) / x, (e - 1.0 - x) / (x * x), (e - 1.0 - x - 0.5 * x * x) / (x * x * x)
 
 
-@njit(cache=True)
-def etd_coefficients(values, index, h, co):  # pragma: no cover - compiled
+@scalar_kernel
+def etd_coefficients(values, index, h, co, tab):  # pragma: no cover - compiled
     """ETDRK4 coefficients ``e, e2, q, f1, f2, f3`` (rows of ``co``) for a step ``h``.
 
     ``values`` are the distinct rates, ``index`` gives each component's
     (``rates = values[index]``); integrators.py ``direct_coefficients``.
+    ``tab`` is scratch of shape ``(6, values.size)``.
     """
     nv = values.size
-    tab = np.empty((6, nv))
     for v in range(nv):
         z = values[v] * h
         p1, p2, p3 = _phi123(z)
@@ -163,7 +183,7 @@ def etd_coefficients(values, index, h, co):  # pragma: no cover - compiled
             co[r, i] = tab[r, index[i]]
 
 
-@njit(cache=True)
+@scalar_kernel
 def _matmul4(a, b, out):  # pragma: no cover - compiled
     """``out = a @ b`` for 4 x 4 matrices (``out`` distinct from both)."""
     for i in range(4):
@@ -174,7 +194,7 @@ def _matmul4(a, b, out):  # pragma: no cover - compiled
             out[i, j] = acc
 
 
-@njit(cache=True)
+@scalar_kernel
 def _expm4(a, out, w1, w2):  # pragma: no cover - compiled
     """``out = exp(a)`` of a 4 x 4 matrix: scaling and squaring of its Taylor series.
 
@@ -213,21 +233,25 @@ def _expm4(a, out, w1, w2):  # pragma: no cover - compiled
                 out[i, j] = w2[i, j]
 
 
-@njit(cache=True)
-def foh_rate_filter(bandwidth, damping, h, out):  # pragma: no cover - compiled
+@scalar_kernel
+def foh_rate_filter(bandwidth, damping, h, out, mats):  # pragma: no cover - compiled
     """The rate filter's discretization ``[ad (2, 2), b0, b1]`` for an interval ``h`` into ``out``.
 
     rates.py ``_foh_filter``: the exponential of the system augmented with
     the sample ``u`` and its slope, ``y`` linear over the interval.
+    ``mats`` is scratch of shape ``(4, 4, 4)``.
     """
-    m = np.zeros((4, 4))
+    m = mats[0]
+    for i in range(4):
+        for j in range(4):
+            m[i, j] = 0.0
     m[0, 1] = h
     m[1, 0] = -(bandwidth**2) * h
     m[1, 1] = -2.0 * damping * bandwidth * h
     m[1, 2] = bandwidth**2 * h
     m[2, 3] = h
-    e = np.empty((4, 4))
-    _expm4(m, e, np.empty((4, 4)), np.empty((4, 4)))
+    e = mats[1]
+    _expm4(m, e, mats[2], mats[3])
     for i in range(2):
         g1 = e[i, 3] / h
         out[i, 0] = e[i, 0]
@@ -236,13 +260,13 @@ def foh_rate_filter(bandwidth, damping, h, out):  # pragma: no cover - compiled
         out[i, 3] = g1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _observer_start(kind):  # pragma: no cover - compiled
     """Where a rig law's disturbance observer starts in the joint state ``[x, z]``."""
     return N_ROBUST if kind == ROBUST else N_ORACLE
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _law_theta(lp, y, th):  # pragma: no cover - compiled
     """The ``Theta`` of the law in the joint state ``y`` into ``th`` (6)."""
     if lp.kind == ROBUST:
@@ -253,7 +277,7 @@ def _law_theta(lp, y, th):  # pragma: no cover - compiled
             th[i] = lp.theta_c[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _accelerations(law, x, om, th, out):  # pragma: no cover - compiled
     """``ddxi`` of the model ``law`` for ``th`` and ``om`` (model.py ``accelerations``)."""
     s = math.sin(x[0])
@@ -266,8 +290,8 @@ def _accelerations(law, x, om, th, out):  # pragma: no cover - compiled
     out[1] = yaw_acceleration(law, th[1], s, c, dv, dh, u1)
 
 
-@njit(cache=True)
-def rig_control(t, y, lp, sl, w_model, work, om):  # pragma: no cover - compiled
+@njit(cache=True, inline="always")
+def rig_control(t, y, lp, sl, w_model, work, refs, om):  # pragma: no cover - compiled
     """The rig law's rotor input into ``om`` (iol.py ``iol_law``, base.py ``OuterLoop.v``).
 
     ``y`` is the joint state ``[x_hat, z]``, ``w_model`` the model of the
@@ -282,7 +306,7 @@ def rig_control(t, y, lp, sl, w_model, work, om):  # pragma: no cover - compiled
     if kind == ROBUST and not (y[ROBUST_RUN] > 0.0):
         robust_excitation(t, y, lp.gains, om)  # identification phase
         return
-    ref = work[9, :6].reshape((3, 2))
+    ref = refs[0]
     th = work[10, 0:6]
     acc = work[10, 18:20]
     _law_theta(lp, y, th)
@@ -329,8 +353,8 @@ def rig_control(t, y, lp, sl, w_model, work, om):  # pragma: no cover - compiled
             + (k8[1, 6] * q0 + k8[1, 7] * q1)
         )
         if not constant:
-            hi = work[10, 6:12].reshape((3, 2))
-            lo_ref = work[10, 12:18].reshape((3, 2))
+            hi = refs[1]
+            lo_ref = refs[2]
             jh = sl.jerk_step
             lo = max(t - jh, 0.0)
             reference(t + jh, cmd, hi)
@@ -364,17 +388,17 @@ def rig_control(t, y, lp, sl, w_model, work, om):  # pragma: no cover - compiled
     iol(y, th, v0, v1, om, lp.law, math.sin(y[0]), math.cos(y[0]))
 
 
-@njit(cache=True)
-def _law(t, xz, lp, sl, w_model, work, om):  # pragma: no cover - compiled
+@njit(cache=True, inline="always")
+def _law(t, xz, lp, sl, w_model, work, refs, om):  # pragma: no cover - compiled
     """The controller's rotor input at the sample: its rig law, or the paper's (kernels.py)."""
     if sl.rig:
-        rig_control(t, xz, lp, sl, w_model, work, om)
+        rig_control(t, xz, lp, sl, w_model, work, refs, om)
     else:
-        control_sc(t, xz, lp, work[9, :6].reshape((3, 2)), om, math.sin(xz[0]), math.cos(xz[0]))
+        control_sc(t, xz, lp, refs[0], om, math.sin(xz[0]), math.cos(xz[0]))
 
 
-@njit(cache=True)
-def _nonlinear(lp, sl, t, x, zz, om, freeze, lo, hi, work, out):  # pragma: no cover
+@njit(cache=True, inline="always")
+def _nonlinear(lp, sl, t, x, zz, om, freeze, lo, hi, work, refs, out):  # pragma: no cover
     """``derivative(x, zz, om) - rates * zz``, servo frozen (sampled.py ``nonlinear``).
 
     ``lp.kind`` selects the derivative: the servo's ``dq`` alone (``oracle``),
@@ -389,7 +413,7 @@ def _nonlinear(lp, sl, t, x, zz, om, freeze, lo, hi, work, out):  # pragma: no c
     rates = lp.rates
     full = work[0]
     dfull = work[1]
-    ref = work[9, :6].reshape((3, 2))
+    ref = refs[0]
     n = zz.size
     for i in range(4):
         full[i] = x[i]
@@ -429,9 +453,9 @@ def _nonlinear(lp, sl, t, x, zz, om, freeze, lo, hi, work, out):  # pragma: no c
             out[i] = 0.0
 
 
-@njit(cache=True)
+@scalar_kernel
 def _advance(
-    lp, sl, co, t0, dt, m, x, z, seen, omega, w_model, wa0, wa1, freeze, work
+    lp, sl, co, t0, dt, m, x, z, seen, omega, w_model, wa0, wa1, freeze, work, refs
 ):  # pragma: no cover
     """The lag model over ``dt`` and ``z`` over ``m`` ETDRK4 steps ``dt / m``, in place.
 
@@ -471,19 +495,19 @@ def _advance(
     hs = dt / m
     for j in range(m):
         tj = t0 + j * hs
-        _nonlinear(lp, sl, tj, x, z, seen, freeze, lo, hi, work, nu)
+        _nonlinear(lp, sl, tj, x, z, seen, freeze, lo, hi, work, refs, nu)
         etd_stage(co[1], co[2], z, nu, a)
-        _nonlinear(lp, sl, tj + hs / 2, x, a, seen, freeze, lo, hi, work, na)
+        _nonlinear(lp, sl, tj + hs / 2, x, a, seen, freeze, lo, hi, work, refs, na)
         etd_stage(co[1], co[2], z, na, b)
-        _nonlinear(lp, sl, tj + hs / 2, x, b, seen, freeze, lo, hi, work, nb)
+        _nonlinear(lp, sl, tj + hs / 2, x, b, seen, freeze, lo, hi, work, refs, nb)
         etd_stage_c(co[1], co[2], a, nu, nb, c)
-        _nonlinear(lp, sl, tj + hs, x, c, seen, freeze, lo, hi, work, nc)
+        _nonlinear(lp, sl, tj + hs, x, c, seen, freeze, lo, hi, work, refs, nc)
         etd_combine(co[0], co[3], co[4], co[5], z, nu, na, nb, nc, z)
 
 
-@njit(cache=True)
+@scalar_kernel
 def sampled_step(
-    lp, sl, t, dt, y, first, held, est, xz, omega, w_model, start, pending, head, w_cmd, work
+    lp, sl, t, dt, y, first, held, est, xz, omega, w_model, start, pending, head, w_cmd, scratch
 ):  # pragma: no cover - compiled
     """One sample (sampled.py ``SampledController.step``); state arrays updated in place.
 
@@ -492,14 +516,15 @@ def sampled_step(
     ``x_hat``), ``sl`` the sampling settings as a :class:`SampledLoop`.
     ``dt`` is the interval since the last sample (exactly ``sl.h`` on time;
     unused for the ``first``), ``held`` whether the last command saturated.
-    ``w_cmd`` (2) receives the command. ``work`` is scratch of shape
-    ``(11, max(xz.size, 22))``. Returns ``(finite, saturated, head)``: ``finite`` is
-    False for a non-finite ``Omega`` (then ``w_cmd`` is NaN and only ``est``,
+    ``w_cmd`` (2) receives the command; ``scratch`` is a :class:`Scratch`.
+    Returns ``(finite, saturated, head)``: ``finite`` is False for a non-finite ``Omega`` (then ``w_cmd`` is NaN and only ``est``,
     ``x_hat``, ``z``, ``w_model`` and ``start`` changed, as in the reference),
     ``head`` the new ring head.
     """
     h = sl.h
     rotor_limit = sl.rotor_limit
+    work = scratch.work
+    refs = scratch.refs
     n = xz.size - Z0
     x = xz[:Z0]
     z = xz[Z0:]
@@ -519,8 +544,8 @@ def sampled_step(
             # not on time: redo the last advance over dt, from where it started
             m = max(1, int(np.rint(dt / h)))
             hs = dt / m
-            co = np.empty((6, n))
-            etd_coefficients(sl.rate_values, sl.rate_index, hs, co)
+            co = scratch.co
+            etd_coefficients(sl.rate_values, sl.rate_index, hs, co, scratch.tab)
             for i in range(n):
                 z[i] = start[6 + i]
             w_model[0] = start[0]
@@ -542,9 +567,10 @@ def sampled_step(
                 start[3],
                 freeze_held,
                 work,
+                refs,
             )
-            rf = np.empty((2, 4))
-            foh_rate_filter(sl.bandwidth, sl.damping, dt, rf)
+            rf = scratch.rf
+            foh_rate_filter(sl.bandwidth, sl.damping, dt, rf, scratch.mats)
         ad = rf[:, 0:2]
         b0 = rf[:, 2]
         b1 = rf[:, 3]
@@ -564,7 +590,7 @@ def sampled_step(
     xz[3] = est[3]
     # --- the law ---
     om = work[9, 6:8]
-    _law(t, xz, lp, sl, w_model, work, om)
+    _law(t, xz, lp, sl, w_model, work, refs, om)
     # the state at this sample: where the next advance starts
     start[0] = w_model[0]
     start[1] = w_model[1]
@@ -636,6 +662,7 @@ def sampled_step(
         wa1,
         saturated and sl.anti_windup,
         work,
+        refs,
     )
     return True, saturated, head
 
@@ -671,7 +698,7 @@ class SampledPlant(NamedTuple):
     phi_lim: float
 
 
-@njit(cache=True)
+@scalar_kernel
 def _measure(s, plant, noise, out):  # pragma: no cover - compiled
     """Noisy, quantized angles of ``s`` into ``out`` (effects ``measure``); ``noise``: N(0, 1)."""
     for i in range(2):
@@ -683,7 +710,7 @@ def _measure(s, plant, noise, out):  # pragma: no cover - compiled
         out[i] = v
 
 
-@njit(cache=True)
+@scalar_kernel
 def _record(
     row, t, s, w_app, plant, xz, theta_at, lp, y, w_cmd, out_t, out_x, out_w, out_th, out_y, out_c
 ):  # pragma: no cover - compiled
@@ -702,7 +729,7 @@ def _record(
         out_th[row, i] = xz[theta_at + i] if theta_at >= 0 else lp.theta_c[i]
 
 
-@njit(cache=True)
+@allocating_kernel
 def sampled_run(
     lp,
     sl,
@@ -732,7 +759,7 @@ def sampled_run(
     out_th,
     out_y,
     out_c,
-    work,
+    scratch,
 ):  # pragma: no cover - compiled
     """Samples ``k0 .. k1 - 1`` of the sampled loop (sampled/loop.py ``simulate_sampled``).
 
@@ -792,7 +819,7 @@ def sampled_run(
             pending,
             head,
             w_cmd,
-            work,
+            scratch,
         )
         kc += 1
         t_prev = tc

@@ -145,7 +145,7 @@ def run_compiled(
                 out_th,
                 out_y,
                 out_c,
-                kern.work,
+                kern.scratch,
             )
             k = int(state[8])
             if int(state[6]) != sk.RUN_OK:

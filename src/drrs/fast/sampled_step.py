@@ -109,7 +109,11 @@ class _CompiledStep:
     """The packed settings of a :class:`SampledController` for the compiled step."""
 
     def __init__(self, sc: SampledController) -> None:
-        from drrs.fast.sampled_kernels import SampledLoop, sampled_step  # numba: compiled on use
+        from drrs.fast.sampled_kernels import (  # numba: compiled on use
+            SampledLoop,
+            Scratch,
+            sampled_step,
+        )
 
         ctrl = sc.controller
         est = sc.estimator
@@ -159,9 +163,15 @@ class _CompiledStep:
             jerk_step=float(JERK_STEP),
         )
         # row 9 holds the reference (6) and Omega (2) of the law, and the filtered input (2);
-        # row 10 the rig law's Theta (6), the command at t +- JERK_STEP (6 + 6), a (2)
-        # and the rotors' Omega (2)
-        self.work = np.zeros((11, max(nz + 4, 22)))
+        # row 10 the rig law's Theta (6), a (2) and the rotors' Omega (2)
+        self.scratch = Scratch(
+            work=np.zeros((11, max(nz + 4, 22))),
+            refs=np.zeros((3, 3, 2)),  # a command's r, dr, ddr at t and t +- JERK_STEP
+            co=np.zeros((6, nz)),
+            tab=np.zeros((6, values.size)),
+            rf=np.zeros((2, 4)),
+            mats=np.zeros((4, 4, 4)),
+        )
 
     def step_fast(self, t: float, dt: float | None, y: FloatArray, fs: FastState) -> FloatArray:
         """One sample at ``t``, ``dt`` after the last (``None``: the first), on ``fs``.
@@ -186,7 +196,7 @@ class _CompiledStep:
             fs.pending,
             fs.head,
             w_cmd,
-            self.work,
+            self.scratch,
         )
         fs.k += 1
         fs.t_prev = t

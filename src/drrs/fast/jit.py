@@ -1,0 +1,36 @@
+"""The numba decorators of the kernels.
+
+A kernel that allocates nothing is compiled without numba's reference
+counting (:data:`scalar_kernel`): numba otherwise counts a reference to every
+array it is passed, and to every array inside a bundle
+(:mod:`drrs.fast.bundles`), on entry and releases them on return, atomic
+operations that cost far more than the few dozen flops of a law, a
+derivative or a plant step (measured: a call taking a bundle of eight arrays
+went from about 120 ns to 2 ns; a 20 s sampled run at 500 Hz from 40-50 ms to
+10-20 ms). The arrays such a kernel works on are owned by its caller, which
+keeps them alive for the call; views (slices) of them are allowed, new
+arrays are not. A kernel that allocates (``np.empty``) keeps the default
+(:data:`allocating_kernel`).
+
+numba's option for this (``_nrt``) is not part of its documented interface:
+where a numba release does not have it, the kernels are compiled with
+reference counting, slower but the same (:data:`NRT_OFF` says which).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from numba import njit
+from numba.core import cpu
+
+#: True if this numba compiles the scalar kernels without reference counting.
+NRT_OFF = hasattr(cpu.CPUTargetOptions, "_nrt")
+
+_SCALAR: dict[str, Any] = {"cache": True, **({"_nrt": False} if NRT_OFF else {})}
+
+#: The decorator of a kernel that allocates no array (no reference counting).
+scalar_kernel = njit(**_SCALAR)
+
+#: The decorator of a kernel that allocates arrays.
+allocating_kernel = njit(cache=True)
