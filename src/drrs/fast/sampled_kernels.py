@@ -517,9 +517,10 @@ def sampled_step(
     ``dt`` is the interval since the last sample (exactly ``sl.h`` on time;
     unused for the ``first``), ``held`` whether the last command saturated.
     ``w_cmd`` (2) receives the command; ``scratch`` is a :class:`Scratch`.
-    Returns ``(finite, saturated, head)``: ``finite`` is False for a non-finite ``Omega`` (then ``w_cmd`` is NaN and only ``est``,
-    ``x_hat``, ``z``, ``w_model`` and ``start`` changed, as in the reference),
-    ``head`` the new ring head.
+    Returns ``(finite, saturated, head)``: ``finite`` is False for a
+    non-finite ``Omega`` (then ``w_cmd`` is NaN and only ``est``, ``x_hat``,
+    ``z``, ``w_model`` and ``start`` changed, as in the reference), ``head``
+    the new ring head.
     """
     h = sl.h
     rotor_limit = sl.rotor_limit
