@@ -24,7 +24,7 @@ paths from the reference (command relative to ``max(1, |w|)``, ``z``
 relative to ``max(1, |z|)``).
 
     PYTHONPATH=src .venv/bin/python benchmarks/sampled_step.py [--controller robust]
-        [--duration 6] [--repeat 3]
+        [--duration 12] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ def main() -> None:
         default="robust",
         help="the controller to time (all: each in turn)",
     )
-    ap.add_argument("--duration", type=float, default=6.0, help="length of the run [s]")
+    ap.add_argument("--duration", type=float, default=12.0, help="length of the run [s]")
     ap.add_argument("--repeat", type=int, default=3, help="passes over the samples per engine")
     _record.add_json_option(ap)
     args = ap.parse_args()

@@ -389,9 +389,11 @@ def check_output_path(path: str | Path, option: str, *, suffix: str | None = Non
 SECONDS_PER_STEP_FAST = 4e-6
 #: The same for the reference Python path [s].
 SECONDS_PER_STEP_REFERENCE = 2.5e-4
-#: One period of the sampled-data loop [s] (42-58 us), and one plant substep.
-SECONDS_PER_PERIOD = 5e-5
-SECONDS_PER_SUBSTEP = 3e-6
+#: One period of the compiled sampled-data loop [s] (measurement, controller
+#: step, record: 0.5-1.5 us on a 2-core machine, the rig laws included), and
+#: one plant substep (about 0.22 us); rounded up.
+SECONDS_PER_PERIOD = 2e-6
+SECONDS_PER_SUBSTEP = 3e-7
 #: Memory held per returned row while a run is computed [bytes] (the whole
 #: state of the loop, the result's arrays and their copies; measured 0.6-1 kB).
 BYTES_PER_ROW = 1200
