@@ -385,7 +385,7 @@ def test_run_starts_the_rig_at_x0(tmp_path, capsys):
     ("args", "needle"),
     [
         (["--duration", "1e6"], "needs about 120 GB of memory"),
-        (["--rate", "1e9"], "more than the 24.0 h allowed"),
+        (["--rate", "1e10"], "more than the 24.0 h allowed"),
         (["--set", "J1=9**9**9**9"], "is not a number"),
         (["--set", "J1=1e999"], "is not finite or too large"),
         (["--set", "J1=" + "(" * 1000], "is not a number"),

@@ -260,7 +260,7 @@ def test_sampled_study_with_scaled_effects_is_deterministic_and_resumes(tmp_path
         (["--effects", "nope"], "invalid choice: 'nope' (choose from 'paper', 'quanser_aero2')"),
         (["--rate", "500", "--dt", "0.01"], "drop --dt"),
         (["--initial", "moving"], "invalid choice: 'moving'"),
-        (["--rate", "10000", "--n", "100000"], "allowed; lower --n or --rate"),
+        (["--rate", "10000", "--n", "1000000"], "allowed; lower --n or --rate"),
     ],
 )
 def test_cli_refuses_bad_rig_options_in_one_line(tmp_path, capsys, extra, message):

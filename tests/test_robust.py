@@ -309,7 +309,10 @@ def test_for_sampled_loop_settings_closed_forms():
     r = c.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01)
     assert r.frequency == pytest.approx(0.8 / 0.16)
     assert r.rho == pytest.approx(math.log(2.0) / 0.01)
-    assert r.rate_measurable == pytest.approx(0.1)
+    # measurable at 4 rate_noise; excursions of 5 swings of an angle at that
+    # rate and the excitation's 5 rad/s: 5 * 0.2 / 5 = 0.2 rad
+    assert r.rate_measurable == pytest.approx(0.2)
+    assert r.angle_safe == pytest.approx(0.2)
     assert r.t_hold == pytest.approx(2 * math.pi / 5.0)
     assert r.noise_energy == pytest.approx(100 * 0.05**2 / c.estimator.lam)
     # a slow-enough excitation and growth are kept
@@ -321,6 +324,14 @@ def test_for_sampled_loop_settings_closed_forms():
     assert r3.frequency == pytest.approx(5.0)
     assert r3.rho == pytest.approx(math.log(2.0) / 0.05)
     assert (r3.rate_measurable, r3.t_hold, r3.noise_energy) == (c.rate_measurable, c.t_hold, 0.0)
+    assert r3.angle_safe == c.angle_safe
+    # larger settings of its own are kept
+    wide = RobustController(rate_measurable=0.5, angle_safe=0.9)
+    r5 = wide.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01)
+    assert (r5.rate_measurable, r5.angle_safe) == (0.5, 0.9)
+    # a low noise leaves the default excursion: 5 * 4 * 0.01 / 5 = 0.04 < 0.1 rad
+    r6 = c.for_sampled_loop(rate_noise=0.01, actuator_lag=0.16, latency=0.01)
+    assert (r6.rate_measurable, r6.angle_safe) == (pytest.approx(0.04), c.angle_safe)
     assert (r3.lag, r3.integral_tracking) == (0.16, True)
     assert r3.disturbance_bandwidth > 0
     from drrs.control.designs import RIG_Q_WEIGHT

@@ -182,7 +182,7 @@ def test_budget_refuses_with_the_numbers(tmp_path):
     huge = estimate_run(duration=1e6, dt=1e-3, output_dt=0.01)
     with pytest.raises(ConfigError, match=r"needs about 120 GB of memory .* but 8 GB"):
         check_budget(huge, memory=8e9)
-    slow = estimate_run(duration=20.0, dt=1e-3, output_dt=0.01, rate=1e9)
+    slow = estimate_run(duration=20.0, dt=1e-3, output_dt=0.01, rate=1e10)
     with pytest.raises(ConfigError, match=r"would take about .* days"):
         check_budget(slow, memory=8e9)
     ok = estimate_run(duration=20.0, dt=1e-3, output_dt=0.01)

@@ -97,6 +97,19 @@ _EST = ROBUST_Z.start("est")
 # regression); a disturbance observer's state, if any, follows it: see _end
 
 
+#: On a rig, the measurable rate in units of the rate estimate's noise
+#: (:meth:`RobustController.for_sampled_loop`).
+RIG_MEASURABLE_NOISE = 4.0
+#: On a rig, the excursion allowed while learning, in swings of an angle at
+#: the measurable rate (:meth:`RobustController.for_sampled_loop`). With 4
+#: and 5, on the Aero 2's effects at 500 Hz (rate noise 0.071 rad/s,
+#: frequency 5 rad/s): 0.285 rad/s and 0.285 rad. Measured on 500 plants
+#: (seed 0), both commands: 226 held with the former 2 and the fixed 0.1 rad,
+#: 301 with 0.3 rad/s and 0.3 rad, 306 with 0.3 rad/s and 0.5 rad
+#: (docs/robust.md, "On a rig").
+RIG_SAFE_SWINGS = 5.0
+
+
 def check_geometry(params: PlantParams, *, rcond_min: float = 1e-6) -> None:
     """Refuse a plant whose input matrix is too close to singular for ``robust``.
 
@@ -297,8 +310,13 @@ class RobustController(Controller):
 
             and, when ``rate_noise > 0``:
 
-            * ``rate_measurable`` at least ``2 rate_noise``: the response
-              counts as measured only above the noise;
+            * ``rate_measurable`` at least :data:`RIG_MEASURABLE_NOISE`
+              ``rate_noise``: the response counts as measured only well
+              above the noise;
+            * ``angle_safe`` at least :data:`RIG_SAFE_SWINGS` times
+              ``rate_measurable / frequency``, the swing of an angle whose
+              rate just reached the measurable level: the angle that answers
+              first may go on swinging while the other's answer grows;
             * ``t_hold`` at least one period ``2 pi / frequency`` of the
               excitation: both rotors' inputs in every direction before the
               loop closes;
@@ -326,7 +344,9 @@ class RobustController(Controller):
             changes["a_max"] = float(rotor_limit) ** 2
         if rate_noise > 0.0:
             freq = float(changes.get("frequency", self.frequency))
-            changes["rate_measurable"] = max(self.rate_measurable, 2.0 * rate_noise)
+            measurable = max(self.rate_measurable, RIG_MEASURABLE_NOISE * rate_noise)
+            changes["rate_measurable"] = measurable
+            changes["angle_safe"] = max(self.angle_safe, RIG_SAFE_SWINGS * measurable / freq)
             changes["t_hold"] = max(self.t_hold, 2.0 * math.pi / freq)
             changes["noise_energy"] = 100.0 * rate_noise**2 / self.estimator.lam
         return dataclasses.replace(self, **changes) if changes else self  # type: ignore[arg-type]
