@@ -711,23 +711,37 @@ def _measure(s, plant, noise, out):  # pragma: no cover - compiled
         out[i] = v
 
 
+class RunRows(NamedTuple):
+    """The rows :func:`sampled_run` records (sampled/loop.py ``rec.add``), one per row.
+
+    ``t``; ``x`` (4): the plant state; ``w`` (2): the rotor speeds acting on
+    the arm; ``theta`` (6): the law's ``Theta``; ``y`` (2): the measured
+    angles; ``w_cmd`` (2): the command.
+    """
+
+    t: FloatArray
+    x: FloatArray
+    w: FloatArray
+    theta: FloatArray
+    y: FloatArray
+    w_cmd: FloatArray
+
+
 @scalar_kernel
-def _record(
-    row, t, s, w_app, plant, xz, theta_at, lp, y, w_cmd, out_t, out_x, out_w, out_th, out_y, out_c
-):  # pragma: no cover - compiled
-    """One row of the run (sampled/loop.py ``rec.add``)."""
-    out_t[row] = t
+def _record(rows, row, t, s, w_app, plant, xz, theta_at, lp, y, w_cmd):  # pragma: no cover
+    """Row ``row`` of ``rows`` (a :class:`RunRows`): sampled/loop.py ``rec.add``."""
+    rows.t[row] = t
     for i in range(4):
-        out_x[row, i] = s[i]
+        rows.x[row, i] = s[i]
     for i in range(2):
         if plant.lag > 0.0:
-            out_w[row, i] = s[4 + i]
+            rows.w[row, i] = s[4 + i]
         else:
-            out_w[row, i] = min(max(w_app[i], -plant.limit), plant.limit)
-        out_y[row, i] = y[i]
-        out_c[row, i] = w_cmd[i]
+            rows.w[row, i] = min(max(w_app[i], -plant.limit), plant.limit)
+        rows.y[row, i] = y[i]
+        rows.w_cmd[row, i] = w_cmd[i]
     for i in range(6):
-        out_th[row, i] = xz[theta_at + i] if theta_at >= 0 else lp.theta_c[i]
+        rows.theta[row, i] = xz[theta_at + i] if theta_at >= 0 else lp.theta_c[i]
 
 
 @allocating_kernel
@@ -754,12 +768,7 @@ def sampled_run(
     start,
     pending,
     y,
-    out_t,
-    out_x,
-    out_w,
-    out_th,
-    out_y,
-    out_c,
+    rows,
     scratch,
 ):  # pragma: no cover - compiled
     """Samples ``k0 .. k1 - 1`` of the sampled loop (sampled/loop.py ``simulate_sampled``).
@@ -773,7 +782,8 @@ def sampled_run(
     ``tol`` is the controller's interval tolerance (relative to the period).
 
     ``s`` (6) is the plant's extended state, ``y`` (2) receives the last
-    measured angles; ``state`` (float64) carries
+    measured angles, ``rows`` (:class:`RunRows`) the rows, ``scratch`` is
+    the step's :class:`Scratch`; ``state`` (float64) carries
     ``[row, head, ring_head, saturated, k, t_prev, status, stop, k_next]``
     between calls. The controller's arrays are those of
     :class:`~drrs.fast.sampled_step.FastState`, updated in place. The run
@@ -841,24 +851,7 @@ def sampled_run(
             w_app[0] = w_cmd[0]
             w_app[1] = w_cmd[1]
         if k % every == 0 or k == n:
-            _record(
-                row,
-                t,
-                s,
-                w_app,
-                plant,
-                xz,
-                theta_at,
-                lp,
-                y,
-                w_cmd,
-                out_t,
-                out_x,
-                out_w,
-                out_th,
-                out_y,
-                out_c,
-            )
+            _record(rows, row, t, s, w_app, plant, xz, theta_at, lp, y, w_cmd)
             row += 1
         if k == n:
             k += 1
@@ -884,24 +877,7 @@ def sampled_run(
             status = RUN_LIMIT
             stop = t + dtp
             _measure(s, plant, noise[k + 1], y)
-            _record(
-                row,
-                t + dtp,
-                s,
-                w_app,
-                plant,
-                xz,
-                theta_at,
-                lp,
-                y,
-                w_cmd,
-                out_t,
-                out_x,
-                out_w,
-                out_th,
-                out_y,
-                out_c,
-            )
+            _record(rows, row, t + dtp, s, w_app, plant, xz, theta_at, lp, y, w_cmd)
             row += 1
             k += 1
             break

@@ -99,13 +99,15 @@ def run_compiled(
     sk._measure(s, plant, noise[0], y0)
     fs = sc.fast_state(sc.init(y0))
     ring = np.zeros((effects.input_delay, 2))
-    rows = n // every + 3
-    out_t = np.empty(rows)
-    out_x = np.empty((rows, 4))
-    out_w = np.empty((rows, 2))
-    out_th = np.empty((rows, 6))
-    out_y = np.empty((rows, 2))
-    out_c = np.empty((rows, 2))
+    m_max = n // every + 3
+    out = sk.RunRows(
+        t=np.empty(m_max),
+        x=np.empty((m_max, 4)),
+        w=np.empty((m_max, 2)),
+        theta=np.empty((m_max, 6)),
+        y=np.empty((m_max, 2)),
+        w_cmd=np.empty((m_max, 2)),
+    )
     state = np.zeros(9)
     state[5] = np.nan
     y = y0.copy()
@@ -139,12 +141,7 @@ def run_compiled(
                 fs.start,
                 fs.pending,
                 y,
-                out_t,
-                out_x,
-                out_w,
-                out_th,
-                out_y,
-                out_c,
+                out,
                 kern.scratch,
             )
             k = int(state[8])
@@ -171,13 +168,5 @@ def run_compiled(
             status,
             float(state[7]),
         )
-    return SampledRows(
-        out_t[:m].copy(),
-        out_x[:m].copy(),
-        out_w[:m].copy(),
-        out_th[:m].copy(),
-        out_y[:m].copy(),
-        out_c[:m].copy(),
-        status,
-        float(state[7]),
-    )
+    t, x, w, th, yy, c = (a[:m].copy() for a in out)
+    return SampledRows(t, x, w, th, yy, c, status, float(state[7]))
