@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections import deque
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -331,6 +332,16 @@ def simulate_sampled(
 
     meta = {"rate": rate, "effects": dataclasses.asdict(effects)}
     stop_duration = n * h if times is None else float(times[n])
+    # what the Result of either loop says of the run besides its rows
+    about: dict[str, Any] = {
+        "duration": stop_duration,
+        "phi_v_limit": phi_v_limit,
+        "command": command,
+        "theta_true": theta_p,
+        "controller": ctrl,
+        "plant": plant,
+        "rate": rate,
+    }
     if sc.engine == "compiled":
         # the whole loop in compiled calls (drrs.fast.sampled_loop), tested equal to the loop below
         from drrs.fast import sampled_kernels as sk
@@ -361,15 +372,9 @@ def simulate_sampled(
             rows.theta_hat,
             status=status,
             stop=stop_duration if status == STATUS_OK else rows.stop,
-            duration=stop_duration,
-            phi_v_limit=phi_v_limit,
-            command=command,
-            theta_true=theta_p,
-            controller=ctrl,
-            plant=plant,
             meta={**meta, "y": rows.y, "w_cmd": rows.w_cmd},
-            rate=rate,
             cause=cause,
+            **about,
         )
     rec = RunRecorder(extra=("y", "w_cmd"))
     y = measurement(s)
@@ -425,13 +430,4 @@ def simulate_sampled(
             y=np.asarray(y[:2], dtype=float),
             w_cmd=np.zeros(2),
         )
-    return rec.result(
-        duration=stop_duration,
-        phi_v_limit=phi_v_limit,
-        command=command,
-        theta_true=theta_p,
-        controller=ctrl,
-        plant=plant,
-        meta=meta,
-        rate=rate,
-    )
+    return rec.result(meta=meta, **about)
