@@ -23,8 +23,9 @@ import os
 import platform
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -96,6 +97,18 @@ def write(args: argparse.Namespace, name: str, results: dict[str, Any]) -> None:
     }
     write_json_atomic(path, record)
     print(f"wrote {path}")
+
+
+def run(main: Callable[[], int | None]) -> NoReturn:
+    """Run a benchmark's ``main`` and exit with its code; a refused setting is one line, code 2."""
+    from drrs.errors import DrrsError
+
+    try:
+        code = main()
+    except DrrsError as exc:
+        print(f"{Path(sys.argv[0]).name}: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    sys.exit(code or 0)
 
 
 def _numbers(d: Any, prefix: str = "") -> dict[str, float]:

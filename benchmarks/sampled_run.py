@@ -43,6 +43,10 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=5, help="timed compiled runs (best kept)")
     _record.add_json_option(ap)
     args = ap.parse_args()
+    for name in ("rate", "duration"):
+        value = getattr(args, name)
+        if not (value > 0 and np.isfinite(value)):
+            ap.error(f"--{name} {value!r} must be a positive, finite number")
     params = drrs.preset("quanser_aero2")
     effects = preset_effects("quanser_aero2")
     names = CONTROLLERS if args.controller == "all" else (args.controller,)
@@ -104,4 +108,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    _record.run(main)
