@@ -162,8 +162,9 @@ class _CompiledStep:
             observer=0.0 if rig is None else float(rig.observer),
             jerk_step=float(JERK_STEP),
         )
-        # row 9 holds the reference (6) and Omega (2) of the law, and the filtered input (2);
-        # row 10 the rig law's Theta (6), a (2) and the rotors' Omega (2)
+        # work: rows 0-8 the joint state, its derivative and the ETDRK4 stages; row 9
+        # the law's Omega (columns 6-7); row 10 the rig law's Theta (0-5), a (18-19)
+        # and the rotors' Omega (20-21)
         self.scratch = Scratch(
             work=np.zeros((11, max(nz + 4, 22))),
             refs=np.zeros((3, 3, 2)),  # a command's r, dr, ddr at t and t +- JERK_STEP
