@@ -117,6 +117,22 @@ class SampledLoop(NamedTuple):
     jerk_step: float
 
 
+class StepState(NamedTuple):
+    """The controller's state arrays of :func:`sampled_step`, updated in place.
+
+    Those of :class:`~drrs.fast.sampled_step.FastState` (see the module's
+    notes): ``est`` (10), ``xz`` (4 + ``z.size``), ``omega`` (2),
+    ``w_model`` (2), ``start`` (6 + ``z.size``), ``pending`` (``delay``, 2).
+    """
+
+    est: FloatArray
+    xz: FloatArray
+    omega: FloatArray
+    w_model: FloatArray
+    start: FloatArray
+    pending: FloatArray
+
+
 class Scratch(NamedTuple):
     """The scratch arrays of :func:`sampled_step` (owned by the caller, reused every sample).
 
@@ -507,7 +523,7 @@ def _advance(
 
 @scalar_kernel
 def sampled_step(
-    lp, sl, t, dt, y, first, held, est, xz, omega, w_model, start, pending, head, w_cmd, scratch
+    lp, sl, t, dt, y, first, held, st, head, w_cmd, scratch
 ):  # pragma: no cover - compiled
     """One sample (sampled.py ``SampledController.step``); state arrays updated in place.
 
@@ -524,6 +540,7 @@ def sampled_step(
     """
     h = sl.h
     rotor_limit = sl.rotor_limit
+    est, xz, omega, w_model, start, pending = st
     work = scratch.work
     refs = scratch.refs
     n = xz.size - Z0
@@ -761,12 +778,7 @@ def sampled_run(
     s,
     ring,
     state,
-    est,
-    xz,
-    omega,
-    w_model,
-    start,
-    pending,
+    st,
     y,
     rows,
     scratch,
@@ -785,8 +797,8 @@ def sampled_run(
     measured angles, ``rows`` (:class:`RunRows`) the rows, ``scratch`` is
     the step's :class:`Scratch`; ``state`` (float64) carries
     ``[row, head, ring_head, saturated, k, t_prev, status, stop, k_next]``
-    between calls. The controller's arrays are those of
-    :class:`~drrs.fast.sampled_step.FastState`, updated in place. The run
+    between calls. ``st`` is the controller's :class:`StepState`, updated
+    in place. The run
     ends at ``k1``, at ``n``, or with a status (``RUN_*``), whose time is
     ``state[7]``.
     """
@@ -822,12 +834,7 @@ def sampled_run(
             y,
             first,
             held,
-            est,
-            xz,
-            omega,
-            w_model,
-            start,
-            pending,
+            st,
             head,
             w_cmd,
             scratch,
@@ -851,7 +858,7 @@ def sampled_run(
             w_app[0] = w_cmd[0]
             w_app[1] = w_cmd[1]
         if k % every == 0 or k == n:
-            _record(rows, row, t, s, w_app, plant, xz, theta_at, lp, y, w_cmd)
+            _record(rows, row, t, s, w_app, plant, st.xz, theta_at, lp, y, w_cmd)
             row += 1
         if k == n:
             k += 1
@@ -877,7 +884,7 @@ def sampled_run(
             status = RUN_LIMIT
             stop = t + dtp
             _measure(s, plant, noise[k + 1], y)
-            _record(rows, row, t + dtp, s, w_app, plant, xz, theta_at, lp, y, w_cmd)
+            _record(rows, row, t + dtp, s, w_app, plant, st.xz, theta_at, lp, y, w_cmd)
             row += 1
             k += 1
             break

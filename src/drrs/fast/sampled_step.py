@@ -58,6 +58,7 @@ class FastState:
     """
 
     __slots__ = (
+        "arrays",
         "est",
         "head",
         "k",
@@ -83,6 +84,12 @@ class FastState:
         z_start = state.z if state.z_start.size != state.z.size else state.z_start
         self.start = np.concatenate([state.w_start, state.w_act, state.omega_seen, z_start]).astype(
             float
+        )
+        from drrs.fast.sampled_kernels import StepState
+
+        #: The same arrays as the kernels' bundle (updated in place, never replaced).
+        self.arrays = StepState(
+            self.est, self.xz, self.omega, self.w_model, self.start, self.pending
         )
 
     def to_state(self) -> SampledState:
@@ -189,12 +196,7 @@ class _CompiledStep:
             np.asarray(y, dtype=float),
             fs.k == 0,
             fs.saturated,
-            fs.est,
-            fs.xz,
-            fs.omega,
-            fs.w_model,
-            fs.start,
-            fs.pending,
+            fs.arrays,
             fs.head,
             w_cmd,
             self.scratch,
