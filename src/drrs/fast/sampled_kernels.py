@@ -89,9 +89,10 @@ class SampledLoop(NamedTuple):
     ``bandwidth``, ``damping``: the rate filter's, to discretize it for an
     interval other than ``h``; ``rate_values``, ``rate_index``: the distinct
     linear rates of ``z`` and each component's (``rates = values[index]``),
-    for the ETDRK4 coefficients of a step other than ``h``; ``rig``: the law
-    is a rig law (:class:`~drrs.layout.RigLaw`), of the lag ``law_lag``,
-    gain ``k8``, ``integral_tracking`` and disturbance observer of bandwidth
+    for the ETDRK4 coefficients of a step other than ``h``; a rig law
+    (:class:`~drrs.layout.RigLaw`; the paper's loops where all three are
+    off): the lag ``law_lag`` (0: none) and gain ``k8``,
+    ``integral_tracking``, and the disturbance observer's bandwidth
     ``observer`` (0: none), whose state follows the controller's own layout
     in ``z``; ``jerk_step``: the half-width of the central difference of the
     command's ``ddr`` (control/base.py ``JERK_STEP``).
@@ -109,7 +110,6 @@ class SampledLoop(NamedTuple):
     damping: float
     rate_values: FloatArray
     rate_index: IntArray
-    rig: bool
     law_lag: float
     k8: FloatArray
     integral_tracking: bool
@@ -407,7 +407,7 @@ def rig_control(t, y, lp, sl, w_model, work, refs, om):  # pragma: no cover - co
 @njit(cache=True, inline="always")
 def _law(t, xz, lp, sl, w_model, work, refs, om):  # pragma: no cover - compiled
     """The controller's rotor input at the sample: its rig law, or the paper's (kernels.py)."""
-    if sl.rig:
+    if sl.law_lag > 0.0 or sl.integral_tracking or sl.observer > 0.0:  # a rig law
         rig_control(t, xz, lp, sl, w_model, work, refs, om)
     else:
         control_sc(t, xz, lp, refs[0], om, math.sin(xz[0]), math.cos(xz[0]))
@@ -436,7 +436,7 @@ def _nonlinear(lp, sl, t, x, zz, om, freeze, lo, hi, work, refs, out):  # pragma
     for i in range(n):
         full[Z0 + i] = zz[i]
     # servo dq = r - y for a step (OuterLoop.dq) or while tracking with an integral, else 0
-    if cmd[0] == STEP or (sl.rig and sl.integral_tracking):
+    if cmd[0] == STEP or sl.integral_tracking:
         reference(t, cmd, ref)
         dfull[Q] = ref[0, 0] - x[0]
         dfull[Q + 1] = ref[0, 1] - x[1]
@@ -448,7 +448,7 @@ def _nonlinear(lp, sl, t, x, zz, om, freeze, lo, hi, work, refs, out):  # pragma
     elif kind == PAPER:
         paper_derivative(full, om, g, dfull)
     lam = sl.observer
-    if sl.rig and lam > 0.0:
+    if lam > 0.0:
         th = work[10, 0:6]
         acc = work[10, 18:20]
         _law_theta(lp, full, th)

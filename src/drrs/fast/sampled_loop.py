@@ -73,9 +73,9 @@ def run_compiled(
 
     kern = sc._kernel
     assert kern is not None
-    spec_kind = sc.controller.kernel()
-    assert spec_kind is not None
-    layout = JOINT_LAYOUTS[spec_kind.kind]
+    spec = sc.controller.kernel()
+    assert spec is not None
+    layout = JOINT_LAYOUTS[spec.kind]
     theta_at = layout.start("est.theta") if "est.theta" in layout.names(nested=True) else -1
 
     # the noise of every measurement the run can take (n + 1 samples, and the

@@ -162,7 +162,6 @@ class _CompiledStep:
             damping=float(est.damping),
             rate_values=f64(values),
             rate_index=np.ascontiguousarray(index, dtype=np.int64),
-            rig=rig is not None,
             law_lag=0.0 if rig is None else float(rig.lag),
             k8=f64(np.zeros((2, 8)) if rig is None else rig.k8),
             integral_tracking=rig is not None and bool(rig.integral_tracking),
