@@ -231,10 +231,11 @@ def _solve3(m: list[list[float]], b: list[float]) -> list[float] | None:
     c20 = m[0][1] * m[1][2] - m[0][2] * m[1][1]
     c21 = m[0][2] * m[1][0] - m[0][0] * m[1][2]
     c22 = m[0][0] * m[1][1] - m[0][1] * m[1][0]
+    inv = 1.0 / det
     return [
-        (c00 * b[0] + c10 * b[1] + c20 * b[2]) / det,
-        (c01 * b[0] + c11 * b[1] + c21 * b[2]) / det,
-        (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det,
+        (c00 * b[0] + c10 * b[1] + c20 * b[2]) * inv,
+        (c01 * b[0] + c11 * b[1] + c21 * b[2]) * inv,
+        (c02 * b[0] + c12 * b[1] + c22 * b[2]) * inv,
     ]
 
 
@@ -425,25 +426,29 @@ class LeastSquaresEstimator:
         # against rotor inputs), which an unscaled elimination would not survive.
         if not (h[0][0] > 0.0 and h[1][1] > 0.0 and h[2][2] > 0.0):
             return None
-        d = [math.sqrt(h[i][i]) for i in range(3)]
-        m = [[h[i][j] / (d[i] * d[j]) for j in range(3)] for i in range(3)]
-        bb = [rhs[i] / d[i] for i in range(3)]
+        # The scaling is by the reciprocals k_i = 1 / sqrt(h_ii), so that it
+        # takes multiplications only (the compiled kernel does the same).
+        k = [1.0 / math.sqrt(h[i][i]) for i in range(3)]
+        m = [[h[i][j] * k[i] * k[j] for j in range(3)] for i in range(3)]
+        bb = [rhs[i] * k[i] for i in range(3)]
         y = _solve3(m, bb)
         if y is None:
             return None
-        sol = [y[i] / d[i] for i in range(3)]
+        sol = [y[i] * k[i] for i in range(3)]
         lo, hi = self.bounds(row)
         if sol[0] < lo or sol[0] > hi:
             t1 = min(max(sol[0], lo), hi)
-            b1 = bb[1] - m[1][0] * t1 * d[0]
-            b2 = bb[2] - m[2][0] * t1 * d[0]
+            d0 = math.sqrt(h[0][0])
+            b1 = bb[1] - m[1][0] * t1 * d0
+            b2 = bb[2] - m[2][0] * t1 * d0
             det = m[1][1] * m[2][2] - m[1][2] * m[2][1]
             if det == 0.0:
                 return None
+            inv = 1.0 / det
             sol = [
                 t1,
-                (m[2][2] * b1 - m[1][2] * b2) / det / d[1],
-                (m[1][1] * b2 - m[2][1] * b1) / det / d[2],
+                (m[2][2] * b1 - m[1][2] * b2) * inv * k[1],
+                (m[1][1] * b2 - m[2][1] * b1) * inv * k[2],
             ]
         out = np.array(sol)
         if not np.all(np.isfinite(out)):

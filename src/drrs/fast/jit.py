@@ -15,6 +15,11 @@ arrays are not. A kernel that allocates (``np.empty``) keeps the default
 numba's option for this (``_nrt``) is not part of its documented interface:
 where a numba release does not have it, the kernels are compiled with
 reference counting, slower but the same (:data:`NRT_OFF` says which).
+
+A small kernel called several times from a hot one (the estimator's
+least-squares solves, four times per ETDRK4 step) is inlined into its caller
+(:data:`inline_kernel`): a call of its own costs about as much as its
+arithmetic (measured: ``robust``'s derivative 156 -> 137 ns).
 """
 
 from __future__ import annotations
@@ -31,6 +36,10 @@ _SCALAR: dict[str, Any] = {"cache": True, **({"_nrt": False} if NRT_OFF else {})
 
 #: The decorator of a kernel that allocates no array (no reference counting).
 scalar_kernel = njit(**_SCALAR)
+
+#: The decorator of a small kernel inlined where it is called (in numba's IR;
+#: it is compiled with its caller, so it takes the caller's reference counting).
+inline_kernel = njit(cache=True, inline="always")
 
 #: The decorator of a kernel that allocates arrays.
 allocating_kernel = njit(cache=True)

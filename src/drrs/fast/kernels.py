@@ -13,9 +13,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from drrs.fast.jit import allocating_kernel, scalar_kernel
+from drrs.fast.jit import allocating_kernel, inline_kernel, scalar_kernel
 from drrs.fast.robust_kernels import RUN as ROBUST_RUN
 from drrs.fast.robust_kernels import THETA as ROBUST_THETA
 from drrs.fast.robust_kernels import derivative as robust_derivative
@@ -141,13 +140,13 @@ def iol(x, th, v0, v1, om, law, s, c):  # pragma: no cover - compiled
         om[1] = (th[2] * w1 - th[4] * w0) / det
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def control(t, y, lp, ref, om):  # pragma: no cover - compiled
     """Rotor input of the closed loop ``lp`` (designs.py, robust.py ``control``)."""
     control_sc(t, y, lp, ref, om, math.sin(y[0]), math.cos(y[0]))
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def control_sc(t, y, lp, ref, om, s, c):  # pragma: no cover - compiled
     """:func:`control` given ``s, c = sin, cos`` of the pitch ``y[0]``."""
     kind = lp.kind
@@ -268,7 +267,7 @@ def _paper_derivative(y, om, est, out, s, c):  # pragma: no cover - compiled
         out[P_THETA + i] *= f
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def nonlinear(t, y, lp, out, ref, om):  # pragma: no cover - compiled
     """``N(t, y) = f(t, y) - L y`` of the closed loop ``lp`` (simulation.py ``nonlinear``)."""
     s = math.sin(y[0])
@@ -319,7 +318,7 @@ def etd_combine(e, f1, f2, f3, y, nu, na, nb, nc, out):  # pragma: no cover - co
         out[i] = e[i] * y[i] + f1[i] * nu[i] + 2 * f2[i] * (na[i] + nb[i]) + f3[i] * nc[i]
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def hochbruck_ostermann(t, y, h, d, co, lp, ynew, work, ref, om, have_nu):  # pragma: no cover
     """One step at depth ``d`` (integrators.py :func:`hochbruck_ostermann_step`).
 

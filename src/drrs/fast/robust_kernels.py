@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 
-from drrs.fast.jit import scalar_kernel
+from drrs.fast.jit import inline_kernel, scalar_kernel
 from drrs.layout import ROBUST_GAINS, ROBUST_Y, STRUCTURE_CODES
 
 # layout of y (plant x first), drrs.layout.ROBUST_Y
@@ -75,7 +75,7 @@ def excitation(t, y, g, om):  # pragma: no cover - compiled
     om[1] = a * math.sin(wt)
 
 
-@scalar_kernel
+@inline_kernel
 def rcond2(m00, m01, m10, m11):  # pragma: no cover - compiled
     """``sigma_min / sigma_max`` of a 2x2 matrix (least_squares.py ``reciprocal_condition_2x2``)."""
     f = m00 * m00 + m01 * m01 + m10 * m10 + m11 * m11
@@ -86,7 +86,7 @@ def rcond2(m00, m01, m10, m11):  # pragma: no cover - compiled
     return d / smax2
 
 
-@scalar_kernel
+@inline_kernel
 def informative(y, g):  # pragma: no cover - compiled
     """Both rows' input data informative (least_squares.py ``informative``)."""
     for row in range(2):
@@ -101,7 +101,7 @@ def informative(y, g):  # pragma: no cover - compiled
     return True
 
 
-@scalar_kernel
+@inline_kernel
 def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
     """Regularized, projected least squares ``(ok, theta1, theta2_1, theta2_2)`` of a row.
 
@@ -147,22 +147,22 @@ def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
     h22 += g2
     if not (h00 > 0.0 and h11 > 0.0 and h22 > 0.0):
         return False, 0.0, 0.0, 0.0
-    # Jacobi scaling
-    d0 = math.sqrt(h00)
-    d1 = math.sqrt(h11)
-    d2 = math.sqrt(h22)
-    m00 = h00 / (d0 * d0)
-    m01 = h01 / (d0 * d1)
-    m02 = h02 / (d0 * d2)
-    m10 = h10 / (d1 * d0)
-    m11 = h11 / (d1 * d1)
-    m12 = h12 / (d1 * d2)
-    m20 = h20 / (d2 * d0)
-    m21 = h21 / (d2 * d1)
-    m22 = h22 / (d2 * d2)
-    b0 = r0 / d0
-    b1 = r1 / d1
-    b2 = r2 / d2
+    # Jacobi scaling, by the reciprocals k_i = 1 / sqrt(h_ii) (multiplications only)
+    k0 = 1.0 / math.sqrt(h00)
+    k1 = 1.0 / math.sqrt(h11)
+    k2 = 1.0 / math.sqrt(h22)
+    m00 = h00 * k0 * k0
+    m01 = h01 * k0 * k1
+    m02 = h02 * k0 * k2
+    m10 = h10 * k1 * k0
+    m11 = h11 * k1 * k1
+    m12 = h12 * k1 * k2
+    m20 = h20 * k2 * k0
+    m21 = h21 * k2 * k1
+    m22 = h22 * k2 * k2
+    b0 = r0 * k0
+    b1 = r1 * k1
+    b2 = r2 * k2
     # _solve3: Cramer's rule
     c00 = m11 * m22 - m12 * m21
     c01 = m12 * m20 - m10 * m22
@@ -176,26 +176,29 @@ def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
     c20 = m01 * m12 - m02 * m11
     c21 = m02 * m10 - m00 * m12
     c22 = m00 * m11 - m01 * m10
-    s0 = (c00 * b0 + c10 * b1 + c20 * b2) / det / d0
-    s1 = (c01 * b0 + c11 * b1 + c21 * b2) / det / d1
-    s2 = (c02 * b0 + c12 * b1 + c22 * b2) / det / d2
+    inv = 1.0 / det
+    s0 = (c00 * b0 + c10 * b1 + c20 * b2) * inv * k0
+    s1 = (c01 * b0 + c11 * b1 + c21 * b2) * inv * k1
+    s2 = (c02 * b0 + c12 * b1 + c22 * b2) * inv * k2
     # projection onto the first parameter's interval, Theta2 re-solved
     if s0 < lo or s0 > hi:
         t1 = min(max(s0, lo), hi)
+        d0 = math.sqrt(h00)
         p1 = b1 - m10 * t1 * d0
         p2 = b2 - m20 * t1 * d0
         det2 = m11 * m22 - m12 * m21
         if det2 == 0.0:
             return False, 0.0, 0.0, 0.0
+        inv2 = 1.0 / det2
         s0 = t1
-        s1 = (m22 * p1 - m12 * p2) / det2 / d1
-        s2 = (m11 * p2 - m21 * p1) / det2 / d2
+        s1 = (m22 * p1 - m12 * p2) * inv2 * k1
+        s2 = (m11 * p2 - m21 * p1) * inv2 * k2
     if not (math.isfinite(s0) and math.isfinite(s1) and math.isfinite(s2)):
         return False, 0.0, 0.0, 0.0
     return True, s0, s1, s2
 
 
-@scalar_kernel
+@inline_kernel
 def solve(y, g, use_anchor):  # pragma: no cover - compiled
     """Both rows, gated on ``Theta2``'s conditioning (least_squares.py ``_solve``).
 

@@ -42,10 +42,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
-from drrs.fast.jit import allocating_kernel, scalar_kernel
+from drrs.fast.jit import allocating_kernel, inline_kernel, scalar_kernel
 from drrs.fast.kernels import (
     N_ORACLE,
     PAPER,
@@ -276,13 +275,13 @@ def foh_rate_filter(bandwidth, damping, h, out, mats):  # pragma: no cover - com
         out[i, 3] = g1
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _observer_start(kind):  # pragma: no cover - compiled
     """Where a rig law's disturbance observer starts in the joint state ``[x, z]``."""
     return N_ROBUST if kind == ROBUST else N_ORACLE
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _law_theta(lp, y, th):  # pragma: no cover - compiled
     """The ``Theta`` of the law in the joint state ``y`` into ``th`` (6)."""
     if lp.kind == ROBUST:
@@ -293,7 +292,7 @@ def _law_theta(lp, y, th):  # pragma: no cover - compiled
             th[i] = lp.theta_c[i]
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _accelerations(law, x, om, th, out):  # pragma: no cover - compiled
     """``ddxi`` of the model ``law`` for ``th`` and ``om`` (model.py ``accelerations``)."""
     s = math.sin(x[0])
@@ -306,7 +305,7 @@ def _accelerations(law, x, om, th, out):  # pragma: no cover - compiled
     out[1] = yaw_acceleration(law, th[1], s, c, dv, dh, u1)
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def rig_control(t, y, lp, sl, w_model, work, refs, om):  # pragma: no cover - compiled
     """The rig law's rotor input into ``om`` (iol.py ``iol_law``, base.py ``OuterLoop.v``).
 
@@ -404,7 +403,7 @@ def rig_control(t, y, lp, sl, w_model, work, refs, om):  # pragma: no cover - co
     iol(y, th, v0, v1, om, lp.law, math.sin(y[0]), math.cos(y[0]))
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _law(t, xz, lp, sl, w_model, work, refs, om):  # pragma: no cover - compiled
     """The controller's rotor input at the sample: its rig law, or the paper's (kernels.py)."""
     if sl.law_lag > 0.0 or sl.integral_tracking or sl.observer > 0.0:  # a rig law
@@ -413,7 +412,7 @@ def _law(t, xz, lp, sl, w_model, work, refs, om):  # pragma: no cover - compiled
         control_sc(t, xz, lp, refs[0], om, math.sin(xz[0]), math.cos(xz[0]))
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _nonlinear(lp, sl, t, x, zz, om, freeze, lo, hi, work, refs, out):  # pragma: no cover
     """``derivative(x, zz, om) - rates * zz``, servo frozen (sampled.py ``nonlinear``).
 
