@@ -315,6 +315,9 @@ def test_for_sampled_loop_settings_closed_forms():
     assert r.angle_safe == pytest.approx(0.2)
     assert r.t_hold == pytest.approx(2 * math.pi / 5.0)
     assert r.noise_energy == pytest.approx(100 * 0.05**2 / c.estimator.lam)
+    # on a noisy rig the pitch tells the response, the yaw swinging up to half a turn
+    assert (c.measure, c.yaw_safe, c.yaw_bound) == ("combined", None, c.angle_safe)
+    assert (r.measure, r.yaw_safe) == ("pitch", pytest.approx(math.pi))
     # a slow-enough excitation and growth are kept
     r2 = c.for_sampled_loop(rate_noise=0.05, actuator_lag=1e-3, latency=1e-4)
     assert (r2.frequency, r2.rho) == (c.frequency, c.rho)
@@ -325,10 +328,11 @@ def test_for_sampled_loop_settings_closed_forms():
     assert r3.rho == pytest.approx(math.log(2.0) / 0.05)
     assert (r3.rate_measurable, r3.t_hold, r3.noise_energy) == (c.rate_measurable, c.t_hold, 0.0)
     assert r3.angle_safe == c.angle_safe
+    assert (r3.measure, r3.yaw_safe) == ("combined", None)
     # larger settings of its own are kept
-    wide = RobustController(rate_measurable=0.5, angle_safe=0.9)
+    wide = RobustController(rate_measurable=0.5, angle_safe=0.9, yaw_safe=7.0)
     r5 = wide.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01)
-    assert (r5.rate_measurable, r5.angle_safe) == (0.5, 0.9)
+    assert (r5.rate_measurable, r5.angle_safe, r5.yaw_safe) == (0.5, 0.9, 7.0)
     # a low noise leaves the default excursion: 5 * 4 * 0.01 / 5 = 0.04 < 0.1 rad
     r6 = c.for_sampled_loop(rate_noise=0.01, actuator_lag=0.16, latency=0.01)
     assert (r6.rate_measurable, r6.angle_safe) == (pytest.approx(0.04), c.angle_safe)
@@ -341,6 +345,58 @@ def test_for_sampled_loop_settings_closed_forms():
     r4 = c.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01, rotor_limit=270.0)
     assert r4.a_max == pytest.approx(270.0**2)
     assert r.a_max == c.a_max  # no limit given
+
+
+def _identification_head(c: RobustController, x: np.ndarray, loga: float | None = None):
+    """``(dmeas, dloga)`` of the identification phase at ``x`` from rest at 0, reference
+    and compiled (``drrs.fast.robust_kernels.derivative`` on the packed gains)."""
+    from drrs.fast import robust_kernels as rk
+    from drrs.layout import ROBUST_Z
+
+    z = c.init(np.zeros(4), Step([0.0, 0.0]))
+    if loga is not None:
+        z[ROBUST_Z.start("loga")] = loga
+    om = np.array([1.0, -1.0])
+    dz = c.derivative(0.0, x, z, om, Step([0.0, 0.0]))
+    ref = (dz[ROBUST_Z.start("meas")], dz[ROBUST_Z.start("loga")])
+    spec = c.kernel()
+    assert spec is not None
+    y = np.concatenate([x, z])
+    out = np.zeros(y.size)
+    rk.derivative(y, om, spec.gains, out)
+    assert (out[rk.MEAS], out[rk.LOGA]) == ref
+    return ref
+
+
+def test_measured_by_the_pitch_or_by_the_combined_rate():
+    """Which rate tells that the response is measurable (``measure``), and the yaw's own
+    bound: worked by hand for rate_measurable 0.1, angle_safe 0.1, yaw_safe 1."""
+    rho = 5.0
+    combined = RobustController(rate_measurable=0.1, rho=rho)
+    pitch = RobustController(rate_measurable=0.1, rho=rho, yaw_safe=1.0, measure="pitch")
+    yaw_moves = np.array([0.0, 0.05, 0.0, 0.2])  # the yaw's rate changed by 0.2, the pitch's not
+    assert _identification_head(combined, yaw_moves) == (1.0, 0.0)  # combined 0.2 >= 0.1
+    # the pitch has not answered: the excitation grows; 0.5 rad of yaw is within its bound
+    assert _identification_head(pitch, yaw_moves) == (0.0, rho)
+    assert _identification_head(pitch, np.array([0.0, 0.5, 0.0, 0.2])) == (0.0, rho)
+    # hypot(0.08, 0.08) = 0.113 answers combined; the pitch's 0.08 does not
+    both = np.array([0.0, 0.0, 0.08, 0.08])
+    assert _identification_head(combined, both)[0] == 1.0
+    assert _identification_head(pitch, both) == (0.0, rho)
+    assert _identification_head(pitch, np.array([0.0, 0.0, -0.1, 0.0])) == (1.0, 0.0)
+    # past the yaw's bound: the excitation shrinks, and the response counts as measured
+    far = np.array([0.0, 1.2, 0.0, 0.0])
+    assert _identification_head(pitch, far) == (1.0, -rho)
+    # the combined test has one bound for both angles (0.1): 0.5 rad of yaw is past it
+    assert _identification_head(combined, np.array([0.0, 0.5, 0.0, 0.0])) == (0.0, -rho)
+    # at the largest amplitude the excitation cannot grow: measured
+    top = math.log(pitch.a_max)
+    assert _identification_head(pitch, np.zeros(4), loga=top) == (1.0, 0.0)
+    assert _identification_head(combined, np.zeros(4), loga=top) == (0.0, 0.0)
+    with pytest.raises(ConfigError, match="measure"):
+        RobustController(measure="yaw")
+    with pytest.raises(ConfigError, match="yaw_safe"):
+        RobustController(yaw_safe=-1.0)
 
 
 def test_dead_zone_holds_the_estimate_below_the_noise_energy():

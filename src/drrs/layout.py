@@ -234,6 +234,8 @@ ROBUST_GAINS = _scalars(
     "frequency",
     "rate_measurable",
     "angle_safe",
+    "yaw_safe",
+    "measure_pitch",  # 1.0: RobustController.measure == "pitch"
     "t_hold",
     "settle_tol",
     "noise_energy",

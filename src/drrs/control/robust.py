@@ -108,6 +108,12 @@ RIG_MEASURABLE_NOISE = 4.0
 #: 301 with 0.3 rad/s and 0.3 rad, 306 with 0.3 rad/s and 0.5 rad
 #: (docs/robust.md, "On a rig").
 RIG_SAFE_SWINGS = 5.0
+#: On a rig, the yaw's excursion allowed while learning [rad], where the
+#: excitation grows until the pitch answers (``measure="pitch"``).
+RIG_YAW_SAFE = math.pi
+
+#: The choices of :attr:`RobustController.measure`.
+MEASURES = ("combined", "pitch")
 
 
 def check_geometry(params: PlantParams, *, rcond_min: float = 1e-6) -> None:
@@ -159,6 +165,21 @@ class RobustController(Controller):
     angle_safe : float
         Largest excursion of either angle from its value at the start allowed
         while learning [rad] (the identification works about any starting pose).
+    yaw_safe : float or None
+        Largest excursion of the yaw while learning [rad], where it differs
+        from the pitch's (``None``: ``angle_safe``). The yaw turns freely; only
+        the pitch has a stop.
+    measure : {"combined", "pitch"}
+        Which rate tells that the response is measurable: ``"combined"``,
+        the combined change of both angles' rates reaching
+        ``rate_measurable``; ``"pitch"``, the pitch's alone, or an angle
+        reaching its bound, or the excitation its largest amplitude. When the
+        pitch's row of ``Theta2`` is much weaker than the yaw's, the combined
+        rate is the yaw's, and the pitch's answer stays below the noise;
+        with ``"pitch"`` the excitation goes on growing, the yaw (which turns
+        freely) swinging up to ``yaw_safe``, until the pitch answers. Where
+        the pitch is the stronger angle it answers first, as before. Set to
+        ``"pitch"`` by :meth:`for_sampled_loop` on a noisy rig.
     t_hold : float
         Time the response must have been measurable before the loop closes [s].
     settle_tol : float
@@ -197,6 +218,8 @@ class RobustController(Controller):
     frequency: float = 40.0
     rate_measurable: float = 4e-3
     angle_safe: float = 0.1
+    yaw_safe: float | None = None
+    measure: str = "combined"
     t_hold: float = 0.02
     settle_tol: float = 1e-2
     q_weight: float = 10.0
@@ -225,6 +248,11 @@ class RobustController(Controller):
             v = getattr(self, fname)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"{fname}={v!r} must be positive and finite")
+        ys = self.yaw_safe
+        if ys is not None and not (isinstance(ys, (int, float)) and math.isfinite(ys) and ys > 0):
+            raise ConfigError(f"yaw_safe={ys!r} must be positive and finite, or None")
+        if self.measure not in MEASURES:
+            raise ConfigError(f"measure={self.measure!r} must be one of {', '.join(MEASURES)}")
         if not (math.isfinite(self.noise_energy) and self.noise_energy >= 0):
             raise ConfigError(f"noise_energy={self.noise_energy!r} must be >= 0 and finite")
         if self.a_max <= self.a_start:
@@ -245,6 +273,11 @@ class RobustController(Controller):
                 integral_tracking=self.integral_tracking,
             ),
         )
+
+    @property
+    def yaw_bound(self) -> float:
+        """The yaw's bound while learning [rad]: ``yaw_safe``, or ``angle_safe``."""
+        return self.angle_safe if self.yaw_safe is None else float(self.yaw_safe)
 
     @property
     def uses_rotor_state(self) -> bool:  # type: ignore[override]
@@ -317,6 +350,11 @@ class RobustController(Controller):
               ``rate_measurable / frequency``, the swing of an angle whose
               rate just reached the measurable level: the angle that answers
               first may go on swinging while the other's answer grows;
+            * ``measure="pitch"`` and ``yaw_safe`` at least
+              :data:`RIG_YAW_SAFE` (half a turn): the excitation grows until
+              the pitch answers, the yaw (which has no stop) swinging wider;
+              a pitch much weaker than the yaw is otherwise left below the
+              noise;
             * ``t_hold`` at least one period ``2 pi / frequency`` of the
               excitation: both rotors' inputs in every direction before the
               loop closes;
@@ -330,7 +368,7 @@ class RobustController(Controller):
 
             Unchanged for exact measurements and rotors without lag.
         """
-        changes: dict[str, float] = {}
+        changes: dict[str, float | str] = {}
         if actuator_lag > 0.0 and self.frequency > 0.8 / actuator_lag:
             changes["frequency"] = 0.8 / actuator_lag
         if actuator_lag > 0.0 or rate_noise > 0.0:
@@ -347,6 +385,8 @@ class RobustController(Controller):
             measurable = max(self.rate_measurable, RIG_MEASURABLE_NOISE * rate_noise)
             changes["rate_measurable"] = measurable
             changes["angle_safe"] = max(self.angle_safe, RIG_SAFE_SWINGS * measurable / freq)
+            changes["yaw_safe"] = max(self.yaw_bound, RIG_YAW_SAFE)
+            changes["measure"] = "pitch"
             changes["t_hold"] = max(self.t_hold, 2.0 * math.pi / freq)
             changes["noise_energy"] = 100.0 * rate_noise**2 / self.estimator.lam
         return dataclasses.replace(self, **changes) if changes else self  # type: ignore[arg-type]
@@ -405,10 +445,14 @@ class RobustController(Controller):
                     dest = self.estimator.hold(dest, quiet)
             return np.concatenate([head, dest, *tail])
         p0 = _POSE.start
-        measured = (
-            z[_MEAS] > 0.0 or math.hypot(x[2] - z[p0 + 2], x[3] - z[p0 + 3]) >= self.rate_measurable
-        )
-        unsafe = max(abs(x[0] - z[p0]), abs(x[1] - z[p0 + 1])) > self.angle_safe
+        dv = abs(x[2] - z[p0 + 2])
+        dh = abs(x[3] - z[p0 + 3])
+        unsafe = abs(x[0] - z[p0]) > self.angle_safe or abs(x[1] - z[p0 + 1]) > self.yaw_bound
+        if self.measure == "pitch":
+            answered = dv >= self.rate_measurable or unsafe or z[_LOGA] >= math.log(self.a_max)
+        else:
+            answered = math.hypot(dv, dh) >= self.rate_measurable
+        measured = z[_MEAS] > 0.0 or answered
         if unsafe:
             head[_LOGA] = -self.rho
         elif not measured and z[_LOGA] < math.log(self.a_max):
@@ -450,6 +494,8 @@ class RobustController(Controller):
                 "frequency": self.frequency,
                 "rate_measurable": self.rate_measurable,
                 "angle_safe": self.angle_safe,
+                "yaw_safe": self.yaw_bound,
+                "measure_pitch": float(self.measure == "pitch"),
                 "t_hold": self.t_hold,
                 "settle_tol": self.settle_tol,
                 "noise_energy": self.noise_energy,

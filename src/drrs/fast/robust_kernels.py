@@ -57,6 +57,8 @@ G_RHO = ROBUST_GAINS.start("rho")
 G_FREQUENCY = ROBUST_GAINS.start("frequency")
 G_RATE_MEASURABLE = ROBUST_GAINS.start("rate_measurable")
 G_ANGLE_SAFE = ROBUST_GAINS.start("angle_safe")
+G_YAW_SAFE = ROBUST_GAINS.start("yaw_safe")
+G_MEASURE_PITCH = ROBUST_GAINS.start("measure_pitch")
 G_T_HOLD = ROBUST_GAINS.start("t_hold")
 G_SETTLE_TOL = ROBUST_GAINS.start("settle_tol")
 G_NOISE_ENERGY = ROBUST_GAINS.start("noise_energy")
@@ -329,10 +331,14 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     out[Q] = 0.0
     out[Q + 1] = 0.0
     out[RUN] = 0.0
-    measured = (
-        y[MEAS] > 0.0 or math.hypot(y[2] - y[POSE + 2], y[3] - y[POSE + 3]) >= g[G_RATE_MEASURABLE]
-    )
-    unsafe = max(abs(y[0] - y[POSE]), abs(y[1] - y[POSE + 1])) > g[G_ANGLE_SAFE]
+    dv = abs(y[2] - y[POSE + 2])
+    dh = abs(y[3] - y[POSE + 3])
+    unsafe = abs(y[0] - y[POSE]) > g[G_ANGLE_SAFE] or abs(y[1] - y[POSE + 1]) > g[G_YAW_SAFE]
+    if g[G_MEASURE_PITCH] > 0.0:
+        answered = dv >= g[G_RATE_MEASURABLE] or unsafe or y[LOGA] >= g[G_LOG_A_MAX]
+    else:
+        answered = math.hypot(dv, dh) >= g[G_RATE_MEASURABLE]
+    measured = y[MEAS] > 0.0 or answered
     if unsafe:
         out[LOGA] = -g[G_RHO]
     elif not measured and y[LOGA] < g[G_LOG_A_MAX]:
