@@ -142,8 +142,77 @@ def test_torque_regression_option_is_validated():
         LeastSquaresEstimator(torques="yes")  # type: ignore[arg-type]
     est = LeastSquaresEstimator(torques=True)
     assert est.n_states == LeastSquaresEstimator().n_states + 38
-    # the option is reference-only: a controller using it leaves the compiled path
-    assert RobustController(estimator=est).kernel() is None
+    # the compiled path is told (its joint state is 38 longer)
+    from drrs.fast.engine import joint_size
+    from drrs.layout import ROBUST_GAINS, ROBUST_Y
+
+    for torques in (False, True):
+        spec = RobustController(estimator=LeastSquaresEstimator(torques=torques)).kernel()
+        assert spec is not None
+        assert spec.gains[ROBUST_GAINS.start("torques")] == float(torques)
+        assert joint_size(spec) == ROBUST_Y.size + 38 * torques
+
+
+@pytest.mark.parametrize("left_out", [None, 2])
+@pytest.mark.parametrize("row", [0, 1])
+def test_compiled_torque_data_equal_the_reference(row: int, left_out: int | None):
+    """The kernel's partialled-out data (Cholesky) against the reference's (LU), on random
+    data matrices; a torque regressor with no information yet is left out."""
+    from drrs.fast import robust_kernels as rk
+    from drrs.layout import ROBUST_Z
+
+    c = RobustController(estimator=LeastSquaresEstimator(torques=True))
+    spec = c.kernel()
+    assert spec is not None
+    rng = np.random.default_rng(11 + row)
+    z = c.init(np.zeros(4), Step([0.0, 0.0]))
+    est0 = ROBUST_Z.start("est")
+    e = c.estimator
+    m = (3, 2)[row]
+    if left_out is not None:
+        left_out = min(left_out, m - 1)
+    # data of one regression on [Phi, N]: 50 samples of 3 + m regressors and an output
+    a = rng.normal(size=(50, 3 + m)) * [1.0, 30.0, 0.01, 2.0, 1e-3, 5.0][: 3 + m]
+    if left_out is not None:
+        a[:, 3 + left_out] = 0.0
+    out = a @ rng.normal(size=3 + m) + 0.05 * rng.normal(size=50)
+    phi, nn = a[:, :3], a[:, 3:]
+    from drrs.estimation.least_squares import _T, TORQUE_REGRESSORS
+
+    assert TORQUE_REGRESSORS[row] == m
+    sfx = "_v" if row == 0 else "_h"
+    ls = slice(est0, None)
+    est = z[ls]
+    from drrs.layout import LEAST_SQUARES
+
+    est[LEAST_SQUARES.slice("phibar")].reshape(2, 3, 3)[row] = phi.T @ phi
+    est[LEAST_SQUARES.slice("xibar")].reshape(2, 3)[row] = phi.T @ out
+    est[LEAST_SQUARES.slice("energy")][row] = out @ out
+    est[_T["pnn" + sfx] : _T["pnn" + sfx] + m * m] = (nn.T @ nn).ravel()
+    est[_T["pn" + sfx] : _T["pn" + sfx] + 3 * m] = (nn.T @ phi).ravel()
+    est[_T["xn" + sfx] : _T["xn" + sfx] + m] = nn.T @ out
+    pb, xb, en = e.data(est, row)
+    y = np.concatenate([np.zeros(4), z])
+    d = np.array(rk.row_data(y, row, spec.gains))
+    np.testing.assert_allclose(d[:9], pb.ravel(), rtol=1e-9, atol=1e-9 * np.abs(pb).max())
+    np.testing.assert_allclose(d[9:12], xb, rtol=1e-9, atol=1e-9 * np.abs(xb).max())
+    assert d[12] == pytest.approx(en, rel=1e-9)
+    # and both are the least squares of the regression on [Phi, N] (the N kept)
+    keep = [i for i in range(3 + m) if i != (None if left_out is None else 3 + left_out)]
+    full = np.linalg.lstsq(a[:, keep], out, rcond=None)[0]
+    np.testing.assert_allclose(np.linalg.solve(d[:9].reshape(3, 3), d[9:12]), full[:3], rtol=1e-6)
+
+
+def test_torque_regression_compiled_equals_the_reference_loop():
+    """A continuous run with the torque regression, compiled and on the reference path."""
+    c = RobustController(estimator=LeastSquaresEstimator(torques=True))
+    p = preset("paper")
+    runs = [
+        simulate(p, controller=c, command=Step([0.3, 1.0]), duration=3.0, engine=eng)
+        for eng in ("fast", "reference")
+    ]
+    np.testing.assert_allclose(runs[0].x, runs[1].x, atol=1e-9)
+    np.testing.assert_allclose(runs[0].theta_hat, runs[1].theta_hat, atol=1e-9)
 
 
 def test_partial_out_is_the_augmented_least_squares():
@@ -318,6 +387,9 @@ def test_for_sampled_loop_settings_closed_forms():
     # on a noisy rig the pitch tells the response, the yaw swinging up to half a turn
     assert (c.measure, c.yaw_safe, c.yaw_bound) == ("combined", None, c.angle_safe)
     assert (r.measure, r.yaw_safe) == ("pitch", pytest.approx(math.pi))
+    # and its estimator takes the rig's torques as known structure
+    assert (c.estimator.torques, r.estimator.torques) == (False, True)
+    assert dataclasses.replace(r.estimator, torques=False) == c.estimator
     # a slow-enough excitation and growth are kept
     r2 = c.for_sampled_loop(rate_noise=0.05, actuator_lag=1e-3, latency=1e-4)
     assert (r2.frequency, r2.rho) == (c.frequency, c.rho)
@@ -328,7 +400,7 @@ def test_for_sampled_loop_settings_closed_forms():
     assert r3.rho == pytest.approx(math.log(2.0) / 0.05)
     assert (r3.rate_measurable, r3.t_hold, r3.noise_energy) == (c.rate_measurable, c.t_hold, 0.0)
     assert r3.angle_safe == c.angle_safe
-    assert (r3.measure, r3.yaw_safe) == ("combined", None)
+    assert (r3.measure, r3.yaw_safe, r3.estimator.torques) == ("combined", None, False)
     # larger settings of its own are kept
     wide = RobustController(rate_measurable=0.5, angle_safe=0.9, yaw_safe=7.0)
     r5 = wide.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01)

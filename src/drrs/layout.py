@@ -241,6 +241,7 @@ ROBUST_GAINS = _scalars(
     "noise_energy",
     "structure",  # law structure code: 0 gimbal, 1 paper (STRUCTURE_CODES)
     "rho_ridge",
+    "torques",  # 1.0: the torque regression follows the estimator (TORQUE_REGRESSION)
 )
 
 #: A linear law ``Omega = -Kx (x - [r, dr]) + Kq q + M ddr`` with the servo

@@ -355,6 +355,11 @@ class RobustController(Controller):
               the pitch answers, the yaw (which has no stop) swinging wider;
               a pitch much weaker than the yaw is otherwise left below the
               noise;
+            * an estimator with ``torques=True``: the rig's gravity, friction
+              and constant torques as known structure of the regression
+              (:class:`~drrs.estimation.least_squares.LeastSquaresEstimator`),
+              which otherwise bias the strong row by a few percent, an error
+              the weak row's inverse multiplies in the law;
             * ``t_hold`` at least one period ``2 pi / frequency`` of the
               excitation: both rotors' inputs in every direction before the
               loop closes;
@@ -368,9 +373,11 @@ class RobustController(Controller):
 
             Unchanged for exact measurements and rotors without lag.
         """
-        changes: dict[str, float | str] = {}
+        changes: dict[str, float | str | LeastSquaresEstimator] = {}
+        freq = self.frequency
         if actuator_lag > 0.0 and self.frequency > 0.8 / actuator_lag:
-            changes["frequency"] = 0.8 / actuator_lag
+            freq = 0.8 / actuator_lag
+            changes["frequency"] = freq
         if actuator_lag > 0.0 or rate_noise > 0.0:
             changes["lag"] = float(actuator_lag)
             changes["integral_tracking"] = True
@@ -381,12 +388,13 @@ class RobustController(Controller):
         if math.isfinite(rotor_limit) and self.a_max > rotor_limit**2 > self.a_start:
             changes["a_max"] = float(rotor_limit) ** 2
         if rate_noise > 0.0:
-            freq = float(changes.get("frequency", self.frequency))
             measurable = max(self.rate_measurable, RIG_MEASURABLE_NOISE * rate_noise)
             changes["rate_measurable"] = measurable
             changes["angle_safe"] = max(self.angle_safe, RIG_SAFE_SWINGS * measurable / freq)
             changes["yaw_safe"] = max(self.yaw_bound, RIG_YAW_SAFE)
             changes["measure"] = "pitch"
+            if not self.estimator.torques:
+                changes["estimator"] = dataclasses.replace(self.estimator, torques=True)
             changes["t_hold"] = max(self.t_hold, 2.0 * math.pi / freq)
             changes["noise_energy"] = 100.0 * rate_noise**2 / self.estimator.lam
         return dataclasses.replace(self, **changes) if changes else self  # type: ignore[arg-type]
@@ -483,8 +491,6 @@ class RobustController(Controller):
         """
         if type(self) is not RobustController:
             return None
-        if self.estimator.torques:  # the torque regression is reference-only
-            return None
         e = self.estimator
         gains = ROBUST_GAINS.pack(
             {
@@ -501,6 +507,7 @@ class RobustController(Controller):
                 "noise_energy": self.noise_energy,
                 "structure": STRUCTURE_CODES[self.structure],
                 "rho_ridge": RHO_RIDGE,
+                "torques": float(e.torques),
             }
         )
         o = self.outer

@@ -147,7 +147,9 @@ forgetting. This is exactly the least-squares solution of the augmented
 regression for ``Theta`` (the torque coefficients are not needed by the
 law: the disturbance observer of the rig law rejects the torques
 themselves), so the anchor, the ridge, the projection and the tests on the
-data above hold unchanged on the torque-free part of the information.
+data above hold unchanged on the torque-free part of the information. A
+sampled loop on a noisy rig turns it on
+(:meth:`drrs.control.robust.RobustController.for_sampled_loop`).
 
 References
 ----------
@@ -588,29 +590,68 @@ def partial_out(
 ) -> tuple[FloatArray, FloatArray, float]:
     """A row's data with the torque regressors partialled out (Schur complements).
 
-    ``pnn`` (m, m) is the information of the torque regressors, ``pn`` (m, 3)
-    and ``xn`` (m,) their products with the row's regressors and output;
-    ``pb`` (3, 3), ``xb`` (3,), ``e`` the row's own data. Returns
+    ``pnn`` (m, m), m <= 3, is the information of the torque regressors,
+    ``pn`` (m, 3) and ``xn`` (m,) their products with the row's regressors
+    and output; ``pb`` (3, 3), ``xb`` (3,), ``e`` the row's own data. Returns
     ``(pb - pn^T S^-1 pn, xb - pn^T S^-1 xn, e - xn^T S^-1 xn)`` with ``S =
     pnn`` after Jacobi scaling and a relative ridge :data:`TORQUE_RIDGE`; a
-    regressor with no information yet is left out.
+    regressor with no information yet is left out (its row and column of
+    ``S`` those of the identity, its products zero). ``S`` is solved by its
+    Cholesky factor, in the operations of the compiled
+    :func:`drrs.fast.robust_kernels.row_data`; the data are returned unchanged
+    where the factor fails.
     """
-    d = np.diag(pnn)
-    keep = d > 0.0
-    if not keep.any():
+    m = pnn.shape[0]
+    keep = [i < m and float(pnn[i, i]) > 0.0 for i in range(3)]
+    if not any(keep):
         return pb, xb, e
-    sd = np.sqrt(d[keep])
-    s = pnn[np.ix_(keep, keep)] / np.outer(sd, sd) + TORQUE_RIDGE * np.eye(sd.size)
-    b = pn[keep] / sd[:, None]
-    c = xn[keep] / sd
-    try:
-        sol = np.linalg.solve(s, np.column_stack([b, c]))
-    except np.linalg.LinAlgError:
+    sd = [math.sqrt(float(pnn[i, i])) if keep[i] else 1.0 for i in range(3)]
+
+    def scaled(i: int, j: int) -> float:
+        if keep[i] and keep[j]:
+            v = float(pnn[i, j]) / (sd[i] * sd[j])
+            return v + TORQUE_RIDGE if i == j else v
+        return 1.0 if i == j else 0.0
+
+    a = [[scaled(i, j) for j in range(3)] for i in range(3)]
+    if not a[0][0] > 0.0:
         return pb, xb, e
-    if not np.all(np.isfinite(sol)):
+    l00 = math.sqrt(a[0][0])
+    l10 = a[1][0] / l00
+    l20 = a[2][0] / l00
+    q11 = a[1][1] - l10 * l10
+    if not q11 > 0.0:
         return pb, xb, e
-    pb_out = pb - b.T @ sol[:, :3]
-    pb_out = 0.5 * (pb_out + pb_out.T)
-    xb_out = xb - b.T @ sol[:, 3]
-    e_out = max(e - float(c @ sol[:, 3]), 0.0)
+    l11 = math.sqrt(q11)
+    l21 = (a[2][1] - l20 * l10) / l11
+    q22 = a[2][2] - l20 * l20 - l21 * l21
+    if not q22 > 0.0:
+        return pb, xb, e
+    l22 = math.sqrt(q22)
+
+    def solve(b0: float, b1: float, b2: float) -> list[float]:
+        u0 = b0 / l00
+        u1 = (b1 - l10 * u0) / l11
+        u2 = (b2 - l20 * u0 - l21 * u1) / l22
+        v2 = u2 / l22
+        v1 = (u1 - l21 * v2) / l11
+        v0 = (u0 - l10 * v1 - l20 * v2) / l00
+        return [v0, v1, v2]
+
+    b = [[float(pn[i, j]) / sd[i] if keep[i] else 0.0 for j in range(3)] for i in range(3)]
+    c = [float(xn[i]) / sd[i] if keep[i] else 0.0 for i in range(3)]
+    cols = [solve(b[0][j], b[1][j], b[2][j]) for j in range(3)]  # X = S^-1 B, by column
+    xc = solve(c[0], c[1], c[2])
+    if not math.isfinite(sum(sum(col) for col in cols) + sum(xc)):
+        return pb, xb, e
+
+    def bt(i: int, col: list[float]) -> float:  # (B^T X)_i of one column X
+        return b[0][i] * col[0] + b[1][i] * col[1] + b[2][i] * col[2]
+
+    q = [[float(pb[i, j]) - bt(i, cols[j]) for j in range(3)] for i in range(3)]
+    pb_out = np.array(
+        [[q[i][j] if i == j else 0.5 * (q[i][j] + q[j][i]) for j in range(3)] for i in range(3)]
+    )
+    xb_out = np.array([float(xb[i]) - bt(i, xc) for i in range(3)])
+    e_out = max(e - (c[0] * xc[0] + c[1] * xc[1] + c[2] * xc[2]), 0.0)
     return pb_out, xb_out, e_out

@@ -17,7 +17,14 @@ from drrs.control.base import Controller
 from drrs.errors import ConfigError
 from drrs.fast.bundles import ClosedLoop, StepControl
 from drrs.integrators import HO_FIELDS, HochbruckOstermannCoefficients
-from drrs.layout import JOINT_LAYOUTS, KIND_CODES, STRUCTURE_CODES, KernelSpec
+from drrs.layout import (
+    JOINT_LAYOUTS,
+    KIND_CODES,
+    ROBUST_GAINS,
+    STRUCTURE_CODES,
+    TORQUE_REGRESSION,
+    KernelSpec,
+)
 from drrs.model import rotor_speed, theta_true
 from drrs.params import PlantParams
 
@@ -49,6 +56,18 @@ def fast_supported(controller: Controller, command: Command) -> bool:
     """
     spec = kernel_spec(controller)
     return spec is not None and spec.rig is None and isinstance(command, Command)
+
+
+def joint_size(spec: KernelSpec) -> int:
+    """Size of the joint state ``[x, z]`` of a kernel.
+
+    Its layout's, and ``robust``'s torque regression
+    (:data:`~drrs.layout.TORQUE_REGRESSION`) where it has one.
+    """
+    size = JOINT_LAYOUTS[spec.kind].size
+    if spec.kind == "robust" and spec.gains[ROBUST_GAINS.start("torques")] != 0.0:
+        size += TORQUE_REGRESSION.size
+    return size
 
 
 def kernel_spec(controller: Controller) -> KernelSpec | None:
@@ -204,12 +223,12 @@ def simulate_fast(
     spec = kernel_spec(ctrl)
     assert spec is not None
     layout = JOINT_LAYOUTS[spec.kind]
+    size = joint_size(spec)
     z0 = ctrl.init(x0, command)
     y0 = np.concatenate([x0, z0])
-    if y0.size != layout.size:
+    if y0.size != size:
         raise ConfigError(
-            f"{spec.kind!r} kernel expects a joint state of {layout.size}, "
-            f"the controller gives {y0.size}"
+            f"{spec.kind!r} kernel expects a joint state of {size}, the controller gives {y0.size}"
         )
     rates = np.concatenate([np.zeros(4), ctrl.linear_rates()])
     n_steps = round(duration / dt)

@@ -22,8 +22,9 @@ from __future__ import annotations
 
 import math
 
+from drrs.estimation.least_squares import TORQUE_RIDGE
 from drrs.fast.jit import inline_kernel, scalar_kernel
-from drrs.layout import ROBUST_GAINS, ROBUST_Y, STRUCTURE_CODES
+from drrs.layout import ROBUST_GAINS, ROBUST_Y, STRUCTURE_CODES, TORQUE_REGRESSION
 
 # layout of y (plant x first), drrs.layout.ROBUST_Y
 Q = ROBUST_Y.start("q")
@@ -41,6 +42,16 @@ ENERGY = ROBUST_Y.start("est.energy")
 THETA = ROBUST_Y.start("est.theta")
 ANCHOR = ROBUST_Y.start("est.anchor")
 N_ROBUST = ROBUST_Y.size
+# the torque regression (LeastSquaresEstimator(torques=True)) follows the
+# estimator, drrs.layout.TORQUE_REGRESSION; a rig law's observer follows it
+N_TORQUE = TORQUE_REGRESSION.size
+NF = N_ROBUST + TORQUE_REGRESSION.start("nf")
+PNN_V = N_ROBUST + TORQUE_REGRESSION.start("pnn_v")
+PNN_H = N_ROBUST + TORQUE_REGRESSION.start("pnn_h")
+PN_V = N_ROBUST + TORQUE_REGRESSION.start("pn_v")
+PN_H = N_ROBUST + TORQUE_REGRESSION.start("pn_h")
+XN_V = N_ROBUST + TORQUE_REGRESSION.start("xn_v")
+XN_H = N_ROBUST + TORQUE_REGRESSION.start("xn_h")
 
 # layout of the gains array, drrs.layout.ROBUST_GAINS
 G_GAMMA = ROBUST_GAINS.start("gamma")
@@ -64,6 +75,7 @@ G_SETTLE_TOL = ROBUST_GAINS.start("settle_tol")
 G_NOISE_ENERGY = ROBUST_GAINS.start("noise_energy")
 G_STRUCTURE = ROBUST_GAINS.start("structure")
 G_RHO_RIDGE = ROBUST_GAINS.start("rho_ridge")
+G_TORQUES = ROBUST_GAINS.start("torques")
 N_GAINS = ROBUST_GAINS.size
 GIMBAL = STRUCTURE_CODES["gimbal"]
 
@@ -89,13 +101,16 @@ def rcond2(m00, m01, m10, m11):  # pragma: no cover - compiled
 
 
 @inline_kernel
-def informative(y, g):  # pragma: no cover - compiled
-    """Both rows' input data informative (least_squares.py ``informative``)."""
+def informative(dv, dh, g):  # pragma: no cover - compiled
+    """Both rows' input data informative (least_squares.py ``informative``).
+
+    ``dv``, ``dh``: the rows' data as :func:`row_data` returns them.
+    """
     for row in range(2):
-        o = PHIBAR + 9 * row
-        p11 = y[o + 4]
-        p22 = y[o + 8]
-        p12 = y[o + 5]
+        d = dv if row == 0 else dh
+        p11 = d[4]
+        p22 = d[8]
+        p12 = d[5]
         if not (p11 > 0.0 and p22 > 0.0):
             return False
         if (p11 * p22 - p12 * p12) < g[G_INFO_MIN] * p11 * p22:
@@ -104,15 +119,158 @@ def informative(y, g):  # pragma: no cover - compiled
 
 
 @inline_kernel
-def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
-    """Regularized, projected least squares ``(ok, theta1, theta2_1, theta2_2)`` of a row.
+def _scaled(y, o, m, i, j, si, sj, ki, kj):  # pragma: no cover - compiled
+    """Entry ``(i, j)`` of a row's scaled torque information ``S`` (identity where left out)."""
+    if ki and kj:
+        v = y[o + m * i + j] / (si * sj)
+        return v + TORQUE_RIDGE if i == j else v
+    return 1.0 if i == j else 0.0
 
-    least_squares.py ``solve_row`` with ``_solve3``; the anchor values are
-    ``a0, a1, a2`` if ``use_anchor``. ``ok`` is False where the reference
-    returns ``None``.
+
+@inline_kernel
+def _solve_chol3(l00, l10, l11, l20, l21, l22, b0, b1, b2):  # pragma: no cover - compiled
+    """``S^-1 b`` from the Cholesky factor ``L`` of ``S`` (3x3)."""
+    u0 = b0 / l00
+    u1 = (b1 - l10 * u0) / l11
+    u2 = (b2 - l20 * u0 - l21 * u1) / l22
+    v2 = u2 / l22
+    v1 = (u1 - l21 * v2) / l11
+    v0 = (u0 - l10 * v1 - l20 * v2) / l00
+    return v0, v1, v2
+
+
+@inline_kernel
+def row_data(y, row, g):  # pragma: no cover - compiled
+    """A row's data ``(Phibar (9, row-major), xibar (3), E)`` as one tuple of 13.
+
+    least_squares.py ``data``: the state's own, or with the torque regressors
+    partialled out (``partial_out``: Schur complements of the Jacobi-scaled
+    information with its relative ridge; a regressor with no information yet
+    is left out). The solve is by Cholesky factors where the reference uses
+    LU; both data are returned unchanged where the factor fails.
     """
     pb = PHIBAR + 9 * row
+    xb = XIBAR + 3 * row
     e = y[ENERGY + row]
+    raw = (
+        y[pb],
+        y[pb + 1],
+        y[pb + 2],
+        y[pb + 3],
+        y[pb + 4],
+        y[pb + 5],
+        y[pb + 6],
+        y[pb + 7],
+        y[pb + 8],
+        y[xb],
+        y[xb + 1],
+        y[xb + 2],
+        e,
+    )
+    if g[G_TORQUES] == 0.0:
+        return raw
+    if row == 0:
+        m = 3
+        onn = PNN_V
+        on = PN_V
+        ox = XN_V
+    else:
+        m = 2
+        onn = PNN_H
+        on = PN_H
+        ox = XN_H
+    d0 = y[onn]
+    d1 = y[onn + m + 1]
+    d2 = y[onn + 2 * m + 2] if m == 3 else 0.0
+    k0 = d0 > 0.0
+    k1 = d1 > 0.0
+    k2 = d2 > 0.0
+    if not (k0 or k1 or k2):
+        return raw
+    s0 = math.sqrt(d0) if k0 else 1.0
+    s1 = math.sqrt(d1) if k1 else 1.0
+    s2 = math.sqrt(d2) if k2 else 1.0
+    a00 = _scaled(y, onn, m, 0, 0, s0, s0, k0, k0)
+    a10 = _scaled(y, onn, m, 1, 0, s1, s0, k1, k0)
+    a11 = _scaled(y, onn, m, 1, 1, s1, s1, k1, k1)
+    a20 = _scaled(y, onn, m, 2, 0, s2, s0, k2, k0)
+    a21 = _scaled(y, onn, m, 2, 1, s2, s1, k2, k1)
+    a22 = _scaled(y, onn, m, 2, 2, s2, s2, k2, k2)
+    # Cholesky factor of S
+    if not a00 > 0.0:
+        return raw
+    l00 = math.sqrt(a00)
+    l10 = a10 / l00
+    l20 = a20 / l00
+    q11 = a11 - l10 * l10
+    if not q11 > 0.0:
+        return raw
+    l11 = math.sqrt(q11)
+    l21 = (a21 - l20 * l10) / l11
+    q22 = a22 - l20 * l20 - l21 * l21
+    if not q22 > 0.0:
+        return raw
+    l22 = math.sqrt(q22)
+    # B = P_n scaled (m x 3), c = x_n scaled (m), zero where left out
+    b00 = y[on] / s0 if k0 else 0.0
+    b01 = y[on + 1] / s0 if k0 else 0.0
+    b02 = y[on + 2] / s0 if k0 else 0.0
+    b10 = y[on + 3] / s1 if k1 else 0.0
+    b11 = y[on + 4] / s1 if k1 else 0.0
+    b12 = y[on + 5] / s1 if k1 else 0.0
+    b20 = y[on + 6] / s2 if k2 else 0.0
+    b21 = y[on + 7] / s2 if k2 else 0.0
+    b22 = y[on + 8] / s2 if k2 else 0.0
+    c0 = y[ox] / s0 if k0 else 0.0
+    c1 = y[ox + 1] / s1 if k1 else 0.0
+    c2 = y[ox + 2] / s2 if k2 else 0.0
+    # X = S^-1 [B | c], column by column
+    x00, x10, x20 = _solve_chol3(l00, l10, l11, l20, l21, l22, b00, b10, b20)
+    x01, x11, x21 = _solve_chol3(l00, l10, l11, l20, l21, l22, b01, b11, b21)
+    x02, x12, x22 = _solve_chol3(l00, l10, l11, l20, l21, l22, b02, b12, b22)
+    xc0, xc1, xc2 = _solve_chol3(l00, l10, l11, l20, l21, l22, c0, c1, c2)
+    fin = x00 + x10 + x20 + x01 + x11 + x21 + x02 + x12 + x22 + xc0 + xc1 + xc2
+    if not math.isfinite(fin):
+        return raw
+    # Phibar - B^T X (symmetrized), xibar - B^T X_c, E - c^T X_c
+    q00 = raw[0] - (b00 * x00 + b10 * x10 + b20 * x20)
+    q01 = raw[1] - (b00 * x01 + b10 * x11 + b20 * x21)
+    q02 = raw[2] - (b00 * x02 + b10 * x12 + b20 * x22)
+    q10 = raw[3] - (b01 * x00 + b11 * x10 + b21 * x20)
+    q11 = raw[4] - (b01 * x01 + b11 * x11 + b21 * x21)
+    q12 = raw[5] - (b01 * x02 + b11 * x12 + b21 * x22)
+    q20 = raw[6] - (b02 * x00 + b12 * x10 + b22 * x20)
+    q21 = raw[7] - (b02 * x01 + b12 * x11 + b22 * x21)
+    q22 = raw[8] - (b02 * x02 + b12 * x12 + b22 * x22)
+    r01 = 0.5 * (q01 + q10)
+    r02 = 0.5 * (q02 + q20)
+    r12 = 0.5 * (q12 + q21)
+    return (
+        q00,
+        r01,
+        r02,
+        r01,
+        q11,
+        r12,
+        r02,
+        r12,
+        q22,
+        raw[9] - (b00 * xc0 + b10 * xc1 + b20 * xc2),
+        raw[10] - (b01 * xc0 + b11 * xc1 + b21 * xc2),
+        raw[11] - (b02 * xc0 + b12 * xc1 + b22 * xc2),
+        max(e - (c0 * xc0 + c1 * xc1 + c2 * xc2), 0.0),
+    )
+
+
+@inline_kernel
+def solve_row(d, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
+    """Regularized, projected least squares ``(ok, theta1, theta2_1, theta2_2)`` of a row.
+
+    least_squares.py ``solve_row`` with ``_solve3`` on the row's data ``d``
+    (:func:`row_data`); the anchor values are ``a0, a1, a2`` if
+    ``use_anchor``. ``ok`` is False where the reference returns ``None``.
+    """
+    e = d[12]
     # interval and ridge weight of the first parameter (least_squares.py bounds, ridge_weight)
     lo = -1.0
     hi = 1.0
@@ -121,18 +279,18 @@ def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
         lo = 0.0  # the gimbal's rho = J1/J3
         hi = math.inf
         eps1 = eps1 * g[G_RHO_RIDGE]
-    h00 = y[pb + 0]
-    h01 = y[pb + 1]
-    h02 = y[pb + 2]
-    h10 = y[pb + 3]
-    h11 = y[pb + 4]
-    h12 = y[pb + 5]
-    h20 = y[pb + 6]
-    h21 = y[pb + 7]
-    h22 = y[pb + 8]
-    r0 = y[XIBAR + 3 * row + 0]
-    r1 = y[XIBAR + 3 * row + 1]
-    r2 = y[XIBAR + 3 * row + 2]
+    h00 = d[0]
+    h01 = d[1]
+    h02 = d[2]
+    h10 = d[3]
+    h11 = d[4]
+    h12 = d[5]
+    h20 = d[6]
+    h21 = d[7]
+    h22 = d[8]
+    r0 = d[9]
+    r1 = d[10]
+    r2 = d[11]
     if use_anchor:
         g0 = g[G_DELTA] * h00 + eps1 * e
         g1 = g[G_DELTA] * h11
@@ -201,20 +359,57 @@ def solve_row(y, row, g, use_anchor, a0, a1, a2):  # pragma: no cover - compiled
 
 
 @inline_kernel
-def solve(y, g, use_anchor):  # pragma: no cover - compiled
+def solve(dv, dh, y, g, use_anchor):  # pragma: no cover - compiled
     """Both rows, gated on ``Theta2``'s conditioning (least_squares.py ``_solve``).
 
-    The anchor is ``y[ANCHOR:]`` if ``use_anchor``. Returns ``(ok, Theta (6,
-    as a tuple))``; ``ok`` is False where the reference returns ``None``.
+    ``dv``, ``dh``: the rows' data (:func:`row_data`); the anchor is
+    ``y[ANCHOR:]`` if ``use_anchor``. Returns ``(ok, Theta (6, as a tuple))``;
+    ``ok`` is False where the reference returns ``None``.
     """
     a = ANCHOR
-    okv, v0, v1, v2 = solve_row(y, 0, g, use_anchor, y[a], y[a + 2], y[a + 3])
-    okh, h0, h1, h2 = solve_row(y, 1, g, use_anchor, y[a + 1], y[a + 4], y[a + 5])
+    okv, v0, v1, v2 = solve_row(dv, 0, g, use_anchor, y[a], y[a + 2], y[a + 3])
+    okh, h0, h1, h2 = solve_row(dh, 1, g, use_anchor, y[a + 1], y[a + 4], y[a + 5])
     if not (okv and okh):
         return False, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if rcond2(v1, v2, h1, h2) < g[G_RCOND_MIN]:
         return False, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     return True, (v0, h0, v1, v2, h1, h2)
+
+
+@inline_kernel
+def _torque_data(y, k, fa, fb, fc, xik, norm, lam, out):  # pragma: no cover - compiled
+    """Rates of row ``k``'s torque data (least_squares.py ``_torque_data``), same ``lam``.
+
+    ``fa, fb, fc`` and ``xik`` are the row's regressors and output as the row
+    uses them (the yaw's normalized by ``norm``, as are its torque regressors).
+    """
+    if k == 0:
+        m = 3
+        onn = PNN_V
+        on = PN_V
+        ox = XN_V
+        n0 = y[NF]
+        n1 = y[NF + 1]
+        n2 = y[NF + 2]
+    else:
+        m = 2
+        onn = PNN_H
+        on = PN_H
+        ox = XN_H
+        n0 = y[NF + 3] * norm
+        n1 = y[NF + 4] * norm
+        n2 = 0.0
+    for i in range(m):
+        ni = n0 if i == 0 else (n1 if i == 1 else n2)
+        for j in range(m):
+            nj = n0 if j == 0 else (n1 if j == 1 else n2)
+            o = onn + m * i + j
+            out[o] = -lam * y[o] + ni * nj
+        for j in range(3):
+            fj = fa if j == 0 else (fb if j == 1 else fc)
+            o = on + 3 * i + j
+            out[o] = -lam * y[o] + ni * fj
+        out[ox + i] = -lam * y[ox + i] + ni * xik
 
 
 @scalar_kernel
@@ -268,6 +463,13 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     norm = 1.0
     if gimbal:
         norm = 1.0 / (c * c + max(y[THETA + 1], 0.0) * s * s)
+    torques = g[G_TORQUES] != 0.0
+    if torques:  # the torque regressors [sin, cos, dphi_v | 1, dphi_h], filtered
+        out[NF] = -gam * y[NF] + s
+        out[NF + 1] = -gam * y[NF + 1] + c
+        out[NF + 2] = -gam * y[NF + 2] + y[2]
+        out[NF + 3] = -gam * y[NF + 3] + 1.0
+        out[NF + 4] = -gam * y[NF + 4] + y[3]
     for k in range(2):
         o = PHIF + 3 * k
         fa = y[o]
@@ -291,12 +493,16 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
             xb = XIBAR + 3 * k + i
             out[xb] = -lam * y[xb] + fi * xik
         out[ENERGY + k] = -lam * y[ENERGY + k] + xik * xik
+        if torques:
+            _torque_data(y, k, fa, fb, fc, xik, norm, lam, out)
     kappa = g[G_KAPPA]
     # anchor (anchor_target)
+    dv = row_data(y, 0, g)
+    dh = row_data(y, 1, g)
     has_anchor = False
     sol = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    if informative(y, g):
-        has_anchor, sol = solve(y, g, False)
+    if informative(dv, dh, g):
+        has_anchor, sol = solve(dv, dh, y, g, False)
     if has_anchor:
         for i in range(6):
             out[ANCHOR + i] = kappa * (sol[i] - y[ANCHOR + i])
@@ -306,7 +512,7 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     # target
     has_target = False
     if not (rcond2(y[ANCHOR + 2], y[ANCHOR + 3], y[ANCHOR + 4], y[ANCHOR + 5]) < g[G_RCOND_MIN]):
-        has_target, sol = solve(y, g, True)
+        has_target, sol = solve(dv, dh, y, g, True)
     if has_target:
         for i in range(6):
             out[THETA + i] = kappa * (sol[i] - y[THETA + i])

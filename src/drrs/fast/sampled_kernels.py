@@ -62,7 +62,7 @@ from drrs.fast.kernels import (
     yaw_acceleration,
 )
 from drrs.fast.plant_kernels import advance as plant_advance
-from drrs.fast.robust_kernels import N_ROBUST
+from drrs.fast.robust_kernels import G_TORQUES, N_ROBUST, N_TORQUE
 from drrs.fast.robust_kernels import RUN as ROBUST_RUN
 from drrs.fast.robust_kernels import THETA as ROBUST_THETA
 from drrs.fast.robust_kernels import derivative as robust_derivative
@@ -276,9 +276,15 @@ def foh_rate_filter(bandwidth, damping, h, out, mats):  # pragma: no cover - com
 
 
 @inline_kernel
-def _observer_start(kind):  # pragma: no cover - compiled
-    """Where a rig law's disturbance observer starts in the joint state ``[x, z]``."""
-    return N_ROBUST if kind == ROBUST else N_ORACLE
+def _observer_start(lp):  # pragma: no cover - compiled
+    """Where a rig law's disturbance observer starts in the joint state ``[x, z]``.
+
+    After ``robust``'s estimator and its torque regression, if any; after the
+    oracle's servo.
+    """
+    if lp.kind == ROBUST:
+        return N_ROBUST + (N_TORQUE if lp.gains[G_TORQUES] != 0.0 else 0)
+    return N_ORACLE
 
 
 @inline_kernel
@@ -329,7 +335,7 @@ def rig_control(t, y, lp, sl, w_model, work, refs, om):  # pragma: no cover - co
     reference(t, cmd, ref)
     constant = servo(cmd)
     lag = sl.law_lag
-    ob = _observer_start(kind)
+    ob = _observer_start(lp)
     has_obs = sl.observer > 0.0
     q0 = y[Q]
     q1 = y[Q + 1]
@@ -452,7 +458,7 @@ def _nonlinear(lp, sl, t, x, zz, om, freeze, lo, hi, work, refs, out):  # pragma
         acc = work[10, 18:20]
         _law_theta(lp, full, th)
         _accelerations(lp.law, x, om, th, acc)
-        ob = _observer_start(kind)
+        ob = _observer_start(lp)
         e0 = x[2] - full[ob]
         e1 = x[3] - full[ob + 1]
         dfull[ob] = acc[0] + full[ob + 2] + 3.0 * lam * e0
