@@ -605,41 +605,42 @@ def partial_out(
     keep = [i < m and float(pnn[i, i]) > 0.0 for i in range(3)]
     if not any(keep):
         return pb, xb, e
-    sd = [math.sqrt(float(pnn[i, i])) if keep[i] else 1.0 for i in range(3)]
+    # the scaling and the factor's diagonal as reciprocals (multiplications only)
+    r = [1.0 / math.sqrt(float(pnn[i, i])) if keep[i] else 1.0 for i in range(3)]
 
     def scaled(i: int, j: int) -> float:
         if keep[i] and keep[j]:
-            v = float(pnn[i, j]) / (sd[i] * sd[j])
+            v = float(pnn[i, j]) * r[i] * r[j]
             return v + TORQUE_RIDGE if i == j else v
         return 1.0 if i == j else 0.0
 
     a = [[scaled(i, j) for j in range(3)] for i in range(3)]
     if not a[0][0] > 0.0:
         return pb, xb, e
-    l00 = math.sqrt(a[0][0])
-    l10 = a[1][0] / l00
-    l20 = a[2][0] / l00
+    i00 = 1.0 / math.sqrt(a[0][0])
+    l10 = a[1][0] * i00
+    l20 = a[2][0] * i00
     q11 = a[1][1] - l10 * l10
     if not q11 > 0.0:
         return pb, xb, e
-    l11 = math.sqrt(q11)
-    l21 = (a[2][1] - l20 * l10) / l11
+    i11 = 1.0 / math.sqrt(q11)
+    l21 = (a[2][1] - l20 * l10) * i11
     q22 = a[2][2] - l20 * l20 - l21 * l21
     if not q22 > 0.0:
         return pb, xb, e
-    l22 = math.sqrt(q22)
+    i22 = 1.0 / math.sqrt(q22)
 
     def solve(b0: float, b1: float, b2: float) -> list[float]:
-        u0 = b0 / l00
-        u1 = (b1 - l10 * u0) / l11
-        u2 = (b2 - l20 * u0 - l21 * u1) / l22
-        v2 = u2 / l22
-        v1 = (u1 - l21 * v2) / l11
-        v0 = (u0 - l10 * v1 - l20 * v2) / l00
+        u0 = b0 * i00
+        u1 = (b1 - l10 * u0) * i11
+        u2 = (b2 - l20 * u0 - l21 * u1) * i22
+        v2 = u2 * i22
+        v1 = (u1 - l21 * v2) * i11
+        v0 = (u0 - l10 * v1 - l20 * v2) * i00
         return [v0, v1, v2]
 
-    b = [[float(pn[i, j]) / sd[i] if keep[i] else 0.0 for j in range(3)] for i in range(3)]
-    c = [float(xn[i]) / sd[i] if keep[i] else 0.0 for i in range(3)]
+    b = [[float(pn[i, j]) * r[i] if keep[i] else 0.0 for j in range(3)] for i in range(3)]
+    c = [float(xn[i]) * r[i] if keep[i] else 0.0 for i in range(3)]
     cols = [solve(b[0][j], b[1][j], b[2][j]) for j in range(3)]  # X = S^-1 B, by column
     xc = solve(c[0], c[1], c[2])
     if not math.isfinite(sum(sum(col) for col in cols) + sum(xc)):

@@ -119,23 +119,26 @@ def informative(dv, dh, g):  # pragma: no cover - compiled
 
 
 @inline_kernel
-def _scaled(y, o, m, i, j, si, sj, ki, kj):  # pragma: no cover - compiled
-    """Entry ``(i, j)`` of a row's scaled torque information ``S`` (identity where left out)."""
+def _scaled(y, o, m, i, j, ri, rj, ki, kj):  # pragma: no cover - compiled
+    """Entry ``(i, j)`` of a row's scaled torque information ``S`` (identity where left out).
+
+    ``ri``, ``rj``: the reciprocals ``1 / sqrt(P_nn,ii)`` of the scaling.
+    """
     if ki and kj:
-        v = y[o + m * i + j] / (si * sj)
+        v = y[o + m * i + j] * ri * rj
         return v + TORQUE_RIDGE if i == j else v
     return 1.0 if i == j else 0.0
 
 
 @inline_kernel
-def _solve_chol3(l00, l10, l11, l20, l21, l22, b0, b1, b2):  # pragma: no cover - compiled
-    """``S^-1 b`` from the Cholesky factor ``L`` of ``S`` (3x3)."""
-    u0 = b0 / l00
-    u1 = (b1 - l10 * u0) / l11
-    u2 = (b2 - l20 * u0 - l21 * u1) / l22
-    v2 = u2 / l22
-    v1 = (u1 - l21 * v2) / l11
-    v0 = (u0 - l10 * v1 - l20 * v2) / l00
+def _solve_chol3(i00, l10, i11, l20, l21, i22, b0, b1, b2):  # pragma: no cover - compiled
+    """``S^-1 b`` from the Cholesky factor ``L`` of ``S`` (3x3), its diagonal as reciprocals."""
+    u0 = b0 * i00
+    u1 = (b1 - l10 * u0) * i11
+    u2 = (b2 - l20 * u0 - l21 * u1) * i22
+    v2 = u2 * i22
+    v1 = (u1 - l21 * v2) * i11
+    v0 = (u0 - l10 * v1 - l20 * v2) * i00
     return v0, v1, v2
 
 
@@ -187,48 +190,49 @@ def row_data(y, row, g):  # pragma: no cover - compiled
     k2 = d2 > 0.0
     if not (k0 or k1 or k2):
         return raw
-    s0 = math.sqrt(d0) if k0 else 1.0
-    s1 = math.sqrt(d1) if k1 else 1.0
-    s2 = math.sqrt(d2) if k2 else 1.0
-    a00 = _scaled(y, onn, m, 0, 0, s0, s0, k0, k0)
-    a10 = _scaled(y, onn, m, 1, 0, s1, s0, k1, k0)
-    a11 = _scaled(y, onn, m, 1, 1, s1, s1, k1, k1)
-    a20 = _scaled(y, onn, m, 2, 0, s2, s0, k2, k0)
-    a21 = _scaled(y, onn, m, 2, 1, s2, s1, k2, k1)
-    a22 = _scaled(y, onn, m, 2, 2, s2, s2, k2, k2)
-    # Cholesky factor of S
+    # the scaling by reciprocals (multiplications only, as robust's own solve)
+    r0 = 1.0 / math.sqrt(d0) if k0 else 1.0
+    r1 = 1.0 / math.sqrt(d1) if k1 else 1.0
+    r2 = 1.0 / math.sqrt(d2) if k2 else 1.0
+    a00 = _scaled(y, onn, m, 0, 0, r0, r0, k0, k0)
+    a10 = _scaled(y, onn, m, 1, 0, r1, r0, k1, k0)
+    a11 = _scaled(y, onn, m, 1, 1, r1, r1, k1, k1)
+    a20 = _scaled(y, onn, m, 2, 0, r2, r0, k2, k0)
+    a21 = _scaled(y, onn, m, 2, 1, r2, r1, k2, k1)
+    a22 = _scaled(y, onn, m, 2, 2, r2, r2, k2, k2)
+    # Cholesky factor of S, its diagonal kept as reciprocals
     if not a00 > 0.0:
         return raw
-    l00 = math.sqrt(a00)
-    l10 = a10 / l00
-    l20 = a20 / l00
+    i00 = 1.0 / math.sqrt(a00)
+    l10 = a10 * i00
+    l20 = a20 * i00
     q11 = a11 - l10 * l10
     if not q11 > 0.0:
         return raw
-    l11 = math.sqrt(q11)
-    l21 = (a21 - l20 * l10) / l11
+    i11 = 1.0 / math.sqrt(q11)
+    l21 = (a21 - l20 * l10) * i11
     q22 = a22 - l20 * l20 - l21 * l21
     if not q22 > 0.0:
         return raw
-    l22 = math.sqrt(q22)
+    i22 = 1.0 / math.sqrt(q22)
     # B = P_n scaled (m x 3), c = x_n scaled (m), zero where left out
-    b00 = y[on] / s0 if k0 else 0.0
-    b01 = y[on + 1] / s0 if k0 else 0.0
-    b02 = y[on + 2] / s0 if k0 else 0.0
-    b10 = y[on + 3] / s1 if k1 else 0.0
-    b11 = y[on + 4] / s1 if k1 else 0.0
-    b12 = y[on + 5] / s1 if k1 else 0.0
-    b20 = y[on + 6] / s2 if k2 else 0.0
-    b21 = y[on + 7] / s2 if k2 else 0.0
-    b22 = y[on + 8] / s2 if k2 else 0.0
-    c0 = y[ox] / s0 if k0 else 0.0
-    c1 = y[ox + 1] / s1 if k1 else 0.0
-    c2 = y[ox + 2] / s2 if k2 else 0.0
+    b00 = y[on] * r0 if k0 else 0.0
+    b01 = y[on + 1] * r0 if k0 else 0.0
+    b02 = y[on + 2] * r0 if k0 else 0.0
+    b10 = y[on + 3] * r1 if k1 else 0.0
+    b11 = y[on + 4] * r1 if k1 else 0.0
+    b12 = y[on + 5] * r1 if k1 else 0.0
+    b20 = y[on + 6] * r2 if k2 else 0.0
+    b21 = y[on + 7] * r2 if k2 else 0.0
+    b22 = y[on + 8] * r2 if k2 else 0.0
+    c0 = y[ox] * r0 if k0 else 0.0
+    c1 = y[ox + 1] * r1 if k1 else 0.0
+    c2 = y[ox + 2] * r2 if k2 else 0.0
     # X = S^-1 [B | c], column by column
-    x00, x10, x20 = _solve_chol3(l00, l10, l11, l20, l21, l22, b00, b10, b20)
-    x01, x11, x21 = _solve_chol3(l00, l10, l11, l20, l21, l22, b01, b11, b21)
-    x02, x12, x22 = _solve_chol3(l00, l10, l11, l20, l21, l22, b02, b12, b22)
-    xc0, xc1, xc2 = _solve_chol3(l00, l10, l11, l20, l21, l22, c0, c1, c2)
+    x00, x10, x20 = _solve_chol3(i00, l10, i11, l20, l21, i22, b00, b10, b20)
+    x01, x11, x21 = _solve_chol3(i00, l10, i11, l20, l21, i22, b01, b11, b21)
+    x02, x12, x22 = _solve_chol3(i00, l10, i11, l20, l21, i22, b02, b12, b22)
+    xc0, xc1, xc2 = _solve_chol3(i00, l10, i11, l20, l21, i22, c0, c1, c2)
     fin = x00 + x10 + x20 + x01 + x11 + x21 + x02 + x12 + x22 + xc0 + xc1 + xc2
     if not math.isfinite(fin):
         return raw
@@ -496,29 +500,38 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
         if torques:
             _torque_data(y, k, fa, fb, fc, xik, norm, lam, out)
     kappa = g[G_KAPPA]
-    # anchor (anchor_target)
-    dv = row_data(y, 0, g)
-    dh = row_data(y, 1, g)
-    has_anchor = False
+    ne = g[G_NOISE_ENERGY]
+    has_target = False
     sol = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    if informative(dv, dh, g):
-        has_anchor, sol = solve(dv, dh, y, g, False)
-    if has_anchor:
-        for i in range(6):
-            out[ANCHOR + i] = kappa * (sol[i] - y[ANCHOR + i])
-    else:
+    if y[RUN] > 0.0 and ne > 0.0 and y[ENERGY] < ne and y[ENERGY + 1] < ne:
+        # closed loop with both rows quiet: the head below holds every entry of
+        # Theta_hat and the anchor, so their solves are skipped (same result)
         for i in range(6):
             out[ANCHOR + i] = 0.0
-    # target
-    has_target = False
-    if not (rcond2(y[ANCHOR + 2], y[ANCHOR + 3], y[ANCHOR + 4], y[ANCHOR + 5]) < g[G_RCOND_MIN]):
-        has_target, sol = solve(dv, dh, y, g, True)
-    if has_target:
-        for i in range(6):
-            out[THETA + i] = kappa * (sol[i] - y[THETA + i])
-    else:
-        for i in range(6):
             out[THETA + i] = 0.0
+    else:
+        # anchor (anchor_target)
+        dv = row_data(y, 0, g)
+        dh = row_data(y, 1, g)
+        has_anchor = False
+        if informative(dv, dh, g):
+            has_anchor, sol = solve(dv, dh, y, g, False)
+        if has_anchor:
+            for i in range(6):
+                out[ANCHOR + i] = kappa * (sol[i] - y[ANCHOR + i])
+        else:
+            for i in range(6):
+                out[ANCHOR + i] = 0.0
+        # target
+        a = ANCHOR
+        if not (rcond2(y[a + 2], y[a + 3], y[a + 4], y[a + 5]) < g[G_RCOND_MIN]):
+            has_target, sol = solve(dv, dh, y, g, True)
+        if has_target:
+            for i in range(6):
+                out[THETA + i] = kappa * (sol[i] - y[THETA + i])
+        else:
+            for i in range(6):
+                out[THETA + i] = 0.0
     # --- head (robust.py derivative) ---
     out[MEAS] = 0.0
     out[LOGA] = 0.0
@@ -526,7 +539,6 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
         out[POSE + i] = 0.0
     if y[RUN] > 0.0:
         out[RUN] = 1.0
-        ne = g[G_NOISE_ENERGY]
         if ne > 0.0:
             for k in range(2):  # a quiet row holds its Theta_hat and anchor entries
                 if y[ENERGY + k] < ne:
