@@ -37,6 +37,7 @@ the coefficients, which avoids the cancellation of the closed forms near 0).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -71,7 +72,16 @@ class ETDRK4Coefficients:
 
     @classmethod
     def build(cls, rates: FloatArray, h: float) -> ETDRK4Coefficients:
-        """Coefficients for ``L = diag(rates)`` and step ``h``."""
+        """Coefficients for ``L = diag(rates)`` and step ``h``.
+
+        The last few are kept (a study builds the same ones for every run);
+        their arrays are read-only.
+        """
+        r = np.ascontiguousarray(rates, dtype=float)
+        return _built(r.tobytes(), float(h))
+
+    @classmethod
+    def _compute(cls, rates: FloatArray, h: float) -> ETDRK4Coefficients:
         z = np.asarray(rates, dtype=float) * h
         uniq, inv = np.unique(z, return_inverse=True)
         q = 0.5 * h * _contour_mean(uniq / 2, lambda w: (np.exp(w) - 1) / w)
@@ -86,6 +96,14 @@ class ETDRK4Coefficients:
             f2=f2[inv],
             f3=f3[inv],
         )
+
+
+@functools.lru_cache(maxsize=16)
+def _built(rates: bytes, h: float) -> ETDRK4Coefficients:
+    co = ETDRK4Coefficients._compute(np.frombuffer(rates, dtype=float), h)
+    for a in (co.e, co.e2, co.q, co.f1, co.f2, co.f3):
+        a.setflags(write=False)
+    return co
 
 
 def _phi123(x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:

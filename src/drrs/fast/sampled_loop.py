@@ -73,8 +73,7 @@ def run_compiled(
 
     kern = sc._kernel
     assert kern is not None
-    spec = sc.controller.kernel()
-    assert spec is not None
+    spec = kern.spec
     layout = JOINT_LAYOUTS[spec.kind]
     theta_at = layout.start("est.theta") if "est.theta" in layout.names(nested=True) else -1
 
@@ -82,7 +81,13 @@ def run_compiled(
     # one at a pitch-limit stop), drawn as the reference draws it, one pair at a time
     noisy = effects.noise_std > 0
     saved = rng.bit_generator.state if noisy else None
-    noise = rng.standard_normal((n + 2, 2)) if noisy else np.zeros((n + 2, 2))
+    if noisy:
+        noise = np.empty((n + 2, 2))
+        noise[: n + 1] = rng.standard_normal((n + 1, 2))
+        at_end = rng.bit_generator.state  # where a run of all n + 1 samples leaves it
+        noise[n + 1] = rng.standard_normal(2)
+    else:
+        noise = np.zeros((n + 2, 2))
 
     plant = sk.SampledPlant(
         theta=np.ascontiguousarray(integrator.theta, dtype=float),
@@ -146,10 +151,15 @@ def run_compiled(
             raise KeyboardInterrupt
     status = int(state[6])
     if noisy:
-        # leave the generator where the reference loop leaves it
+        # leave the generator where the reference loop leaves it: k + 1 pairs
+        # drawn by a run that stopped at sample k, n + 1 by one that completed
         assert saved is not None
-        rng.bit_generator.state = saved
-        rng.standard_normal((k + (status != sk.RUN_OK), 2))
+        used = k + (status != sk.RUN_OK)
+        if used == n + 1:
+            rng.bit_generator.state = at_end
+        elif used < n + 1:
+            rng.bit_generator.state = saved
+            rng.standard_normal((used, 2))
     m = int(state[0])
     if m == 0:  # the first command was not finite: the run's one row is its start
         th = fs.xz[theta_at : theta_at + 6] if theta_at >= 0 else kern.lp.theta_c

@@ -127,6 +127,7 @@ class _CompiledStep:
         assert isinstance(est, FilteredDifferentiator)
         spec = kernel_spec(ctrl)
         assert spec is not None
+        self.spec = spec
         rig = spec.rig
         self._fn = sampled_step
         rates = np.ascontiguousarray(sc._rates, dtype=float)
