@@ -176,6 +176,13 @@ def test_estimate_counts_steps_rows_and_bytes():
     assert sampled.steps == 10000
     assert sampled.rows == 2001
     assert estimate_run(duration=20.0, dt=1e-3, output_dt=None, rate=500.0).rows == 10001
+    # 10 000 periods of 2 us and two substeps of 0.3 us each, compiled; 0.1 ms each
+    # on the reference loop (a lower bound of its measured 0.11-1.2 ms)
+    from drrs.validate import SECONDS_PER_PERIOD_REFERENCE
+
+    assert sampled.seconds == pytest.approx(10000 * (2e-6 + 2 * 3e-7))
+    slow = estimate_run(duration=20.0, dt=1e-3, output_dt=0.01, rate=500.0, engine="reference")
+    assert slow.seconds == pytest.approx(10000 * SECONDS_PER_PERIOD_REFERENCE) == 1.0
 
 
 def test_budget_refuses_with_the_numbers(tmp_path):

@@ -394,6 +394,10 @@ SECONDS_PER_STEP_REFERENCE = 2.5e-4
 #: one plant substep (about 0.22 us); rounded up.
 SECONDS_PER_PERIOD = 2e-6
 SECONDS_PER_SUBSTEP = 3e-7
+#: One period of the reference (Python) sampled-data loop [s]: 0.11-0.14 ms
+#: for ``paper`` and the oracle, 1.2 ms for ``robust`` with a rig's torque
+#: regression (2-core machine, plant substeps included); the lower end.
+SECONDS_PER_PERIOD_REFERENCE = 1e-4
 #: Memory held per returned row while a run is computed [bytes] (the whole
 #: state of the loop, the result's arrays and their copies; measured 0.6-1 kB).
 BYTES_PER_ROW = 1200
@@ -471,7 +475,8 @@ def estimate_run(
     rate : float, optional
         Sample rate of the sampled-data loop [Hz]; ``None``: continuous.
     engine : {"fast", "reference"}
-        For the continuous loop: the compiled or the Python path.
+        The compiled or the Python path (``"compiled"`` is taken for
+        ``"fast"``, as the sampled loop names it).
     """
     if rate is None:
         steps = duration / dt
@@ -483,7 +488,10 @@ def estimate_run(
         steps = duration * rate
         every = max(1.0, round(output_dt * rate)) if output_dt else 1.0
         substeps = max(1.0, math.ceil(h / dt - 1e-9))
-        seconds = steps * (SECONDS_PER_PERIOD + substeps * SECONDS_PER_SUBSTEP)
+        if engine == "reference":
+            seconds = steps * SECONDS_PER_PERIOD_REFERENCE
+        else:
+            seconds = steps * (SECONDS_PER_PERIOD + substeps * SECONDS_PER_SUBSTEP)
     rows = math.floor(steps / every) + 1
     return Estimate(
         steps=float(steps),
