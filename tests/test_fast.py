@@ -343,6 +343,7 @@ def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path):
     here = tmp_path / "fast"
     here.mkdir()
     (tmp_path / "effects").mkdir()
+    (tmp_path / "estimation").mkdir()
     for name in fast.KERNEL_MODULES:
         (here / name).write_text(f"# {name}\n")
     assert (tmp_path / "layout.py").exists()  # the layouts sit beside the package
@@ -360,6 +361,10 @@ def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path):
     (cache / "kernels.run-1.py311.nbi").write_text("index")
     (tmp_path / "layout.py").write_text("# offsets moved\n")
     assert fast._refresh_cache(here)  # the compiled-in offsets changed: cleared
+    assert not list(cache.glob("*.nbi"))
+    (cache / "kernels.run-1.py311.nbi").write_text("index")
+    (tmp_path / "estimation" / "least_squares.py").write_text("TORQUE_RIDGE = 1e-8\n")
+    assert fast._refresh_cache(here)  # a compiled-in constant of the estimator changed
     assert not list(cache.glob("*.nbi"))
 
 

@@ -32,6 +32,7 @@ KERNEL_MODULES = (
     "bundles.py",
     "../layout.py",
     "../effects/__init__.py",
+    "../estimation/least_squares.py",  # TORQUE_RIDGE, compiled into robust_kernels
 )
 
 
