@@ -381,6 +381,13 @@ def solve(dv, dh, y, g, use_anchor):  # pragma: no cover - compiled
 
 
 @inline_kernel
+def _follow(out, y, at, ok, sol, kappa):  # pragma: no cover - compiled
+    """``d/dt y[at:at+6] = kappa (sol - y)`` where ``ok`` (a follower), else at rest."""
+    for i in range(6):
+        out[at + i] = kappa * (sol[i] - y[at + i]) if ok else 0.0
+
+
+@inline_kernel
 def _torque_data(y, k, fa, fb, fc, xik, norm, lam, out):  # pragma: no cover - compiled
     """Rates of row ``k``'s torque data (least_squares.py ``_torque_data``), same ``lam``.
 
@@ -506,9 +513,8 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     if y[RUN] > 0.0 and ne > 0.0 and y[ENERGY] < ne and y[ENERGY + 1] < ne:
         # closed loop with both rows quiet: the head below holds every entry of
         # Theta_hat and the anchor, so their solves are skipped (same result)
-        for i in range(6):
-            out[ANCHOR + i] = 0.0
-            out[THETA + i] = 0.0
+        _follow(out, y, ANCHOR, False, sol, kappa)
+        _follow(out, y, THETA, False, sol, kappa)
     else:
         # anchor (anchor_target)
         dv = row_data(y, 0, g)
@@ -516,22 +522,12 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
         has_anchor = False
         if informative(dv, dh, g):
             has_anchor, sol = solve(dv, dh, y, g, False)
-        if has_anchor:
-            for i in range(6):
-                out[ANCHOR + i] = kappa * (sol[i] - y[ANCHOR + i])
-        else:
-            for i in range(6):
-                out[ANCHOR + i] = 0.0
+        _follow(out, y, ANCHOR, has_anchor, sol, kappa)
         # target
         a = ANCHOR
         if not (rcond2(y[a + 2], y[a + 3], y[a + 4], y[a + 5]) < g[G_RCOND_MIN]):
             has_target, sol = solve(dv, dh, y, g, True)
-        if has_target:
-            for i in range(6):
-                out[THETA + i] = kappa * (sol[i] - y[THETA + i])
-        else:
-            for i in range(6):
-                out[THETA + i] = 0.0
+        _follow(out, y, THETA, has_target, sol, kappa)
     # --- head (robust.py derivative) ---
     out[MEAS] = 0.0
     out[LOGA] = 0.0
