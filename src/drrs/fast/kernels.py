@@ -401,6 +401,34 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
     ``OK``. ``sc`` is the :class:`~drrs.fast.bundles.StepControl`, ``lp`` the
     :class:`~drrs.fast.bundles.ClosedLoop`. The step control is that of
     :class:`drrs.integrators.DyadicETDRK4`.
+
+    This shell allocates the rows and the work arrays; the steps run in
+    :func:`_steps`, compiled without reference counting (every view of the
+    ETDRK4 stages would otherwise count a reference: measured, a step of
+    ``robust``'s 61 states 2.2 us with it, 0.73 us without).
+    """
+    ny = y.size
+    n_max = (i_end - i_start) // sc.every + 3
+    t_out = np.empty(n_max)
+    y_out = np.empty((n_max, ny))
+    om_out = np.empty((n_max, 2))
+    work = np.empty((10, ny))
+    buf = np.empty((2, ny))
+    ref = np.empty((3, 2))
+    om = np.empty(2)
+    rows, status, stop_time, finest, level = _steps(
+        y, i_start, i_end, level, t_last, sc, lp, t_out, y_out, om_out, work, buf, ref, om
+    )
+    return t_out, y_out, om_out, rows, status, stop_time, finest, level
+
+
+@scalar_kernel
+def _steps(
+    y, i_start, i_end, level, t_last, sc, lp, t_out, y_out, om_out, work, buf, ref, om
+):  # pragma: no cover - compiled
+    """The steps of :func:`run` into the caller's arrays.
+
+    Returns ``(n_rows, status, stop_time, finest_level, level)``.
     """
     co = sc.co
     dt = sc.dt
@@ -410,16 +438,8 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
     rtol = sc.rtol
     max_depth = sc.max_depth
     check = sc.check
-    ny = y.size
-    n_max = (i_end - i_start) // every + 3
-    t_out = np.empty(n_max)
-    y_out = np.empty((n_max, ny))
-    om_out = np.empty((n_max, 2))
-    ref = np.empty((3, 2))
-    om = np.empty(2)
-    work = np.empty((10, ny))
-    ynew = np.empty(ny)
-    ycur = np.empty(ny)
+    ynew = buf[0]
+    ycur = buf[1]
     rows = 0
     finest = 0
     unit = 1 << max_depth
@@ -427,10 +447,12 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
     if i_start == 0:
         control(0.0, y, lp, ref, om)
         if not (math.isfinite(om[0]) and math.isfinite(om[1])):
-            return t_out, y_out, om_out, 0, NONFINITE_AT_START, 0.0, 0, level
+            return 0, NONFINITE_AT_START, 0.0, 0, level
         t_out[0] = 0.0
-        y_out[0] = y
-        om_out[0] = om
+        for j in range(y.size):
+            y_out[0, j] = y[j]
+        om_out[0, 0] = om[0]
+        om_out[0, 1] = om[1]
         rows = 1
         t_last = 0.0
     status = OK
@@ -443,7 +465,8 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
         d = start
         pos = 0
         deepest = start
-        ycur[:] = y
+        for j in range(y.size):
+            ycur[j] = y[j]
         finite = True
         unresolved = False
         while pos < unit:
@@ -485,7 +508,8 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
             if t_last != t:
                 rows = _last_row(t, y, lp, ref, om, t_out, y_out, om_out, rows)
             break
-        y[:] = ycur
+        for j in range(y.size):
+            y[j] = ycur[j]
         if abs(y[0]) >= phi_lim or (unresolved and sc.stop_unresolved):
             status = LIMIT if abs(y[0]) >= phi_lim else UNRESOLVED
             stop_time = t_new
@@ -500,8 +524,10 @@ def run(y, i_start, i_end, level, t_last, sc, lp):  # pragma: no cover - compile
                 stop_time = t_new
                 break
             t_out[rows] = t_new
-            y_out[rows] = y
-            om_out[rows] = om
+            for j in range(y.size):
+                y_out[rows, j] = y[j]
+            om_out[rows, 0] = om[0]
+            om_out[rows, 1] = om[1]
             rows += 1
             t_last = t_new
-    return t_out, y_out, om_out, rows, status, stop_time, finest, level
+    return rows, status, stop_time, finest, level
