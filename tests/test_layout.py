@@ -46,6 +46,15 @@ def test_pack_puts_each_value_at_its_name():
     assert L.PAPER_GAINS.unpack(g)["c2"].tolist() == [4.0]
 
 
+def test_pack_fills_a_field_from_a_scalar_of_any_kind():
+    lay = L.Layout(("a", 1), ("b", 3), ("c", 2))
+    for b in (2, 2.0, np.float64(2.0), True):
+        v = lay.pack({"a": 1, "b": b, "c": [5.0, 6.0]})
+        assert v.tolist() == [1.0, float(b), float(b), float(b), 5.0, 6.0]
+    with pytest.raises(ValueError, match="field 'c' takes 2 values, got 3"):
+        lay.pack({"a": 1.0, "b": 2.0, "c": [1.0, 2.0, 3.0]})
+
+
 @pytest.mark.parametrize(
     ("ctrl", "z_layout"),
     [

@@ -194,3 +194,24 @@ def test_the_command_line_refuses_a_lambda_registered_before_main(tmp_path):
     assert "lambda" in lines[0]
     assert "entry point" in lines[0]
     assert "Traceback" not in proc.stderr
+
+
+def test_factory_of_any_callable_kind_is_given_the_plant_it_asks_for(clean_registry):
+    """A factory asks for ``plant`` by its signature; an unhashable callable object works too."""
+    seen: list[str] = []
+
+    class Factory:
+        __hash__ = None  # type: ignore[assignment]  # an unhashable callable
+
+        def __call__(self, params, plant="gimbal"):
+            seen.append(plant)
+            return OracleController(params, plant=plant)
+
+    register_controller("unhashable", Factory())
+    register_controller("no-plant", lambda params: OracleController(params))
+    params = drrs.preset("paper")
+    for _ in range(2):  # the second call reads the remembered answer
+        assert isinstance(make_controller("unhashable", params, plant="paper"), OracleController)
+        # called with the plant, this factory would raise TypeError
+        assert isinstance(make_controller("no-plant", params, plant="paper"), OracleController)
+    assert seen == ["paper", "paper"]

@@ -117,7 +117,12 @@ class Layout:
             raise KeyError(f"pack: missing fields {missing}, unknown fields {unknown}")
         out = np.empty(self.size)
         for name in self._order:
-            v = np.ravel(np.asarray(values[name], dtype=float))
+            value = values[name]
+            if type(value) is float or type(value) is int:  # the common case, without numpy
+                s, n = self._fields[name]
+                out[s : s + n] = value
+                continue
+            v = np.ravel(np.asarray(value, dtype=float))
             sl = self.slice(name)
             if v.size not in (1, sl.stop - sl.start):
                 raise ValueError(

@@ -34,6 +34,7 @@ refuses it with a :class:`~drrs.errors.ConfigError` saying so.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import inspect
 from collections.abc import Callable
@@ -146,6 +147,19 @@ def _factory(name: str) -> ControllerFactory | None:
 
 
 def _takes_plant(factory: ControllerFactory) -> bool:
+    """True if ``factory`` has a ``plant`` parameter (kept per factory: a study asks per run)."""
+    try:
+        return _takes_plant_cached(factory)
+    except TypeError:  # an unhashable callable: read its signature each time
+        return _has_plant_parameter(factory)
+
+
+@functools.lru_cache(maxsize=64)
+def _takes_plant_cached(factory: ControllerFactory) -> bool:
+    return _has_plant_parameter(factory)
+
+
+def _has_plant_parameter(factory: ControllerFactory) -> bool:
     try:
         return "plant" in inspect.signature(factory).parameters
     except (TypeError, ValueError):
