@@ -1,12 +1,13 @@
 """Scale of the Monte-Carlo study: wall time and peak memory of ``run_study``.
 
-Targets: 10 000 plants (20 000 runs) of the ``robust`` controller within 60 s
-and 2 GiB; of the sampled loop with a rig's effects (``--rate 500 --effects
-quanser_aero2``) within 180 s. Runs :func:`drrs.montecarlo.run_study` on ``--n`` plants with
+Targets: 10 000 plants (20 000 runs) of the ``robust`` controller within 20 s,
+of any other within 60 s, all within 2 GiB; of the sampled loop with a rig's
+effects (``--rate 500 --effects quanser_aero2``) within 180 s. Runs :func:`drrs.montecarlo.run_study` on ``--n`` plants with
 ``--jobs`` workers (or on Dask with ``--scheduler``) and prints
 
 * wall time (process or cluster start-up included), runs per second, and the
-  ratio of the wall time to the 60 s target;
+  ratio of the wall time to its target (20 000 runs: 20 s for ``robust`` in
+  the continuous loop, 60 s for any other controller);
 * a baseline measured in the same invocation: ``--n-small`` of the study's
   plants, evenly spread over it (run times vary from plant to plant), run in
   this process one after the other once the kernels are loaded; from it the
@@ -57,6 +58,8 @@ from drrs.montecarlo.study import RunSetup, run_setups
 
 TARGET_N = 10_000
 TARGET_WALL = 60.0
+#: The target of ``robust`` in the continuous loop [s] (every other controller: 60 s).
+TARGET_WALL_ROBUST = 20.0
 #: The target of the sampled loop with a rig's effects [s].
 TARGET_WALL_SAMPLED = 180.0
 TARGET_MIB = 2048.0
@@ -98,7 +101,12 @@ def main(argv: list[str] | None = None) -> int:
     n_small = min(args.n, 100) if args.n_small is None else max(1, min(args.n_small, args.n))
     common = {"controller": args.controller, "seed": args.seed, "dt": args.dt, "plant": args.plant}
     sampled = {"rate": args.rate, "effects": args.effects}
-    target = TARGET_WALL_SAMPLED if args.rate is not None and args.effects else TARGET_WALL
+    if args.rate is not None and args.effects:
+        target = TARGET_WALL_SAMPLED
+    elif args.rate is None and args.controller == "robust":
+        target = TARGET_WALL_ROBUST
+    else:
+        target = TARGET_WALL
 
     # Baseline: n_small plants spread evenly over the study, run here one by one.
     draws = sample_draws(args.n, args.seed)
