@@ -2,8 +2,9 @@
 
 Targets: 10 000 plants (20 000 runs) of the ``robust`` controller within 20 s,
 of any other within 60 s, all within 2 GiB; of the sampled loop with a rig's
-effects (``--rate 500 --effects quanser_aero2``) within 180 s. Runs :func:`drrs.montecarlo.run_study` on ``--n`` plants with
-``--jobs`` workers (or on Dask with ``--scheduler``) and prints
+effects (``--rate 500 --effects quanser_aero2``) within 180 s. Runs
+:func:`drrs.montecarlo.run_study` on ``--n`` plants with ``--jobs`` workers
+(or on Dask with ``--scheduler``) and prints
 
 * wall time (process or cluster start-up included), runs per second, and the
   ratio of the wall time to its target (20 000 runs: 20 s for ``robust`` in
