@@ -32,7 +32,7 @@ Usage (from the repository root)::
     PYTHONPATH=src python benchmarks/montecarlo_scale.py --rate 500 --effects quanser_aero2
 
 The ``paper``, ``oracle`` and ``robust`` loops run on the compiled path
-(about 11 ms per 20 s robust run on the gimbal at the study's 5 ms default step).
+(about 1.6 ms per 20 s robust run on the gimbal at the study's 20 ms default step).
 
 Options: ``--controller``, ``--n``, ``--n-small`` (default ``min(n, 100)``:
 run times vary from plant to plant, and ten plants missed the slow ones of
