@@ -17,7 +17,7 @@ import numpy as np
 from drrs.fast.jit import allocating_kernel, inline_kernel, scalar_kernel
 from drrs.fast.robust_kernels import RUN as ROBUST_RUN
 from drrs.fast.robust_kernels import THETA as ROBUST_THETA
-from drrs.fast.robust_kernels import derivative as robust_derivative
+from drrs.fast.robust_kernels import derivative_sc as robust_derivative_sc
 from drrs.fast.robust_kernels import excitation as robust_excitation
 from drrs.layout import KIND_CODES, LINEAR_GAINS, ORACLE_Y, PAPER_GAINS, PAPER_Y, STRUCTURE_CODES
 
@@ -208,11 +208,11 @@ def paper_derivative(y, om, est, out):  # pragma: no cover - compiled
     (:data:`drrs.layout.PAPER_Y`) and ``om`` the ``Omega`` acting on the
     plant; ``est`` holds the gains (:data:`drrs.layout.PAPER_GAINS`). ``out[:P_Z1]`` is not touched.
     """
-    _paper_derivative(y, om, est, out, math.sin(y[0]), math.cos(y[0]))
+    paper_derivative_sc(y, om, est, out, math.sin(y[0]), math.cos(y[0]))
 
 
 @scalar_kernel
-def _paper_derivative(y, om, est, out, s, c):  # pragma: no cover - compiled
+def paper_derivative_sc(y, om, est, out, s, c):  # pragma: no cover - compiled
     """:func:`paper_derivative` given ``s, c = sin, cos(phi_v)`` (computed once per stage)."""
     tn = s / c
     dv = y[2]
@@ -270,9 +270,10 @@ def _paper_derivative(y, om, est, out, s, c):  # pragma: no cover - compiled
 @inline_kernel
 def nonlinear(t, y, lp, out, ref, om):  # pragma: no cover - compiled
     """``N(t, y) = f(t, y) - L y`` of the closed loop ``lp`` (simulation.py ``nonlinear``)."""
-    s = math.sin(y[0])
-    c = math.cos(y[0])
-    control_sc(t, y, lp, ref, om, s, c)  # the law and the plant share sin, cos
+    # sp, cp (not s, c): inlined into hochbruck_ostermann, where c is a stage
+    sp = math.sin(y[0])
+    cp = math.cos(y[0])
+    control_sc(t, y, lp, ref, om, sp, cp)  # the law and the plant share sin, cos
     theta_p = lp.theta_p
     dv = y[2]
     dh = y[3]
@@ -280,8 +281,8 @@ def nonlinear(t, y, lp, out, ref, om):  # pragma: no cover - compiled
     u1 = theta_p[4] * om[0] + theta_p[5] * om[1]
     out[0] = dv
     out[1] = dh
-    out[2] = theta_p[0] * s * c * dh * dh + u0
-    out[3] = yaw_acceleration(lp.plant, theta_p[1], s, c, dv, dh, u1)
+    out[2] = theta_p[0] * sp * cp * dh * dh + u0
+    out[3] = yaw_acceleration(lp.plant, theta_p[1], sp, cp, dv, dh, u1)
     if servo(lp.cmd) or lp.kind == LINEAR:  # the linear law integrates for every command
         out[Q] = ref[0, 0] - y[0]
         out[Q + 1] = ref[0, 1] - y[1]
@@ -289,9 +290,9 @@ def nonlinear(t, y, lp, out, ref, om):  # pragma: no cover - compiled
         out[Q] = 0.0
         out[Q + 1] = 0.0
     if lp.kind == PAPER:
-        _paper_derivative(y, om, lp.gains, out, s, c)
+        paper_derivative_sc(y, om, lp.gains, out, sp, cp)
     elif lp.kind == ROBUST:
-        robust_derivative(y, om, lp.gains, out)
+        robust_derivative_sc(y, om, lp.gains, out, sp, cp)
     rates = lp.rates
     for i in range(y.size):
         out[i] -= rates[i] * y[i]

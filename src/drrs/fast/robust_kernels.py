@@ -431,10 +431,14 @@ def derivative(y, om, g, out):  # pragma: no cover - compiled
     (``r - y`` for a step, 0 otherwise), as :func:`drrs.fast.kernels.nonlinear`
     computes it; it is zeroed here while the loop is open.
     """
+    derivative_sc(y, om, g, out, math.sin(y[0]), math.cos(y[0]))
+
+
+@scalar_kernel
+def derivative_sc(y, om, g, out, s, c):  # pragma: no cover - compiled
+    """:func:`derivative` given ``s, c = sin, cos`` of the pitch ``y[0]`` (the caller has them)."""
     # --- estimator (least_squares.py derivative) ---
     gam = g[G_GAMMA]
-    s = math.sin(y[0])
-    c = math.cos(y[0])
     gimbal = g[G_STRUCTURE] == GIMBAL
     phi0 = s * c * y[3] * y[3]
     phi1 = om[0]

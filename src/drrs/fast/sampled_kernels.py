@@ -56,7 +56,7 @@ from drrs.fast.kernels import (
     etd_stage,
     etd_stage_c,
     iol,
-    paper_derivative,
+    paper_derivative_sc,
     reference,
     servo,
     yaw_acceleration,
@@ -65,7 +65,7 @@ from drrs.fast.plant_kernels import advance as plant_advance
 from drrs.fast.robust_kernels import G_TORQUES, N_ROBUST, N_TORQUE
 from drrs.fast.robust_kernels import RUN as ROBUST_RUN
 from drrs.fast.robust_kernels import THETA as ROBUST_THETA
-from drrs.fast.robust_kernels import derivative as robust_derivative
+from drrs.fast.robust_kernels import derivative_sc as robust_derivative_sc
 from drrs.fast.robust_kernels import excitation as robust_excitation
 from drrs.layout import PLANT
 
@@ -299,10 +299,11 @@ def _law_theta(lp, y, th):  # pragma: no cover - compiled
 
 
 @inline_kernel
-def _accelerations(law, x, om, th, out):  # pragma: no cover - compiled
-    """``ddxi`` of the model ``law`` for ``th`` and ``om`` (model.py ``accelerations``)."""
-    s = math.sin(x[0])
-    c = math.cos(x[0])
+def _accelerations(law, x, om, th, out, s, c):  # pragma: no cover - compiled
+    """``ddxi`` of the model ``law`` for ``th`` and ``om`` (model.py ``accelerations``).
+
+    ``s, c`` are ``sin, cos`` of the pitch ``x[0]`` (the caller has them).
+    """
     dv = x[2]
     dh = x[3]
     u0 = th[2] * om[0] + th[3] * om[1]
@@ -336,6 +337,8 @@ def rig_control(t, y, lp, sl, w_model, work, refs, om):  # pragma: no cover - co
     constant = servo(cmd)
     lag = sl.law_lag
     ob = _observer_start(lp)
+    sp = math.sin(y[0])  # not s, c: inlined where those names are other variables
+    cp = math.cos(y[0])
     has_obs = sl.observer > 0.0
     q0 = y[Q]
     q1 = y[Q + 1]
@@ -353,7 +356,7 @@ def rig_control(t, y, lp, sl, w_model, work, refs, om):  # pragma: no cover - co
         wm = work[10, 20:22]
         wm[0] = w_model[0] * abs(w_model[0])
         wm[1] = w_model[1] * abs(w_model[1])
-        _accelerations(lp.law, y, wm, th, acc)
+        _accelerations(lp.law, y, wm, th, acc, sp, cp)
         a0 = acc[0]
         a1 = acc[1]
         if has_obs:
@@ -406,7 +409,7 @@ def rig_control(t, y, lp, sl, w_model, work, refs, om):  # pragma: no cover - co
         if lag > 0.0:
             v0 -= lag * y[ob + 4]
             v1 -= lag * y[ob + 5]
-    iol(y, th, v0, v1, om, lp.law, math.sin(y[0]), math.cos(y[0]))
+    iol(y, th, v0, v1, om, lp.law, sp, cp)
 
 
 @inline_kernel
@@ -419,9 +422,11 @@ def _law(t, xz, lp, sl, w_model, work, refs, om):  # pragma: no cover - compiled
 
 
 @inline_kernel
-def _nonlinear(lp, sl, t, x, zz, om, freeze, lo, hi, work, refs, out):  # pragma: no cover
+def _nonlinear(lp, sl, t, full, om, freeze, lo, hi, work, refs, out, sp, cp):  # pragma: no cover
     """``derivative(x, zz, om) - rates * zz``, servo frozen (sampled.py ``nonlinear``).
 
+    ``full`` is the joint state ``[x, zz]`` of the stage (read only), ``sp,
+    cp`` the ``sin, cos`` of its pitch (the same at every stage: ``x`` is held).
     ``lp.kind`` selects the derivative: the servo's ``dq`` alone (``oracle``),
     followed by the estimator's (``paper``, ``robust``); a rig law's
     disturbance observer follows (disturbance.py ``derivative``, on the
@@ -432,14 +437,11 @@ def _nonlinear(lp, sl, t, x, zz, om, freeze, lo, hi, work, refs, out):  # pragma
     g = lp.gains
     cmd = lp.cmd
     rates = lp.rates
-    full = work[0]
     dfull = work[1]
     ref = refs[0]
+    x = full[:Z0]
+    zz = full[Z0:]
     n = zz.size
-    for i in range(4):
-        full[i] = x[i]
-    for i in range(n):
-        full[Z0 + i] = zz[i]
     # servo dq = r - y for a step (OuterLoop.dq) or while tracking with an integral, else 0
     if cmd[0] == STEP or sl.integral_tracking:
         reference(t, cmd, ref)
@@ -449,15 +451,15 @@ def _nonlinear(lp, sl, t, x, zz, om, freeze, lo, hi, work, refs, out):  # pragma
         dfull[Q] = 0.0
         dfull[Q + 1] = 0.0
     if kind == ROBUST:
-        robust_derivative(full, om, g, dfull)
+        robust_derivative_sc(full, om, g, dfull, sp, cp)
     elif kind == PAPER:
-        paper_derivative(full, om, g, dfull)
+        paper_derivative_sc(full, om, g, dfull, sp, cp)
     lam = sl.observer
     if lam > 0.0:
         th = work[10, 0:6]
         acc = work[10, 18:20]
         _law_theta(lp, full, th)
-        _accelerations(lp.law, x, om, th, acc)
+        _accelerations(lp.law, x, om, th, acc, sp, cp)
         ob = _observer_start(lp)
         e0 = x[2] - full[ob]
         e1 = x[3] - full[ob + 1]
@@ -476,14 +478,16 @@ def _nonlinear(lp, sl, t, x, zz, om, freeze, lo, hi, work, refs, out):  # pragma
 
 @scalar_kernel
 def _advance(
-    lp, sl, co, t0, dt, m, x, z, seen, omega, w_model, wa0, wa1, freeze, work, refs
+    lp, sl, co, t0, dt, m, xz, seen, omega, w_model, wa0, wa1, freeze, work, refs
 ):  # pragma: no cover
     """The lag model over ``dt`` and ``z`` over ``m`` ETDRK4 steps ``dt / m``, in place.
 
     sampled/controller.py ``SampledController._advance``: ``w_model`` and
-    ``z`` are advanced from ``t0`` with ``x``, the command ``(wa0, wa1)`` and
-    the state update's input ``seen`` held (coefficients ``co`` for the step
-    ``dt / m``); ``omega`` receives the mean ``Omega`` of the rotors over ``dt``.
+    ``z = xz[Z0:]`` are advanced from ``t0`` with ``x = xz[:Z0]``, the command
+    ``(wa0, wa1)`` and the state update's input ``seen`` held (coefficients
+    ``co`` for the step ``dt / m``); ``omega`` receives the mean ``Omega`` of
+    the rotors over ``dt``. The stages are joint states too (``work[6:9]``,
+    ``x`` copied in once), so the derivative reads them where they are.
     """
     lag = sl.lag
     if lag > 0.0:
@@ -501,28 +505,39 @@ def _advance(
         m1 = wa1
     omega[0] = m0 * abs(m0)
     omega[1] = m1 * abs(m1)
-    n = z.size
+    size = xz.size
+    n = size - Z0
     if n == 0:
         return
+    z = xz[Z0:]
     nu = work[2, :n]
     na = work[3, :n]
     nb = work[4, :n]
     nc = work[5, :n]
-    a = work[6, :n]
-    b = work[7, :n]
-    c = work[8, :n]
+    fa = work[6, :size]
+    fb = work[7, :size]
+    fc = work[8, :size]
+    for i in range(Z0):
+        fa[i] = xz[i]
+        fb[i] = xz[i]
+        fc[i] = xz[i]
+    a = fa[Z0:]
+    b = fb[Z0:]
+    c = fc[Z0:]
     lo = sl.servo_lo
     hi = sl.servo_hi
     hs = dt / m
+    sp = math.sin(xz[0])
+    cp = math.cos(xz[0])
     for j in range(m):
         tj = t0 + j * hs
-        _nonlinear(lp, sl, tj, x, z, seen, freeze, lo, hi, work, refs, nu)
+        _nonlinear(lp, sl, tj, xz, seen, freeze, lo, hi, work, refs, nu, sp, cp)
         etd_stage(co[1], co[2], z, nu, a)
-        _nonlinear(lp, sl, tj + hs / 2, x, a, seen, freeze, lo, hi, work, refs, na)
+        _nonlinear(lp, sl, tj + hs / 2, fa, seen, freeze, lo, hi, work, refs, na, sp, cp)
         etd_stage(co[1], co[2], z, na, b)
-        _nonlinear(lp, sl, tj + hs / 2, x, b, seen, freeze, lo, hi, work, refs, nb)
+        _nonlinear(lp, sl, tj + hs / 2, fb, seen, freeze, lo, hi, work, refs, nb, sp, cp)
         etd_stage_c(co[1], co[2], a, nu, nb, c)
-        _nonlinear(lp, sl, tj + hs, x, c, seen, freeze, lo, hi, work, refs, nc)
+        _nonlinear(lp, sl, tj + hs, fc, seen, freeze, lo, hi, work, refs, nc, sp, cp)
         etd_combine(co[0], co[3], co[4], co[5], z, nu, na, nb, nc, z)
 
 
@@ -549,7 +564,6 @@ def sampled_step(
     work = scratch.work
     refs = scratch.refs
     n = xz.size - Z0
-    x = xz[:Z0]
     z = xz[Z0:]
     # --- rate estimation (FilteredDifferentiator.init / update) ---
     rf = sl.rate_filter
@@ -581,8 +595,7 @@ def sampled_step(
                 t - dt,
                 dt,
                 m,
-                x,
-                z,
+                xz,
                 start[4:6],
                 omega,
                 w_model,
@@ -676,8 +689,7 @@ def sampled_step(
         t,
         h,
         1,
-        x,
-        z,
+        xz,
         start[4:6],
         omega,
         w_model,
@@ -807,6 +819,58 @@ def sampled_run(
     ends at ``k1``, at ``n``, or with a status (``RUN_*``), whose time is
     ``state[7]``.
     """
+    # the samples run in _samples, compiled without reference counting (the
+    # views and bundle fields it takes every sample would otherwise count a
+    # reference each)
+    buf = np.empty(10)
+    _samples(
+        lp,
+        sl,
+        plant,
+        k0,
+        k1,
+        n,
+        times,
+        nominal,
+        every,
+        noise,
+        theta_at,
+        tol,
+        s,
+        ring,
+        state,
+        st,
+        y,
+        rows,
+        scratch,
+        buf,
+    )
+
+
+@scalar_kernel
+def _samples(
+    lp,
+    sl,
+    plant,
+    k0,
+    k1,
+    n,
+    times,
+    nominal,
+    every,
+    noise,
+    theta_at,
+    tol,
+    s,
+    ring,
+    state,
+    st,
+    y,
+    rows,
+    scratch,
+    buf,
+):  # pragma: no cover - compiled
+    """The samples of :func:`sampled_run`; ``buf`` (10) holds the commands and the next state."""
     h = sl.h
     row = int(state[0])
     head = int(state[1])
@@ -815,9 +879,9 @@ def sampled_run(
     kc = int(state[4])
     t_prev = state[5]
     delay = ring.shape[0]
-    w_cmd = np.empty(2)
-    w_app = np.empty(2)
-    s_new = np.empty(6)
+    w_cmd = buf[0:2]
+    w_app = buf[2:4]
+    s_new = buf[4:10]
     status = RUN_OK
     stop = 0.0
     k = k0
