@@ -819,58 +819,6 @@ def sampled_run(
     ends at ``k1``, at ``n``, or with a status (``RUN_*``), whose time is
     ``state[7]``.
     """
-    # the samples run in _samples, compiled without reference counting (the
-    # views and bundle fields it takes every sample would otherwise count a
-    # reference each)
-    buf = np.empty(10)
-    _samples(
-        lp,
-        sl,
-        plant,
-        k0,
-        k1,
-        n,
-        times,
-        nominal,
-        every,
-        noise,
-        theta_at,
-        tol,
-        s,
-        ring,
-        state,
-        st,
-        y,
-        rows,
-        scratch,
-        buf,
-    )
-
-
-@scalar_kernel
-def _samples(
-    lp,
-    sl,
-    plant,
-    k0,
-    k1,
-    n,
-    times,
-    nominal,
-    every,
-    noise,
-    theta_at,
-    tol,
-    s,
-    ring,
-    state,
-    st,
-    y,
-    rows,
-    scratch,
-    buf,
-):  # pragma: no cover - compiled
-    """The samples of :func:`sampled_run`; ``buf`` (10) holds the commands and the next state."""
     h = sl.h
     row = int(state[0])
     head = int(state[1])
@@ -879,9 +827,9 @@ def _samples(
     kc = int(state[4])
     t_prev = state[5]
     delay = ring.shape[0]
-    w_cmd = buf[0:2]
-    w_app = buf[2:4]
-    s_new = buf[4:10]
+    w_cmd = np.empty(2)
+    w_app = np.empty(2)
+    s_new = np.empty(6)
     status = RUN_OK
     stop = 0.0
     k = k0
