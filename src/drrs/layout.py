@@ -247,6 +247,8 @@ ROBUST_GAINS = _scalars(
     "structure",  # law structure code: 0 gimbal, 1 paper (STRUCTURE_CODES)
     "rho_ridge",
     "torques",  # 1.0: the torque regression follows the estimator (TORQUE_REGRESSION)
+    "pulse_ratio",  # RobustController.pulse_ratio (inf: no pulse)
+    "pulse_gain",
 )
 
 #: A linear law ``Omega = -Kx (x - [r, dr]) + Kq q + M ddr`` with the servo

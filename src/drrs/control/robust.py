@@ -111,6 +111,13 @@ RIG_SAFE_SWINGS = 5.0
 #: On a rig, the yaw's excursion allowed while learning [rad], where the
 #: excitation grows until the pitch answers (``measure="pitch"``).
 RIG_YAW_SAFE = math.pi
+#: On a rig, the row ratio of ``Theta2_hat`` (pitch over yaw) from which the
+#: identification ends with a pulse across the pitch's row
+#: (:attr:`RobustController.pulse_ratio`). Measured on 500 plants (seed 0,
+#: Aero 2 effects, 500 Hz, both commands, ``pulse_gain`` 16): 373 held
+#: without, 410 with a pulse from a ratio of 7 lasting 0.7 s at the
+#: excitation's phase, 413 with the half turn from its own zero phase.
+RIG_PULSE_RATIO = 7.0
 
 #: The choices of :attr:`RobustController.measure`.
 MEASURES = ("combined", "pitch")
@@ -182,6 +189,23 @@ class RobustController(Controller):
         ``"pitch"`` by :meth:`for_sampled_loop` on a noisy rig.
     t_hold : float
         Time the response must have been measurable before the loop closes [s].
+    pulse_ratio : float
+        Where the pitch's row of ``Theta2_hat`` is at least this many times
+        the yaw's (by norm) once the response has been measurable for
+        ``t_hold``, the identification ends with a pulse across the pitch's
+        row: ``Omega = a_p sin(w tau) n``, ``tau`` the time since ``t_hold``,
+        ``n`` the unit vector normal to the pitch's row (which, by the
+        estimate, leaves the pitch alone) and ``a_p = min(a_max, pulse_gain
+        ratio a)``, until the loop closes, which is then no earlier than half
+        a turn (``pi / w``) after ``t_hold``. A yaw that weak barely answers the
+        rotating input, whose growth the pitch stops, and its row is left in
+        the noise; the pulse makes it answer, and what it moves of the pitch
+        corrects the pitch's row. ``inf`` (the default): no pulse; set by
+        :meth:`for_sampled_loop` on a noisy rig. (A pulse across the yaw's
+        row, where the pitch is the weak angle, was measured worse.)
+    pulse_gain : float
+        Amplitude of the pulse per unit of the row ratio and of the rotating
+        input's amplitude ``a`` [-].
     settle_tol : float
         Relative distance of ``Theta2_hat`` from the least-squares solution
         below which the loop may close [-].
@@ -221,6 +245,8 @@ class RobustController(Controller):
     yaw_safe: float | None = None
     measure: str = "combined"
     t_hold: float = 0.02
+    pulse_ratio: float = math.inf
+    pulse_gain: float = 16.0
     settle_tol: float = 1e-2
     q_weight: float = 10.0
     r_weight: float = 1.0
@@ -244,6 +270,7 @@ class RobustController(Controller):
             "angle_safe",
             "t_hold",
             "settle_tol",
+            "pulse_gain",
         ):
             v = getattr(self, fname)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -251,6 +278,9 @@ class RobustController(Controller):
         ys = self.yaw_safe
         if ys is not None and not (isinstance(ys, (int, float)) and math.isfinite(ys) and ys > 0):
             raise ConfigError(f"yaw_safe={ys!r} must be positive and finite, or None")
+        pr = self.pulse_ratio
+        if not (isinstance(pr, (int, float)) and not math.isnan(pr) and pr > 1):
+            raise ConfigError(f"pulse_ratio={pr!r} must exceed 1 (inf: no pulse)")
         if self.measure not in MEASURES:
             raise ConfigError(f"measure={self.measure!r} must be one of {', '.join(MEASURES)}")
         if not (math.isfinite(self.noise_energy) and self.noise_energy >= 0):
@@ -363,6 +393,9 @@ class RobustController(Controller):
             * ``t_hold`` at least one period ``2 pi / frequency`` of the
               excitation: both rotors' inputs in every direction before the
               loop closes;
+            * ``pulse_ratio`` at most :data:`RIG_PULSE_RATIO`: a yaw that much
+              weaker than the pitch is made to answer by a pulse across the
+              pitch's row before the loop closes;
             * a dead zone ``noise_energy = 100 rate_noise^2 / lam`` on
               closed-loop learning. The filtered output ``xi_f = s/(s + gamma)``
               of the rate estimate (unit gain at high frequency) carries errors
@@ -396,6 +429,7 @@ class RobustController(Controller):
             if not self.estimator.torques:
                 changes["estimator"] = dataclasses.replace(self.estimator, torques=True)
             changes["t_hold"] = max(self.t_hold, 2.0 * math.pi / freq)
+            changes["pulse_ratio"] = min(self.pulse_ratio, RIG_PULSE_RATIO)
             changes["noise_energy"] = 100.0 * rate_noise**2 / self.estimator.lam
         return dataclasses.replace(self, **changes) if changes else self  # type: ignore[arg-type]
 
@@ -425,12 +459,35 @@ class RobustController(Controller):
         """Rotor input ``Omega`` of the identification phase at ``t`` in state ``z``.
 
         A rotating input ``a [cos wt, sin wt]`` of the amplitude ``a`` set by the
-        state's log amplitude, capped at ``a_max``
+        state's log amplitude, capped at ``a_max``, or the pulse across the
+        pitch's row (``pulse_ratio``)
         (:func:`drrs.fast.robust_kernels.excitation` is its compiled twin).
         """
         a = math.exp(min(z[_LOGA], math.log(self.a_max)))
         wt = self.frequency * t
+        if z[_MEAS] >= self.t_hold:
+            pulse = self.pulse(z)
+            if pulse is not None:
+                n0, n1, ratio = pulse
+                # a_max as exp(log a_max), as the kernel, which holds its log
+                ap = min(a * ratio * self.pulse_gain, math.exp(math.log(self.a_max)))
+                sn = math.sin(self.frequency * (z[_MEAS] - self.t_hold))
+                return np.array([n0 * ap * sn, n1 * ap * sn])
         return np.array([a * math.cos(wt), a * math.sin(wt)])
+
+    def pulse(self, z: FloatArray) -> tuple[float, float, float] | None:
+        """The pulse's direction ``n`` and the row ratio, or None where there is none.
+
+        ``n = [-p1, p0] / |p|`` for the pitch's row ``p`` of ``Theta2_hat``
+        in ``z``, where ``|p| >= pulse_ratio |h|`` for the yaw's row ``h``
+        (and ``h`` is not zero).
+        """
+        th = self.estimator.theta(z[_EST : self._end])
+        npn = math.hypot(th[2], th[3])
+        nh = math.hypot(th[4], th[5])
+        if not (nh > 0.0 and npn >= self.pulse_ratio * nh):
+            return None
+        return -th[3] / npn, th[2] / npn, npn / nh
 
     def derivative(  # noqa: D102
         self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
@@ -467,7 +524,10 @@ class RobustController(Controller):
             head[_LOGA] = self.rho
         if measured:
             head[_MEAS] = 1.0
-        if z[_MEAS] >= self.t_hold and target is not None:
+        hold = self.t_hold
+        if self.pulse(z) is not None:
+            hold += math.pi / self.frequency
+        if z[_MEAS] >= hold and target is not None:
             th = self.estimator.theta(est)
             err = float(np.linalg.norm(th[2:] - target[2:]))
             if err <= self.settle_tol * float(np.linalg.norm(target[2:])):
@@ -508,6 +568,8 @@ class RobustController(Controller):
                 "structure": STRUCTURE_CODES[self.structure],
                 "rho_ridge": RHO_RIDGE,
                 "torques": float(e.torques),
+                "pulse_ratio": float(self.pulse_ratio),
+                "pulse_gain": self.pulse_gain,
             }
         )
         o = self.outer

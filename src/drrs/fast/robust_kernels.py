@@ -76,17 +76,39 @@ G_NOISE_ENERGY = ROBUST_GAINS.start("noise_energy")
 G_STRUCTURE = ROBUST_GAINS.start("structure")
 G_RHO_RIDGE = ROBUST_GAINS.start("rho_ridge")
 G_TORQUES = ROBUST_GAINS.start("torques")
+G_PULSE_RATIO = ROBUST_GAINS.start("pulse_ratio")
+G_PULSE_GAIN = ROBUST_GAINS.start("pulse_gain")
 N_GAINS = ROBUST_GAINS.size
 GIMBAL = STRUCTURE_CODES["gimbal"]
 
 
 @scalar_kernel
 def excitation(t, y, g, om):  # pragma: no cover - compiled
-    """Rotor input of the identification phase (robust.py ``control``, open branch)."""
+    """Rotor input of the identification phase (robust.py ``excitation``)."""
     a = math.exp(min(y[LOGA], g[G_LOG_A_MAX]))
+    if y[MEAS] >= g[G_T_HOLD]:
+        on, n0, n1, ratio = pulse(y, g)
+        if on:
+            ap = min(a * ratio * g[G_PULSE_GAIN], math.exp(g[G_LOG_A_MAX]))
+            sn = math.sin(g[G_FREQUENCY] * (y[MEAS] - g[G_T_HOLD]))
+            om[0] = n0 * ap * sn
+            om[1] = n1 * ap * sn
+            return
     wt = g[G_FREQUENCY] * t
     om[0] = a * math.cos(wt)
     om[1] = a * math.sin(wt)
+
+
+@inline_kernel
+def pulse(y, g):  # pragma: no cover - compiled
+    """``(on, n0, n1, ratio)``: the pulse across the pitch's row (robust.py ``pulse``)."""
+    p0 = y[THETA + 2]
+    p1 = y[THETA + 3]
+    npn = math.hypot(p0, p1)
+    nh = math.hypot(y[THETA + 4], y[THETA + 5])
+    if not (nh > 0.0 and npn >= g[G_PULSE_RATIO] * nh):
+        return False, 0.0, 0.0, 0.0
+    return True, -p1 / npn, p0 / npn, npn / nh
 
 
 @inline_kernel
@@ -563,7 +585,10 @@ def derivative_sc(y, om, g, out, s, c):  # pragma: no cover - compiled
         out[LOGA] = g[G_RHO]
     if measured:
         out[MEAS] = 1.0
-    if y[MEAS] >= g[G_T_HOLD] and has_target:
+    hold = g[G_T_HOLD]
+    if pulse(y, g)[0]:
+        hold += math.pi / g[G_FREQUENCY]
+    if y[MEAS] >= hold and has_target:
         err2 = 0.0
         nrm2 = 0.0
         for i in range(2, 6):
