@@ -389,6 +389,10 @@ def test_for_sampled_loop_settings_closed_forms():
     assert (r.measure, r.yaw_safe) == ("pitch", pytest.approx(math.pi))
     # and its estimator takes the rig's torques as known structure
     assert (c.estimator.torques, r.estimator.torques) == (False, True)
+    # a yaw much weaker than the pitch answers a pulse before the loop closes
+    from drrs.control.robust import RIG_PULSE_RATIO
+
+    assert (c.pulse_ratio, r.pulse_ratio) == (math.inf, RIG_PULSE_RATIO)
     assert dataclasses.replace(r.estimator, torques=False) == c.estimator
     # a slow-enough excitation and growth are kept
     r2 = c.for_sampled_loop(rate_noise=0.05, actuator_lag=1e-3, latency=1e-4)
@@ -401,6 +405,7 @@ def test_for_sampled_loop_settings_closed_forms():
     assert (r3.rate_measurable, r3.t_hold, r3.noise_energy) == (c.rate_measurable, c.t_hold, 0.0)
     assert r3.angle_safe == c.angle_safe
     assert (r3.measure, r3.yaw_safe, r3.estimator.torques) == ("combined", None, False)
+    assert r3.pulse_ratio == math.inf
     # larger settings of its own are kept
     wide = RobustController(rate_measurable=0.5, angle_safe=0.9, yaw_safe=7.0)
     r5 = wide.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01)
@@ -469,6 +474,99 @@ def test_measured_by_the_pitch_or_by_the_combined_rate():
         RobustController(measure="yaw")
     with pytest.raises(ConfigError, match="yaw_safe"):
         RobustController(yaw_safe=-1.0)
+
+
+def _pulse_state(c: RobustController, theta, meas: float, loga: float):
+    from drrs.layout import ROBUST_Z
+
+    z = c.init(np.zeros(4), Step([0.0, 0.0]))
+    z[ROBUST_Z.slice("est.theta")] = theta
+    z[ROBUST_Z.start("meas")] = meas
+    z[ROBUST_Z.start("loga")] = loga
+    return z
+
+
+def _both_excitations(c: RobustController, t: float, z: np.ndarray) -> np.ndarray:
+    """The reference excitation, checked equal to the compiled one."""
+    from drrs.fast import robust_kernels as rk
+
+    ref = c.excitation(t, z)
+    spec = c.kernel()
+    assert spec is not None
+    om = np.empty(2)
+    rk.excitation(t, np.concatenate([np.zeros(4), z]), spec.gains, om)
+    np.testing.assert_array_equal(om, ref)
+    return ref
+
+
+def test_pulse_across_the_pitch_row_worked_by_hand():
+    """Pitch row [0.3, 0.4] (norm 0.5), yaw row [0.01, 0.02] (norm sqrt(5e-4)): ratio
+    10 sqrt(5) = 22.36 >= 7, normal n = [-0.4, 0.3] / 0.5 = [-0.8, 0.6]; with a = 2 and
+    gain 16 the pulse's amplitude is 2 * 16 * 10 sqrt(5) = 320 sqrt(5), at 0.1 s past
+    t_hold its phase 5 * 0.1 = 0.5 rad."""
+    c = RobustController(pulse_ratio=7.0, pulse_gain=16.0, t_hold=0.5, frequency=5.0)
+    theta = [0.0, 0.0, 0.3, 0.4, 0.01, 0.02]
+    z = _pulse_state(c, theta, meas=0.6, loga=math.log(2.0))
+    om = _both_excitations(c, 1.234, z)
+    expected = 320.0 * math.sqrt(5.0) * math.sin(0.5) * np.array([-0.8, 0.6])
+    np.testing.assert_allclose(om, expected, rtol=1e-12)
+    assert abs(0.3 * om[0] + 0.4 * om[1]) < 1e-12  # by the estimate it leaves the pitch alone
+    rotating = 2.0 * np.array([math.cos(5.0 * 1.234), math.sin(5.0 * 1.234)])
+    # before t_hold, below the ratio, where the pitch is the weak angle, or with no
+    # pulse set: the rotating input
+    for cc, th, meas in (
+        (c, theta, 0.4),
+        (c, [0.0, 0.0, 0.3, 0.4, 0.1, 0.1], 0.6),  # ratio 0.5 / 0.141 = 3.5
+        (c, [0.0, 0.0, 0.01, 0.02, 0.3, 0.4], 0.6),
+        (RobustController(t_hold=0.5, frequency=5.0), theta, 0.6),
+    ):
+        np.testing.assert_allclose(
+            _both_excitations(cc, 1.234, _pulse_state(cc, th, meas, math.log(2.0))),
+            rotating,
+            rtol=1e-12,
+        )
+    # the rotor limit caps the pulse
+    low = RobustController(pulse_ratio=7.0, t_hold=0.5, frequency=5.0, a_max=100.0)
+    om = _both_excitations(low, 1.234, _pulse_state(low, theta, 0.6, math.log(2.0)))
+    np.testing.assert_allclose(om, 100.0 * math.sin(0.5) * np.array([-0.8, 0.6]), rtol=1e-12)
+    for bad in (1.0, 0.5, math.nan):
+        with pytest.raises(ConfigError, match="pulse_ratio"):
+            RobustController(pulse_ratio=bad)
+    with pytest.raises(ConfigError, match="pulse_gain"):
+        RobustController(pulse_gain=0.0)
+
+
+def test_pulse_delays_the_close_by_half_a_turn():
+    """Data whose least-squares solution is the estimate itself (identity information,
+    xibar = the rows): the loop may close at t_hold without a pulse, and with one no
+    earlier than pi / frequency after it, on the reference and the compiled derivative."""
+    from drrs.fast import robust_kernels as rk
+    from drrs.layout import ROBUST_Z
+
+    f = ROBUST_Z.slice
+    theta = np.array([0.0, 0.0, 0.3, 0.4, 0.01, 0.02])
+    half = math.pi / 5.0
+    x = np.zeros(4)
+    om = np.array([1.0, -1.0])
+    for ratio, tau, closes in (
+        (math.inf, 0.5 * half, True),
+        (7.0, 0.5 * half, False),
+        (7.0, 1.01 * half, True),
+    ):
+        c = RobustController(pulse_ratio=ratio, t_hold=0.5, frequency=5.0)
+        z = _pulse_state(c, theta, meas=0.5 + tau, loga=math.log(2.0))
+        z[f("est.anchor")] = theta
+        z[f("est.phibar")] = np.tile(np.eye(3).ravel(), 2)
+        z[f("est.xibar")] = theta[[0, 2, 3, 1, 4, 5]]  # rows [Theta1_k, Theta2[k, :]]
+        z[f("est.energy")] = 1.0
+        dz = c.derivative(0.0, x, z, om, Step([0.0, 0.0]))
+        assert dz[ROBUST_Z.start("run")] == (1.0 if closes else 0.0), (ratio, tau)
+        spec = c.kernel()
+        assert spec is not None
+        y = np.concatenate([x, z])
+        out = np.zeros(y.size)
+        rk.derivative(y, om, spec.gains, out)
+        assert out[rk.RUN] == dz[ROBUST_Z.start("run")]
 
 
 def test_dead_zone_holds_the_estimate_below_the_noise_energy():
