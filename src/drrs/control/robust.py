@@ -14,7 +14,9 @@ paper's own design does"):
    angular rate reaches ``rate_measurable`` (then ``A`` is held), never beyond
    ``a_max``, and shrinks again if an angle leaves ``angle_safe``. The closed
    loop starts once the response has been measurable for ``t_hold`` and the
-   estimate has settled on an accepted least-squares solution.
+   estimate has settled on an accepted least-squares solution. On a noisy
+   rig a yaw much weaker than the pitch is first made to answer by a pulse
+   across the pitch's row (``pulse_ratio``).
 2. **Least squares instead of the gradient update.** The estimate follows the
    regularized least-squares solution of the same data matrices
    (:mod:`drrs.estimation.least_squares`), which is invariant under the scale
