@@ -12,6 +12,7 @@ the same state.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import signal
 
@@ -78,6 +79,31 @@ def test_compiled_loop_gives_the_reference_run(case):
     assert runs["reference"][0].ok
     assert runs["compiled"][0].meta["y"].shape == runs["reference"][0].meta["y"].shape
     _assert_same_run(runs)
+
+
+def test_compiled_loop_gives_the_reference_run_through_the_pulse(monkeypatch):
+    """A Monte-Carlo plant whose yaw is about 100 times weaker than its pitch, with the
+    Aero 2's effects scaled to it: the identification ends with the pulse across the
+    pitch's row (from about 3.8 s), on both engines alike."""
+    from drrs.effects import scaled_to
+    from drrs.montecarlo import sample_draws
+
+    params = sample_draws(21, 0)[20].params
+    eff = scaled_to(EFF, params, reference=AERO)
+    kw = dict(controller="robust", command=drrs.Step([0.3, 0.5]), rate=100.0, effects=eff)
+    runs = _both(params, duration=5.0, **kw)
+    _assert_same_run(runs)
+    th = runs["compiled"][0].theta_hat[-1]
+    assert math.hypot(th[2], th[3]) >= 7.0 * math.hypot(th[4], th[5])  # the pulse's case
+    # without the pulse the commands part where it starts
+    import drrs.control.robust as robust
+
+    monkeypatch.setattr(robust, "RIG_PULSE_RATIO", math.inf)
+    plain = simulate_sampled(params, duration=5.0, seed=np.random.default_rng(11), **kw)
+    w, w0 = runs["compiled"][0].meta["w_cmd"], plain.meta["w_cmd"]
+    parted = np.flatnonzero(np.any(w != w0, axis=1))
+    assert parted.size
+    assert 3.0 < runs["compiled"][0].t[parted[0]] < 4.5
 
 
 @pytest.mark.parametrize("clock", ["measured", "nominal"])
