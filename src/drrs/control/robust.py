@@ -526,10 +526,10 @@ class RobustController(Controller):
             head[_LOGA] = self.rho
         if measured:
             head[_MEAS] = 1.0
-        hold = self.t_hold
-        if self.pulse(z) is not None:
-            hold += math.pi / self.frequency
-        if z[_MEAS] >= hold and target is not None:
+        ready = z[_MEAS] >= self.t_hold and target is not None
+        if ready and z[_MEAS] < self.t_hold + math.pi / self.frequency:
+            ready = self.pulse(z) is None  # a pulse's half turn is not over yet
+        if ready and target is not None:
             th = self.estimator.theta(est)
             err = float(np.linalg.norm(th[2:] - target[2:]))
             if err <= self.settle_tol * float(np.linalg.norm(target[2:])):

@@ -585,10 +585,10 @@ def derivative_sc(y, om, g, out, s, c):  # pragma: no cover - compiled
         out[LOGA] = g[G_RHO]
     if measured:
         out[MEAS] = 1.0
-    hold = g[G_T_HOLD]
-    if pulse(y, g)[0]:
-        hold += math.pi / g[G_FREQUENCY]
-    if y[MEAS] >= hold and has_target:
+    ready = y[MEAS] >= g[G_T_HOLD] and has_target
+    if ready and y[MEAS] < g[G_T_HOLD] + math.pi / g[G_FREQUENCY]:
+        ready = not pulse(y, g)[0]  # a pulse's half turn is not over yet
+    if ready:
         err2 = 0.0
         nrm2 = 0.0
         for i in range(2, 6):
