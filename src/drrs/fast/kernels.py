@@ -201,19 +201,14 @@ def _linear_law(y, g, ref, om):  # pragma: no cover - compiled
 
 
 @scalar_kernel
-def paper_derivative(y, om, est, out):  # pragma: no cover - compiled
+def paper_derivative_sc(y, om, est, out, s, c):  # pragma: no cover - compiled
     """``dz/dt`` of the estimator into ``out[P_Z1:]`` (finite_time.py ``derivative``).
 
     ``y`` is the joint state ``[x (4), q (2), estimator (64)]`` of ``paper``
     (:data:`drrs.layout.PAPER_Y`) and ``om`` the ``Omega`` acting on the
     plant; ``est`` holds the gains (:data:`drrs.layout.PAPER_GAINS`). ``out[:P_Z1]`` is not touched.
+    ``s, c`` are ``sin, cos(phi_v)`` (the caller has them: computed once per stage).
     """
-    paper_derivative_sc(y, om, est, out, math.sin(y[0]), math.cos(y[0]))
-
-
-@scalar_kernel
-def paper_derivative_sc(y, om, est, out, s, c):  # pragma: no cover - compiled
-    """:func:`paper_derivative` given ``s, c = sin, cos(phi_v)`` (computed once per stage)."""
     tn = s / c
     dv = y[2]
     dh = y[3]
