@@ -253,6 +253,8 @@ def _random_robust_state(rng, closed, structure="gimbal"):
     z[f("meas")] = rng.choice([0.0, 0.01, 0.05])
     z[f("loga")] = rng.uniform(-5, 25)
     z[f("pose")] = rng.uniform(-1, 1, 4)
+    z[f("age")] = rng.choice([0.0, 0.1, 0.3])  # in a warm-up of 0.2 s, or past it
+    z[f("base")] = rng.uniform(-1, 1, 4)
     z[f("est.z1")] = rng.normal(0, 1, 2)
     z[f("est.z2")] = rng.normal(0, 1, 2)
     z[f("est.phif")] = rng.normal(0, 1, 6)
@@ -284,15 +286,22 @@ def _random_robust_state(rng, closed, structure="gimbal"):
 
 @settings(max_examples=200, deadline=None)
 @given(
-    st.integers(0, 2**32 - 1), st.booleans(), st.booleans(), st.sampled_from(["gimbal", "paper"])
+    st.integers(0, 2**32 - 1),
+    st.booleans(),
+    st.booleans(),
+    st.sampled_from(["gimbal", "paper"]),
+    st.booleans(),
 )
-def test_robust_kernel_derivative_equals_reference(seed, closed, dead_zone, structure):
+def test_robust_kernel_derivative_equals_reference(seed, closed, dead_zone, structure, rig):
     from drrs.fast import robust_kernels
 
     rng = np.random.default_rng(seed)
     ctrl, x, z = _random_robust_state(rng, closed, structure)
     if dead_zone:
         ctrl = dataclasses.replace(ctrl, noise_energy=1.0)
+    if rig:  # a warm-up, and a start that is moving or not (pose rates within 1 of 0)
+        moving = float(rng.choice([0.5, 10.0]))
+        ctrl = dataclasses.replace(ctrl, t_warm=0.2, moving_rate=moving, moving_bandwidth=2.5)
     cmd = drrs.Step([0.3, -0.2])
     om = rng.normal(0, 10, 2)
     want = ctrl.derivative(0.1, x, z, om, cmd)

@@ -14,17 +14,19 @@ from drrs.estimation.least_squares import LeastSquaresEstimator
 
 
 def test_offsets_by_hand():
-    # robust: x (4), q (2), run, meas, loga, pose (4) -> the estimator starts at 13;
-    # inside it z1 (2), z2 (2), phif (6), xibar (6), phibar (18), energy (2) -> theta at 36
-    assert L.ROBUST_Y.start("est") == 13
-    assert L.ROBUST_Y.slice("est.theta") == slice(49, 55)
-    assert L.ROBUST_Y.slice("est.anchor") == slice(55, 61)
-    assert L.ROBUST_Y.size == 61
+    # robust: x (4), q (2), run, meas, loga, pose (4), age, base (4) -> the estimator
+    # starts at 18; inside it z1 (2), z2 (2), phif (6), xibar (6), phibar (18),
+    # energy (2) -> theta at 36
+    assert L.ROBUST_Y.start("est") == 18
+    assert L.ROBUST_Y.slice("est.theta") == slice(54, 60)
+    assert L.ROBUST_Y.slice("est.anchor") == slice(60, 66)
+    assert L.ROBUST_Y.size == 66
     # paper: x (4), q (2), z1, z2 (2 + 2), Phi_f (12), xibar (6), Phibar (36) -> theta at 64
     assert L.PAPER_Y.slice("est.theta") == slice(64, 70)
     assert L.PAPER_Y.size == 70
     assert L.ORACLE_Y.size == 6
     assert L.ROBUST_Z.slice("pose") == slice(5, 9)
+    assert L.ROBUST_Z.slice("base") == slice(10, 14)
 
 
 def test_pack_refuses_missing_and_unknown_names():
@@ -76,6 +78,7 @@ def test_controller_states_have_their_layout(ctrl, z_layout):
         np.testing.assert_array_equal(ctrl.theta_hat(z), [0.5, 0.25, 1.0, 0.0, 0.0, 1.0])
     if "pose" in z_layout.names():
         np.testing.assert_array_equal(z[z_layout.slice("pose")], x0)  # the starting state
+        np.testing.assert_array_equal(z[z_layout.slice("base")], x0)  # where a baseline starts
 
 
 def test_estimator_sizes():

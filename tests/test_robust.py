@@ -394,6 +394,10 @@ def test_for_sampled_loop_settings_closed_forms():
 
     assert (c.pulse_ratio, r.pulse_ratio) == (math.inf, RIG_PULSE_RATIO)
     assert dataclasses.replace(r.estimator, torques=False) == c.estimator
+    # a warm-up as long as the latency; a start moving faster than the noise is
+    # measured from a baseline at half the excitation's 5 rad/s
+    assert (c.t_warm, c.moving_rate) == (0.0, math.inf)
+    assert (r.t_warm, r.moving_rate, r.moving_bandwidth) == (0.01, 0.05, pytest.approx(2.5))
     # a slow-enough excitation and growth are kept
     r2 = c.for_sampled_loop(rate_noise=0.05, actuator_lag=1e-3, latency=1e-4)
     assert (r2.frequency, r2.rho) == (c.frequency, c.rho)
@@ -406,6 +410,7 @@ def test_for_sampled_loop_settings_closed_forms():
     assert r3.angle_safe == c.angle_safe
     assert (r3.measure, r3.yaw_safe, r3.estimator.torques) == ("combined", None, False)
     assert r3.pulse_ratio == math.inf
+    assert (r3.t_warm, r3.moving_rate) == (0.0, math.inf)
     # larger settings of its own are kept
     wide = RobustController(rate_measurable=0.5, angle_safe=0.9, yaw_safe=7.0)
     r5 = wide.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01)
@@ -588,6 +593,106 @@ def test_dead_zone_holds_the_estimate_below_the_noise_energy():
         assert bool(np.any(est_rates != 0.0)) is moving
     with pytest.raises(ConfigError, match="noise_energy"):
         RobustController(noise_energy=-1.0)
+
+
+def _start_head(c: RobustController, x, age: float, pose, base):
+    """``dz`` of the identification's head at ``x`` (rotating input, nothing measured
+    yet), reference and compiled; the compiled must equal the reference."""
+    from drrs.fast import robust_kernels as rk
+    from drrs.layout import ROBUST_Z
+
+    x = np.asarray(x, dtype=float)
+    z = c.init(np.zeros(4), Step([0.0, 0.0]))
+    z[ROBUST_Z.start("age")] = age
+    z[ROBUST_Z.slice("pose")] = pose
+    z[ROBUST_Z.slice("base")] = base
+    om = np.array([1.0, -1.0])
+    dz = c.derivative(0.0, x, z, om, Step([0.0, 0.0]))
+    spec = c.kernel()
+    assert spec is not None
+    y = np.concatenate([x, z])
+    out = np.zeros(y.size)
+    rk.derivative(y, om, spec.gains, out)
+    head = slice(4, 4 + ROBUST_Z.start("est"))
+    np.testing.assert_array_equal(out[head], dz[: ROBUST_Z.start("est")])
+    f = ROBUST_Z.slice
+    return {k: dz[f(k)] for k in ("meas", "loga", "age", "pose", "base")}
+
+
+def test_warm_up_and_moving_start_worked_by_hand():
+    """The warm-up lets the starting state follow the settling rate estimates (no
+    response or bound counts); after it a start whose rates exceed moving_rate is
+    measured from a baseline that follows the arm (first order at moving_bandwidth).
+    rate_measurable 0.1, angle_safe 0.1, t_warm 0.2 (tracking at 5 / 0.2 = 25 /s),
+    moving_rate 0.05, bandwidth 2."""
+    rho = 5.0
+    c = RobustController(
+        rate_measurable=0.1,
+        rho=rho,
+        measure="pitch",
+        yaw_safe=1.0,
+        t_warm=0.2,
+        moving_rate=0.05,
+        moving_bandwidth=2.0,
+    )
+    x = np.array([0.5, 0.2, 0.4, -0.3])  # far beyond both bounds of a start at 0
+    zero = np.zeros(4)
+    # in the warm-up: nothing counts, the excitation grows, both references follow x
+    h = _start_head(c, x, 0.1, zero, zero)
+    assert (h["meas"][0], h["loga"][0], h["age"][0]) == (0.0, rho, 1.0)
+    np.testing.assert_allclose(h["pose"], 25.0 * x, rtol=1e-15)
+    np.testing.assert_allclose(h["base"], 25.0 * x, rtol=1e-15)
+    # after it, a start at rest (pose rates 0.01, 0.02 < 0.05): the pose holds, and
+    # the pitch's rate 0.4 - 0.01 >= 0.1 answers
+    rest = np.array([0.0, 0.0, 0.01, 0.02])
+    h = _start_head(c, x, 0.3, rest, rest)
+    assert (h["meas"][0], h["loga"][0]) == (1.0, -rho)  # measured; 0.5 rad: unsafe
+    assert not np.any(h["pose"])
+    assert not np.any(h["base"])
+    # a moving start (pose's yaw rate -0.06): measured from the baseline, which follows
+    moving = np.array([0.0, 0.0, 0.01, -0.06])
+    near = x - np.array([0.05, 0.5, 0.05, 0.0])  # within 0.1 rad, 1 rad and 0.1 rad/s
+    h = _start_head(c, x, 0.3, moving, near)
+    assert (h["meas"][0], h["loga"][0]) == (0.0, rho)  # not answered: grows
+    np.testing.assert_allclose(h["base"], 2.0 * (x - near), rtol=1e-15)
+    assert not np.any(h["pose"])
+    # ... and the baseline's own rate change answers as the pose's would
+    h = _start_head(c, x, 0.3, moving, near - np.array([0.0, 0.0, 0.1, 0.0]))
+    assert (h["meas"][0], h["loga"][0]) == (1.0, 0.0)
+    # no warm-up and no moving start by default: the start at 0 itself (unsafe here)
+    d = RobustController(rate_measurable=0.1, rho=rho, measure="pitch", yaw_safe=1.0)
+    h = _start_head(d, x, 0.0, zero, near)
+    assert (h["meas"][0], h["loga"][0], h["age"][0]) == (1.0, -rho, 1.0)
+    assert not np.any(h["base"])
+    for bad in ({"t_warm": -1.0}, {"moving_rate": 0.0}, {"moving_bandwidth": math.nan}):
+        with pytest.raises(ConfigError, match=next(iter(bad))):
+            RobustController(**bad)
+    with pytest.raises(ConfigError, match="moving_bandwidth must be positive"):
+        RobustController(moving_rate=0.1, moving_bandwidth=0.0)
+
+
+def test_rig_identification_from_a_moving_start():
+    """The Aero 2 with every effect at 500 Hz, started swinging (the rig cases'
+    moving start): the response used to count at once (the pitch's own 0.3 rad/s), the
+    excitation stayed tiny and the loop closed on a wrong estimate (RMS 2.1 rad); with
+    the warm-up and the moving start's baseline the step is held."""
+    from drrs.effects import preset_effects
+    from drrs.metrics import rms_error
+    from drrs.sampled import simulate_sampled
+
+    p = preset("quanser_aero2")
+    res = simulate_sampled(
+        p,
+        controller="robust",
+        command=Step([0.3, 1.0]),
+        duration=20.0,
+        rate=500.0,
+        effects=preset_effects("quanser_aero2"),
+        x0=np.array([0.1, -0.5, 0.3, -0.3]),
+        seed=0,
+    )
+    assert res.ok
+    assert max(rms_error(res, t_from=15.0)) < 0.02
 
 
 @pytest.mark.parametrize("x0", [[0.0, 0.5, 0.0, 0.0], [0.0, 2.0, 0.0, 0.0], [-0.5, 3.0, 0.0, 0.0]])

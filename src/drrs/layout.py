@@ -190,9 +190,17 @@ ORACLE_Z = Layout(("q", 2))
 #: The paper's design: servo, then the finite-time estimator.
 PAPER_Z = Layout(("q", 2), ("est", FINITE_TIME))
 #: ``robust``: servo, closed-loop clock, measurable clock, log excitation
-#: amplitude, the state at the start (4), then its estimator.
+#: amplitude, the state at the start (4), the identification's clock, the
+#: baseline of a moving start (4), then its estimator.
 ROBUST_Z = Layout(
-    ("q", 2), ("run", 1), ("meas", 1), ("loga", 1), ("pose", 4), ("est", LEAST_SQUARES)
+    ("q", 2),
+    ("run", 1),
+    ("meas", 1),
+    ("loga", 1),
+    ("pose", 4),
+    ("age", 1),
+    ("base", 4),
+    ("est", LEAST_SQUARES),
 )
 
 # --- joint states of the compiled closed loop ---------------------------------------
@@ -249,6 +257,9 @@ ROBUST_GAINS = _scalars(
     "torques",  # 1.0: the torque regression follows the estimator (TORQUE_REGRESSION)
     "pulse_ratio",  # RobustController.pulse_ratio (inf: no pulse)
     "pulse_gain",
+    "t_warm",
+    "moving_rate",  # RobustController.moving_rate (inf: never a moving start)
+    "moving_bandwidth",
 )
 
 #: A linear law ``Omega = -Kx (x - [r, dr]) + Kq q + M ddr`` with the servo

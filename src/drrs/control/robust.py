@@ -86,14 +86,17 @@ from drrs.params import PlantParams
 FloatArray = NDArray[np.float64]
 
 # Layout of the controller state: servo q (2), closed-loop clock (1),
-# measurable clock (1), log amplitude (1), the state at the start (4), then
-# the estimator.
+# measurable clock (1), log amplitude (1), the state at the start (4), the
+# identification's clock (1), the baseline of a moving start (4), then the
+# estimator.
 # (drrs.layout.ROBUST_Z)
 _Q = ROBUST_Z.slice("q")
 _RUN = ROBUST_Z.start("run")
 _MEAS = ROBUST_Z.start("meas")
 _LOGA = ROBUST_Z.start("loga")
 _POSE = ROBUST_Z.slice("pose")
+_AGE = ROBUST_Z.start("age")
+_BASE = ROBUST_Z.slice("base")
 _EST = ROBUST_Z.start("est")
 # the estimator's state may be longer than ROBUST_Z's (a rig's torque
 # regression); a disturbance observer's state, if any, follows it: see _end
@@ -120,6 +123,13 @@ RIG_YAW_SAFE = math.pi
 #: without, 410 with a pulse from a ratio of 7 lasting 0.7 s at the
 #: excitation's phase, 413 with the half turn from its own zero phase.
 RIG_PULSE_RATIO = 7.0
+#: During the warm-up (:attr:`RobustController.t_warm`) the starting state
+#: follows the measured one at this many times ``1 / t_warm`` [-]: within
+#: ``exp(-5)`` of it at the warm-up's end.
+WARM_TRACKING = 5.0
+#: On a rig, the bandwidth of a moving start's baseline in units of the
+#: excitation's frequency (:attr:`RobustController.moving_bandwidth`).
+RIG_MOVING_BANDWIDTH = 0.5
 
 #: The choices of :attr:`RobustController.measure`.
 MEASURES = ("combined", "pitch")
@@ -208,6 +218,25 @@ class RobustController(Controller):
     pulse_gain : float
         Amplitude of the pulse per unit of the row ratio and of the rotating
         input's amplitude ``a`` [-].
+    t_warm : float
+        Warm-up [s]: for this long after the start no response and no bound
+        counts, and the starting state follows the measured one (at
+        ``WARM_TRACKING / t_warm``), so that it is the state the rate
+        estimates have settled on, not the first sample's. 0 (the default):
+        the state at the start itself, exact in continuous time. Set by
+        :meth:`for_sampled_loop` to the loop's latency, whose rate filter
+        starts from zero.
+    moving_rate : float
+        A start is *moving* when either rate of the starting state (after
+        the warm-up) is at least this [rad/s]; the response and the
+        excursion are then measured from a baseline that follows the arm's
+        own motion (``moving_bandwidth``) instead of the starting state.
+        ``inf`` (the default): never. Set by :meth:`for_sampled_loop` to the
+        rate estimates' noise.
+    moving_bandwidth : float
+        Bandwidth [rad/s] of a moving start's baseline, a first-order
+        low-pass of the state: the arm's own swing (gravity, the start's
+        rates), slower than the excitation, is left out of the response.
     settle_tol : float
         Relative distance of ``Theta2_hat`` from the least-squares solution
         below which the loop may close [-].
@@ -249,6 +278,9 @@ class RobustController(Controller):
     t_hold: float = 0.02
     pulse_ratio: float = math.inf
     pulse_gain: float = 16.0
+    t_warm: float = 0.0
+    moving_rate: float = math.inf
+    moving_bandwidth: float = 2.5
     settle_tol: float = 1e-2
     q_weight: float = 10.0
     r_weight: float = 1.0
@@ -283,6 +315,18 @@ class RobustController(Controller):
         pr = self.pulse_ratio
         if not (isinstance(pr, (int, float)) and not math.isnan(pr) and pr > 1):
             raise ConfigError(f"pulse_ratio={pr!r} must exceed 1 (inf: no pulse)")
+        for fname in ("t_warm", "moving_bandwidth"):
+            v = getattr(self, fname)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ConfigError(f"{fname}={v!r} must be >= 0 and finite")
+        mr = self.moving_rate
+        if not (isinstance(mr, (int, float)) and not math.isnan(mr) and mr > 0):
+            raise ConfigError(f"moving_rate={mr!r} must be positive (inf: never a moving start)")
+        if math.isfinite(mr) and not self.moving_bandwidth > 0:
+            raise ConfigError(
+                "moving_bandwidth must be positive where moving_rate is finite "
+                "(the baseline of a moving start follows the arm at it)"
+            )
         if self.measure not in MEASURES:
             raise ConfigError(f"measure={self.measure!r} must be one of {', '.join(MEASURES)}")
         if not (math.isfinite(self.noise_energy) and self.noise_energy >= 0):
@@ -398,6 +442,12 @@ class RobustController(Controller):
             * ``pulse_ratio`` at most :data:`RIG_PULSE_RATIO`: a yaw that much
               weaker than the pitch is made to answer by a pulse across the
               pitch's row before the loop closes;
+            * ``t_warm`` at least ``latency``: the rate estimates, which
+              start from zero, have settled before a response counts;
+            * ``moving_rate`` at most ``rate_noise`` and ``moving_bandwidth``
+              :data:`RIG_MOVING_BANDWIDTH` ``frequency``: a start whose rates
+              are above the noise is measured from a baseline that follows
+              the arm's own motion;
             * a dead zone ``noise_energy = 100 rate_noise^2 / lam`` on
               closed-loop learning. The filtered output ``xi_f = s/(s + gamma)``
               of the rate estimate (unit gain at high frequency) carries errors
@@ -432,12 +482,15 @@ class RobustController(Controller):
                 changes["estimator"] = dataclasses.replace(self.estimator, torques=True)
             changes["t_hold"] = max(self.t_hold, 2.0 * math.pi / freq)
             changes["pulse_ratio"] = min(self.pulse_ratio, RIG_PULSE_RATIO)
+            changes["t_warm"] = max(self.t_warm, latency)
+            changes["moving_rate"] = min(self.moving_rate, rate_noise)
+            changes["moving_bandwidth"] = RIG_MOVING_BANDWIDTH * freq
             changes["noise_energy"] = 100.0 * rate_noise**2 / self.estimator.lam
         return dataclasses.replace(self, **changes) if changes else self  # type: ignore[arg-type]
 
     # --- contract -----------------------------------------------------------------------
     def init(self, x0: FloatArray, command: Command) -> FloatArray:  # noqa: D102
-        head = np.array([0.0, 0.0, 0.0, 0.0, math.log(self.a_start), *x0[:4]])
+        head = np.array([0.0, 0.0, 0.0, 0.0, math.log(self.a_start), *x0[:4], 0.0, *x0[:4]])
         parts = [head, self.estimator.init(np.zeros(6), x0[2:4], float(x0[0]))]
         if self.observer is not None:
             parts.append(self.observer.init(x0))
@@ -496,7 +549,7 @@ class RobustController(Controller):
     ) -> FloatArray:
         est = z[_EST : self._end]
         dest, target = self.estimator.derivative(est, x, omega_in)
-        head = np.zeros(_EST)  # the starting pose stays as it is
+        head = np.zeros(_EST)  # the starting pose stays as it is (after a warm-up)
         tail: tuple[FloatArray, ...] = ()
         if self.observer is not None:
             a = accelerations(x, omega_in, self.estimator.theta(est), self.structure)
@@ -512,9 +565,22 @@ class RobustController(Controller):
                     dest = self.estimator.hold(dest, quiet)
             return np.concatenate([head, dest, *tail])
         p0 = _POSE.start
+        head[_AGE] = 1.0
+        warm = z[_AGE] < self.t_warm
+        if warm:  # the starting state follows the settling rate estimates
+            k = WARM_TRACKING / self.t_warm
+            head[_POSE] = k * (x[:4] - z[_POSE])
+            head[_BASE] = k * (x[:4] - z[_BASE])
+        elif max(abs(z[p0 + 2]), abs(z[p0 + 3])) >= self.moving_rate:
+            # a moving start: measured from the baseline of the arm's own motion
+            head[_BASE] = self.moving_bandwidth * (x[:4] - z[_BASE])
+            p0 = _BASE.start
         dv = abs(x[2] - z[p0 + 2])
         dh = abs(x[3] - z[p0 + 3])
         unsafe = abs(x[0] - z[p0]) > self.angle_safe or abs(x[1] - z[p0 + 1]) > self.yaw_bound
+        if warm:
+            dv = dh = 0.0
+            unsafe = False
         if self.measure == "pitch":
             answered = dv >= self.rate_measurable or unsafe or z[_LOGA] >= math.log(self.a_max)
         else:
@@ -572,6 +638,9 @@ class RobustController(Controller):
                 "torques": float(e.torques),
                 "pulse_ratio": float(self.pulse_ratio),
                 "pulse_gain": self.pulse_gain,
+                "t_warm": self.t_warm,
+                "moving_rate": float(self.moving_rate),
+                "moving_bandwidth": self.moving_bandwidth,
             }
         )
         o = self.outer

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 
+from drrs.control.robust import WARM_TRACKING
 from drrs.estimation.least_squares import TORQUE_RIDGE
 from drrs.fast.jit import inline_kernel, scalar_kernel
 from drrs.layout import ROBUST_GAINS, ROBUST_Y, STRUCTURE_CODES, TORQUE_REGRESSION
@@ -32,6 +33,8 @@ RUN = ROBUST_Y.start("run")
 MEAS = ROBUST_Y.start("meas")
 LOGA = ROBUST_Y.start("loga")
 POSE = ROBUST_Y.start("pose")  # the state at the start (4)
+AGE = ROBUST_Y.start("age")  # the identification's clock
+BASE = ROBUST_Y.start("base")  # the baseline of a moving start (4)
 EST = ROBUST_Y.start("est")
 Z1 = ROBUST_Y.start("est.z1")
 Z2 = ROBUST_Y.start("est.z2")
@@ -78,6 +81,9 @@ G_RHO_RIDGE = ROBUST_GAINS.start("rho_ridge")
 G_TORQUES = ROBUST_GAINS.start("torques")
 G_PULSE_RATIO = ROBUST_GAINS.start("pulse_ratio")
 G_PULSE_GAIN = ROBUST_GAINS.start("pulse_gain")
+G_T_WARM = ROBUST_GAINS.start("t_warm")
+G_MOVING_RATE = ROBUST_GAINS.start("moving_rate")
+G_MOVING_BANDWIDTH = ROBUST_GAINS.start("moving_bandwidth")
 N_GAINS = ROBUST_GAINS.size
 GIMBAL = STRUCTURE_CODES["gimbal"]
 
@@ -557,8 +563,10 @@ def derivative_sc(y, om, g, out, s, c):  # pragma: no cover - compiled
     # --- head (robust.py derivative) ---
     out[MEAS] = 0.0
     out[LOGA] = 0.0
+    out[AGE] = 0.0
     for i in range(4):
         out[POSE + i] = 0.0
+        out[BASE + i] = 0.0
     if y[RUN] > 0.0:
         out[RUN] = 1.0
         if ne > 0.0:
@@ -571,9 +579,27 @@ def derivative_sc(y, om, g, out, s, c):  # pragma: no cover - compiled
     out[Q] = 0.0
     out[Q + 1] = 0.0
     out[RUN] = 0.0
-    dv = abs(y[2] - y[POSE + 2])
-    dh = abs(y[3] - y[POSE + 3])
-    unsafe = abs(y[0] - y[POSE]) > g[G_ANGLE_SAFE] or abs(y[1] - y[POSE + 1]) > g[G_YAW_SAFE]
+    p0 = POSE
+    out[AGE] = 1.0
+    warm = y[AGE] < g[G_T_WARM]
+    if warm:  # the starting state follows the settling rate estimates
+        k = WARM_TRACKING / g[G_T_WARM]
+        for i in range(4):
+            out[POSE + i] = k * (y[i] - y[POSE + i])
+            out[BASE + i] = k * (y[i] - y[BASE + i])
+    elif max(abs(y[POSE + 2]), abs(y[POSE + 3])) >= g[G_MOVING_RATE]:
+        # a moving start: measured from the baseline of the arm's own motion
+        wb = g[G_MOVING_BANDWIDTH]
+        for i in range(4):
+            out[BASE + i] = wb * (y[i] - y[BASE + i])
+        p0 = BASE
+    dv = abs(y[2] - y[p0 + 2])
+    dh = abs(y[3] - y[p0 + 3])
+    unsafe = abs(y[0] - y[p0]) > g[G_ANGLE_SAFE] or abs(y[1] - y[p0 + 1]) > g[G_YAW_SAFE]
+    if warm:
+        dv = 0.0
+        dh = 0.0
+        unsafe = False
     if g[G_MEASURE_PITCH] > 0.0:
         answered = dv >= g[G_RATE_MEASURABLE] or unsafe or y[LOGA] >= g[G_LOG_A_MAX]
     else:
