@@ -387,6 +387,11 @@ def test_for_sampled_loop_settings_closed_forms():
     # on a noisy rig the pitch tells the response, the yaw swinging up to half a turn
     assert (c.measure, c.yaw_safe, c.yaw_bound) == ("combined", None, c.angle_safe)
     assert (r.measure, r.yaw_safe) == ("pitch", pytest.approx(math.pi))
+    # the yaw's rate bound: centrifugal s c dphi_h^2 at the pitch's bound 0.2 rad is a
+    # fifth of the pitch's measurable acceleration 0.2 rad/s * 5 rad/s
+    assert c.yaw_rate_safe == math.inf
+    want = math.sqrt(0.2 * 0.2 * 5.0 / (math.sin(0.2) * math.cos(0.2)))
+    assert r.yaw_rate_safe == pytest.approx(want)
     # and its estimator takes the rig's torques as known structure
     assert (c.estimator.torques, r.estimator.torques) == (False, True)
     # a yaw much weaker than the pitch answers a pulse before the loop closes
@@ -410,7 +415,7 @@ def test_for_sampled_loop_settings_closed_forms():
     assert r3.angle_safe == c.angle_safe
     assert (r3.measure, r3.yaw_safe, r3.estimator.torques) == ("combined", None, False)
     assert r3.pulse_ratio == math.inf
-    assert (r3.t_warm, r3.moving_rate) == (0.0, math.inf)
+    assert (r3.t_warm, r3.moving_rate, r3.yaw_rate_safe) == (0.0, math.inf, math.inf)
     # larger settings of its own are kept
     wide = RobustController(rate_measurable=0.5, angle_safe=0.9, yaw_safe=7.0)
     r5 = wide.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01)
@@ -471,6 +476,17 @@ def test_measured_by_the_pitch_or_by_the_combined_rate():
     assert _identification_head(pitch, far) == (1.0, -rho)
     # the combined test has one bound for both angles (0.1): 0.5 rad of yaw is past it
     assert _identification_head(combined, np.array([0.0, 0.5, 0.0, 0.0])) == (0.0, -rho)
+    # a bound on the yaw's rate: its change of 0.2 >= 0.15 counts as measured (the
+    # excitation stops growing) with the pitch's test; the combined test ignores it
+    # (0.06 >= 0.05, but the combined 0.06 < 0.1)
+    capped = dataclasses.replace(pitch, yaw_rate_safe=0.15)
+    assert _identification_head(capped, yaw_moves) == (1.0, 0.0)
+    assert _identification_head(capped, np.array([0.0, 0.05, 0.0, -0.1])) == (0.0, rho)
+    assert _identification_head(
+        dataclasses.replace(combined, yaw_rate_safe=0.05), np.array([0.0, 0.0, 0.0, 0.06])
+    ) == (0.0, rho)
+    with pytest.raises(ConfigError, match="yaw_rate_safe"):
+        RobustController(yaw_rate_safe=0.0)
     # at the largest amplitude the excitation cannot grow: measured
     top = math.log(pitch.a_max)
     assert _identification_head(pitch, np.zeros(4), loga=top) == (1.0, 0.0)

@@ -248,6 +248,7 @@ ROBUST_GAINS = _scalars(
     "rate_measurable",
     "angle_safe",
     "yaw_safe",
+    "yaw_rate_safe",  # RobustController.yaw_rate_safe (inf: no bound)
     "measure_pitch",  # 1.0: RobustController.measure == "pitch"
     "t_hold",
     "settle_tol",

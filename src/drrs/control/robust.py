@@ -123,6 +123,12 @@ RIG_YAW_SAFE = math.pi
 #: without, 410 with a pulse from a ratio of 7 lasting 0.7 s at the
 #: excitation's phase, 413 with the half turn from its own zero phase.
 RIG_PULSE_RATIO = 7.0
+#: On a rig, the share of the pitch's measurable acceleration that the
+#: centrifugal acceleration ``s c dphi_h^2`` of the yaw's rate may reach at
+#: the pitch's bound while learning (:attr:`RobustController.yaw_rate_safe`).
+#: On the Aero 2 effects at 500 Hz (measurable 0.285 rad/s, 5 rad/s, bound
+#: 0.285 rad) it bounds the yaw's rate at 1.02 rad/s.
+RIG_CENTRIFUGAL_SHARE = 0.2
 #: During the warm-up (:attr:`RobustController.t_warm`) the starting state
 #: follows the measured one at this many times ``1 / t_warm`` [-]: within
 #: ``exp(-5)`` of it at the warm-up's end.
@@ -188,6 +194,13 @@ class RobustController(Controller):
         Largest excursion of the yaw while learning [rad], where it differs
         from the pitch's (``None``: ``angle_safe``). The yaw turns freely; only
         the pitch has a stop.
+    yaw_rate_safe : float
+        With ``measure="pitch"``, the change of the yaw's rate at which the
+        response counts as measured as well [rad/s] (the excitation stops
+        growing). Where the pitch is much the weaker angle, the excitation
+        otherwise grows until the pitch answers while the yaw spins, and the
+        gimbal's centrifugal term ``theta_v s c dphi_h^2`` throws the pitch.
+        ``inf`` (the default): no such bound; set by :meth:`for_sampled_loop`.
     measure : {"combined", "pitch"}
         Which rate tells that the response is measurable: ``"combined"``,
         the combined change of both angles' rates reaching
@@ -274,6 +287,7 @@ class RobustController(Controller):
     rate_measurable: float = 4e-3
     angle_safe: float = 0.1
     yaw_safe: float | None = None
+    yaw_rate_safe: float = math.inf
     measure: str = "combined"
     t_hold: float = 0.02
     pulse_ratio: float = math.inf
@@ -319,6 +333,9 @@ class RobustController(Controller):
             v = getattr(self, fname)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{fname}={v!r} must be >= 0 and finite")
+        yr = self.yaw_rate_safe
+        if not (isinstance(yr, (int, float)) and not math.isnan(yr) and yr > 0):
+            raise ConfigError(f"yaw_rate_safe={yr!r} must be positive (inf: no bound)")
         mr = self.moving_rate
         if not (isinstance(mr, (int, float)) and not math.isnan(mr) and mr > 0):
             raise ConfigError(f"moving_rate={mr!r} must be positive (inf: never a moving start)")
@@ -431,6 +448,13 @@ class RobustController(Controller):
               the pitch answers, the yaw (which has no stop) swinging wider;
               a pitch much weaker than the yaw is otherwise left below the
               noise;
+            * ``yaw_rate_safe`` at most ``sqrt(RIG_CENTRIFUGAL_SHARE
+              rate_measurable frequency / (sin(b) cos(b)))``, ``b`` the
+              pitch's ``angle_safe`` (at most 45 deg, where ``sin cos`` is
+              largest; :data:`RIG_CENTRIFUGAL_SHARE`): within its bound the
+              pitch is driven by the yaw's rate with at most that share of
+              the acceleration ``rate_measurable frequency`` at which it
+              answers;
             * an estimator with ``torques=True``: the rig's gravity, friction
               and constant torques as known structure of the regression
               (:class:`~drrs.estimation.least_squares.LeastSquaresEstimator`),
@@ -475,9 +499,14 @@ class RobustController(Controller):
         if rate_noise > 0.0:
             measurable = max(self.rate_measurable, RIG_MEASURABLE_NOISE * rate_noise)
             changes["rate_measurable"] = measurable
-            changes["angle_safe"] = max(self.angle_safe, RIG_SAFE_SWINGS * measurable / freq)
+            bound = max(self.angle_safe, RIG_SAFE_SWINGS * measurable / freq)
+            changes["angle_safe"] = bound
             changes["yaw_safe"] = max(self.yaw_bound, RIG_YAW_SAFE)
             changes["measure"] = "pitch"
+            # the largest centrifugal factor s c of a pitch within its bound
+            sc = 0.5 * math.sin(2.0 * min(bound, math.pi / 4.0))
+            share = RIG_CENTRIFUGAL_SHARE * measurable * freq / sc
+            changes["yaw_rate_safe"] = min(self.yaw_rate_safe, math.sqrt(share))
             if not self.estimator.torques:
                 changes["estimator"] = dataclasses.replace(self.estimator, torques=True)
             changes["t_hold"] = max(self.t_hold, 2.0 * math.pi / freq)
@@ -583,6 +612,7 @@ class RobustController(Controller):
             unsafe = False
         if self.measure == "pitch":
             answered = dv >= self.rate_measurable or unsafe or z[_LOGA] >= math.log(self.a_max)
+            answered = answered or dh >= self.yaw_rate_safe
         else:
             answered = math.hypot(dv, dh) >= self.rate_measurable
         measured = z[_MEAS] > 0.0 or answered
@@ -629,6 +659,7 @@ class RobustController(Controller):
                 "rate_measurable": self.rate_measurable,
                 "angle_safe": self.angle_safe,
                 "yaw_safe": self.yaw_bound,
+                "yaw_rate_safe": float(self.yaw_rate_safe),
                 "measure_pitch": float(self.measure == "pitch"),
                 "t_hold": self.t_hold,
                 "settle_tol": self.settle_tol,

@@ -72,6 +72,7 @@ G_FREQUENCY = ROBUST_GAINS.start("frequency")
 G_RATE_MEASURABLE = ROBUST_GAINS.start("rate_measurable")
 G_ANGLE_SAFE = ROBUST_GAINS.start("angle_safe")
 G_YAW_SAFE = ROBUST_GAINS.start("yaw_safe")
+G_YAW_RATE_SAFE = ROBUST_GAINS.start("yaw_rate_safe")
 G_MEASURE_PITCH = ROBUST_GAINS.start("measure_pitch")
 G_T_HOLD = ROBUST_GAINS.start("t_hold")
 G_SETTLE_TOL = ROBUST_GAINS.start("settle_tol")
@@ -602,6 +603,7 @@ def derivative_sc(y, om, g, out, s, c):  # pragma: no cover - compiled
         unsafe = False
     if g[G_MEASURE_PITCH] > 0.0:
         answered = dv >= g[G_RATE_MEASURABLE] or unsafe or y[LOGA] >= g[G_LOG_A_MAX]
+        answered = answered or dh >= g[G_YAW_RATE_SAFE]
     else:
         answered = math.hypot(dv, dh) >= g[G_RATE_MEASURABLE]
     measured = y[MEAS] > 0.0 or answered
