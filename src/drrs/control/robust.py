@@ -48,7 +48,10 @@ What it assumes (the documented bounds)
 * The run starts at (or near) rest, as all the paper's runs do, at any pose:
   the identification's excursion is bounded about the starting angles, and
   the response is measured as the change of the rates from their starting
-  values.
+  values. On a rig (:meth:`RobustController.for_sampled_loop`) the start may
+  be moving: after a warm-up (``t_warm``) a start whose rates are above the
+  noise is measured from a baseline of the arm's own motion
+  (``moving_rate``).
 
 References
 ----------
