@@ -130,7 +130,7 @@ RIG_PULSE_RATIO = 7.0
 #: centrifugal acceleration ``s c dphi_h^2`` of the yaw's rate may reach at
 #: the pitch's bound while learning (:attr:`RobustController.yaw_rate_safe`).
 #: On the Aero 2 effects at 500 Hz (measurable 0.285 rad/s, 5 rad/s, bound
-#: 0.285 rad) it bounds the yaw's rate at 1.02 rad/s.
+#: 0.285 rad) it bounds the yaw's rate at 1.03 rad/s.
 RIG_CENTRIFUGAL_SHARE = 0.2
 #: During the warm-up (:attr:`RobustController.t_warm`) the starting state
 #: follows the measured one at this many times ``1 / t_warm`` [-]: within
