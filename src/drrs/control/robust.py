@@ -132,6 +132,12 @@ RIG_PULSE_RATIO = 7.0
 #: On the Aero 2 effects at 500 Hz (measurable 0.285 rad/s, 5 rad/s, bound
 #: 0.285 rad) it bounds the yaw's rate at 1.03 rad/s.
 RIG_CENTRIFUGAL_SHARE = 0.2
+#: On a rig, the dead zone of closed-loop learning in units of the noise's
+#: energy over the forgetting window (:attr:`RobustController.noise_energy`).
+#: Measured on 500 plants (seed 0, Aero 2 effects, both commands) at 500 and
+#: 100 Hz: 100 (signals 10 times the noise in amplitude): 440 and 391 held;
+#: 3: 451, 412; 1: 454, 417; 0.3: 455, 398 (docs/robust.md, "Dead zone").
+RIG_DEAD_ZONE = 1.0
 #: During the warm-up (:attr:`RobustController.t_warm`) the starting state
 #: follows the measured one at this many times ``1 / t_warm`` [-]: within
 #: ``exp(-5)`` of it at the warm-up's end.
@@ -475,13 +481,13 @@ class RobustController(Controller):
               :data:`RIG_MOVING_BANDWIDTH` ``frequency``: a start whose rates
               are above the noise is measured from a baseline that follows
               the arm's own motion;
-            * a dead zone ``noise_energy = 100 rate_noise^2 / lam`` on
-              closed-loop learning. The filtered output ``xi_f = s/(s + gamma)``
-              of the rate estimate (unit gain at high frequency) carries errors
-              of size about ``rate_noise``, whose energy over the forgetting
-              window ``1 / lam`` is ``rate_noise^2 / lam``; learning continues
-              only while the measured energy is 100 times that (an amplitude
-              ratio of 10).
+            * a dead zone ``noise_energy = RIG_DEAD_ZONE rate_noise^2 / lam``
+              on closed-loop learning. The filtered output ``xi_f = s/(s +
+              gamma)`` of the rate estimate (unit gain at high frequency)
+              carries errors of size about ``rate_noise``, whose energy over
+              the forgetting window ``1 / lam`` is ``rate_noise^2 / lam``;
+              learning continues only while the measured energy is at least
+              that (:data:`RIG_DEAD_ZONE` = 1).
 
             Unchanged for exact measurements and rotors without lag.
         """
@@ -517,7 +523,7 @@ class RobustController(Controller):
             changes["t_warm"] = max(self.t_warm, latency)
             changes["moving_rate"] = min(self.moving_rate, rate_noise)
             changes["moving_bandwidth"] = RIG_MOVING_BANDWIDTH * freq
-            changes["noise_energy"] = 100.0 * rate_noise**2 / self.estimator.lam
+            changes["noise_energy"] = RIG_DEAD_ZONE * rate_noise**2 / self.estimator.lam
         return dataclasses.replace(self, **changes) if changes else self  # type: ignore[arg-type]
 
     # --- contract -----------------------------------------------------------------------
