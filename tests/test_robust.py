@@ -378,20 +378,20 @@ def test_for_sampled_loop_settings_closed_forms():
     r = c.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01)
     assert r.frequency == pytest.approx(0.8 / 0.16)
     assert r.rho == pytest.approx(math.log(2.0) / 0.01)
-    # measurable at 4 rate_noise; excursions of 5 swings of an angle at that
-    # rate and the excitation's 5 rad/s: 5 * 0.2 / 5 = 0.2 rad
+    # measurable at 4 rate_noise; excursions of 8 swings of an angle at that
+    # rate and the excitation's 5 rad/s: 8 * 0.2 / 5 = 0.32 rad
     assert r.rate_measurable == pytest.approx(0.2)
-    assert r.angle_safe == pytest.approx(0.2)
+    assert r.angle_safe == pytest.approx(0.32)
     assert r.t_hold == pytest.approx(2 * math.pi / 5.0)
     # the dead zone: the noise's own energy over the forgetting window 1 / lam
     assert r.noise_energy == pytest.approx(0.05**2 / c.estimator.lam)
     # on a noisy rig the pitch tells the response, the yaw swinging up to half a turn
     assert (c.measure, c.yaw_safe, c.yaw_bound) == ("combined", None, c.angle_safe)
     assert (r.measure, r.yaw_safe) == ("pitch", pytest.approx(math.pi))
-    # the yaw's rate bound: centrifugal s c dphi_h^2 at the pitch's bound 0.2 rad is a
-    # fifth of the pitch's measurable acceleration 0.2 rad/s * 5 rad/s
+    # the yaw's rate bound: centrifugal s c dphi_h^2 at the pitch's bound 0.32 rad is
+    # a fifth of the pitch's measurable acceleration 0.2 rad/s * 5 rad/s
     assert c.yaw_rate_safe == math.inf
-    want = math.sqrt(0.2 * 0.2 * 5.0 / (math.sin(0.2) * math.cos(0.2)))
+    want = math.sqrt(0.2 * 0.2 * 5.0 / (math.sin(0.32) * math.cos(0.32)))
     assert r.yaw_rate_safe == pytest.approx(want)
     # and its estimator takes the rig's torques as known structure
     assert (c.estimator.torques, r.estimator.torques) == (False, True)
@@ -421,7 +421,7 @@ def test_for_sampled_loop_settings_closed_forms():
     wide = RobustController(rate_measurable=0.5, angle_safe=0.9, yaw_safe=7.0)
     r5 = wide.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01)
     assert (r5.rate_measurable, r5.angle_safe, r5.yaw_safe) == (0.5, 0.9, 7.0)
-    # a low noise leaves the default excursion: 5 * 4 * 0.01 / 5 = 0.04 < 0.1 rad
+    # a low noise leaves the default excursion: 8 * 4 * 0.01 / 5 = 0.064 < 0.1 rad
     r6 = c.for_sampled_loop(rate_noise=0.01, actuator_lag=0.16, latency=0.01)
     assert (r6.rate_measurable, r6.angle_safe) == (pytest.approx(0.04), c.angle_safe)
     assert (r3.lag, r3.integral_tracking) == (0.16, True)

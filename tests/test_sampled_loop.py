@@ -101,7 +101,8 @@ def test_compiled_loop_gives_the_reference_run_through_the_pulse(monkeypatch):
     monkeypatch.setattr(robust, "RIG_PULSE_RATIO", math.inf)
     plain = simulate_sampled(params, duration=5.0, seed=np.random.default_rng(11), **kw)
     w, w0 = runs["compiled"][0].meta["w_cmd"], plain.meta["w_cmd"]
-    parted = np.flatnonzero(np.any(w != w0, axis=1))
+    n = min(len(w), len(w0))  # without the pulse the run may end earlier, at the pitch limit
+    parted = np.flatnonzero(np.any(w[:n] != w0[:n], axis=1))
     assert parted.size
     assert 3.0 < runs["compiled"][0].t[parted[0]] < 4.5
 

@@ -110,12 +110,14 @@ _EST = ROBUST_Z.start("est")
 RIG_MEASURABLE_NOISE = 4.0
 #: On a rig, the excursion allowed while learning, in swings of an angle at
 #: the measurable rate (:meth:`RobustController.for_sampled_loop`). With 4
-#: and 5, on the Aero 2's effects at 500 Hz (rate noise 0.071 rad/s,
-#: frequency 5 rad/s): 0.285 rad/s and 0.285 rad. Measured on 500 plants
+#: and 8, on the Aero 2's effects at 500 Hz (rate noise 0.071 rad/s,
+#: frequency 5 rad/s): 0.285 rad/s and 0.456 rad. Measured on 500 plants
 #: (seed 0), both commands: 226 held with the former 2 and the fixed 0.1 rad,
-#: 301 with 0.3 rad/s and 0.3 rad, 306 with 0.3 rad/s and 0.5 rad
-#: (docs/robust.md, "On a rig").
-RIG_SAFE_SWINGS = 5.0
+#: 301 with 0.3 rad/s and 0.3 rad, 306 with 0.3 rad/s and 0.5 rad; with
+#: today's other rules, at 500 and 100 Hz, 4 swings: 444, 405; 5: 454, 417;
+#: 6: 459, 425; 7: 466, 423; 8: 462, 433; 10: 464, 419 (docs/robust.md,
+#: "On a rig").
+RIG_SAFE_SWINGS = 8.0
 #: On a rig, the yaw's excursion allowed while learning [rad], where the
 #: excitation grows until the pitch answers (``measure="pitch"``).
 RIG_YAW_SAFE = math.pi
@@ -130,7 +132,7 @@ RIG_PULSE_RATIO = 7.0
 #: centrifugal acceleration ``s c dphi_h^2`` of the yaw's rate may reach at
 #: the pitch's bound while learning (:attr:`RobustController.yaw_rate_safe`).
 #: On the Aero 2 effects at 500 Hz (measurable 0.285 rad/s, 5 rad/s, bound
-#: 0.285 rad) it bounds the yaw's rate at 1.03 rad/s.
+#: 0.456 rad) it bounds the yaw's rate at 0.85 rad/s.
 RIG_CENTRIFUGAL_SHARE = 0.2
 #: On a rig, the dead zone of closed-loop learning in units of the noise's
 #: energy over the forgetting window (:attr:`RobustController.noise_energy`).
