@@ -399,6 +399,9 @@ def test_for_sampled_loop_settings_closed_forms():
     from drrs.control.robust import RIG_PULSE_RATIO
 
     assert (c.pulse_ratio, r.pulse_ratio) == (math.inf, RIG_PULSE_RATIO)
+    from drrs.control.robust import RIG_PULSE_HOLD
+
+    assert (c.pulse_hold, r.pulse_hold) == (0.0, RIG_PULSE_HOLD)  # the pitch held meanwhile
     assert dataclasses.replace(r.estimator, torques=False) == c.estimator
     # a warm-up as long as the latency; a start moving faster than the noise is
     # measured from a baseline at half the excitation's 5 rad/s
@@ -417,6 +420,7 @@ def test_for_sampled_loop_settings_closed_forms():
     assert (r3.measure, r3.yaw_safe, r3.estimator.torques) == ("combined", None, False)
     assert r3.pulse_ratio == math.inf
     assert (r3.t_warm, r3.moving_rate, r3.yaw_rate_safe) == (0.0, math.inf, math.inf)
+    assert r3.pulse_hold == 0.0
     # larger settings of its own are kept
     wide = RobustController(rate_measurable=0.5, angle_safe=0.9, yaw_safe=7.0)
     r5 = wide.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01)
@@ -508,15 +512,19 @@ def _pulse_state(c: RobustController, theta, meas: float, loga: float):
     return z
 
 
-def _both_excitations(c: RobustController, t: float, z: np.ndarray) -> np.ndarray:
-    """The reference excitation, checked equal to the compiled one."""
+def _both_excitations(
+    c: RobustController, t: float, z: np.ndarray, x: np.ndarray | None = None
+) -> np.ndarray:
+    """The reference excitation at plant state ``x`` (at rest at 0 if None), checked
+    equal to the compiled one."""
     from drrs.fast import robust_kernels as rk
 
-    ref = c.excitation(t, z)
+    ref = c.excitation(t, z, x)
     spec = c.kernel()
     assert spec is not None
     om = np.empty(2)
-    rk.excitation(t, np.concatenate([np.zeros(4), z]), spec.gains, om)
+    xs = np.zeros(4) if x is None else x
+    rk.excitation(t, np.concatenate([xs, z]), spec.gains, om)
     np.testing.assert_array_equal(om, ref)
     return ref
 
@@ -551,11 +559,26 @@ def test_pulse_across_the_pitch_row_worked_by_hand():
     low = RobustController(pulse_ratio=7.0, t_hold=0.5, frequency=5.0, a_max=100.0)
     om = _both_excitations(low, 1.234, _pulse_state(low, theta, 0.6, math.log(2.0)))
     np.testing.assert_allclose(om, 100.0 * math.sin(0.5) * np.array([-0.8, 0.6]), rtol=1e-12)
+    # the pitch's hold (w_c = 2): at pitch 0.1 rad from the start, pitch rate -0.3
+    # rad/s, v_p = -4 * 0.1 - 2 * 2 * (-0.3) = 0.8, along the pitch row [0.3, 0.4]:
+    # [0.3, 0.4] * 0.8 / 0.25 = [0.96, 1.28] added to the pulse
+    held = dataclasses.replace(c, pulse_hold=2.0)
+    x = np.array([0.1, 0.7, -0.3, 0.2])
+    om = _both_excitations(held, 1.234, _pulse_state(held, theta, 0.6, math.log(2.0)), x)
+    np.testing.assert_allclose(om, expected + np.array([0.96, 1.28]), rtol=1e-12)
+    np.testing.assert_allclose(0.3 * om[0] + 0.4 * om[1], 0.8, rtol=1e-12)  # v_p on the pitch
+    # at rest at the start: nothing added; no pulse: the rotating input, unheld
+    om = _both_excitations(held, 1.234, _pulse_state(held, theta, 0.6, math.log(2.0)))
+    np.testing.assert_allclose(om, expected, rtol=1e-12)
+    z = _pulse_state(held, theta, 0.4, math.log(2.0))
+    np.testing.assert_allclose(_both_excitations(held, 1.234, z, x), rotating, rtol=1e-12)
     for bad in (1.0, 0.5, math.nan):
         with pytest.raises(ConfigError, match="pulse_ratio"):
             RobustController(pulse_ratio=bad)
     with pytest.raises(ConfigError, match="pulse_gain"):
         RobustController(pulse_gain=0.0)
+    with pytest.raises(ConfigError, match="pulse_hold"):
+        RobustController(pulse_hold=-1.0)
 
 
 def test_pulse_delays_the_close_by_half_a_turn():

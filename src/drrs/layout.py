@@ -258,6 +258,7 @@ ROBUST_GAINS = _scalars(
     "torques",  # 1.0: the torque regression follows the estimator (TORQUE_REGRESSION)
     "pulse_ratio",  # RobustController.pulse_ratio (inf: no pulse)
     "pulse_gain",
+    "pulse_hold",
     "t_warm",
     "moving_rate",  # RobustController.moving_rate (inf: never a moving start)
     "moving_bandwidth",

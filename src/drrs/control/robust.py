@@ -128,6 +128,11 @@ RIG_YAW_SAFE = math.pi
 #: without, 410 with a pulse from a ratio of 7 lasting 0.7 s at the
 #: excitation's phase, 413 with the half turn from its own zero phase.
 RIG_PULSE_RATIO = 7.0
+#: On a rig, the bandwidth [rad/s] of the pitch's hold during the pulse
+#: (:attr:`RobustController.pulse_hold`). Measured on 500 plants (seed 0,
+#: Aero 2 effects, both commands) at 500 and 100 Hz: none 462 and 433 held,
+#: 2 rad/s 472 at 500 Hz, 4 and 6 rad/s 475 and 435.
+RIG_PULSE_HOLD = 4.0
 #: On a rig, the share of the pitch's measurable acceleration that the
 #: centrifugal acceleration ``s c dphi_h^2`` of the yaw's rate may reach at
 #: the pitch's bound while learning (:attr:`RobustController.yaw_rate_safe`).
@@ -242,6 +247,14 @@ class RobustController(Controller):
     pulse_gain : float
         Amplitude of the pulse per unit of the row ratio and of the rotating
         input's amplitude ``a`` [-].
+    pulse_hold : float
+        Bandwidth ``w_c`` [rad/s] of a hold of the pitch during the pulse: the
+        input ``p_hat v_p / |p_hat|^2`` along the estimated pitch row, ``v_p =
+        -w_c^2 (phi_v - phi_v0) - 2 w_c dphi_v`` (``phi_v0`` the starting pitch),
+        is added to the pulse. The rotors do not keep the pulse's direction
+        exactly, and a pitch hundreds of times the stronger angle feels what
+        leaks into its row. 0 (the default): none; set by
+        :meth:`for_sampled_loop`.
     t_warm : float
         Warm-up [s]: for this long after the start no response and no bound
         counts, and the starting state follows the measured one (at
@@ -303,6 +316,7 @@ class RobustController(Controller):
     t_hold: float = 0.02
     pulse_ratio: float = math.inf
     pulse_gain: float = 16.0
+    pulse_hold: float = 0.0
     t_warm: float = 0.0
     moving_rate: float = math.inf
     moving_bandwidth: float = 2.5
@@ -340,7 +354,7 @@ class RobustController(Controller):
         pr = self.pulse_ratio
         if not (isinstance(pr, (int, float)) and not math.isnan(pr) and pr > 1):
             raise ConfigError(f"pulse_ratio={pr!r} must exceed 1 (inf: no pulse)")
-        for fname in ("t_warm", "moving_bandwidth"):
+        for fname in ("t_warm", "moving_bandwidth", "pulse_hold"):
             v = getattr(self, fname)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{fname}={v!r} must be >= 0 and finite")
@@ -476,7 +490,8 @@ class RobustController(Controller):
               loop closes;
             * ``pulse_ratio`` at most :data:`RIG_PULSE_RATIO`: a yaw that much
               weaker than the pitch is made to answer by a pulse across the
-              pitch's row before the loop closes;
+              pitch's row before the loop closes, and ``pulse_hold``
+              :data:`RIG_PULSE_HOLD`: the pitch is held during it;
             * ``t_warm`` at least ``latency``: the rate estimates, which
               start from zero, have settled before a response counts;
             * ``moving_rate`` at most ``rate_noise`` and ``moving_bandwidth``
@@ -522,6 +537,8 @@ class RobustController(Controller):
                 changes["estimator"] = dataclasses.replace(self.estimator, torques=True)
             changes["t_hold"] = max(self.t_hold, 2.0 * math.pi / freq)
             changes["pulse_ratio"] = min(self.pulse_ratio, RIG_PULSE_RATIO)
+            if self.pulse_hold == 0.0:
+                changes["pulse_hold"] = RIG_PULSE_HOLD
             changes["t_warm"] = max(self.t_warm, latency)
             changes["moving_rate"] = min(self.moving_rate, rate_noise)
             changes["moving_bandwidth"] = RIG_MOVING_BANDWIDTH * freq
@@ -548,14 +565,15 @@ class RobustController(Controller):
                 return iol_law(self.outer, t, x, z[_Q], command, theta, self.structure)
             d_hat, dd_hat = self.observer.estimate(z[self._end : self._end + self.observer.size])
             return iol_law(self.outer, t, x, z[_Q], command, theta, self.structure, d_hat, dd_hat)
-        return self.excitation(t, z)
+        return self.excitation(t, z, x)
 
-    def excitation(self, t: float, z: FloatArray) -> FloatArray:
+    def excitation(self, t: float, z: FloatArray, x: FloatArray | None = None) -> FloatArray:
         """Rotor input ``Omega`` of the identification phase at ``t`` in state ``z``.
 
         A rotating input ``a [cos wt, sin wt]`` of the amplitude ``a`` set by the
         state's log amplitude, capped at ``a_max``, or the pulse across the
-        pitch's row (``pulse_ratio``)
+        pitch's row (``pulse_ratio``) with the pitch's hold (``pulse_hold``) at
+        the plant state ``x`` (at rest at 0 if not given)
         (:func:`drrs.fast.robust_kernels.excitation` is its compiled twin).
         """
         a = math.exp(min(z[_LOGA], math.log(self.a_max)))
@@ -567,7 +585,17 @@ class RobustController(Controller):
                 # a_max as exp(log a_max), as the kernel, which holds its log
                 ap = min(a * ratio * self.pulse_gain, math.exp(math.log(self.a_max)))
                 sn = math.sin(self.frequency * (z[_MEAS] - self.t_hold))
-                return np.array([n0 * ap * sn, n1 * ap * sn])
+                om = np.array([n0 * ap * sn, n1 * ap * sn])
+                if self.pulse_hold > 0.0:
+                    xs = np.zeros(4) if x is None else x
+                    wc = self.pulse_hold
+                    vp = -wc * wc * (xs[0] - z[_POSE.start]) - 2.0 * wc * xs[2]
+                    th = self.estimator.theta(z[_EST : self._end])
+                    q0, q1 = th[2], th[3]
+                    nq = q0 * q0 + q1 * q1
+                    om[0] += q0 * vp / nq
+                    om[1] += q1 * vp / nq
+                return om
         return np.array([a * math.cos(wt), a * math.sin(wt)])
 
     def pulse(self, z: FloatArray) -> tuple[float, float, float] | None:
@@ -680,6 +708,7 @@ class RobustController(Controller):
                 "torques": float(e.torques),
                 "pulse_ratio": float(self.pulse_ratio),
                 "pulse_gain": self.pulse_gain,
+                "pulse_hold": self.pulse_hold,
                 "t_warm": self.t_warm,
                 "moving_rate": float(self.moving_rate),
                 "moving_bandwidth": self.moving_bandwidth,

@@ -82,6 +82,7 @@ G_RHO_RIDGE = ROBUST_GAINS.start("rho_ridge")
 G_TORQUES = ROBUST_GAINS.start("torques")
 G_PULSE_RATIO = ROBUST_GAINS.start("pulse_ratio")
 G_PULSE_GAIN = ROBUST_GAINS.start("pulse_gain")
+G_PULSE_HOLD = ROBUST_GAINS.start("pulse_hold")
 G_T_WARM = ROBUST_GAINS.start("t_warm")
 G_MOVING_RATE = ROBUST_GAINS.start("moving_rate")
 G_MOVING_BANDWIDTH = ROBUST_GAINS.start("moving_bandwidth")
@@ -100,6 +101,14 @@ def excitation(t, y, g, om):  # pragma: no cover - compiled
             sn = math.sin(g[G_FREQUENCY] * (y[MEAS] - g[G_T_HOLD]))
             om[0] = n0 * ap * sn
             om[1] = n1 * ap * sn
+            wc = g[G_PULSE_HOLD]
+            if wc > 0.0:  # the pitch held along its estimated row
+                vp = -wc * wc * (y[0] - y[POSE]) - 2.0 * wc * y[2]
+                q0 = y[THETA + 2]
+                q1 = y[THETA + 3]
+                nq = q0 * q0 + q1 * q1
+                om[0] += q0 * vp / nq
+                om[1] += q1 * vp / nq
             return
     wt = g[G_FREQUENCY] * t
     om[0] = a * math.cos(wt)
