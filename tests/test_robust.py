@@ -439,25 +439,33 @@ def test_for_sampled_loop_settings_closed_forms():
     assert r.a_max == c.a_max  # no limit given
 
 
-def _identification_head(c: RobustController, x: np.ndarray, loga: float | None = None):
-    """``(dmeas, dloga)`` of the identification phase at ``x`` from rest at 0, reference
-    and compiled (``drrs.fast.robust_kernels.derivative`` on the packed gains)."""
+def _head(c: RobustController, x, **fields) -> dict[str, np.ndarray]:
+    """``dz`` of the identification's head at ``x`` (rotating input, from rest at 0,
+    the named fields of ``z`` set first), reference and compiled
+    (``drrs.fast.robust_kernels.derivative`` on the packed gains), which must agree."""
     from drrs.fast import robust_kernels as rk
     from drrs.layout import ROBUST_Z
 
+    x = np.asarray(x, dtype=float)
     z = c.init(np.zeros(4), Step([0.0, 0.0]))
-    if loga is not None:
-        z[ROBUST_Z.start("loga")] = loga
+    for name, value in fields.items():
+        z[ROBUST_Z.slice(name)] = value
     om = np.array([1.0, -1.0])
     dz = c.derivative(0.0, x, z, om, Step([0.0, 0.0]))
-    ref = (dz[ROBUST_Z.start("meas")], dz[ROBUST_Z.start("loga")])
     spec = c.kernel()
     assert spec is not None
     y = np.concatenate([x, z])
     out = np.zeros(y.size)
     rk.derivative(y, om, spec.gains, out)
-    assert (out[rk.MEAS], out[rk.LOGA]) == ref
-    return ref
+    head = slice(4, 4 + ROBUST_Z.start("est"))
+    np.testing.assert_array_equal(out[head], dz[: ROBUST_Z.start("est")])
+    return {k: dz[ROBUST_Z.slice(k)] for k in ("meas", "loga", "age", "pose", "base")}
+
+
+def _identification_head(c: RobustController, x: np.ndarray, loga: float | None = None):
+    """``(dmeas, dloga)`` of the identification phase at ``x`` from rest at 0 (:func:`_head`)."""
+    h = _head(c, x) if loga is None else _head(c, x, loga=loga)
+    return (h["meas"][0], h["loga"][0])
 
 
 def test_measured_by_the_pitch_or_by_the_combined_rate():
@@ -636,27 +644,8 @@ def test_dead_zone_holds_the_estimate_below_the_noise_energy():
 
 
 def _start_head(c: RobustController, x, age: float, pose, base):
-    """``dz`` of the identification's head at ``x`` (rotating input, nothing measured
-    yet), reference and compiled; the compiled must equal the reference."""
-    from drrs.fast import robust_kernels as rk
-    from drrs.layout import ROBUST_Z
-
-    x = np.asarray(x, dtype=float)
-    z = c.init(np.zeros(4), Step([0.0, 0.0]))
-    z[ROBUST_Z.start("age")] = age
-    z[ROBUST_Z.slice("pose")] = pose
-    z[ROBUST_Z.slice("base")] = base
-    om = np.array([1.0, -1.0])
-    dz = c.derivative(0.0, x, z, om, Step([0.0, 0.0]))
-    spec = c.kernel()
-    assert spec is not None
-    y = np.concatenate([x, z])
-    out = np.zeros(y.size)
-    rk.derivative(y, om, spec.gains, out)
-    head = slice(4, 4 + ROBUST_Z.start("est"))
-    np.testing.assert_array_equal(out[head], dz[: ROBUST_Z.start("est")])
-    f = ROBUST_Z.slice
-    return {k: dz[f(k)] for k in ("meas", "loga", "age", "pose", "base")}
+    """:func:`_head` with the identification's clock, starting state and baseline set."""
+    return _head(c, x, age=age, pose=pose, base=base)
 
 
 def test_warm_up_and_moving_start_worked_by_hand():

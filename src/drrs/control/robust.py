@@ -358,13 +358,11 @@ class RobustController(Controller):
             v = getattr(self, fname)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{fname}={v!r} must be >= 0 and finite")
-        yr = self.yaw_rate_safe
-        if not (isinstance(yr, (int, float)) and not math.isnan(yr) and yr > 0):
-            raise ConfigError(f"yaw_rate_safe={yr!r} must be positive (inf: no bound)")
-        mr = self.moving_rate
-        if not (isinstance(mr, (int, float)) and not math.isnan(mr) and mr > 0):
-            raise ConfigError(f"moving_rate={mr!r} must be positive (inf: never a moving start)")
-        if math.isfinite(mr) and not self.moving_bandwidth > 0:
+        for fname, off in (("yaw_rate_safe", "no bound"), ("moving_rate", "never a moving start")):
+            v = getattr(self, fname)
+            if not (isinstance(v, (int, float)) and not math.isnan(v) and v > 0):
+                raise ConfigError(f"{fname}={v!r} must be positive (inf: {off})")
+        if math.isfinite(self.moving_rate) and not self.moving_bandwidth > 0:
             raise ConfigError(
                 "moving_bandwidth must be positive where moving_rate is finite "
                 "(the baseline of a moving start follows the arm at it)"
