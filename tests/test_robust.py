@@ -402,7 +402,9 @@ def test_for_sampled_loop_settings_closed_forms():
     from drrs.control.robust import RIG_PULSE_HOLD
 
     assert (c.pulse_hold, r.pulse_hold) == (0.0, RIG_PULSE_HOLD)  # the pitch held meanwhile
-    assert dataclasses.replace(r.estimator, torques=False) == c.estimator
+    # the regression's filter pole at the excitation's 5 rad/s, not the default 50
+    assert (c.estimator.gamma, r.estimator.gamma) == (50.0, pytest.approx(5.0))
+    assert dataclasses.replace(r.estimator, torques=False, gamma=50.0) == c.estimator
     # a warm-up as long as the latency; a start moving faster than the noise is
     # measured from a baseline at half the excitation's 5 rad/s
     assert (c.t_warm, c.moving_rate) == (0.0, math.inf)
@@ -425,6 +427,8 @@ def test_for_sampled_loop_settings_closed_forms():
     wide = RobustController(rate_measurable=0.5, angle_safe=0.9, yaw_safe=7.0)
     r5 = wide.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01)
     assert (r5.rate_measurable, r5.angle_safe, r5.yaw_safe) == (0.5, 0.9, 7.0)
+    slow = RobustController(estimator=LeastSquaresEstimator(gamma=2.0))
+    assert slow.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16).estimator.gamma == 2.0
     # a low noise leaves the default excursion: 8 * 4 * 0.01 / 5 = 0.064 < 0.1 rad
     r6 = c.for_sampled_loop(rate_noise=0.01, actuator_lag=0.16, latency=0.01)
     assert (r6.rate_measurable, r6.angle_safe) == (pytest.approx(0.04), c.angle_safe)

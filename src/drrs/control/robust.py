@@ -153,6 +153,17 @@ WARM_TRACKING = 5.0
 #: excitation's frequency (:attr:`RobustController.moving_bandwidth`).
 RIG_MOVING_BANDWIDTH = 0.5
 
+#: On a rig, the largest pole ``gamma`` of the regression's filters in units of
+#: the excitation's frequency (:meth:`RobustController.for_sampled_loop`). The
+#: filtered output ``s / (s + gamma)`` of a rate passes the rate estimate's
+#: noise (near the differentiator's 60 rad/s) whatever ``gamma``, and the
+#: arm's motion at ``w`` with gain ``w / gamma`` below ``gamma``: the default
+#: 50 rad/s gave the excitation's 5 rad/s a tenth of the noise's gain.
+#: Measured on 500 plants (seed 0, Aero 2 effects, both commands) at 500 and
+#: 100 Hz: ``gamma`` 50 rad/s: 475 and 435 held; 20: -, 469; 10: 486, 472;
+#: 7: 488, 477; 5 (the frequency): 489, 478; 3: 485, 481.
+RIG_FILTER_POLE = 1.0
+
 #: The choices of :attr:`RobustController.measure`.
 MEASURES = ("combined", "pitch")
 
@@ -483,6 +494,12 @@ class RobustController(Controller):
               (:class:`~drrs.estimation.least_squares.LeastSquaresEstimator`),
               which otherwise bias the strong row by a few percent, an error
               the weak row's inverse multiplies in the law;
+            * the estimator's filter pole ``gamma`` at most
+              :data:`RIG_FILTER_POLE` ``frequency``: the filtered output
+              ``s / (s + gamma)`` passes the rate noise (far above the
+              excitation) at any ``gamma``, and the arm's motion at the
+              excitation's frequency ``w`` with gain ``w / hypot(w, gamma)``,
+              a tenth with the default 50 rad/s against 0.7 here;
             * ``t_hold`` at least one period ``2 pi / frequency`` of the
               excitation: both rotors' inputs in every direction before the
               loop closes;
@@ -531,8 +548,11 @@ class RobustController(Controller):
             sc = 0.5 * math.sin(2.0 * min(bound, math.pi / 4.0))
             share = RIG_CENTRIFUGAL_SHARE * measurable * freq / sc
             changes["yaw_rate_safe"] = min(self.yaw_rate_safe, math.sqrt(share))
-            if not self.estimator.torques:
-                changes["estimator"] = dataclasses.replace(self.estimator, torques=True)
+            gamma = min(self.estimator.gamma, RIG_FILTER_POLE * freq)
+            if not self.estimator.torques or gamma != self.estimator.gamma:
+                changes["estimator"] = dataclasses.replace(
+                    self.estimator, torques=True, gamma=gamma
+                )
             changes["t_hold"] = max(self.t_hold, 2.0 * math.pi / freq)
             changes["pulse_ratio"] = min(self.pulse_ratio, RIG_PULSE_RATIO)
             if self.pulse_hold == 0.0:
