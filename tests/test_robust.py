@@ -402,8 +402,8 @@ def test_for_sampled_loop_settings_closed_forms():
     from drrs.control.robust import RIG_PULSE_HOLD
 
     assert (c.pulse_hold, r.pulse_hold) == (0.0, RIG_PULSE_HOLD)  # the pitch held meanwhile
-    # the regression's filter pole at the excitation's 5 rad/s, not the default 50
-    assert (c.estimator.gamma, r.estimator.gamma) == (50.0, pytest.approx(5.0))
+    # the regression's filter pole at half the excitation's 5 rad/s, not the default 50
+    assert (c.estimator.gamma, r.estimator.gamma) == (50.0, pytest.approx(2.5))
     assert dataclasses.replace(r.estimator, torques=False, gamma=50.0) == c.estimator
     # a warm-up as long as the latency; a start moving faster than the noise is
     # measured from a baseline at half the excitation's 5 rad/s

@@ -160,9 +160,12 @@ RIG_MOVING_BANDWIDTH = 0.5
 #: arm's motion at ``w`` with gain ``w / gamma`` below ``gamma``: the default
 #: 50 rad/s gave the excitation's 5 rad/s a tenth of the noise's gain.
 #: Measured on 500 plants (seed 0, Aero 2 effects, both commands) at 500 and
-#: 100 Hz: ``gamma`` 50 rad/s: 475 and 435 held; 20: -, 469; 10: 486, 472;
-#: 7: 488, 477; 5 (the frequency): 489, 478; 3: 485, 481.
-RIG_FILTER_POLE = 1.0
+#: 100 Hz: ``gamma`` 50 rad/s: 475 and 435 held; 20: 469 at 100 Hz; 10: 486, 472;
+#: 7: 488, 477; 5 (the frequency): 489, 478; 3: 485, 481; 2.5 (half the
+#: frequency): 485, 480. Half, not the whole: told a rotor lag half the true
+#: one, the Aero 2's step (four noise seeds) held 1 of 4 runs with a pole at
+#: the excitation's frequency (then 10 rad/s), 4 of 4 at half of it.
+RIG_FILTER_POLE = 0.5
 
 #: The choices of :attr:`RobustController.measure`.
 MEASURES = ("combined", "pitch")
@@ -499,7 +502,7 @@ class RobustController(Controller):
               ``s / (s + gamma)`` passes the rate noise (far above the
               excitation) at any ``gamma``, and the arm's motion at the
               excitation's frequency ``w`` with gain ``w / hypot(w, gamma)``,
-              a tenth with the default 50 rad/s against 0.7 here;
+              a tenth with the default 50 rad/s against 0.89 here;
             * ``t_hold`` at least one period ``2 pi / frequency`` of the
               excitation: both rotors' inputs in every direction before the
               loop closes;
