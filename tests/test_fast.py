@@ -302,6 +302,16 @@ def test_robust_kernel_derivative_equals_reference(seed, closed, dead_zone, stru
     if rig:  # a warm-up, and a start that is moving or not (pose rates within 1 of 0)
         moving = float(rng.choice([0.5, 10.0]))
         ctrl = dataclasses.replace(ctrl, t_warm=0.2, moving_rate=moving, moving_bandwidth=2.5)
+        if rng.random() < 0.5:  # the pitch's test (swings from rest), a pulse with a quiet start
+            ctrl = dataclasses.replace(
+                ctrl,
+                measure="pitch",
+                yaw_safe=1.5,
+                yaw_rate_safe=float(rng.uniform(0.1, 2.0)),
+                pulse_ratio=float(rng.choice([1.5, 7.0])),
+                pulse_quiet=float(rng.choice([0.0, 0.02])),
+                t_hold=0.01,
+            )
     cmd = drrs.Step([0.3, -0.2])
     om = rng.normal(0, 10, 2)
     want = ctrl.derivative(0.1, x, z, om, cmd)

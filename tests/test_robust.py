@@ -402,6 +402,8 @@ def test_for_sampled_loop_settings_closed_forms():
     from drrs.control.robust import RIG_PULSE_HOLD
 
     assert (c.pulse_hold, r.pulse_hold) == (0.0, RIG_PULSE_HOLD)  # the pitch held meanwhile
+    # and the rotors coast down for three time constants before it
+    assert (c.pulse_quiet, r.pulse_quiet) == (0.0, pytest.approx(3 * 0.16))
     # the regression's filter pole at half the excitation's 5 rad/s, not the default 50
     assert (c.estimator.gamma, r.estimator.gamma) == (50.0, pytest.approx(2.5))
     assert dataclasses.replace(r.estimator, torques=False, gamma=50.0) == c.estimator
@@ -422,7 +424,7 @@ def test_for_sampled_loop_settings_closed_forms():
     assert (r3.measure, r3.yaw_safe, r3.estimator.torques) == ("combined", None, False)
     assert r3.pulse_ratio == math.inf
     assert (r3.t_warm, r3.moving_rate, r3.yaw_rate_safe) == (0.0, math.inf, math.inf)
-    assert r3.pulse_hold == 0.0
+    assert (r3.pulse_hold, r3.pulse_quiet) == (0.0, 0.0)
     # larger settings of its own are kept
     wide = RobustController(rate_measurable=0.5, angle_safe=0.9, yaw_safe=7.0)
     r5 = wide.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01)
@@ -498,7 +500,7 @@ def test_measured_by_the_pitch_or_by_the_combined_rate():
     # (0.06 >= 0.05, but the combined 0.06 < 0.1)
     capped = dataclasses.replace(pitch, yaw_rate_safe=0.15)
     assert _identification_head(capped, yaw_moves) == (1.0, 0.0)
-    assert _identification_head(capped, np.array([0.0, 0.05, 0.0, -0.1])) == (0.0, rho)
+    assert _identification_head(capped, np.array([0.0, 0.0, 0.0, -0.1])) == (0.0, rho)
     assert _identification_head(
         dataclasses.replace(combined, yaw_rate_safe=0.05), np.array([0.0, 0.0, 0.0, 0.06])
     ) == (0.0, rho)
@@ -512,6 +514,36 @@ def test_measured_by_the_pitch_or_by_the_combined_rate():
         RobustController(measure="yaw")
     with pytest.raises(ConfigError, match="yaw_safe"):
         RobustController(yaw_safe=-1.0)
+
+
+def test_a_swing_answers_from_rest():
+    """With ``measure="pitch"`` from a start at rest an angle also answers when its swing
+    at the excitation's frequency, ``hypot(dphi - dphi_b, w (phi - phi_b))`` about the
+    baseline ``phi_b``, reaches its rate: worked by hand for w = 5 rad/s, measurable
+    0.1 rad/s, the yaw's rate bound 0.15 rad/s, the baseline at 2 rad/s."""
+    rho = 5.0
+    kw = dict(rate_measurable=0.1, rho=rho, frequency=5.0, moving_bandwidth=2.0)
+    pitch = RobustController(**kw, yaw_safe=1.0, measure="pitch", yaw_rate_safe=0.15)
+    combined = RobustController(**kw)
+    # the pitch's rate 0.05 alone is below 0.1; its swing hypot(0.05, 5 * 0.015) = 0.090 too
+    assert _identification_head(pitch, np.array([0.015, 0.0, 0.05, 0.0])) == (0.0, rho)
+    # hypot(0.06, 5 * 0.018) = 0.108 answers, though the rate is 0.06
+    swing = np.array([0.018, 0.0, 0.06, 0.0])
+    assert _identification_head(pitch, swing) == (1.0, 0.0)
+    assert _identification_head(combined, swing) == (0.0, rho)  # combined: the rates only
+    # the yaw's swing against its rate bound: hypot(0.1, 5 * 0.02) = 0.141 < 0.15, and
+    # hypot(0.1, 5 * 0.025) = 0.160
+    assert _identification_head(pitch, np.array([0.0, 0.02, 0.0, 0.1])) == (0.0, rho)
+    assert _identification_head(pitch, np.array([0.0, 0.025, 0.0, 0.1])) == (1.0, 0.0)
+    # the baseline follows the arm at 2 rad/s (only with the pitch's test) ...
+    np.testing.assert_allclose(_head(pitch, swing)["base"], 2.0 * swing)
+    np.testing.assert_array_equal(_head(combined, swing)["base"], np.zeros(4))
+    # ... and the swing is measured about it: hypot(0.06 - 0.02, 5 (0.018 - 0.01)) = 0.057
+    moved = _head(pitch, swing, base=[0.01, 0.0, 0.02, 0.0])
+    assert (moved["meas"][0], moved["loga"][0]) == (0.0, rho)
+    # during the warm-up nothing answers
+    warm = dataclasses.replace(pitch, t_warm=0.2)
+    assert (_head(warm, swing)["meas"][0], _head(warm, swing)["loga"][0]) == (0.0, rho)
 
 
 def _pulse_state(c: RobustController, theta, meas: float, loga: float):
@@ -591,12 +623,23 @@ def test_pulse_across_the_pitch_row_worked_by_hand():
         RobustController(pulse_gain=0.0)
     with pytest.raises(ConfigError, match="pulse_hold"):
         RobustController(pulse_hold=-1.0)
+    # a quiet start of 0.3 s: at 0.1 s past t_hold only the hold acts; at 0.45 s the
+    # pulse's phase is 5 * (0.45 - 0.3) = 0.75 rad
+    quiet = dataclasses.replace(held, pulse_quiet=0.3)
+    om = _both_excitations(quiet, 1.234, _pulse_state(quiet, theta, 0.6, math.log(2.0)), x)
+    np.testing.assert_allclose(om, [0.96, 1.28], rtol=1e-12)
+    om = _both_excitations(quiet, 1.234, _pulse_state(quiet, theta, 0.95, math.log(2.0)), x)
+    late = 320.0 * math.sqrt(5.0) * math.sin(0.75) * np.array([-0.8, 0.6])
+    np.testing.assert_allclose(om, late + np.array([0.96, 1.28]), rtol=1e-12)
+    with pytest.raises(ConfigError, match="pulse_quiet"):
+        RobustController(pulse_quiet=math.inf)
 
 
 def test_pulse_delays_the_close_by_half_a_turn():
     """Data whose least-squares solution is the estimate itself (identity information,
     xibar = the rows): the loop may close at t_hold without a pulse, and with one no
-    earlier than pi / frequency after it, on the reference and the compiled derivative."""
+    earlier than pi / frequency after it (and after its quiet start), on the reference
+    and the compiled derivative."""
     from drrs.fast import robust_kernels as rk
     from drrs.layout import ROBUST_Z
 
@@ -605,19 +648,21 @@ def test_pulse_delays_the_close_by_half_a_turn():
     half = math.pi / 5.0
     x = np.zeros(4)
     om = np.array([1.0, -1.0])
-    for ratio, tau, closes in (
-        (math.inf, 0.5 * half, True),
-        (7.0, 0.5 * half, False),
-        (7.0, 1.01 * half, True),
+    for ratio, tau, quiet, closes in (
+        (math.inf, 0.5 * half, 0.0, True),
+        (7.0, 0.5 * half, 0.0, False),
+        (7.0, 1.01 * half, 0.0, True),
+        (7.0, 1.01 * half, 0.2, False),
+        (7.0, 0.2 + 1.01 * half, 0.2, True),
     ):
-        c = RobustController(pulse_ratio=ratio, t_hold=0.5, frequency=5.0)
+        c = RobustController(pulse_ratio=ratio, t_hold=0.5, frequency=5.0, pulse_quiet=quiet)
         z = _pulse_state(c, theta, meas=0.5 + tau, loga=math.log(2.0))
         z[f("est.anchor")] = theta
         z[f("est.phibar")] = np.tile(np.eye(3).ravel(), 2)
         z[f("est.xibar")] = theta[[0, 2, 3, 1, 4, 5]]  # rows [Theta1_k, Theta2[k, :]]
         z[f("est.energy")] = 1.0
         dz = c.derivative(0.0, x, z, om, Step([0.0, 0.0]))
-        assert dz[ROBUST_Z.start("run")] == (1.0 if closes else 0.0), (ratio, tau)
+        assert dz[ROBUST_Z.start("run")] == (1.0 if closes else 0.0), (ratio, tau, quiet)
         spec = c.kernel()
         assert spec is not None
         y = np.concatenate([x, z])
@@ -681,7 +726,8 @@ def test_warm_up_and_moving_start_worked_by_hand():
     h = _start_head(c, x, 0.3, rest, rest)
     assert (h["meas"][0], h["loga"][0]) == (1.0, -rho)  # measured; 0.5 rad: unsafe
     assert not np.any(h["pose"])
-    assert not np.any(h["base"])
+    # the baseline follows the arm, for the swings' test (test_a_swing_answers_from_rest)
+    np.testing.assert_allclose(h["base"], 2.0 * (x - rest), rtol=1e-15)
     # a moving start (pose's yaw rate -0.06): measured from the baseline, which follows
     moving = np.array([0.0, 0.0, 0.01, -0.06])
     near = x - np.array([0.05, 0.5, 0.05, 0.0])  # within 0.1 rad, 1 rad and 0.1 rad/s
@@ -696,7 +742,7 @@ def test_warm_up_and_moving_start_worked_by_hand():
     d = RobustController(rate_measurable=0.1, rho=rho, measure="pitch", yaw_safe=1.0)
     h = _start_head(d, x, 0.0, zero, near)
     assert (h["meas"][0], h["loga"][0], h["age"][0]) == (1.0, -rho, 1.0)
-    assert not np.any(h["base"])
+    np.testing.assert_allclose(h["base"], 2.5 * (x - near), rtol=1e-15)  # the default 2.5
     for bad in ({"t_warm": -1.0}, {"moving_rate": 0.0}, {"moving_bandwidth": math.nan}):
         with pytest.raises(ConfigError, match=next(iter(bad))):
             RobustController(**bad)

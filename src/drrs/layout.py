@@ -262,6 +262,7 @@ ROBUST_GAINS = _scalars(
     "t_warm",
     "moving_rate",  # RobustController.moving_rate (inf: never a moving start)
     "moving_bandwidth",
+    "pulse_quiet",
 )
 
 #: A linear law ``Omega = -Kx (x - [r, dr]) + Kq q + M ddr`` with the servo

@@ -133,6 +133,13 @@ RIG_PULSE_RATIO = 7.0
 #: Aero 2 effects, both commands) at 500 and 100 Hz: none 462 and 433 held,
 #: 2 rad/s 472 at 500 Hz, 4 and 6 rad/s 475 and 435.
 RIG_PULSE_HOLD = 4.0
+#: On a rig, the quiet start of the pulse in rotor time constants
+#: (:attr:`RobustController.pulse_quiet`): the rotors, still spinning at the
+#: rotating input's speeds, coast down before the pulse begins. Measured on
+#: 500 plants (seed 0, Aero 2 effects, both commands) at 500 and 100 Hz
+#: (with the lag 0.16 s): none 485 and 480 held; 0.3 s: 488, 482; 0.5 s:
+#: 489, 482; 0.8 s: 486, 480.
+RIG_PULSE_QUIET = 3.0
 #: On a rig, the share of the pitch's measurable acceleration that the
 #: centrifugal acceleration ``s c dphi_h^2`` of the yaw's rate may reach at
 #: the pitch's bound while learning (:attr:`RobustController.yaw_rate_safe`).
@@ -241,7 +248,15 @@ class RobustController(Controller):
         with ``"pitch"`` the excitation goes on growing, the yaw (which turns
         freely) swinging up to ``yaw_safe``, until the pitch answers. Where
         the pitch is the stronger angle it answers first, as before. Set to
-        ``"pitch"`` by :meth:`for_sampled_loop` on a noisy rig.
+        ``"pitch"`` by :meth:`for_sampled_loop` on a noisy rig. With
+        ``"pitch"``, from a start at rest (after the warm-up), an angle also
+        answers when the amplitude of its swing at the excitation's frequency
+        ``w``, ``hypot(dphi - dphi_b, w (phi - phi_b))`` about a baseline
+        ``phi_b`` that follows the arm at ``moving_bandwidth``, reaches the
+        angle's measurable rate (the yaw's: ``yaw_rate_safe``). The rate of a
+        swing passes its threshold only at its peaks, twice a turn, while the
+        excitation grows by ``exp(rho pi / w)`` between two (about 9 times on
+        the Aero 2 at 500 Hz); its amplitude passes it at once.
     t_hold : float
         Time the response must have been measurable before the loop closes [s].
     pulse_ratio : float
@@ -252,7 +267,7 @@ class RobustController(Controller):
         ``n`` the unit vector normal to the pitch's row (which, by the
         estimate, leaves the pitch alone) and ``a_p = min(a_max, pulse_gain
         ratio a)``, until the loop closes, which is then no earlier than half
-        a turn (``pi / w``) after ``t_hold``. A yaw that weak barely answers the
+        a turn (``pi / w``) after ``t_hold`` (and ``pulse_quiet``). A yaw that weak barely answers the
         rotating input, whose growth the pitch stops, and its row is left in
         the noise; the pulse makes it answer, and what it moves of the pitch
         corrects the pitch's row. ``inf`` (the default): no pulse; set by
@@ -268,6 +283,17 @@ class RobustController(Controller):
         is added to the pulse. The rotors do not keep the pulse's direction
         exactly, and a pitch hundreds of times the stronger angle feels what
         leaks into its row. 0 (the default): none; set by
+        :meth:`for_sampled_loop`.
+    pulse_quiet : float
+        Quiet start of the pulse [s]: for this long after ``t_hold`` the pulse
+        is 0 (the pitch's hold, if any, acting alone), then ``Omega = a_p
+        sin(w (tau - pulse_quiet)) n``, and the loop closes no earlier than
+        ``pulse_quiet + pi / w`` after ``t_hold``. Lagging rotors keep the
+        direction of a pulse whose speeds all follow one time function from
+        rest, ``w_i = c_i f(t)``, exactly; spinning at the rotating input's
+        speeds when it starts, they add to it, for a few time constants, an
+        input along the pitch's row that a pitch hundreds of times the
+        stronger angle feels. 0 (the default): none; set by
         :meth:`for_sampled_loop`.
     t_warm : float
         Warm-up [s]: for this long after the start no response and no bound
@@ -331,6 +357,7 @@ class RobustController(Controller):
     pulse_ratio: float = math.inf
     pulse_gain: float = 16.0
     pulse_hold: float = 0.0
+    pulse_quiet: float = 0.0
     t_warm: float = 0.0
     moving_rate: float = math.inf
     moving_bandwidth: float = 2.5
@@ -368,7 +395,7 @@ class RobustController(Controller):
         pr = self.pulse_ratio
         if not (isinstance(pr, (int, float)) and not math.isnan(pr) and pr > 1):
             raise ConfigError(f"pulse_ratio={pr!r} must exceed 1 (inf: no pulse)")
-        for fname in ("t_warm", "moving_bandwidth", "pulse_hold"):
+        for fname in ("t_warm", "moving_bandwidth", "pulse_hold", "pulse_quiet"):
             v = getattr(self, fname)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{fname}={v!r} must be >= 0 and finite")
@@ -509,7 +536,9 @@ class RobustController(Controller):
             * ``pulse_ratio`` at most :data:`RIG_PULSE_RATIO`: a yaw that much
               weaker than the pitch is made to answer by a pulse across the
               pitch's row before the loop closes, and ``pulse_hold``
-              :data:`RIG_PULSE_HOLD`: the pitch is held during it;
+              :data:`RIG_PULSE_HOLD`: the pitch is held during it, and
+              ``pulse_quiet`` :data:`RIG_PULSE_QUIET` ``actuator_lag``: the
+              rotors coast down before it;
             * ``t_warm`` at least ``latency``: the rate estimates, which
               start from zero, have settled before a response counts;
             * ``moving_rate`` at most ``rate_noise`` and ``moving_bandwidth``
@@ -560,6 +589,7 @@ class RobustController(Controller):
             changes["pulse_ratio"] = min(self.pulse_ratio, RIG_PULSE_RATIO)
             if self.pulse_hold == 0.0:
                 changes["pulse_hold"] = RIG_PULSE_HOLD
+            changes["pulse_quiet"] = max(self.pulse_quiet, RIG_PULSE_QUIET * actuator_lag)
             changes["t_warm"] = max(self.t_warm, latency)
             changes["moving_rate"] = min(self.moving_rate, rate_noise)
             changes["moving_bandwidth"] = RIG_MOVING_BANDWIDTH * freq
@@ -605,7 +635,8 @@ class RobustController(Controller):
                 n0, n1, ratio = pulse
                 # a_max as exp(log a_max), as the kernel, which holds its log
                 ap = min(a * ratio * self.pulse_gain, math.exp(math.log(self.a_max)))
-                sn = math.sin(self.frequency * (z[_MEAS] - self.t_hold))
+                tau = z[_MEAS] - self.t_hold - self.pulse_quiet
+                sn = math.sin(self.frequency * tau) if tau > 0.0 else 0.0
                 om = np.array([n0 * ap * sn, n1 * ap * sn])
                 if self.pulse_hold > 0.0:
                     xs = np.zeros(4) if x is None else x
@@ -664,6 +695,9 @@ class RobustController(Controller):
             # a moving start: measured from the baseline of the arm's own motion
             head[_BASE] = self.moving_bandwidth * (x[:4] - z[_BASE])
             p0 = _BASE.start
+        elif self.measure == "pitch":
+            # a start at rest: the baseline follows the arm, for the swings about it
+            head[_BASE] = self.moving_bandwidth * (x[:4] - z[_BASE])
         dv = abs(x[2] - z[p0 + 2])
         dh = abs(x[3] - z[p0 + 3])
         unsafe = abs(x[0] - z[p0]) > self.angle_safe or abs(x[1] - z[p0 + 1]) > self.yaw_bound
@@ -673,6 +707,12 @@ class RobustController(Controller):
         if self.measure == "pitch":
             answered = dv >= self.rate_measurable or unsafe or z[_LOGA] >= math.log(self.a_max)
             answered = answered or dh >= self.yaw_rate_safe
+            if not warm and p0 == _POSE.start:
+                # the swings' amplitudes at the excitation's frequency (see ``measure``)
+                b, w = _BASE.start, self.frequency
+                sv = math.hypot(x[2] - z[b + 2], w * (x[0] - z[b]))
+                sh = math.hypot(x[3] - z[b + 3], w * (x[1] - z[b + 1]))
+                answered = answered or sv >= self.rate_measurable or sh >= self.yaw_rate_safe
         else:
             answered = math.hypot(dv, dh) >= self.rate_measurable
         measured = z[_MEAS] > 0.0 or answered
@@ -683,7 +723,7 @@ class RobustController(Controller):
         if measured:
             head[_MEAS] = 1.0
         ready = z[_MEAS] >= self.t_hold and target is not None
-        if ready and z[_MEAS] < self.t_hold + math.pi / self.frequency:
+        if ready and z[_MEAS] < self.t_hold + self.pulse_quiet + math.pi / self.frequency:
             ready = self.pulse(z) is None  # a pulse's half turn is not over yet
         if ready and target is not None:
             th = self.estimator.theta(est)
@@ -730,6 +770,7 @@ class RobustController(Controller):
                 "pulse_ratio": float(self.pulse_ratio),
                 "pulse_gain": self.pulse_gain,
                 "pulse_hold": self.pulse_hold,
+                "pulse_quiet": self.pulse_quiet,
                 "t_warm": self.t_warm,
                 "moving_rate": float(self.moving_rate),
                 "moving_bandwidth": self.moving_bandwidth,

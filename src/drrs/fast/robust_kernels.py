@@ -86,6 +86,7 @@ G_PULSE_HOLD = ROBUST_GAINS.start("pulse_hold")
 G_T_WARM = ROBUST_GAINS.start("t_warm")
 G_MOVING_RATE = ROBUST_GAINS.start("moving_rate")
 G_MOVING_BANDWIDTH = ROBUST_GAINS.start("moving_bandwidth")
+G_PULSE_QUIET = ROBUST_GAINS.start("pulse_quiet")
 N_GAINS = ROBUST_GAINS.size
 GIMBAL = STRUCTURE_CODES["gimbal"]
 
@@ -98,7 +99,8 @@ def excitation(t, y, g, om):  # pragma: no cover - compiled
         on, n0, n1, ratio = pulse(y, g)
         if on:
             ap = min(a * ratio * g[G_PULSE_GAIN], math.exp(g[G_LOG_A_MAX]))
-            sn = math.sin(g[G_FREQUENCY] * (y[MEAS] - g[G_T_HOLD]))
+            tau = y[MEAS] - g[G_T_HOLD] - g[G_PULSE_QUIET]
+            sn = math.sin(g[G_FREQUENCY] * tau) if tau > 0.0 else 0.0
             om[0] = n0 * ap * sn
             om[1] = n1 * ap * sn
             wc = g[G_PULSE_HOLD]
@@ -603,6 +605,11 @@ def derivative_sc(y, om, g, out, s, c):  # pragma: no cover - compiled
         for i in range(4):
             out[BASE + i] = wb * (y[i] - y[BASE + i])
         p0 = BASE
+    elif g[G_MEASURE_PITCH] > 0.0:
+        # a start at rest: the baseline follows the arm, for the swings about it
+        wb = g[G_MOVING_BANDWIDTH]
+        for i in range(4):
+            out[BASE + i] = wb * (y[i] - y[BASE + i])
     dv = abs(y[2] - y[p0 + 2])
     dh = abs(y[3] - y[p0 + 3])
     unsafe = abs(y[0] - y[p0]) > g[G_ANGLE_SAFE] or abs(y[1] - y[p0 + 1]) > g[G_YAW_SAFE]
@@ -613,6 +620,12 @@ def derivative_sc(y, om, g, out, s, c):  # pragma: no cover - compiled
     if g[G_MEASURE_PITCH] > 0.0:
         answered = dv >= g[G_RATE_MEASURABLE] or unsafe or y[LOGA] >= g[G_LOG_A_MAX]
         answered = answered or dh >= g[G_YAW_RATE_SAFE]
+        if not warm and p0 == POSE:
+            # the swings' amplitudes at the excitation's frequency (robust.py)
+            w = g[G_FREQUENCY]
+            sv = math.hypot(y[2] - y[BASE + 2], w * (y[0] - y[BASE]))
+            sh = math.hypot(y[3] - y[BASE + 3], w * (y[1] - y[BASE + 1]))
+            answered = answered or sv >= g[G_RATE_MEASURABLE] or sh >= g[G_YAW_RATE_SAFE]
     else:
         answered = math.hypot(dv, dh) >= g[G_RATE_MEASURABLE]
     measured = y[MEAS] > 0.0 or answered
@@ -623,7 +636,7 @@ def derivative_sc(y, om, g, out, s, c):  # pragma: no cover - compiled
     if measured:
         out[MEAS] = 1.0
     ready = y[MEAS] >= g[G_T_HOLD] and has_target
-    if ready and y[MEAS] < g[G_T_HOLD] + math.pi / g[G_FREQUENCY]:
+    if ready and y[MEAS] < g[G_T_HOLD] + g[G_PULSE_QUIET] + math.pi / g[G_FREQUENCY]:
         ready = not pulse(y, g)[0]  # a pulse's half turn is not over yet
     if ready:
         err2 = 0.0
