@@ -383,8 +383,8 @@ def test_for_sampled_loop_settings_closed_forms():
     assert r.rate_measurable == pytest.approx(0.2)
     assert r.angle_safe == pytest.approx(0.32)
     assert r.t_hold == pytest.approx(2 * math.pi / 5.0)
-    # the dead zone: the noise's own energy over the forgetting window 1 / lam
-    assert r.noise_energy == pytest.approx(0.05**2 / c.estimator.lam)
+    # the dead zone: three times the noise's own energy over the forgetting window 1 / lam
+    assert r.noise_energy == pytest.approx(3 * 0.05**2 / c.estimator.lam)
     # on a noisy rig the pitch tells the response, the yaw swinging up to half a turn
     assert (c.measure, c.yaw_safe, c.yaw_bound) == ("combined", None, c.angle_safe)
     assert (r.measure, r.yaw_safe) == ("pitch", pytest.approx(math.pi))

@@ -150,8 +150,10 @@ RIG_CENTRIFUGAL_SHARE = 0.2
 #: energy over the forgetting window (:attr:`RobustController.noise_energy`).
 #: Measured on 500 plants (seed 0, Aero 2 effects, both commands) at 500 and
 #: 100 Hz: 100 (signals 10 times the noise in amplitude): 440 and 391 held;
-#: 3: 451, 412; 1: 454, 417; 0.3: 455, 398 (docs/robust.md, "Dead zone").
-RIG_DEAD_ZONE = 1.0
+#: 3: 451, 412; 1: 454, 417; 0.3: 455, 398 (docs/robust.md, "Dead zone");
+#: since the filter pole at half the frequency, the pulse's quiet start and the
+#: swings' test: 1: 491, 482; 2: 493, 485; 3: 495, 485; 5: 494, 486; 10: 492, 485.
+RIG_DEAD_ZONE = 3.0
 #: During the warm-up (:attr:`RobustController.t_warm`) the starting state
 #: follows the measured one at this many times ``1 / t_warm`` [-]: within
 #: ``exp(-5)`` of it at the warm-up's end.
@@ -551,7 +553,7 @@ class RobustController(Controller):
               carries errors of size about ``rate_noise``, whose energy over
               the forgetting window ``1 / lam`` is ``rate_noise^2 / lam``;
               learning continues only while the measured energy is at least
-              that (:data:`RIG_DEAD_ZONE` = 1).
+              :data:`RIG_DEAD_ZONE` (3) times that.
 
             Unchanged for exact measurements and rotors without lag.
         """
