@@ -435,7 +435,10 @@ def test_for_sampled_loop_settings_closed_forms():
     r6 = c.for_sampled_loop(rate_noise=0.01, actuator_lag=0.16, latency=0.01)
     assert (r6.rate_measurable, r6.angle_safe) == (pytest.approx(0.04), c.angle_safe)
     assert (r3.lag, r3.integral_tracking) == (0.16, True)
-    assert r3.disturbance_bandwidth > 0
+    from drrs.control.robust import RIG_ROBUST_OBSERVER_BANDWIDTH
+
+    assert c.disturbance_bandwidth == 0.0
+    assert r3.disturbance_bandwidth == RIG_ROBUST_OBSERVER_BANDWIDTH
     from drrs.control.designs import RIG_Q_WEIGHT
 
     assert (c.q_weight, r3.q_weight) == (10.0, RIG_Q_WEIGHT)  # a stiffer rig loop

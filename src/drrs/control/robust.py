@@ -77,7 +77,7 @@ from numpy.typing import NDArray
 
 from drrs.commands import Command
 from drrs.control.base import Controller, OuterLoop
-from drrs.control.designs import RIG_OBSERVER_BANDWIDTH, RIG_Q_WEIGHT
+from drrs.control.designs import RIG_Q_WEIGHT
 from drrs.control.disturbance import DisturbanceObserver
 from drrs.control.iol import iol_law
 from drrs.errors import ConfigError
@@ -176,6 +176,15 @@ RIG_MOVING_BANDWIDTH = 0.5
 #: the excitation's frequency (then 10 rad/s), 4 of 4 at half of it.
 RIG_FILTER_POLE = 0.5
 
+#: On a rig, the bandwidth [rad/s] of ``robust``'s disturbance observer
+#: (:attr:`RobustController.disturbance_bandwidth`), below the oracle's
+#: :data:`~drrs.control.designs.RIG_OBSERVER_BANDWIDTH` (10 rad/s): it observes
+#: the torques left out of the estimated model, whose errors it also sees,
+#: through the rate noise. Measured on 500 plants (seed 0, Aero 2 effects,
+#: both commands) at 500 and 100 Hz: 10 rad/s: 495 and 485 held; 7: 497, 491;
+#: 5: 492, 490; 3: 493, 490; 20: 388 at 100 Hz.
+RIG_ROBUST_OBSERVER_BANDWIDTH = 7.0
+
 #: The choices of :attr:`RobustController.measure`.
 MEASURES = ("combined", "pitch")
 
@@ -269,10 +278,10 @@ class RobustController(Controller):
         ``n`` the unit vector normal to the pitch's row (which, by the
         estimate, leaves the pitch alone) and ``a_p = min(a_max, pulse_gain
         ratio a)``, until the loop closes, which is then no earlier than half
-        a turn (``pi / w``) after ``t_hold`` (and ``pulse_quiet``). A yaw that weak barely answers the
-        rotating input, whose growth the pitch stops, and its row is left in
-        the noise; the pulse makes it answer, and what it moves of the pitch
-        corrects the pitch's row. ``inf`` (the default): no pulse; set by
+        a turn (``pi / w``) after ``t_hold`` (and ``pulse_quiet``). A yaw that
+        weak barely answers the rotating input, whose growth the pitch stops,
+        and its row is left in the noise; the pulse makes it answer, and what
+        it moves of the pitch corrects the pitch's row. ``inf`` (the default): no pulse; set by
         :meth:`for_sampled_loop` on a noisy rig. (A pulse across the yaw's
         row, where the pitch is the weak angle, was measured worse.)
     pulse_gain : float
@@ -492,7 +501,7 @@ class RobustController(Controller):
 
             * ``lag = actuator_lag``, ``integral_tracking``, ``q_weight`` at
               least :data:`~drrs.control.designs.RIG_Q_WEIGHT` and a disturbance
-              observer (:data:`~drrs.control.designs.RIG_OBSERVER_BANDWIDTH`):
+              observer (:data:`RIG_ROBUST_OBSERVER_BANDWIDTH`):
               the closed-loop law accounts for the rotors' lag, and rejects the
               rig's unmodelled torques (gravity, friction, disturbances);
             * ``rho`` at most ``ln 2 / latency``: the excitation at most doubles
@@ -565,7 +574,7 @@ class RobustController(Controller):
         if actuator_lag > 0.0 or rate_noise > 0.0:
             changes["lag"] = float(actuator_lag)
             changes["integral_tracking"] = True
-            changes["disturbance_bandwidth"] = RIG_OBSERVER_BANDWIDTH
+            changes["disturbance_bandwidth"] = RIG_ROBUST_OBSERVER_BANDWIDTH
             changes["q_weight"] = max(self.q_weight, RIG_Q_WEIGHT)
             if latency > 0.0 and self.rho > math.log(2.0) / latency:
                 changes["rho"] = math.log(2.0) / latency
