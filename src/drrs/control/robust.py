@@ -281,9 +281,10 @@ class RobustController(Controller):
         a turn (``pi / w``) after ``t_hold`` (and ``pulse_quiet``). A yaw that
         weak barely answers the rotating input, whose growth the pitch stops,
         and its row is left in the noise; the pulse makes it answer, and what
-        it moves of the pitch corrects the pitch's row. ``inf`` (the default): no pulse; set by
-        :meth:`for_sampled_loop` on a noisy rig. (A pulse across the yaw's
-        row, where the pitch is the weak angle, was measured worse.)
+        it moves of the pitch corrects the pitch's row. ``inf`` (the
+        default): no pulse; set by :meth:`for_sampled_loop` on a noisy rig.
+        (A pulse across the yaw's row, where the pitch is the weak angle, was
+        measured worse.)
     pulse_gain : float
         Amplitude of the pulse per unit of the row ratio and of the rotating
         input's amplitude ``a`` [-].
