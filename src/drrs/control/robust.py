@@ -699,17 +699,19 @@ class RobustController(Controller):
         p0 = _POSE.start
         head[_AGE] = 1.0
         warm = z[_AGE] < self.t_warm
+        moving = False
         if warm:  # the starting state follows the settling rate estimates
             k = WARM_TRACKING / self.t_warm
             head[_POSE] = k * (x[:4] - z[_POSE])
             head[_BASE] = k * (x[:4] - z[_BASE])
-        elif max(abs(z[p0 + 2]), abs(z[p0 + 3])) >= self.moving_rate:
-            # a moving start: measured from the baseline of the arm's own motion
-            head[_BASE] = self.moving_bandwidth * (x[:4] - z[_BASE])
-            p0 = _BASE.start
-        elif self.measure == "pitch":
-            # a start at rest: the baseline follows the arm, for the swings about it
-            head[_BASE] = self.moving_bandwidth * (x[:4] - z[_BASE])
+        else:
+            # a moving start is measured from the baseline of the arm's own motion;
+            # with the pitch's test it follows the arm from rest too, for the swings
+            moving = max(abs(z[p0 + 2]), abs(z[p0 + 3])) >= self.moving_rate
+            if moving or self.measure == "pitch":
+                head[_BASE] = self.moving_bandwidth * (x[:4] - z[_BASE])
+            if moving:
+                p0 = _BASE.start
         dv = abs(x[2] - z[p0 + 2])
         dh = abs(x[3] - z[p0 + 3])
         unsafe = abs(x[0] - z[p0]) > self.angle_safe or abs(x[1] - z[p0 + 1]) > self.yaw_bound
@@ -719,7 +721,7 @@ class RobustController(Controller):
         if self.measure == "pitch":
             answered = dv >= self.rate_measurable or unsafe or z[_LOGA] >= math.log(self.a_max)
             answered = answered or dh >= self.yaw_rate_safe
-            if not warm and p0 == _POSE.start:
+            if not (warm or moving):
                 # the swings' amplitudes at the excitation's frequency (see ``measure``)
                 b, w = _BASE.start, self.frequency
                 sv = math.hypot(x[2] - z[b + 2], w * (x[0] - z[b]))

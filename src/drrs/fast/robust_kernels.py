@@ -594,22 +594,22 @@ def derivative_sc(y, om, g, out, s, c):  # pragma: no cover - compiled
     p0 = POSE
     out[AGE] = 1.0
     warm = y[AGE] < g[G_T_WARM]
+    moving = False
     if warm:  # the starting state follows the settling rate estimates
         k = WARM_TRACKING / g[G_T_WARM]
         for i in range(4):
             out[POSE + i] = k * (y[i] - y[POSE + i])
             out[BASE + i] = k * (y[i] - y[BASE + i])
-    elif max(abs(y[POSE + 2]), abs(y[POSE + 3])) >= g[G_MOVING_RATE]:
-        # a moving start: measured from the baseline of the arm's own motion
-        wb = g[G_MOVING_BANDWIDTH]
-        for i in range(4):
-            out[BASE + i] = wb * (y[i] - y[BASE + i])
-        p0 = BASE
-    elif g[G_MEASURE_PITCH] > 0.0:
-        # a start at rest: the baseline follows the arm, for the swings about it
-        wb = g[G_MOVING_BANDWIDTH]
-        for i in range(4):
-            out[BASE + i] = wb * (y[i] - y[BASE + i])
+    else:
+        # a moving start is measured from the baseline of the arm's own motion;
+        # with the pitch's test it follows the arm from rest too (robust.py)
+        moving = max(abs(y[POSE + 2]), abs(y[POSE + 3])) >= g[G_MOVING_RATE]
+        if moving or g[G_MEASURE_PITCH] > 0.0:
+            wb = g[G_MOVING_BANDWIDTH]
+            for i in range(4):
+                out[BASE + i] = wb * (y[i] - y[BASE + i])
+        if moving:
+            p0 = BASE
     dv = abs(y[2] - y[p0 + 2])
     dh = abs(y[3] - y[p0 + 3])
     unsafe = abs(y[0] - y[p0]) > g[G_ANGLE_SAFE] or abs(y[1] - y[p0 + 1]) > g[G_YAW_SAFE]
@@ -620,7 +620,7 @@ def derivative_sc(y, om, g, out, s, c):  # pragma: no cover - compiled
     if g[G_MEASURE_PITCH] > 0.0:
         answered = dv >= g[G_RATE_MEASURABLE] or unsafe or y[LOGA] >= g[G_LOG_A_MAX]
         answered = answered or dh >= g[G_YAW_RATE_SAFE]
-        if not warm and p0 == POSE:
+        if not (warm or moving):
             # the swings' amplitudes at the excitation's frequency (robust.py)
             w = g[G_FREQUENCY]
             sv = math.hypot(y[2] - y[BASE + 2], w * (y[0] - y[BASE]))
