@@ -1089,3 +1089,82 @@ def test_a_command_past_the_rotor_limit_is_scaled_keeping_the_moments_direction(
         w_free, _ = free.step(0.0, np.array([-0.5, -1.0]), free.init(np.array([-0.5, -1.0])))
         assert max(abs(w_free)) > limit
         np.testing.assert_allclose(w, w_free * limit / max(abs(w_free)), rtol=1e-12)
+
+
+class _HoldProbe(_LinearFilter):
+    """Constant command Omega = [w, 0]; dz = [x, x_data, omega_data] (pitch, pitch, rotor a).
+
+    The three integrals of what the state update is given: the newest sample
+    held, the replayed hold of the state, and that of the input.
+    """
+
+    def __init__(self, w):
+        super().__init__(0.0)
+        self.w = w
+
+    def init(self, x0, command):
+        return np.zeros(3)
+
+    def control(self, t, x, z, command):
+        return np.array([self.w, 0.0])
+
+    def derivative(self, t, x, z, omega_in, command):
+        return self.sampled_derivative(t, x, z, omega_in, command, x, omega_in)
+
+    def sampled_derivative(self, t, x, z, omega_in, command, x_data, omega_data):
+        return np.array([x[0], x_data[0], omega_data[0]])
+
+    def linear_rates(self):
+        return np.zeros(3)
+
+
+@pytest.mark.parametrize("engine_estimator", ["measured", "filtered"])
+def test_the_state_update_gets_the_newest_sample_held_and_its_data_replayed(engine_estimator):
+    # Worked by hand: over the period after t_k the held pitch integrates to
+    # h y_k; the replayed hold goes from y_(k-1) to y_k linearly, h (y_(k-1) +
+    # y_k) / 2 (y_(-1) = y_0: nothing before the first sample). The input the
+    # rates saw, u_k, is the last period's Omega held with measured rates (0
+    # at the first sample, w after: h w k in all), and a sample of its low-pass
+    # with the differentiator: replayed as a ramp, h (u_(k-1) + u_k) / 2. RK4
+    # (ETDRK4 at zero rates) is exact for these integrands, linear in time.
+    w, h = 900.0, 0.01
+    measured = engine_estimator == "measured"
+    est = MeasuredRates() if measured else FilteredDifferentiator()
+    sc = SampledController(_HoldProbe(w), Step([0.0, 0.0]), rate=1 / h, estimator=est)
+    ys = [0.3, -0.1, 0.7, 0.2, 0.25, -0.4]
+    meas = [np.array([y, 0.0, 0.0, 0.0]) if measured else np.array([y, 0.0]) for y in ys]
+    st = sc.init(meas[0])
+    held = replay = inp = 0.0
+    u_prev = 0.0
+    for k, (y, m) in enumerate(zip(ys, meas, strict=True)):
+        _, st = sc.step(k * h, m, st)
+        u = float(st.omega_seen[0])
+        y_prev = ys[k - 1] if k else y
+        held += h * y
+        replay += h * (y_prev + y) / 2
+        if measured:
+            assert u == (w if k else 0.0)
+            inp = h * w * k
+        else:
+            inp += h * ((u_prev if k else u) + u) / 2
+        u_prev = u
+        np.testing.assert_allclose(st.z, [held, replay, inp], rtol=1e-12, atol=1e-15)
+    assert replay != pytest.approx(held)
+
+
+def test_a_rho_a_hundred_times_the_pitch_inertia_is_learnt_sampled():
+    # The eight plants of seed 0 (of 500) with rho = J1/J3 from 84 to 310 whose
+    # harmonic failed at 500 Hz when the state update held the newest sample
+    # (rho_hat 40-106, yaw RMS 0.010-0.027 rad): rho is now learnt within 10 %
+    # of the plant's own J1/J3 and the harmonic meets the study's 0.01 rad.
+    from drrs.montecarlo import sample_draws
+
+    draws = sample_draws(455, 0)
+    for i in (90, 122, 142, 228, 231, 296, 321, 454):
+        p = draws[i].params
+        res = simulate_sampled(
+            p, controller="robust", command=drrs.Harmonic(), duration=20, rate=500, output_dt=0.02
+        )
+        rho = p.J1 / p.J3
+        assert res.theta_hat[-1][1] == pytest.approx(rho, rel=0.1), i
+        assert np.all(rms_error(res, t_from=10, t_to=20) < 0.01), i

@@ -99,6 +99,27 @@ class Controller(ABC):
     ) -> FloatArray:
         """Time derivative of the controller state."""
 
+    def sampled_derivative(
+        self,
+        t: float,
+        x: FloatArray,
+        z: FloatArray,
+        omega_in: FloatArray,
+        command: Command,
+        x_data: FloatArray,
+        omega_data: FloatArray,
+    ) -> FloatArray:
+        """:meth:`derivative` between the samples of a sampled loop.
+
+        ``x`` and ``omega_in`` are the newest sample's estimated state and the
+        input the rates saw, held; ``x_data`` and ``omega_data`` are the same
+        signals replayed one period late through a first-order hold (see
+        :mod:`drrs.sampled.controller`, Hold), so that their changes keep
+        their timing: what an estimator that regresses the change of the
+        rates on the input should be given. The default ignores them.
+        """
+        return self.derivative(t, x, z, omega_in, command)
+
     @abstractmethod
     def linear_rates(self) -> FloatArray:
         """Diagonal ``L`` of the stiff linear part of :meth:`derivative`.

@@ -282,8 +282,21 @@ class PaperController(Controller):
     def derivative(  # noqa: D102
         self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
     ) -> FloatArray:
+        return self.sampled_derivative(t, x, z, omega_in, command, x, omega_in)
+
+    def sampled_derivative(  # noqa: D102
+        self,
+        t: float,
+        x: FloatArray,
+        z: FloatArray,
+        omega_in: FloatArray,
+        command: Command,
+        x_data: FloatArray,
+        omega_data: FloatArray,
+    ) -> FloatArray:
+        # the servo on the newest sample, the estimator on the replayed hold
         return np.concatenate(
-            [self.outer.dq(t, x, command), self.estimator.derivative(z[_EST], x, omega_in)]
+            [self.outer.dq(t, x, command), self.estimator.derivative(z[_EST], x_data, omega_data)]
         )
 
     def linear_rates(self) -> FloatArray:  # noqa: D102

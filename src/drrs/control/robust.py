@@ -679,8 +679,22 @@ class RobustController(Controller):
     def derivative(  # noqa: D102
         self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
     ) -> FloatArray:
+        return self.sampled_derivative(t, x, z, omega_in, command, x, omega_in)
+
+    def sampled_derivative(  # noqa: D102
+        self,
+        t: float,
+        x: FloatArray,
+        z: FloatArray,
+        omega_in: FloatArray,
+        command: Command,
+        x_data: FloatArray,
+        omega_data: FloatArray,
+    ) -> FloatArray:
+        # the servo and the observer on the newest sample; the estimator and the
+        # identification's measurements on the replayed hold (Controller.sampled_derivative)
         est = z[_EST : self._end]
-        dest, target = self.estimator.derivative(est, x, omega_in)
+        dest, target = self.estimator.derivative(est, x_data, omega_data)
         head = np.zeros(_EST)  # the starting pose stays as it is (after a warm-up)
         tail: tuple[FloatArray, ...] = ()
         if self.observer is not None:
@@ -696,25 +710,26 @@ class RobustController(Controller):
                 if quiet:
                     dest = self.estimator.hold(dest, quiet)
             return np.concatenate([head, dest, *tail])
+        xd = x_data
         p0 = _POSE.start
         head[_AGE] = 1.0
         warm = z[_AGE] < self.t_warm
         moving = False
         if warm:  # the starting state follows the settling rate estimates
             k = WARM_TRACKING / self.t_warm
-            head[_POSE] = k * (x[:4] - z[_POSE])
-            head[_BASE] = k * (x[:4] - z[_BASE])
+            head[_POSE] = k * (xd[:4] - z[_POSE])
+            head[_BASE] = k * (xd[:4] - z[_BASE])
         else:
             # a moving start is measured from the baseline of the arm's own motion;
             # with the pitch's test it follows the arm from rest too, for the swings
             moving = max(abs(z[p0 + 2]), abs(z[p0 + 3])) >= self.moving_rate
             if moving or self.measure == "pitch":
-                head[_BASE] = self.moving_bandwidth * (x[:4] - z[_BASE])
+                head[_BASE] = self.moving_bandwidth * (xd[:4] - z[_BASE])
             if moving:
                 p0 = _BASE.start
-        dv = abs(x[2] - z[p0 + 2])
-        dh = abs(x[3] - z[p0 + 3])
-        unsafe = abs(x[0] - z[p0]) > self.angle_safe or abs(x[1] - z[p0 + 1]) > self.yaw_bound
+        dv = abs(xd[2] - z[p0 + 2])
+        dh = abs(xd[3] - z[p0 + 3])
+        unsafe = abs(xd[0] - z[p0]) > self.angle_safe or abs(xd[1] - z[p0 + 1]) > self.yaw_bound
         if warm:
             dv = dh = 0.0
             unsafe = False
@@ -724,8 +739,8 @@ class RobustController(Controller):
             if not (warm or moving):
                 # the swings' amplitudes at the excitation's frequency (see ``measure``)
                 b, w = _BASE.start, self.frequency
-                sv = math.hypot(x[2] - z[b + 2], w * (x[0] - z[b]))
-                sh = math.hypot(x[3] - z[b + 3], w * (x[1] - z[b + 1]))
+                sv = math.hypot(xd[2] - z[b + 2], w * (xd[0] - z[b]))
+                sh = math.hypot(xd[3] - z[b + 3], w * (xd[1] - z[b + 1]))
                 answered = answered or sv >= self.rate_measurable or sh >= self.yaw_rate_safe
         else:
             answered = math.hypot(dv, dh) >= self.rate_measurable

@@ -24,9 +24,9 @@ State arrays (all float64, updated in place):
 * ``omega`` (2), ``w_model`` (2): as in :class:`~drrs.sampled.SampledState`;
 * ``pending`` (``delay``, 2): a ring of the commands not yet acting, the
   oldest at row ``head``;
-* ``start`` (6 + ``z.size``): where the last advance started, ``w_start``
-  (2), ``w_act`` (2), ``omega_seen`` (2) and ``z_start``, for a sample that
-  is not on time.
+* ``start`` (12 + ``z.size``): where the last advance started, ``w_start``
+  (2), ``w_act`` (2), ``omega_seen`` (2), ``x_from`` (4), ``seen_from`` (2)
+  and ``z_start`` (offsets ``S_*``), for a sample that is not on time.
 
 The interval ``dt`` since the last sample is given (the Python side measures
 and checks it); when it is not the period ``h`` the last advance is redone
@@ -75,6 +75,15 @@ IntArray = NDArray[np.int64]
 #: Offset of ``z`` in ``xz``.
 Z0 = PLANT.size
 
+#: Offsets in ``start``: ``w_start``, ``w_act``, ``omega_seen``, ``x_from``,
+#: ``seen_from``, ``z_start``.
+S_W = 0
+S_WACT = 2
+S_SEEN = 4
+S_XFROM = 6
+S_SEENFROM = 10
+S_Z = 12
+
 
 class SampledLoop(NamedTuple):
     """The sampling settings of :func:`sampled_step`.
@@ -121,7 +130,7 @@ class StepState(NamedTuple):
 
     Those of :class:`~drrs.fast.sampled_step.FastState` (see the module's
     notes): ``est`` (10), ``xz`` (4 + ``z.size``), ``omega`` (2),
-    ``w_model`` (2), ``start`` (6 + ``z.size``), ``pending`` (``delay``, 2).
+    ``w_model`` (2), ``start`` (12 + ``z.size``), ``pending`` (``delay``, 2).
     """
 
     est: FloatArray
@@ -422,15 +431,20 @@ def _law(t, xz, lp, sl, w_model, work, refs, om):  # pragma: no cover - compiled
 
 
 @inline_kernel
-def _nonlinear(lp, sl, t, full, om, freeze, lo, hi, work, refs, out, sp, cp):  # pragma: no cover
+def _nonlinear(
+    lp, sl, t, full, om, freeze, lo, hi, work, refs, out, sp, cp, xn, omn, spn, cpn
+):  # pragma: no cover - compiled
     """``derivative(x, zz, om) - rates * zz``, servo frozen (sampled.py ``nonlinear``).
 
-    ``full`` is the joint state ``[x, zz]`` of the stage (read only), ``sp,
-    cp`` the ``sin, cos`` of its pitch (the same at every stage: ``x`` is held).
+    sampled/controller.py's ``sampled_derivative``: ``full`` is the joint
+    state ``[x_data, zz]`` of the stage (read only), ``om`` its input
+    ``omega_data``, ``sp, cp`` the ``sin, cos`` of its pitch: the replayed
+    hold the estimator reads; ``xn``, ``omn`` (``spn, cpn``) the newest
+    sample's state and input, held, for the servo and the observer.
     ``lp.kind`` selects the derivative: the servo's ``dq`` alone (``oracle``),
     followed by the estimator's (``paper``, ``robust``); a rig law's
     disturbance observer follows (disturbance.py ``derivative``, on the
-    model's acceleration at ``om`` with the law's ``Theta`` of ``zz``).
+    model's acceleration at ``omn`` with the law's ``Theta`` of ``zz``).
     ``t`` is the time of the stage (a servo integrating a time-varying command).
     """
     kind = lp.kind
@@ -439,7 +453,7 @@ def _nonlinear(lp, sl, t, full, om, freeze, lo, hi, work, refs, out, sp, cp):  #
     rates = lp.rates
     dfull = work[1]
     ref = refs[0]
-    x = full[:Z0]
+    x = xn
     zz = full[Z0:]
     n = zz.size
     # servo dq = r - y for a step (OuterLoop.dq) or while tracking with an integral, else 0
@@ -459,7 +473,7 @@ def _nonlinear(lp, sl, t, full, om, freeze, lo, hi, work, refs, out, sp, cp):  #
         th = work[10, 0:6]
         acc = work[10, 18:20]
         _law_theta(lp, full, th)
-        _accelerations(lp.law, x, om, th, acc, sp, cp)
+        _accelerations(lp.law, x, omn, th, acc, spn, cpn)
         ob = _observer_start(lp)
         e0 = x[2] - full[ob]
         e1 = x[3] - full[ob + 1]
@@ -476,18 +490,27 @@ def _nonlinear(lp, sl, t, full, om, freeze, lo, hi, work, refs, out, sp, cp):  #
             out[i] = 0.0
 
 
+@inline_kernel
+def _held(out, frm, to, a):  # pragma: no cover - compiled
+    """``out[i] = frm[i] + a (to[i] - frm[i])`` over ``out``'s length: the hold at ``a``."""
+    for i in range(out.size):
+        out[i] = frm[i] + a * (to[i] - frm[i])
+
+
 @scalar_kernel
 def _advance(
-    lp, sl, co, t0, dt, m, xz, seen, omega, w_model, wa0, wa1, freeze, work, refs
+    lp, sl, co, t0, dt, m, xz, x_from, seen_from, seen, omega, w_model, wa0, wa1, freeze, work, refs
 ):  # pragma: no cover
     """The lag model over ``dt`` and ``z`` over ``m`` ETDRK4 steps ``dt / m``, in place.
 
     sampled/controller.py ``SampledController._advance``: ``w_model`` and
-    ``z = xz[Z0:]`` are advanced from ``t0`` with ``x = xz[:Z0]``, the command
-    ``(wa0, wa1)`` and the state update's input ``seen`` held (coefficients
-    ``co`` for the step ``dt / m``); ``omega`` receives the mean ``Omega`` of
-    the rotors over ``dt``. The stages are joint states too (``work[6:9]``,
-    ``x`` copied in once), so the derivative reads them where they are.
+    ``z = xz[Z0:]`` are advanced from ``t0`` with the command ``(wa0, wa1)``
+    held, the state going from ``x_from`` to ``x = xz[:Z0]`` and the state
+    update's input from ``seen_from`` to ``seen``, linearly over ``dt``
+    (coefficients ``co`` for the step ``dt / m``); ``omega`` receives the mean
+    ``Omega`` of the rotors over ``dt``. The stages are joint states too
+    (``work[6:9]``, their ``x`` written per stage, as is ``xz``'s, which is
+    given back at the end), so the derivative reads them where they are.
     """
     lag = sl.lag
     if lag > 0.0:
@@ -517,28 +540,56 @@ def _advance(
     fa = work[6, :size]
     fb = work[7, :size]
     fc = work[8, :size]
+    x_to = work[9, 8:12]  # the sample's x, given back to xz at the end
+    u0 = work[9, 0:2]  # the input at a stage's start, middle and end
+    u1 = work[9, 2:4]
+    u2 = work[9, 4:6]
     for i in range(Z0):
-        fa[i] = xz[i]
-        fb[i] = xz[i]
-        fc[i] = xz[i]
+        x_to[i] = xz[i]
     a = fa[Z0:]
     b = fb[Z0:]
     c = fc[Z0:]
     lo = sl.servo_lo
     hi = sl.servo_hi
     hs = dt / m
-    sp = math.sin(xz[0])
-    cp = math.cos(xz[0])
+    x0 = xz[:Z0]
+    sn = math.sin(x_to[0])
+    cn = math.cos(x_to[0])
     for j in range(m):
         tj = t0 + j * hs
-        _nonlinear(lp, sl, tj, xz, seen, freeze, lo, hi, work, refs, nu, sp, cp)
+        # the hold at the step's start, middle and end (sampled/controller.py, Hold)
+        a0 = (tj - t0) / dt
+        a1 = (tj + hs / 2 - t0) / dt
+        a2 = (tj + hs - t0) / dt
+        _held(x0, x_from, x_to, a0)
+        _held(fa[:Z0], x_from, x_to, a1)
+        _held(fb[:Z0], x_from, x_to, a1)
+        _held(fc[:Z0], x_from, x_to, a2)
+        _held(u0, seen_from, seen, a0)
+        _held(u1, seen_from, seen, a1)
+        _held(u2, seen_from, seen, a2)
+        s0 = math.sin(x0[0])
+        c0 = math.cos(x0[0])
+        s1 = math.sin(fa[0])
+        c1 = math.cos(fa[0])
+        s2 = math.sin(fc[0])
+        c2 = math.cos(fc[0])
+        _nonlinear(lp, sl, tj, xz, u0, freeze, lo, hi, work, refs, nu, s0, c0, x_to, seen, sn, cn)
         etd_stage(co[1], co[2], z, nu, a)
-        _nonlinear(lp, sl, tj + hs / 2, fa, seen, freeze, lo, hi, work, refs, na, sp, cp)
+        _nonlinear(
+            lp, sl, tj + hs / 2, fa, u1, freeze, lo, hi, work, refs, na, s1, c1, x_to, seen, sn, cn
+        )
         etd_stage(co[1], co[2], z, na, b)
-        _nonlinear(lp, sl, tj + hs / 2, fb, seen, freeze, lo, hi, work, refs, nb, sp, cp)
+        _nonlinear(
+            lp, sl, tj + hs / 2, fb, u1, freeze, lo, hi, work, refs, nb, s1, c1, x_to, seen, sn, cn
+        )
         etd_stage_c(co[1], co[2], a, nu, nb, c)
-        _nonlinear(lp, sl, tj + hs, fc, seen, freeze, lo, hi, work, refs, nc, sp, cp)
+        _nonlinear(
+            lp, sl, tj + hs, fc, u2, freeze, lo, hi, work, refs, nc, s2, c2, x_to, seen, sn, cn
+        )
         etd_combine(co[0], co[3], co[4], co[5], z, nu, na, nb, nc, z)
+    for i in range(Z0):
+        xz[i] = x_to[i]
 
 
 @scalar_kernel
@@ -584,9 +635,9 @@ def sampled_step(
             co = scratch.co
             etd_coefficients(sl.rate_values, sl.rate_index, hs, co, scratch.tab)
             for i in range(n):
-                z[i] = start[6 + i]
-            w_model[0] = start[0]
-            w_model[1] = start[1]
+                z[i] = start[S_Z + i]
+            w_model[0] = start[S_W]
+            w_model[1] = start[S_W + 1]
             freeze_held = held and sl.anti_windup
             _advance(
                 lp,
@@ -596,11 +647,13 @@ def sampled_step(
                 dt,
                 m,
                 xz,
-                start[4:6],
+                start[S_XFROM : S_XFROM + 4],
+                start[S_SEENFROM : S_SEENFROM + 2],
+                start[S_SEEN : S_SEEN + 2],
                 omega,
                 w_model,
-                start[2],
-                start[3],
+                start[S_WACT],
+                start[S_WACT + 1],
                 freeze_held,
                 work,
                 refs,
@@ -620,18 +673,25 @@ def sampled_step(
         est[3] = s3
         est[4] = y[0]
         est[5] = y[1]
+    # the hold of the next advance starts at the last sample's x (this one's at the first)
+    if not first:
+        for i in range(4):
+            start[S_XFROM + i] = xz[i]
     xz[0] = y[0]
     xz[1] = y[1]
     xz[2] = est[1]
     xz[3] = est[3]
+    if first:
+        for i in range(4):
+            start[S_XFROM + i] = xz[i]
     # --- the law ---
     om = work[9, 6:8]
     _law(t, xz, lp, sl, w_model, work, refs, om)
     # the state at this sample: where the next advance starts
-    start[0] = w_model[0]
-    start[1] = w_model[1]
+    start[S_W] = w_model[0]
+    start[S_W + 1] = w_model[1]
     for i in range(n):
-        start[6 + i] = z[i]
+        start[S_Z + i] = z[i]
     if not (math.isfinite(om[0]) and math.isfinite(om[1])):
         w_cmd[0] = math.nan
         w_cmd[1] = math.nan
@@ -663,8 +723,8 @@ def sampled_step(
         pending[head, 0] = w_cmd[0]
         pending[head, 1] = w_cmd[1]
         head = (head + 1) % delay
-    start[2] = wa0
-    start[3] = wa1
+    start[S_WACT] = wa0
+    start[S_WACT + 1] = wa1
     # --- the last period's input through the rates' low-pass (FilteredDifferentiator.filter_input)
     ad = rf[:, 0:2]
     bz0 = rf[0, 2] + rf[0, 3]
@@ -679,8 +739,11 @@ def sampled_step(
     est[7] = f1
     est[8] = f2
     est[9] = f3
-    start[4] = f0
-    start[5] = f2
+    # the input's hold starts at the last sample's (this one's at the first)
+    start[S_SEENFROM] = f0 if first else start[S_SEEN]
+    start[S_SEENFROM + 1] = f2 if first else start[S_SEEN + 1]
+    start[S_SEEN] = f0
+    start[S_SEEN + 1] = f2
     # --- actuator lag and one ETDRK4 step of z over the period (the prediction) ---
     _advance(
         lp,
@@ -690,7 +753,9 @@ def sampled_step(
         h,
         1,
         xz,
-        start[4:6],
+        start[S_XFROM : S_XFROM + 4],
+        start[S_SEENFROM : S_SEENFROM + 2],
+        start[S_SEEN : S_SEEN + 2],
         omega,
         w_model,
         wa0,

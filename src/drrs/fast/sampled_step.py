@@ -53,8 +53,9 @@ class FastState:
     Its arrays are updated in place by every step. ``xz`` is ``x_hat`` (4)
     followed by ``z``; ``pending`` is a ring (``input_delay``, 2) of the
     commands not yet acting, the oldest at row ``head``; ``start`` is
-    ``w_start`` (2), ``w_act`` (2), ``omega_seen`` (2) and ``z_start`` of
-    :class:`SampledState`.
+    ``w_start`` (2), ``w_act`` (2), ``omega_seen`` (2), ``x_from`` (4),
+    ``seen_from`` (2) and ``z_start`` of :class:`SampledState` (the offsets
+    ``S_*`` of :mod:`drrs.fast.sampled_kernels`).
     """
 
     __slots__ = (
@@ -82,9 +83,8 @@ class FastState:
         self.saturated = bool(state.saturated)
         self.t_prev = state.t_prev
         z_start = state.z if state.z_start.size != state.z.size else state.z_start
-        self.start = np.concatenate([state.w_start, state.w_act, state.omega_seen, z_start]).astype(
-            float
-        )
+        parts = [state.w_start, state.w_act, state.omega_seen, state.x_from, state.seen_from]
+        self.start = np.concatenate([*parts, z_start]).astype(float)
         from drrs.fast.sampled_kernels import StepState
 
         #: The same arrays as the kernels' bundle (updated in place, never replaced).
@@ -94,6 +94,8 @@ class FastState:
 
     def to_state(self) -> SampledState:
         """The same state as a :class:`SampledState` (copies)."""
+        from drrs.fast.sampled_kernels import S_SEEN, S_SEENFROM, S_W, S_WACT, S_XFROM, S_Z
+
         d = self.pending.shape[0]
         return SampledState(
             est=self.est.copy(),
@@ -105,10 +107,12 @@ class FastState:
             w_model=self.w_model.copy(),
             pending=tuple(self.pending[(self.head + i) % d].copy() for i in range(d)),
             t_prev=self.t_prev,
-            z_start=self.start[6:].copy(),
-            w_start=self.start[0:2].copy(),
-            w_act=self.start[2:4].copy(),
-            omega_seen=self.start[4:6].copy(),
+            z_start=self.start[S_Z:].copy(),
+            w_start=self.start[S_W : S_W + 2].copy(),
+            w_act=self.start[S_WACT : S_WACT + 2].copy(),
+            omega_seen=self.start[S_SEEN : S_SEEN + 2].copy(),
+            x_from=self.start[S_XFROM : S_XFROM + 4].copy(),
+            seen_from=self.start[S_SEENFROM : S_SEENFROM + 2].copy(),
         )
 
 

@@ -32,6 +32,26 @@ have), and on time it is today's step operation for operation: a loop whose
 samples are all on time gives the same commands and states bit for bit. A
 late sample costs one more advance (the discarded prediction), nothing on time.
 
+Hold
+----
+Between two samples the law's state ``z`` is integrated on signals known
+only at the samples: the estimated state and the input the rate estimate saw
+(:meth:`RateEstimator.filter_input`). The servo integrator and a disturbance
+observer are given the newest sample, held. An estimator regresses the change
+of the rates on the input, and for it both are reconstructed alike
+(:meth:`~drrs.control.base.Controller.sampled_derivative`): over the period
+after ``t_k`` the state goes linearly from ``x_hat(t_(k-1))`` to
+``x_hat(t_k)`` and the input from its value at ``t_(k-1)`` to its value at
+``t_k``, the interval before replayed one period late (a first-order hold,
+exact for signals linear over the period, with the same delay for both).
+Holding the newest sample instead reconstructs each signal with an error of
+the order of its change over a period, the size of the changes the estimator
+regresses: on plants whose yaw inertia changes a hundredfold with the pitch
+(``rho = J1/J3 ~ 100``) ``rho_hat`` then settled at a third of ``rho`` at
+500 Hz. An estimator whose input is the period's own held value
+(``smooth_input = False``, e.g. :class:`MeasuredRates`) keeps it held while
+the state ramps. The law itself acts on the newest sample.
+
 A time that does not increase is a :class:`~drrs.errors.ConfigError`, and so
 is an interval longer than :data:`MAX_INTERVAL_PERIODS` periods
 (``max_interval``): over such a gap the arm moved far from the held
@@ -97,8 +117,11 @@ class SampledState:
     z_start, w_start : ``z`` and the model's rotor speeds at ``t_prev``, where
         a sample that is not on time restarts the advance from
     w_act : (2,) the command [rad/s] acting from ``t_prev`` on
-    omega_seen : (2,) the input [rad^2/s^2] the state update was given from
-        ``t_prev`` on (the period before, through the rates' low-pass)
+    omega_seen : (2,) the input [rad^2/s^2] of the period before ``t_prev``
+        as the rates see it (through their low-pass)
+    x_from, seen_from : (4,), (2,) ``x_hat`` and ``omega_seen`` of the sample
+        before ``t_prev``, where the advance from ``t_prev`` starts its hold
+        (see the module's Hold)
 
     """
 
@@ -115,6 +138,8 @@ class SampledState:
     w_start: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(2))
     w_act: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(2))
     omega_seen: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(2))
+    x_from: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(4))
+    seen_from: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(2))
 
 
 #: Engines of :class:`SampledController`'s step.
@@ -284,6 +309,7 @@ class SampledController:
             k=0,
             pending=tuple(np.zeros(2) for _ in range(self.input_delay)),
             z_start=z0.copy(),
+            x_from=x0.copy(),
         )
 
     def interval(self, t: float, t_prev: float | None, k: int) -> float | None:
@@ -328,16 +354,22 @@ class SampledController:
         t0: float,
         dt: float,
         z: FloatArray,
+        x_from: FloatArray,
         x_hat: FloatArray,
         w0: FloatArray,
         w_act: FloatArray,
         freeze: slice | None,
+        seen_from: FloatArray,
         seen: FloatArray,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """``z`` and the lag model from ``t0`` over ``dt``, ``x_hat``, ``w_act`` and ``seen`` held.
+        """``z`` and the lag model from ``t0`` over ``dt``, the command ``w_act`` held.
 
-        ``seen`` is the input the state update is given (the last period's,
-        through the rates' low-pass). In ``max(1, round(dt / h))`` equal
+        The state update is given ``x_hat`` and ``seen`` (the last period's
+        input through the rates' low-pass) held, and for its data the state
+        going from ``x_from`` to ``x_hat`` and the input from ``seen_from``
+        to ``seen``, linearly over the interval
+        (:meth:`~drrs.control.base.Controller.sampled_derivative`, the
+        module's Hold). In ``max(1, round(dt / h))`` equal
         steps; returns ``(z, w_model, omega_c)`` at ``t0 + dt``, ``omega_c``
         being the mean ``Omega`` the rotors gave over the whole interval.
         """
@@ -357,8 +389,13 @@ class SampledController:
         if not z.size:
             return z, w_model, omega_c
 
+        dx = x_hat - x_from
+        du = seen - seen_from
+
         def nonlinear(tt: float, zz: FloatArray) -> FloatArray:
-            dz = np.asarray(ctrl.derivative(tt, x_hat, zz, seen, cmd), dtype=float)
+            a = (tt - t0) / dt
+            x, u = x_from + a * dx, seen_from + a * du
+            dz = np.asarray(ctrl.sampled_derivative(tt, x_hat, zz, seen, cmd, x, u), dtype=float)
             dz -= rates * zz
             if freeze is not None:
                 dz[freeze] = 0.0
@@ -404,7 +441,9 @@ class SampledController:
             est = self.estimator.init(y, self.h)
             x_hat = y.copy() if self.estimator.measures_rates else np.array([y[0], y[1], 0.0, 0.0])
             omega_seen = np.zeros(2)  # the rotors were at rest
+            x_from, seen_from = x_hat, omega_seen
         else:
+            x_from, seen_from = state.x_hat, state.omega_seen
             omega_last = state.omega
             if dt != self.h and state.t_prev is not None:
                 # Not on time: redo the last advance over the measured interval.
@@ -413,16 +452,20 @@ class SampledController:
                     state.t_prev,
                     dt,
                     state.z_start,
+                    state.x_from,
                     state.x_hat,
                     state.w_start,
                     state.w_act,
                     held,
+                    state.seen_from,
                     state.omega_seen,
                 )
             x_hat, est = self.estimator.update(state.est, y, dt)
             # the input of the last period through the rates' low-pass, as the
             # estimated rates see it (the state update regresses one on the other)
             omega_seen, est = self.estimator.filter_input(est, omega_last, dt)
+            if not self.estimator.smooth_input:
+                seen_from = omega_seen  # the period's own input, held (the module's Hold)
         x_law = np.concatenate([x_hat, p(w_model)]) if ctrl.uses_rotor_state else x_hat
         omega = np.asarray(ctrl.control(t, x_law, z, cmd), dtype=float)
         if not np.all(np.isfinite(omega)):
@@ -436,6 +479,7 @@ class SampledController:
                 z_start=z,
                 w_model=w_model,
                 w_start=w_model,
+                x_from=x_from,
                 t_prev=t,
             )
         w_unsat = rotor_speed(omega)
@@ -450,7 +494,7 @@ class SampledController:
             w_act, pending = w_cmd, ()
         freeze = self.servo_slice if (saturated and self.anti_windup) else None
         z_new, w_next, omega_c = self._advance(
-            t, self.h, z, x_hat, w_model, w_act, freeze, omega_seen
+            t, self.h, z, x_from, x_hat, w_model, w_act, freeze, seen_from, omega_seen
         )
         return w_cmd, SampledState(
             est=est,
@@ -466,6 +510,8 @@ class SampledController:
             w_start=w_model,
             w_act=w_act,
             omega_seen=omega_seen,
+            x_from=x_from,
+            seen_from=seen_from,
         )
 
     def fast_state(self, state: SampledState) -> FastState:

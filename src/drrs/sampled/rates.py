@@ -15,6 +15,7 @@ import dataclasses
 import functools
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import scipy.linalg
@@ -36,6 +37,10 @@ class RateEstimator(ABC):
 
     #: True if the estimator needs the rates in the measurement (analysis only).
     measures_rates: bool = False
+
+    #: True if :meth:`filter_input` returns samples of a continuous signal (a
+    #: low-pass of the input), False if the input held over the last period.
+    smooth_input: ClassVar[bool] = False
 
     @abstractmethod
     def init(self, y0: FloatArray, h: float) -> FloatArray:
@@ -114,6 +119,7 @@ class FilteredDifferentiator(RateEstimator):
 
     bandwidth: float = 60.0
     damping: float = 0.9
+    smooth_input: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         check_positive("differentiator bandwidth", self.bandwidth, "rad/s")
