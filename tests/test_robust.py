@@ -375,6 +375,11 @@ def test_for_sampled_loop_settings_closed_forms():
     c = RobustController()
     # exact measurements, no lag, no latency: unchanged
     assert c.for_sampled_loop(rate_noise=0.0, actuator_lag=0.0, latency=0.0) is c
+    # exact measurements at 100 Hz (latency 0.01 + 2 * 0.9 / 60 s): only the
+    # growth, to a doubling within the latency: 0.6931 / 0.04 = 17.33 /s
+    e = c.for_sampled_loop(rate_noise=0.0, actuator_lag=0.0, latency=0.04)
+    assert e == dataclasses.replace(c, rho=math.log(2.0) / 0.04)
+    assert e.rho == pytest.approx(17.3287, rel=1e-5)
     r = c.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01)
     assert r.frequency == pytest.approx(0.8 / 0.16)
     assert r.rho == pytest.approx(math.log(2.0) / 0.01)

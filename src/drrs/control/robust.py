@@ -497,6 +497,13 @@ class RobustController(Controller):
               within the rotors' bandwidth, where they pass 78 % of it;
             * ``a_max`` at most ``rotor_limit^2``: the excitation asks for no
               rotor speed beyond the limit;
+            * ``rho`` at most ``ln 2 / latency``: the excitation at most doubles
+              before its response is seen, instead of overshooting the
+              measurable level by a factor ``exp(rho latency)`` (the rate
+              filter and a lagging rotor answer late even without noise: at
+              100 Hz with exact angles the default growth, 138 /s, grew the
+              excitation 250 times within the loop's 0.04 s and threw the
+              pitch to its limit in 55 of 1000 Monte-Carlo runs);
 
             and on a rig (the rotors lag or the measurements are noisy):
 
@@ -505,10 +512,6 @@ class RobustController(Controller):
               observer (:data:`RIG_ROBUST_OBSERVER_BANDWIDTH`):
               the closed-loop law accounts for the rotors' lag, and rejects the
               rig's unmodelled torques (gravity, friction, disturbances);
-            * ``rho`` at most ``ln 2 / latency``: the excitation at most doubles
-              before its response is seen, instead of overshooting the
-              measurable level by a factor ``exp(rho latency)`` (a lagging
-              rotor answers late even without noise);
 
             and, when ``rate_noise > 0``:
 
@@ -565,7 +568,8 @@ class RobustController(Controller):
               learning continues only while the measured energy is at least
               :data:`RIG_DEAD_ZONE` (3) times that.
 
-            Unchanged for exact measurements and rotors without lag.
+            Unchanged for exact measurements, rotors without lag and no
+            latency (a continuous loop).
         """
         changes: dict[str, float | str | LeastSquaresEstimator] = {}
         freq = self.frequency
@@ -577,8 +581,8 @@ class RobustController(Controller):
             changes["integral_tracking"] = True
             changes["disturbance_bandwidth"] = RIG_ROBUST_OBSERVER_BANDWIDTH
             changes["q_weight"] = max(self.q_weight, RIG_Q_WEIGHT)
-            if latency > 0.0 and self.rho > math.log(2.0) / latency:
-                changes["rho"] = math.log(2.0) / latency
+        if latency > 0.0 and self.rho > math.log(2.0) / latency:
+            changes["rho"] = math.log(2.0) / latency
         if math.isfinite(rotor_limit) and self.a_max > rotor_limit**2 > self.a_start:
             changes["a_max"] = float(rotor_limit) ** 2
         if rate_noise > 0.0:
