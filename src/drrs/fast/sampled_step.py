@@ -18,6 +18,15 @@ from drrs.commands import Command, Harmonic, Step
 from drrs.control.base import JERK_STEP, Controller
 from drrs.errors import ConfigError
 from drrs.fast.engine import _encode_command, closed_loop, kernel_spec
+from drrs.fast.sampled_kernels import (
+    S_SEEN,
+    S_SEENFROM,
+    S_W,
+    S_WACT,
+    S_XFROM,
+    S_Z,
+    StepState,
+)
 from drrs.sampled.controller import SampledState
 from drrs.sampled.rates import FilteredDifferentiator, RateEstimator, _foh_filter
 
@@ -74,7 +83,7 @@ class FastState:
 
     def __init__(self, state: SampledState) -> None:
         self.est = np.array(state.est, dtype=float)
-        self.xz = np.concatenate([state.x_hat, state.z]).astype(float)
+        self.xz = np.concatenate([state.x_hat, state.z], dtype=float)
         self.omega = np.array(state.omega, dtype=float)
         self.w_model = np.array(state.w_model, dtype=float)
         self.pending = np.array(state.pending, dtype=float).reshape(len(state.pending), 2)
@@ -84,35 +93,34 @@ class FastState:
         self.t_prev = state.t_prev
         z_start = state.z if state.z_start.size != state.z.size else state.z_start
         parts = [state.w_start, state.w_act, state.omega_seen, state.x_from, state.seen_from]
-        self.start = np.concatenate([*parts, z_start]).astype(float)
-        from drrs.fast.sampled_kernels import StepState
-
+        self.start = np.concatenate([*parts, z_start], dtype=float)
         #: The same arrays as the kernels' bundle (updated in place, never replaced).
         self.arrays = StepState(
             self.est, self.xz, self.omega, self.w_model, self.start, self.pending
         )
 
     def to_state(self) -> SampledState:
-        """The same state as a :class:`SampledState` (copies)."""
-        from drrs.fast.sampled_kernels import S_SEEN, S_SEENFROM, S_W, S_WACT, S_XFROM, S_Z
-
+        """The same state as a :class:`SampledState` (copies, shared by its fields)."""
         d = self.pending.shape[0]
+        xz = self.xz.copy()
+        start = self.start.copy()
+        pending = self.pending.copy()
         return SampledState(
             est=self.est.copy(),
-            z=self.xz[4:].copy(),
-            x_hat=self.xz[:4].copy(),
+            z=xz[4:],
+            x_hat=xz[:4],
             omega=self.omega.copy(),
             saturated=self.saturated,
             k=self.k,
             w_model=self.w_model.copy(),
-            pending=tuple(self.pending[(self.head + i) % d].copy() for i in range(d)),
+            pending=tuple(pending[(self.head + i) % d] for i in range(d)),
             t_prev=self.t_prev,
-            z_start=self.start[S_Z:].copy(),
-            w_start=self.start[S_W : S_W + 2].copy(),
-            w_act=self.start[S_WACT : S_WACT + 2].copy(),
-            omega_seen=self.start[S_SEEN : S_SEEN + 2].copy(),
-            x_from=self.start[S_XFROM : S_XFROM + 4].copy(),
-            seen_from=self.start[S_SEENFROM : S_SEENFROM + 2].copy(),
+            z_start=start[S_Z:],
+            w_start=start[S_W : S_W + 2],
+            w_act=start[S_WACT : S_WACT + 2],
+            omega_seen=start[S_SEEN : S_SEEN + 2],
+            x_from=start[S_XFROM : S_XFROM + 4],
+            seen_from=start[S_SEENFROM : S_SEENFROM + 2],
         )
 
 
