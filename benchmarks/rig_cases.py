@@ -10,10 +10,15 @@ last 5 s (target: below 0.02 rad). Cases:
   time constant, and the angle error (noise and quantization);
 * a plant change at 10 s (continuous): rotor b at 0.3x on 10 plants of the
   Monte-Carlo distribution; the relearnt ``Theta2`` is within 20 % at 20 s.
+  Two commands: their step, held at rest from before the change (an arm
+  at rest needs almost no rotor input, so the data say little about the
+  new rotor), and the paper's harmonic (``change-moving``: the rotors keep
+  working after the change; judged on the RMS over 15-20 s, whose
+  references move, and the same 20 %).
 
     PYTHONPATH=src python benchmarks/rig_cases.py [--controller robust] [--only initial]
 
-(``--only``: initial, specs or change.)
+(``--only``: initial, specs, change or change-moving.)
 
 Exit code 0 if every case passes, 1 otherwise. ``--json FILE`` records the
 results (see benchmarks/_record.py).
@@ -89,7 +94,7 @@ def spec_cases(controller: str) -> list[tuple[str, float]]:
     return out
 
 
-def change_cases(controller: str) -> list[tuple[str, float]]:
+def _change_cases(controller: str, moving: bool) -> list[tuple[str, float]]:
     from drrs.montecarlo import sample_draws
 
     out = []
@@ -97,30 +102,44 @@ def change_cases(controller: str) -> list[tuple[str, float]]:
         res = drrs.simulate(
             d.params,
             controller=controller,
-            command=drrs.Step(list(d.step)),
+            command=drrs.Harmonic() if moving else drrs.Step(list(d.step)),
             dt=0.005,
             plant_change=PlantChange(t=10.0, rotor_gain=(1.0, 0.3)),
         )
         after = np.asarray(res.meta["theta_true_after_change"])
         err = float(np.linalg.norm(res.theta_hat[-1, 2:] - after[2:]) / np.linalg.norm(after[2:]))
         # pass: tracking within the threshold and Theta2 relearnt within 20 %
+        what = "the harmonic" if moving else "its step"
         out.append(
             (
-                f"plant {d.index}, rotor b x0.3 at 10 s (Theta2 error {err:.1%})",
+                f"plant {d.index}, {what}, rotor b x0.3 at 10 s (Theta2 error {err:.1%})",
                 _rms(res) if err < 0.2 else math.inf,
             )
         )
     return out
 
 
+def change_cases(controller: str) -> list[tuple[str, float]]:
+    return _change_cases(controller, moving=False)
+
+
+def change_moving_cases(controller: str) -> list[tuple[str, float]]:
+    return _change_cases(controller, moving=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controller", default="robust")
-    ap.add_argument("--only", choices=["initial", "specs", "change"], default=None)
+    ap.add_argument("--only", choices=["initial", "specs", "change", "change-moving"], default=None)
     _record.add_json_option(ap)
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    groups = {"initial": initial_cases, "specs": spec_cases, "change": change_cases}
+    groups = {
+        "initial": initial_cases,
+        "specs": spec_cases,
+        "change": change_cases,
+        "change-moving": change_moving_cases,
+    }
     results: list[tuple[str, float]] = []
     for name, fn in groups.items():
         if args.only in (None, name):
