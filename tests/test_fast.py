@@ -1,7 +1,9 @@
 """The compiled fast path equals the readable reference path."""
 
 import dataclasses
+import functools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -369,22 +371,44 @@ def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path):
     cache = here / "__pycache__"
     cache.mkdir()
     (cache / "kernels.run-1.py311.nbi").write_text("index")
-    assert fast._refresh_cache(here)  # no stamp yet: cleared, stamped
+    refresh = functools.partial(fast._refresh_cache, here, cache)
+    assert refresh()  # no stamp yet: cleared, stamped
     assert not list(cache.glob("*.nbi"))
     (cache / "kernels.run-1.py311.nbi").write_text("index")
-    assert not fast._refresh_cache(here)  # unchanged sources: cache kept
+    assert not refresh()  # unchanged sources: cache kept
     assert list(cache.glob("*.nbi"))
     (here / "robust_kernels.py").write_text("# edited\n")
-    assert fast._refresh_cache(here)  # a callee changed: the caller's cache goes too
+    assert refresh()  # a callee changed: the caller's cache goes too
     assert not list(cache.glob("*.nbi"))
     (cache / "kernels.run-1.py311.nbi").write_text("index")
     (tmp_path / "layout.py").write_text("# offsets moved\n")
-    assert fast._refresh_cache(here)  # the compiled-in offsets changed: cleared
+    assert refresh()  # the compiled-in offsets changed: cleared
     assert not list(cache.glob("*.nbi"))
     (cache / "kernels.run-1.py311.nbi").write_text("index")
     (tmp_path / "estimation" / "least_squares.py").write_text("TORQUE_RIDGE = 1e-8\n")
-    assert fast._refresh_cache(here)  # a compiled-in constant of the estimator changed
+    assert refresh()  # a compiled-in constant of the estimator changed
     assert not list(cache.glob("*.nbi"))
+
+
+def test_kernel_cache_is_refreshed_where_numba_keeps_it(tmp_path, monkeypatch):
+    """With ``NUMBA_CACHE_DIR`` numba caches the kernels outside the package, in
+    ``<dir>/fast_<hash of the package folder>``: that is the folder refreshed."""
+    import numba
+
+    from drrs import fast
+
+    here = Path(fast.__file__).parent
+    assert fast.numba_cache_dir(here) == here / "__pycache__" or numba.config.CACHE_DIR
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path / "numba"))
+    where = fast.numba_cache_dir(here)
+    assert where.parent == tmp_path / "numba"
+    assert where.name.startswith("fast_")
+    where.mkdir(parents=True, exist_ok=True)
+    (where / "kernels.run-1.py311.nbi").write_text("index")
+    assert fast._refresh_cache(here)  # no stamp in that folder yet: cleared, stamped
+    assert not list(where.glob("*.nbi"))
+    assert (where / "drrs-kernels.sha256").read_text().strip() == fast.kernel_source_hash(here)
+    assert not fast._refresh_cache(here)
 
 
 def test_tabulated_commands_run_compiled_and_agree_with_the_reference():

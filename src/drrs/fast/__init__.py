@@ -13,7 +13,10 @@ module changed, or after the state layouts it reads its offsets from
 (:mod:`drrs.layout`, the effects' :data:`drrs.effects.EFFECTS`) changed.
 The cache is therefore keyed on those modules as one unit:
 :func:`_refresh_cache` hashes all of them and clears the cached functions
-when the hash differs from the one they were compiled under.
+when the hash differs from the one they were compiled under, in the folder
+numba caches them in (:func:`numba_cache_dir`: the package's
+``__pycache__``, or the folder named by ``NUMBA_CACHE_DIR``, or numba's
+user-wide cache where the package's folder is read-only).
 """
 
 from __future__ import annotations
@@ -46,13 +49,35 @@ def kernel_source_hash(here: Path | None = None) -> str:
     return h.hexdigest()
 
 
-def _refresh_cache(here: Path | None = None) -> bool:
+def numba_cache_dir(here: Path | None = None) -> Path:
+    """The folder numba caches the kernels of ``here`` in (this package by default).
+
+    numba's own choice, by its cache locators in their order (a folder given
+    by ``NUMBA_CACHE_DIR``, the package's ``__pycache__`` if writable, a
+    user-wide cache); the package's ``__pycache__`` where numba cannot say.
+    """
+    here = Path(__file__).parent if here is None else here
+    try:
+        from numba.core import caching
+
+        impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # type: ignore[attr-defined]
+        for cls in impl._locator_classes:
+            loc = cls.from_function(kernel_source_hash, str(here / "kernels.py"))
+            if loc is not None:
+                return Path(loc.get_cache_path())
+    except Exception:  # a numba without these internals: its default folder
+        pass
+    return here / "__pycache__"
+
+
+def _refresh_cache(here: Path | None = None, cache: Path | None = None) -> bool:
     """Drop numba's cached kernels if any kernel module changed since they were compiled.
 
+    ``cache`` is the folder they are cached in (default :func:`numba_cache_dir`).
     Returns True when the cache was cleared (or started).
     """
     here = Path(__file__).parent if here is None else here
-    cache = here / "__pycache__"
+    cache = numba_cache_dir(here) if cache is None else cache
     stamp = cache / "drrs-kernels.sha256"
     try:
         digest = kernel_source_hash(here)
@@ -61,10 +86,10 @@ def _refresh_cache(here: Path | None = None) -> bool:
         if cache.is_dir():
             for f in (*cache.glob("*.nbi"), *cache.glob("*.nbc")):
                 f.unlink(missing_ok=True)
-        cache.mkdir(exist_ok=True)
+        cache.mkdir(parents=True, exist_ok=True)
         stamp.write_text(digest + "\n")
     except OSError:
-        # a read-only installation: numba then caches elsewhere, keyed on its own rules
+        # a folder numba could not write either: it then keeps no cache there
         return False
     return True
 
@@ -73,4 +98,10 @@ _refresh_cache()
 
 from drrs.fast.engine import fast_supported, simulate_fast  # noqa: E402
 
-__all__ = ["KERNEL_MODULES", "fast_supported", "kernel_source_hash", "simulate_fast"]
+__all__ = [
+    "KERNEL_MODULES",
+    "fast_supported",
+    "kernel_source_hash",
+    "numba_cache_dir",
+    "simulate_fast",
+]
