@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import math
 import sys
 import time
@@ -119,29 +120,24 @@ def _change_cases(controller: str, moving: bool) -> list[tuple[str, float]]:
     return out
 
 
-def change_cases(controller: str) -> list[tuple[str, float]]:
-    return _change_cases(controller, moving=False)
-
-
-def change_moving_cases(controller: str) -> list[tuple[str, float]]:
-    return _change_cases(controller, moving=True)
+#: The case groups, by their ``--only`` name.
+GROUPS = {
+    "initial": initial_cases,
+    "specs": spec_cases,
+    "change": functools.partial(_change_cases, moving=False),
+    "change-moving": functools.partial(_change_cases, moving=True),
+}
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controller", default="robust")
-    ap.add_argument("--only", choices=["initial", "specs", "change", "change-moving"], default=None)
+    ap.add_argument("--only", choices=list(GROUPS), default=None)
     _record.add_json_option(ap)
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    groups = {
-        "initial": initial_cases,
-        "specs": spec_cases,
-        "change": change_cases,
-        "change-moving": change_moving_cases,
-    }
     results: list[tuple[str, float]] = []
-    for name, fn in groups.items():
+    for name, fn in GROUPS.items():
         if args.only in (None, name):
             results += fn(args.controller)
     n_ok = 0
