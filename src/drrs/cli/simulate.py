@@ -22,6 +22,7 @@ from drrs.cli.options import (
 )
 from drrs.cli.progress import _report, _Ticker
 from drrs.errors import ConfigError
+from drrs.sampled.controller import COMMAND_RATES
 from drrs.validate import check_budget, check_output_path, estimate_run
 from drrs.verdict import verdict
 
@@ -38,10 +39,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from drrs.simulation import check_start, default_dt, simulate
 
     out = check_output_path(args.out, "--out")
-    sampled = args.rate is not None or args.effects is not None or bool(args.effect)
+    sampled = (
+        args.rate is not None
+        or args.effects is not None
+        or bool(args.effect)
+        or args.command_rate is not None
+    )
     if sampled and args.rate is None:
         raise ConfigError(
-            "--effects and --effect apply to the sampled loop: give --rate HZ too (e.g. --rate 500)"
+            "--effects, --effect and --command-rate apply to the sampled loop: "
+            "give --rate HZ too (e.g. --rate 500)"
         )
     for name in ("duration", "dt", "output_dt", "rate"):
         _finite_option(f"--{name.replace('_', '-')}", getattr(args, name))
@@ -88,6 +95,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             max_substep=SAMPLED_SUBSTEP if args.dt is None else args.dt,
             phi_v_limit=limit,
             x0=x0,
+            command_rate=args.command_rate or "exact",
             **_plant_kw(simulate_sampled, args.plant),
         )
         label = f", sampled at {args.rate:g} Hz"
@@ -147,6 +155,14 @@ def add_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
     )
     s.add_argument("--out", required=True, help="CSV file to write")
     _add_sampled_options(s, rate_default=None)
+    s.add_argument(
+        "--command-rate",
+        choices=COMMAND_RATES,
+        default=None,
+        help="the command's rate the law is given: exact (default) or filtered, through "
+        "the same rate filter as the measured rates, which removes the filter's lag from "
+        "the tracking of a moving command (runs the slower reference step)",
+    )
     _add_verdict_options(s)
     s.add_argument("--quiet", action="store_true", help="no estimate or progress lines")
     s.set_defaults(func=_cmd_simulate)

@@ -52,6 +52,25 @@ regresses: on plants whose yaw inertia changes a hundredfold with the pitch
 (``smooth_input = False``, e.g. :class:`MeasuredRates`) keeps it held while
 the state ramps. The law itself acts on the newest sample.
 
+Command rate
+------------
+The law compares the estimated rates with the command's rate ``dr``. A rate
+filter reports the arm's rate late (about ``dphi(t - tau)``), so against the
+exact ``dr(t)`` the tracking error obeys ``e'' + K_d e'(t - tau) + K_p e =
+K_d (dr(t) - dr(t - tau))``: a forcing of about ``K_d tau ddr`` that a
+time-varying command keeps up (0.005 rad RMS in the pitch of the paper's
+harmonic on the Aero 2 at 500 Hz, where exact rates give 0.0002). With
+``command_rate="filtered"`` the command's angles pass through a second
+instance of the same rate estimator, started at rest like the first, and the
+law is given its rate ``dr_f``, as late as the measured one: the forcing
+goes, and the feedback path, so the loop's poles, are unchanged. It applies
+to commands that are not ``constant`` (a step's or a piecewise-constant
+command's jumps would come out of the filter as spikes of rate, and their
+``dr`` is 0) and to estimators that report a delayed rate
+(:meth:`RateEstimator.delay` > 0); the state update and the identification
+are not affected. It runs on the reference step only (the compiled one
+declines it: ``engine="auto"`` then runs the reference).
+
 A time that does not increase is a :class:`~drrs.errors.ConfigError`, and so
 is an interval longer than :data:`MAX_INTERVAL_PERIODS` periods
 (``max_interval``): over such a gap the arm moved far from the held
@@ -122,6 +141,8 @@ class SampledState:
     x_from, seen_from : (4,), (2,) ``x_hat`` and ``omega_seen`` of the sample
         before ``t_prev``, where the advance from ``t_prev`` starts its hold
         (see the module's Hold)
+    command_est : the rate estimator's state on the command's angles (see
+        the module's Command rate; ``None`` where it does not apply)
 
     """
 
@@ -140,10 +161,26 @@ class SampledState:
     omega_seen: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(2))
     x_from: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(4))
     seen_from: FloatArray = dataclasses.field(default_factory=lambda: np.zeros(2))
+    command_est: FloatArray | None = None
 
 
 #: Engines of :class:`SampledController`'s step.
 ENGINES = ("auto", "compiled", "reference")
+#: What the law is given as the command's rate (see the module's Command rate).
+COMMAND_RATES = ("exact", "filtered")
+
+
+class _FilteredRate:
+    """``command`` with its rate at ``t`` replaced by ``dr_f`` (the law's view of it)."""
+
+    def __init__(self, command: Command, t: float, dr_f: FloatArray) -> None:
+        self._command, self._t, self._dr_f = command, t, dr_f
+
+    def dr(self, t: float) -> FloatArray:
+        return self._dr_f.copy() if t == self._t else self._command.dr(t)
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._command, name)
 
 
 class _Auto:
@@ -200,6 +237,11 @@ class SampledController:
         Size of the error of the measured angles [rad]: half an encoder count
         plus three standard deviations of the noise (see
         :func:`angle_error_bound`); 0 for exact angles.
+    command_rate : {"exact", "filtered"}
+        The command's rate the law compares the estimated rates with:
+        ``"exact"`` (default) the command's own ``dr``, ``"filtered"`` the
+        command's angles through the same rate estimator, as late as the
+        measured rates (see the module's Command rate).
     engine : {"auto", "compiled", "reference"}
         ``"compiled"``: the numba step of :mod:`drrs.fast.sampled_kernels`,
         for the loops :func:`compiled_step_supported` covers (else a
@@ -244,10 +286,16 @@ class SampledController:
         actuator_lag: float = 0.0,
         input_delay: int = 0,
         angle_error: float = 0.0,
+        command_rate: str = "exact",
         engine: str = "auto",
     ) -> None:
         if engine not in ENGINES:
             raise ConfigError(f"engine={engine!r} must be one of {', '.join(ENGINES)}")
+        if command_rate not in COMMAND_RATES:
+            raise ConfigError(
+                f"command_rate={command_rate!r} must be one of {', '.join(COMMAND_RATES)}"
+            )
+        self.command_rate = command_rate
         self.command = command
         self.rate = check_positive("rate", rate, "Hz")
         self.h = 1.0 / self.rate
@@ -280,11 +328,23 @@ class SampledController:
         self.actuator_lag = float(actuator_lag)
         self._rates = np.asarray(controller.linear_rates(), dtype=float)
         self._co = ETDRK4Coefficients.build(self._rates, self.h)
+        #: Whether the law is given the filtered command rate (see the module's Command rate).
+        self.filters_command = (
+            command_rate == "filtered"
+            and not command.constant
+            and float(self.estimator.delay()) > 0.0
+        )
         self._kernel: _CompiledStep | None = None
         if engine != "reference":
             from drrs.fast.sampled_step import _CompiledStep, compiled_step_supported
 
             supported = compiled_step_supported(controller, self.estimator, command)
+            if engine == "compiled" and self.filters_command:
+                raise ConfigError(
+                    "engine='compiled' does not run command_rate='filtered' on a command "
+                    "that moves; use engine='auto' or 'reference'"
+                )
+            supported = supported and not self.filters_command
             if engine == "compiled" and not supported:
                 raise ConfigError(
                     "engine='compiled' covers RobustController, PaperController and "
@@ -467,11 +527,23 @@ class SampledController:
             if not self.estimator.smooth_input:
                 seen_from = omega_seen  # the period's own input, held (the module's Hold)
         x_law = np.concatenate([x_hat, p(w_model)]) if ctrl.uses_rotor_state else x_hat
-        omega = np.asarray(ctrl.control(t, x_law, z, cmd), dtype=float)
+        command_est = state.command_est
+        law_cmd: Command = cmd
+        if self.filters_command:
+            r_now = np.asarray(cmd.r(t), dtype=float)
+            if dt is None or command_est is None:  # started at rest, as the arm's rates
+                command_est = self.estimator.init(r_now, self.h)
+                dr_f = np.zeros(2)
+            else:
+                r_hat, command_est = self.estimator.update(command_est, r_now, dt)
+                dr_f = np.asarray(r_hat[2:4], dtype=float)
+            law_cmd = _FilteredRate(cmd, t, dr_f)  # type: ignore[assignment]
+        omega = np.asarray(ctrl.control(t, x_law, z, law_cmd), dtype=float)
         if not np.all(np.isfinite(omega)):
             bad = np.full(2, math.nan)
             return bad, dataclasses.replace(
                 state,
+                command_est=command_est,
                 est=est,
                 x_hat=x_hat,
                 k=state.k + 1,
@@ -512,6 +584,7 @@ class SampledController:
             omega_seen=omega_seen,
             x_from=x_from,
             seen_from=seen_from,
+            command_est=command_est,
         )
 
     def fast_state(self, state: SampledState) -> FastState:

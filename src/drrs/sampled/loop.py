@@ -171,6 +171,7 @@ def simulate_sampled(
     plant: str = DEFAULT_PLANT,
     sample_times: FloatArray | None = None,
     controller_times: str = "measured",
+    command_rate: str = "exact",
 ) -> Result:
     """Simulate the sampled-data loop: continuous plant, controller at ``rate``.
 
@@ -217,6 +218,10 @@ def simulate_sampled(
         The run stops when ``|phi_v|`` reaches this [rad].
     engine : {"auto", "compiled", "reference"}
         The controller's step (see :class:`SampledController`).
+    command_rate : {"exact", "filtered"}
+        The command's rate the law is given (see :class:`SampledController`):
+        ``"filtered"`` removes the rate filter's forcing of the tracking error
+        under a moving command, and runs the reference step.
     plant : {"gimbal", "paper"}
         The plant model (:mod:`drrs.model`): the physical gimbal (default) or
         the paper's printed equations; a controller given by name is built for it.
@@ -317,6 +322,7 @@ def simulate_sampled(
         actuator_lag=effects.rotor_lag if actuator_lag is None else actuator_lag,
         input_delay=effects.input_delay,
         angle_error=angle_error_bound(effects) if angle_error is None else angle_error,
+        command_rate=command_rate,
         engine=engine,
     )
     theta_p = theta_true(params, plant)
