@@ -394,6 +394,7 @@ def test_run_starts_the_rig_at_x0(tmp_path, capsys):
         (["--dt", "1e-3", "--output-dt", "1e-4"], "must not be smaller than --dt"),
         (["--rate", "300", "--output-dt", "0.005"], "not a multiple of the sample period"),
         (["--effect", "rotor_lag=0.1"], "give --rate HZ too"),
+        (["--command-rate", "filtered"], "give --rate HZ too"),
         (["--command", "steps:1:0,0"], "first switch time must be 0"),
         (["--command", "step:1.5,0"], "phi_v limit"),
         (["--require-rms", "-1"], "must be a non-negative angle"),
