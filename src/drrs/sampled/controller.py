@@ -59,7 +59,8 @@ filter reports the arm's rate late (about ``dphi(t - tau)``), so against the
 exact ``dr(t)`` the tracking error obeys ``e'' + K_d e'(t - tau) + K_p e =
 K_d (dr(t) - dr(t - tau))``: a forcing of about ``K_d tau ddr`` that a
 time-varying command keeps up (0.005 rad RMS in the pitch of the paper's
-harmonic on the Aero 2 at 500 Hz, where exact rates give 0.0002). With
+harmonic on the Aero 2 at 500 Hz without effects, where exact rates give
+1e-5; 0.00014 with this option). With
 ``command_rate="filtered"`` the command's angles pass through a second
 instance of the same rate estimator, started at rest like the first, and the
 law is given its rate ``dr_f``, as late as the measured one: the forcing
