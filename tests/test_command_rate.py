@@ -8,6 +8,7 @@ import pytest
 import drrs
 from drrs.commands import FunctionCommand, Steps
 from drrs.control.registry import make_controller
+from drrs.effects import preset_effects
 from drrs.errors import ConfigError
 from drrs.metrics import rms_error
 from drrs.sampled import MeasuredRates, SampledController, simulate_sampled
@@ -87,7 +88,57 @@ def test_command_rate_is_checked():
     oracle = make_controller("oracle", AERO)
     with pytest.raises(ConfigError, match="command_rate='bogus' must be one of exact, filtered"):
         SampledController(oracle, drrs.Harmonic(), command_rate="bogus")
-    with pytest.raises(ConfigError, match="does not run command_rate='filtered'"):
-        SampledController(oracle, drrs.Harmonic(), command_rate="filtered", engine="compiled")
     sc = SampledController(oracle, drrs.Harmonic(), command_rate="filtered")
+    assert (sc.filters_command, sc.engine) == (True, "compiled")
+    sc = SampledController(oracle, RAMP, command_rate="filtered")  # a user function
     assert (sc.filters_command, sc.engine) == (True, "reference")
+
+
+@pytest.mark.parametrize(
+    ("controller", "effects"), [("oracle", preset_effects("quanser_aero2")), ("robust", None)]
+)
+def test_compiled_filtered_command_rate_equals_the_reference(controller, effects):
+    runs = [
+        simulate_sampled(
+            AERO,
+            controller=controller,
+            command=drrs.Harmonic(),
+            effects=effects,
+            command_rate="filtered",
+            engine=engine,
+        )
+        for engine in ("compiled", "reference")
+    ]
+    assert runs[0].ok
+    assert runs[1].ok
+    # the engines' rate-filter coefficients agree to ~1e-11 (closed form against
+    # SciPy); the rig law's gains take that to ~1e-8 of the rotors' speeds
+    np.testing.assert_allclose(runs[0].x, runs[1].x, rtol=0, atol=1e-7)
+    scale = float(np.max(np.abs(runs[1].omega)))
+    np.testing.assert_allclose(runs[0].omega, runs[1].omega, rtol=0, atol=1e-7 * scale)
+    # and the compiled filtered run is not the exact one
+    exact = simulate_sampled(AERO, controller=controller, command=drrs.Harmonic(), effects=effects)
+    assert np.max(np.abs(exact.x - runs[0].x)) > 1e-3
+
+
+def test_compiled_filtered_command_rate_equals_the_reference_at_irregular_samples():
+    # late (up to 14 periods), early and on-time samples: the command's filter is
+    # updated over the measured interval, in both engines alike
+    rng = np.random.default_rng(3)
+    dts = 2e-3 * rng.choice([1.0, 0.4, 1.7, 6.3, 14.0, 0.07], size=1499)
+    times = np.concatenate([[0.0], np.cumsum(dts)])
+    runs = [
+        simulate_sampled(
+            AERO,
+            controller="oracle",
+            command=drrs.Harmonic(),
+            duration=(len(times) - 1) * 2e-3,
+            sample_times=times,
+            command_rate="filtered",
+            engine=engine,
+        )
+        for engine in ("compiled", "reference")
+    ]
+    assert runs[0].ok
+    assert runs[1].ok
+    np.testing.assert_allclose(runs[0].x, runs[1].x, rtol=0, atol=1e-7)

@@ -143,12 +143,16 @@ def iol(x, th, v0, v1, om, law, s, c):  # pragma: no cover - compiled
 @inline_kernel
 def control(t, y, lp, ref, om):  # pragma: no cover - compiled
     """Rotor input of the closed loop ``lp`` (designs.py, robust.py ``control``)."""
-    control_sc(t, y, lp, ref, om, math.sin(y[0]), math.cos(y[0]))
+    control_sc(t, y, lp, ref, om, math.sin(y[0]), math.cos(y[0]), False, ref[1])
 
 
 @inline_kernel
-def control_sc(t, y, lp, ref, om, s, c):  # pragma: no cover - compiled
-    """:func:`control` given ``s, c = sin, cos`` of the pitch ``y[0]``."""
+def control_sc(t, y, lp, ref, om, s, c, dr_given, dr):  # pragma: no cover - compiled
+    """:func:`control` given ``s, c = sin, cos`` of the pitch ``y[0]``.
+
+    With ``dr_given`` the law takes the command's rate from ``dr`` (2) instead
+    of the command (the sampled loop's filtered command rate).
+    """
     kind = lp.kind
     k6 = lp.k6
     k4 = lp.k4
@@ -156,6 +160,9 @@ def control_sc(t, y, lp, ref, om, s, c):  # pragma: no cover - compiled
         robust_excitation(t, y, lp.gains, om)  # identification phase
         return
     reference(t, lp.cmd, ref)
+    if dr_given:
+        ref[1, 0] = dr[0]
+        ref[1, 1] = dr[1]
     if kind == LINEAR:
         _linear_law(y, lp.gains, ref, om)
         return
@@ -268,7 +275,7 @@ def nonlinear(t, y, lp, out, ref, om):  # pragma: no cover - compiled
     # sp, cp (not s, c): inlined into hochbruck_ostermann, where c is a stage
     sp = math.sin(y[0])
     cp = math.cos(y[0])
-    control_sc(t, y, lp, ref, om, sp, cp)  # the law and the plant share sin, cos
+    control_sc(t, y, lp, ref, om, sp, cp, False, ref[1])  # the law and the plant share sin, cos
     theta_p = lp.theta_p
     dv = y[2]
     dh = y[3]

@@ -19,8 +19,10 @@ State arrays (all float64, updated in place):
   the controller state ``z``, the layout of the compiled closed loop, so the
   control laws and derivatives of :mod:`drrs.fast.kernels` and
   :mod:`drrs.fast.robust_kernels` apply as is;
-* ``est`` (10): the differentiator's state (angle filters, last angles,
-  the input's low-pass);
+* ``est`` (16): the differentiator's state (angle filters, last angles,
+  the input's low-pass), then its state on the command's angles (filters,
+  last angles; with ``filter_command``, the sampled controller's Command
+  rate);
 * ``omega`` (2), ``w_model`` (2): as in :class:`~drrs.sampled.SampledState`;
 * ``pending`` (``delay``, 2): a ring of the commands not yet acting, the
   oldest at row ``head``;
@@ -123,13 +125,14 @@ class SampledLoop(NamedTuple):
     integral_tracking: bool
     observer: float
     jerk_step: float
+    filter_command: bool
 
 
 class StepState(NamedTuple):
     """The controller's state arrays of :func:`sampled_step`, updated in place.
 
     Those of :class:`~drrs.fast.sampled_step.FastState` (see the module's
-    notes): ``est`` (10), ``xz`` (4 + ``z.size``), ``omega`` (2),
+    notes): ``est`` (16), ``xz`` (4 + ``z.size``), ``omega`` (2),
     ``w_model`` (2), ``start`` (12 + ``z.size``), ``pending`` (``delay``, 2).
     """
 
@@ -146,7 +149,8 @@ class Scratch(NamedTuple):
 
     ``work`` (11, ``max(xz.size, 22)``): the joint state and its derivative,
     the ETDRK4 stages, the law's input, ``Theta`` and accelerations; ``refs``
-    (3, 3, 2): a command's ``r, dr, ddr`` at ``t`` and ``t +- jerk_step``;
+    (4, 3, 2): a command's ``r, dr, ddr`` at ``t`` and ``t +- jerk_step``,
+    and at ``t`` with the filtered rate (``filter_command``);
     for a sample that is not on time, ``co`` (6, ``z.size``) and ``tab`` (6,
     distinct rates): the ETDRK4 coefficients, ``rf`` (2, 4): the rate filter,
     ``mats`` (4, 4, 4): its matrix exponential.
@@ -343,6 +347,9 @@ def rig_control(t, y, lp, sl, w_model, work, refs, om):  # pragma: no cover - co
     _law_theta(lp, y, th)
     cmd = lp.cmd
     reference(t, cmd, ref)
+    if sl.filter_command:  # the command's rate through the rate filter (sampled_step)
+        ref[1, 0] = refs[3, 1, 0]
+        ref[1, 1] = refs[3, 1, 1]
     constant = servo(cmd)
     lag = sl.law_lag
     ob = _observer_start(lp)
@@ -427,7 +434,9 @@ def _law(t, xz, lp, sl, w_model, work, refs, om):  # pragma: no cover - compiled
     if sl.law_lag > 0.0 or sl.integral_tracking or sl.observer > 0.0:  # a rig law
         rig_control(t, xz, lp, sl, w_model, work, refs, om)
     else:
-        control_sc(t, xz, lp, refs[0], om, math.sin(xz[0]), math.cos(xz[0]))
+        s0 = math.sin(xz[0])
+        c0 = math.cos(xz[0])
+        control_sc(t, xz, lp, refs[0], om, s0, c0, sl.filter_command, refs[3, 1])
 
 
 @inline_kernel
@@ -684,6 +693,31 @@ def sampled_step(
     if first:
         for i in range(4):
             start[S_XFROM + i] = xz[i]
+    # --- the command's rate through the same filter (controller.py, Command rate) ---
+    if sl.filter_command:
+        cr = refs[3]
+        reference(t, lp.cmd, cr)
+        if first:  # at rest, as the arm's rates
+            est[10] = cr[0, 0]
+            est[11] = 0.0
+            est[12] = cr[0, 1]
+            est[13] = 0.0
+        else:
+            ad = rf[:, 0:2]
+            b0 = rf[:, 2]
+            b1 = rf[:, 3]
+            q0 = ad[0, 0] * est[10] + ad[0, 1] * est[11] + b0[0] * est[14] + b1[0] * cr[0, 0]
+            q1 = ad[1, 0] * est[10] + ad[1, 1] * est[11] + b0[1] * est[14] + b1[1] * cr[0, 0]
+            q2 = ad[0, 0] * est[12] + ad[0, 1] * est[13] + b0[0] * est[15] + b1[0] * cr[0, 1]
+            q3 = ad[1, 0] * est[12] + ad[1, 1] * est[13] + b0[1] * est[15] + b1[1] * cr[0, 1]
+            est[10] = q0
+            est[11] = q1
+            est[12] = q2
+            est[13] = q3
+        est[14] = cr[0, 0]
+        est[15] = cr[0, 1]
+        cr[1, 0] = est[11]
+        cr[1, 1] = est[13]
     # --- the law ---
     om = work[9, 6:8]
     _law(t, xz, lp, sl, w_model, work, refs, om)

@@ -70,6 +70,7 @@ class FastState:
     __slots__ = (
         "arrays",
         "est",
+        "filters_command",
         "head",
         "k",
         "omega",
@@ -82,7 +83,11 @@ class FastState:
     )
 
     def __init__(self, state: SampledState) -> None:
-        self.est = np.array(state.est, dtype=float)
+        # the rates' state, then the command filter's first six entries (its last
+        # four, the input's low-pass, stay 0 on the command)
+        ce = np.zeros(6) if state.command_est is None else np.asarray(state.command_est)[:6]
+        self.filters_command = state.command_est is not None
+        self.est = np.concatenate([state.est, ce], dtype=float)
         self.xz = np.concatenate([state.x_hat, state.z], dtype=float)
         self.omega = np.array(state.omega, dtype=float)
         self.w_model = np.array(state.w_model, dtype=float)
@@ -105,8 +110,12 @@ class FastState:
         xz = self.xz.copy()
         start = self.start.copy()
         pending = self.pending.copy()
+        command_est = None
+        if self.filters_command:
+            command_est = np.concatenate([self.est[10:16], np.zeros(4)])
         return SampledState(
-            est=self.est.copy(),
+            command_est=command_est,
+            est=self.est[:10].copy(),
             z=xz[4:],
             x_hat=xz[:4],
             omega=self.omega.copy(),
@@ -180,13 +189,15 @@ class _CompiledStep:
             integral_tracking=rig is not None and bool(rig.integral_tracking),
             observer=0.0 if rig is None else float(rig.observer),
             jerk_step=float(JERK_STEP),
+            filter_command=bool(sc.filters_command),
         )
         # work: rows 0-8 the joint state, its derivative and the ETDRK4 stages; row 9
         # the law's Omega (columns 6-7); row 10 the rig law's Theta (0-5), a (18-19)
         # and the rotors' Omega (20-21)
         self.scratch = Scratch(
             work=np.zeros((11, max(nz + 4, 22))),
-            refs=np.zeros((3, 3, 2)),  # a command's r, dr, ddr at t and t +- JERK_STEP
+            # a command's r, dr, ddr at t and t +- JERK_STEP; at t with the filtered rate
+            refs=np.zeros((4, 3, 2)),
             co=np.zeros((6, nz)),
             tab=np.zeros((6, values.size)),
             rf=np.zeros((2, 4)),

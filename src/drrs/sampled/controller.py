@@ -69,8 +69,7 @@ to commands that are not ``constant`` (a step's or a piecewise-constant
 command's jumps would come out of the filter as spikes of rate, and their
 ``dr`` is 0) and to estimators that report a delayed rate
 (:meth:`RateEstimator.delay` > 0); the state update and the identification
-are not affected. It runs on the reference step only (the compiled one
-declines it: ``engine="auto"`` then runs the reference).
+are not affected.
 
 A time that does not increase is a :class:`~drrs.errors.ConfigError`, and so
 is an interval longer than :data:`MAX_INTERVAL_PERIODS` periods
@@ -340,12 +339,6 @@ class SampledController:
             from drrs.fast.sampled_step import _CompiledStep, compiled_step_supported
 
             supported = compiled_step_supported(controller, self.estimator, command)
-            if engine == "compiled" and self.filters_command:
-                raise ConfigError(
-                    "engine='compiled' does not run command_rate='filtered' on a command "
-                    "that moves; use engine='auto' or 'reference'"
-                )
-            supported = supported and not self.filters_command
             if engine == "compiled" and not supported:
                 raise ConfigError(
                     "engine='compiled' covers RobustController, PaperController and "
@@ -361,7 +354,10 @@ class SampledController:
         at_rest = np.array([y0[0], y0[1], 0.0, 0.0])
         x0 = y0.copy() if self.estimator.measures_rates else at_rest
         z0 = np.asarray(self.controller.init(x0, self.command), dtype=float)
+        # the command filter starts at the first sample (step); its state's place is kept
+        command_est = np.zeros(10) if self.filters_command else None
         return SampledState(
+            command_est=command_est,
             est=self.estimator.init(y0, self.h),
             z=z0,
             x_hat=x0,
