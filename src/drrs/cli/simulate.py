@@ -161,7 +161,7 @@ def add_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
         default=None,
         help="the command's rate the law is given: exact (default) or filtered, through "
         "the same rate filter as the measured rates, which removes the filter's lag from "
-        "the tracking of a moving command (runs the slower reference step)",
+        "the tracking of a moving command",
     )
     _add_verdict_options(s)
     s.add_argument("--quiet", action="store_true", help="no estimate or progress lines")

@@ -221,7 +221,7 @@ def simulate_sampled(
     command_rate : {"exact", "filtered"}
         The command's rate the law is given (see :class:`SampledController`):
         ``"filtered"`` removes the rate filter's forcing of the tracking error
-        under a moving command, and runs the reference step.
+        under a moving command.
     plant : {"gimbal", "paper"}
         The plant model (:mod:`drrs.model`): the physical gimbal (default) or
         the paper's printed equations; a controller given by name is built for it.
