@@ -78,6 +78,8 @@ class RunSetup:
     effects : the rig effects on this plant (already scaled), sampled loop only
     max_substep : the plant's largest RK4 substep between samples [s]
     noise_entropy : entropy of the noise generator, ``(seed, index, stream)``
+    command_rate : the command's rate the sampled law is given, ``"exact"`` (the
+        study's) or ``"filtered"`` (:class:`~drrs.sampled.SampledController`)
     """
 
     x0: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
@@ -85,6 +87,7 @@ class RunSetup:
     effects: RigEffects | None = None
     max_substep: float = SAMPLED_MAX_SUBSTEP
     noise_entropy: tuple[int, ...] = ()
+    command_rate: str = "exact"
 
 
 def check_rate(rate: float | None) -> float | None:

@@ -141,6 +141,7 @@ def run_one(
             output_dt=max(1, round(0.05 * setup.rate)) / setup.rate,
             max_substep=setup.max_substep,
             plant=plant,
+            command_rate=setup.command_rate,
         )
         t_tol = 0.5 / setup.rate
     th = theta_true(draw.params, plant)
