@@ -94,23 +94,24 @@ def test_command_rate_is_checked():
     assert (sc.filters_command, sc.engine) == (True, "reference")
 
 
-@pytest.mark.parametrize(
-    ("controller", "effects"), [("oracle", preset_effects("quanser_aero2")), ("robust", None)]
-)
-def test_compiled_filtered_command_rate_equals_the_reference(controller, effects):
+def _both_engines(**kw):
+    """The harmonic with the filtered command rate, compiled then reference."""
     runs = [
         simulate_sampled(
-            AERO,
-            controller=controller,
-            command=drrs.Harmonic(),
-            effects=effects,
-            command_rate="filtered",
-            engine=engine,
+            AERO, command=drrs.Harmonic(), command_rate="filtered", engine=engine, **kw
         )
         for engine in ("compiled", "reference")
     ]
     assert runs[0].ok
     assert runs[1].ok
+    return runs
+
+
+@pytest.mark.parametrize(
+    ("controller", "effects"), [("oracle", preset_effects("quanser_aero2")), ("robust", None)]
+)
+def test_compiled_filtered_command_rate_equals_the_reference(controller, effects):
+    runs = _both_engines(controller=controller, effects=effects)
     # the engines' rate-filter coefficients agree to ~1e-11 (closed form against
     # SciPy); the rig law's gains take that to ~1e-8 of the rotors' speeds
     np.testing.assert_allclose(runs[0].x, runs[1].x, rtol=0, atol=1e-7)
@@ -127,18 +128,5 @@ def test_compiled_filtered_command_rate_equals_the_reference_at_irregular_sample
     rng = np.random.default_rng(3)
     dts = 2e-3 * rng.choice([1.0, 0.4, 1.7, 6.3, 14.0, 0.07], size=1499)
     times = np.concatenate([[0.0], np.cumsum(dts)])
-    runs = [
-        simulate_sampled(
-            AERO,
-            controller="oracle",
-            command=drrs.Harmonic(),
-            duration=(len(times) - 1) * 2e-3,
-            sample_times=times,
-            command_rate="filtered",
-            engine=engine,
-        )
-        for engine in ("compiled", "reference")
-    ]
-    assert runs[0].ok
-    assert runs[1].ok
+    runs = _both_engines(controller="oracle", duration=(len(times) - 1) * 2e-3, sample_times=times)
     np.testing.assert_allclose(runs[0].x, runs[1].x, rtol=0, atol=1e-7)
