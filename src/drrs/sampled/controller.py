@@ -355,7 +355,7 @@ class SampledController:
         x0 = y0.copy() if self.estimator.measures_rates else at_rest
         z0 = np.asarray(self.controller.init(x0, self.command), dtype=float)
         # the command filter starts at the first sample (step); its state's place is kept
-        command_est = np.zeros(10) if self.filters_command else None
+        command_est = self.estimator.init(np.zeros(2), self.h) if self.filters_command else None
         return SampledState(
             command_est=command_est,
             est=self.estimator.init(y0, self.h),
