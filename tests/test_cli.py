@@ -456,6 +456,8 @@ def _closed_port():
         (["--n", "999999999999999999999999"], "of memory"),
         (["--controller", "magic"], "invalid choice"),
         (["--plant", "real"], "invalid choice"),
+        (["--command-rate", "filtered"], "applies to the sampled loop: give --rate HZ too"),
+        (["--rate", "500", "--command-rate", "late"], "invalid choice"),
     ],
 )
 def test_montecarlo_bad_options_one_line(tmp_path, capsys, extra, needle):

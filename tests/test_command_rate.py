@@ -130,3 +130,30 @@ def test_compiled_filtered_command_rate_equals_the_reference_at_irregular_sample
     times = np.concatenate([[0.0], np.cumsum(dts)])
     runs = _both_engines(controller="oracle", duration=(len(times) - 1) * 2e-3, sample_times=times)
     np.testing.assert_allclose(runs[0].x, runs[1].x, rtol=0, atol=1e-7)
+
+
+def test_the_study_runs_with_the_filtered_command_rate_and_keys_its_store_on_it():
+    from drrs.montecarlo import run_study, study_config
+
+    kw = {"controller": "oracle", "n": 2, "seed": 0, "jobs": 1, "rate": 500.0}
+    exact = run_study(**kw)
+    filtered = run_study(**kw, command_rate="filtered")
+    for a, b in zip(exact["runs"], filtered["runs"], strict=True):
+        if a["command"] == "step":  # a constant command is not filtered
+            assert a["tracking_error"] == b["tracking_error"]
+        else:  # the harmonic's error falls (by 20 times in the median over 500 plants)
+            assert max(b["tracking_error"]) < 0.5 * max(a["tracking_error"])
+    assert filtered["command_rate"] == "filtered"
+    assert "command_rate" not in exact  # the exact rate's key is as before
+    cfg = {k: v for k, v in kw.items() if k != "jobs"}
+    keyed = study_config(**cfg, dt=1e-3, command_rate="filtered")
+    assert keyed != study_config(**cfg, dt=1e-3)
+
+
+def test_the_study_refuses_a_filtered_rate_without_the_sampled_loop():
+    from drrs.montecarlo import run_study
+
+    with pytest.raises(ConfigError, match="applies to the sampled loop"):
+        run_study(controller="oracle", n=1, seed=0, jobs=1, command_rate="filtered")
+    with pytest.raises(ConfigError, match="command_rate='bogus'"):
+        run_study(controller="oracle", n=1, seed=0, jobs=1, rate=500.0, command_rate="bogus")

@@ -146,9 +146,16 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         hint=hint,
     )
     scheduler = check_scheduler(args.scheduler)
+    if args.command_rate != "exact" and rate is None:
+        raise ConfigError(
+            "--command-rate filtered applies to the sampled loop: give --rate HZ too "
+            "(e.g. --rate 500)"
+        )
     rig_kw: dict[str, Any] = {}
     if rate is not None or args.initial != "rest":
         rig_kw = {"rate": rate, "effects": effects, "initial": args.initial}
+    if args.command_rate != "exact":
+        rig_kw["command_rate"] = args.command_rate
     report = run_study(
         controller=args.controller,
         n=args.n,
@@ -199,6 +206,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         rig_text += ", scaled per plant," if effects and effects != "paper" else ","
     if args.initial != "rest":
         rig_text += f" initial state {args.initial},"
+    if args.command_rate != "exact":
+        rig_text += f" command rate {args.command_rate},"
     print(
         f"drrs montecarlo: {args.controller}:{rig_text} success "
         f"{report['successes']}/{report['n']} = "
@@ -288,6 +297,13 @@ def add_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
         choices=("rest", "random"),
         help="initial state: at rest at zero, or drawn per plant (pitch within 0.3 rad, any "
         "yaw, rates within 0.5 rad/s; docs/rig.md)",
+    )
+    m.add_argument(
+        "--command-rate",
+        default="exact",
+        choices=("exact", "filtered"),
+        help="the command's rate the sampled law is given: exact (default) or through the "
+        "same rate filter as the measured rates (drrs simulate --help)",
     )
     m.add_argument("--quiet", action="store_true", help="no progress bar")
     m.add_argument("--out", required=True, help="JSON file to write (the PNG goes next to it)")

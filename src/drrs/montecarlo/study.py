@@ -276,6 +276,7 @@ def study_config(
     rate: float | None = None,
     effects: str | RigEffects | None = None,
     initial: str = "rest",
+    command_rate: str = "exact",
 ) -> dict[str, Any]:
     """The configuration a study's result store is keyed on.
 
@@ -284,10 +285,10 @@ def study_config(
     :func:`distribution_version`, and the rig: the sample rate, the effects
     (a preset's name, values, scaling rule and reference plant, or an
     object's values; :func:`drrs.montecarlo.rig.effects_config`) and the
-    initial-state option with its ranges.
+    initial-state option with its ranges, and a filtered command rate.
     """
     r, e = sampled_settings(rate, effects)
-    rig = rig_config(r, e, initial)
+    rig = rig_config(r, e, initial, command_rate)
     return {
         "study": "drrs.montecarlo",
         "distribution": distribution_version(),
@@ -307,17 +308,27 @@ def study_config(
 
 
 def rig_config(
-    rate: float | None, effects: str | RigEffects | None, initial: str
+    rate: float | None,
+    effects: str | RigEffects | None,
+    initial: str,
+    command_rate: str = "exact",
 ) -> dict[str, Any]:
-    """The study's ``rate``, ``effects`` and ``initial`` as in its store key and report."""
+    """The study's ``rate``, ``effects`` and ``initial`` as in its store key and report.
+
+    A ``command_rate`` other than the exact one is added as a key of its own
+    (so the stores of studies with the exact rate keep their key).
+    """
     from drrs.montecarlo.rig import SAMPLED_MAX_SUBSTEP
 
-    return {
+    out: dict[str, Any] = {
         "rate": rate,
         "effects": effects_config(effects),
         "max_substep": None if rate is None else SAMPLED_MAX_SUBSTEP,
         "initial": initial_config(initial),
     }
+    if command_rate != "exact":
+        out["command_rate"] = command_rate
+    return out
 
 
 def check_assumption(controller: str, params: PlantParams) -> None:
@@ -389,6 +400,7 @@ def run_setups(
     effects: str | RigEffects | None,
     initial: str,
     plant: str = DEFAULT_PLANT,
+    command_rate: str = "exact",
 ) -> list[RunSetup]:
     """The :class:`RunSetup` of every task (step, harmonic per plant), in task order."""
     out = []
@@ -406,6 +418,7 @@ def run_setups(
                 effects=e,
                 max_substep=h,
                 noise_entropy=noise_entropy(seed, d.index, kind),
+                command_rate=command_rate,
             )
             for kind in STREAM_NOISE
         ]
@@ -427,6 +440,7 @@ def run_study(
     rate: float | None = None,
     effects: str | RigEffects | None = None,
     initial: str = "rest",
+    command_rate: str = "exact",
 ) -> dict[str, Any]:
     """Run the study and return the JSON-ready report.
 
@@ -472,6 +486,10 @@ def run_study(
     initial : {"rest", "random"}
         Each plant starts at rest at zero, or at a state drawn per plant from
         :data:`drrs.montecarlo.rig.INITIAL_RANGES`.
+    command_rate : {"exact", "filtered"}
+        The command's rate the sampled law is given
+        (:class:`drrs.sampled.SampledController`); ``"filtered"`` needs the
+        sampled loop (``rate`` or ``effects``).
 
     Notes
     -----
@@ -506,10 +524,28 @@ def run_study(
         raise ConfigError(f"duration={duration} must exceed {RMS_FROM} s (the RMS window start)")
     if not (math.isfinite(dt) and 0 < dt < duration):
         raise ConfigError(f"dt={dt} must be positive and below the duration")
+    from drrs.sampled.controller import COMMAND_RATES
+
+    if command_rate not in COMMAND_RATES:
+        raise ConfigError(
+            f"command_rate={command_rate!r} must be one of {', '.join(COMMAND_RATES)}"
+        )
+    if command_rate != "exact" and rate is None:
+        raise ConfigError(
+            f"command_rate={command_rate!r} applies to the sampled loop: give a rate or effects"
+        )
     draws = sample_draws(n, seed)
     for d in draws:
         check_assumption(controller, d.params)
-    setups = run_setups(draws, seed=seed, rate=rate, effects=effects, initial=initial, plant=plant)
+    setups = run_setups(
+        draws,
+        seed=seed,
+        rate=rate,
+        effects=effects,
+        initial=initial,
+        plant=plant,
+        command_rate=command_rate,
+    )
     tasks: list[Task] = [
         (d, controller, kind, dt, duration, plant, setups[2 * d.index + j])
         for d in draws
@@ -531,6 +567,7 @@ def run_study(
         rate=rate,
         effects=effects,
         initial=initial,
+        command_rate=command_rate,
     )
     if isinstance(store, ResultStore):
         differ = sorted(
@@ -572,7 +609,7 @@ def run_study(
         dt=dt,
         duration=duration,
         plant=plant,
-        rig=rig_config(rate, effects, initial),
+        rig=rig_config(rate, effects, initial, command_rate),
     )
 
 
