@@ -13,6 +13,7 @@ from drrs.cli.options import DEFAULT_PLANT, _finite_option, _plant_kw
 from drrs.control.designs import controller_names
 from drrs.effects import effects_preset_names
 from drrs.errors import ConfigError
+from drrs.sampled.controller import COMMAND_RATES
 from drrs.validate import (
     PLANTS,
     SECONDS_PER_STEP_FAST,
@@ -301,7 +302,7 @@ def add_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     m.add_argument(
         "--command-rate",
         default="exact",
-        choices=("exact", "filtered"),
+        choices=COMMAND_RATES,
         help="the command's rate the sampled law is given: exact (default) or through the "
         "same rate filter as the measured rates (drrs simulate --help)",
     )
