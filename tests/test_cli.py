@@ -401,13 +401,18 @@ def test_run_starts_the_rig_at_x0(tmp_path, capsys):
         (["--dt", "nan"], "must be a positive finite number"),
     ],
 )
-def test_refused_before_any_work_in_one_line(tmp_path, capsys, args, needle):
-    import time
+def test_refused_before_any_work_in_one_line(tmp_path, capsys, monkeypatch, args, needle):
+    import drrs.sampled
+    import drrs.simulation
 
+    def no_run(*a, **k):
+        raise AssertionError("a run started before the input was checked")
+
+    # before any work: neither engine is entered (a check, not a clock)
+    monkeypatch.setattr(drrs.simulation, "simulate", no_run)
+    monkeypatch.setattr(drrs.sampled, "simulate_sampled", no_run)
     out = tmp_path / "never.csv"
-    t0 = time.monotonic()
     code, err = cli(["simulate", *args, "--out", str(out)], capsys)
-    assert time.monotonic() - t0 < 2.0
     assert code == 2
     assert len(err.splitlines()) == 1, err
     assert needle in err

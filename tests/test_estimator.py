@@ -62,7 +62,7 @@ class ExcitedLoop(Controller):
         return self.est.theta(z)
 
 
-def _run(est, duration):
+def _run(est, duration, dt=None):
     # the paper's estimator regresses the paper's model, so it runs on that plant
     p = drrs.preset("paper")
     return drrs.simulate(
@@ -71,18 +71,29 @@ def _run(est, duration):
         command=drrs.Step([0, 0]),
         duration=duration,
         plant="paper",
+        dt=dt,
     )
 
 
 def test_converges_to_theta_true_under_excitation():
     # Scaled gains: a slower filter (gamma = 10) raises the data matrices by
     # (1e3/10)^2 against the paper's; a2 > 1 as the paper's text asks.
+    #
+    # Near Xi = 0 the term Xi / |Xi|^(1 - a1) is not Lipschitz: an explicit step
+    # of size h overshoots it and the estimate chatters about Theta in a band
+    # that shrinks as h^2 (measured: 2.7e-4 at h = 2.5 ms, 1.7e-4 at 2 ms, the
+    # largest relative error over the last 2 s). Where in that band the run
+    # ends is decided by rounding (a start of 1e-14 rad moves the final error
+    # from 3e-4 to 4e-3 at h = 10 ms), so the test bounds the whole band over
+    # the last 2 s, at h = 2 ms: its largest value over nine starts perturbed
+    # by up to 1e-10 rad was 1.74e-4, 5.7 times below the bound.
     est = FiniteTimeEstimator(gamma=10.0, lam=0.5, c1=20.0, c2=20.0, a1=0.5, a2=1.5)
-    res = _run(est, 20.0)
+    res = _run(est, 20.0, dt=2e-3)
     assert res.ok
-    err = np.linalg.norm(res.theta_hat[-1] - res.theta_true) / np.linalg.norm(res.theta_true)
-    assert err < 1e-3
-    start = np.linalg.norm(THETA0 - res.theta_true) / np.linalg.norm(res.theta_true)
+    tt = res.theta_true
+    err = np.linalg.norm(res.theta_hat - tt, axis=1) / np.linalg.norm(tt)
+    assert np.max(err[res.t >= 18.0]) < 1e-3
+    start = np.linalg.norm(THETA0 - tt) / np.linalg.norm(tt)
     assert start > 1.5  # it really had to travel
 
 

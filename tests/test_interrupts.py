@@ -142,30 +142,48 @@ def test_sampled_simulate_stops_at_once_without_a_file(tmp_path):
         tmp_path,
     )  # fmt: skip
     time.sleep(3.0)
-    t0 = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)
     code, err = finish(proc)
-    assert time.monotonic() - t0 < 2.0
     assert_clean_stop(code, err, 130, tmp_path, "interrupted")
 
 
-def test_continuous_simulate_stops_within_half_a_second(tmp_path):
-    # the compiled run goes in chunks and holds SIGINT during each: it stops between two
+def test_continuous_simulate_stops_cleanly_on_ctrl_c(tmp_path):
+    # the compiled run goes in chunks and holds SIGINT during each: it stops
+    # between two (that no chunk runs after the signal is shown without a clock
+    # by test_compiled_run_stops_at_the_next_chunk; here: a real signal, a real
+    # process, a clean exit)
     proc = start(
         ["simulate", "--duration", "3000", "--dt", "0.001", "--quiet", "--out", "o.csv"], tmp_path
     )
-    time.sleep(4.0)  # well into the compiled run (3e6 steps of 1 ms), past start-up
-    t0 = time.monotonic()
+    time.sleep(4.0)  # into the compiled run (3e6 steps of 1 ms), or still starting up
     os.killpg(proc.pid, signal.SIGINT)
-    try:
-        proc.wait(timeout=0.5)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.communicate()
-        pytest.fail("still running 0.5 s after Ctrl-C")
     code, err = finish(proc)
-    assert time.monotonic() - t0 < 0.5
     assert_clean_stop(code, err, 130, tmp_path, "interrupted")
+
+
+def test_compiled_run_stops_at_the_next_chunk(monkeypatch):
+    # the promise of a continuous run: an interrupt during a compiled chunk is
+    # raised as soon as that chunk returns, and no further chunk starts. The
+    # signal is raised inside the chunk's call (signal.raise_signal runs its
+    # handler at once, in this thread), so no clock or load enters the test.
+    from drrs.fast import engine, kernels
+
+    calls = []
+    run = kernels.run
+
+    def interrupted_in_second(*args):
+        calls.append(args[1])
+        if len(calls) == 2:
+            signal.raise_signal(signal.SIGINT)
+        return run(*args)
+
+    monkeypatch.setattr(engine, "CHUNK_STEPS", 100)
+    monkeypatch.setattr(kernels, "run", interrupted_in_second)
+    with pytest.raises(KeyboardInterrupt):
+        drrs.simulate(drrs.preset("paper"), controller="oracle", duration=20.0, engine="fast")
+    assert calls == [0, 100]  # chunks of 100 steps, none after the interrupt
+    monkeypatch.setattr(kernels, "run", run)
+    assert drrs.simulate(drrs.preset("paper"), controller="oracle", duration=0.5).ok
 
 
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])

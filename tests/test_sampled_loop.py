@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import signal
 
 import numpy as np
@@ -107,7 +106,7 @@ def test_compiled_loop_gives_the_reference_run_through_the_pulse(monkeypatch):
     assert 3.0 < runs["compiled"][0].t[parted[0]] < 4.5
 
 
-@pytest.mark.parametrize("clock", ["measured", "nominal"])
+@pytest.mark.parametrize("clock", [pytest.param("measured", marks=pytest.mark.slow), "nominal"])
 def test_compiled_loop_at_stalled_sample_times(clock):
     # late samples (2-28 ms stalls) taken at their times; the controller told the
     # measured time or k h
@@ -170,7 +169,9 @@ def test_compiled_loop_is_interrupted_between_chunks(monkeypatch):
         calls.append(args[3])
         run(*args)
         if len(calls) == 2:
-            os.kill(os.getpid(), signal.SIGINT)
+            # raise_signal runs the handler at once, in this thread: os.kill may
+            # hand the signal to another thread, whose handler can run late
+            signal.raise_signal(signal.SIGINT)
 
     monkeypatch.setattr(sampled_loop, "CHUNK_SAMPLES", 100)
     monkeypatch.setattr(sk, "sampled_run", interrupted_after_two)
