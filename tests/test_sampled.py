@@ -490,6 +490,17 @@ def test_robust_meets_the_aero2_step_target_at_100hz():
 COMMANDS = [Step([0.3, 1.0]), drrs.Harmonic([0.1, 0.3], 1.0, [0.0, 0.0])]
 
 
+def _z_fields(controller: str, n: int) -> list[slice]:
+    """The fields of a controller state ``z`` of size ``n`` (its layout where it has one)."""
+    from drrs.layout import PAPER_Z, ROBUST_Z
+
+    layout = {"robust": ROBUST_Z, "paper": PAPER_Z}.get(controller)
+    if layout is None or layout.size > n:
+        return [slice(0, n)]
+    out = [layout.slice(f) for f in layout.names(nested=True) if f != "est"]
+    return out + ([slice(layout.size, n)] if n > layout.size else [])
+
+
 def _engines_side_by_side(
     controller: str,
     preset: str,
@@ -550,6 +561,9 @@ def _engines_side_by_side(
     sr, sf = ref.init(ys[0]), fast.init(ys[0])
     ff = fast.fast_state(fast.init(ys[0]))
     states = []
+    fields = _z_fields(controller, sr.z.size)
+    z_scale = np.ones(len(fields))
+    bounds = _Bounds()
     for k, y in enumerate(ys):
         t = k / rate
         wr, sr = ref.step(t, y, sr)
@@ -562,27 +576,63 @@ def _engines_side_by_side(
         # their size, to about 1e-9 of Omega's at single samples
         om_r = wr * np.abs(wr)
         for w in (wf, w2):
-            om = w * np.abs(w)
-            assert np.max(np.abs(om - om_r)) <= 1e-8 * max(1.0, float(np.max(np.abs(om_r))))
+            bounds.check("omega", w * np.abs(w) - om_r, 1e-8 * max(1.0, float(np.max(np.abs(om_r)))))
+        # each field of z within 1e-9 of the largest magnitude it has held: an
+        # element that passes through zero carries the rounding of the terms it
+        # is summed from (Omega ~ 1e4 rad^2/s^2 in the filtered regressors), so
+        # its own size is no bound
+        for i, sl in enumerate(fields):
+            z_scale[i] = max(z_scale[i], float(np.max(np.abs(sr.z[sl]))))
+        scale = max(1.0, float(np.max(np.abs(sr.est[6:]))), float(np.max(np.abs(sr.omega))))
         for st in (sf, ff.to_state()):
-            assert np.all(np.abs(st.z - sr.z) <= 1e-9 * np.maximum(1.0, np.abs(sr.z)))
-            np.testing.assert_allclose(st.est[:6], sr.est[:6], rtol=1e-9, atol=1e-12)
+            for i, sl in enumerate(fields):
+                bounds.check(f"z[{sl.start}:{sl.stop}]", st.z[sl] - sr.z[sl], 1e-9 * z_scale[i])
+            bounds.check("est[:6]", st.est[:6] - sr.est[:6], 1e-12 + 1e-9 * np.abs(sr.est[:6]))
             # the input's low-pass carries the engines' difference of Omega
             # (within 1e-9 of its size, above) through a filter of unit gain
-            scale = max(1.0, float(np.max(np.abs(sr.est[6:]))), float(np.max(np.abs(sr.omega))))
-            np.testing.assert_allclose(st.est[6:], sr.est[6:], rtol=1e-9, atol=1e-9 * scale)
-            np.testing.assert_allclose(st.x_hat, sr.x_hat, rtol=1e-9, atol=1e-9)
-            np.testing.assert_allclose(st.omega, sr.omega, rtol=1e-9, atol=1e-9)
-            np.testing.assert_allclose(st.w_model, sr.w_model, rtol=1e-9, atol=1e-9)
-            np.testing.assert_allclose(st.pending, sr.pending, rtol=1e-9, atol=1e-9)
+            bounds.check("est[6:]", st.est[6:] - sr.est[6:], 1e-9 * (scale + np.abs(sr.est[6:])))
+            for name in ("x_hat", "omega", "w_model", "pending"):
+                a, b = np.asarray(getattr(st, name)), np.asarray(getattr(sr, name))
+                assert a.shape == b.shape, name
+                bounds.check(name, a - b, 1e-9 * (1.0 + np.abs(b)))
             assert (st.saturated, st.k) == (sr.saturated, sr.k)
         states.append(sr)
-    np.testing.assert_allclose(fast.theta_hat(sf), ref.theta_hat(sr), rtol=1e-9)
+    th = ref.theta_hat(sr)
+    bounds.check("theta_hat", fast.theta_hat(sf) - th, 1e-9 * np.abs(th) + 1e-300)
+    _MARGINS[controller, preset, type(command).__name__, rate, rotor_limit, rig] = bounds.worst
     return states
 
 
-@pytest.mark.parametrize("command", COMMANDS, ids=["step", "harmonic"])
-@pytest.mark.parametrize("rig", [False, True], ids=["paper-loop", "rig-law"])
+#: The largest ratio of difference to bound of every comparison of
+#: :func:`_engines_side_by_side`, by case (for measuring the margins:
+#: ``python tests/margins.py``).
+_MARGINS: dict[tuple, dict[str, float]] = {}
+
+
+class _Bounds:
+    """Checks ``|difference| <= bound`` elementwise and keeps the largest ratio of each check."""
+
+    def __init__(self) -> None:
+        self.worst: dict[str, float] = {}
+
+    def check(self, name: str, diff, bound) -> None:
+        diff = np.asarray(diff)
+        if diff.size == 0:
+            return
+        ratio = float(np.max(np.abs(diff) / bound))
+        self.worst[name] = max(self.worst.get(name, 0.0), ratio)
+        assert ratio <= 1.0, (name, ratio)
+
+
+@pytest.mark.parametrize(
+    ("rig", "command"),
+    [
+        pytest.param(True, COMMANDS[0], id="rig-law-step"),
+        pytest.param(True, COMMANDS[1], id="rig-law-harmonic", marks=pytest.mark.slow),
+        pytest.param(False, COMMANDS[0], id="paper-loop-step", marks=pytest.mark.slow),
+        pytest.param(False, COMMANDS[1], id="paper-loop-harmonic", marks=pytest.mark.slow),
+    ],
+)
 def test_compiled_sampled_step_equals_the_reference(command: Command, rig: bool):
     # the robust controller on the Aero 2 with every effect, stepped side by
     # side by both engines on the measurements of one closed-loop run, through
@@ -621,9 +671,23 @@ SIDE_BY_SIDE = {
 }
 
 
-@pytest.mark.parametrize("command", COMMANDS, ids=["step", "harmonic"])
-@pytest.mark.parametrize("case", list(SIDE_BY_SIDE))
-@pytest.mark.parametrize("controller", ["paper", "oracle", "oracle-paper-loop"])
+def _side_by_side_cases():
+    # the default suite keeps the saturating cases (both branches of the limit
+    # and of the anti-windup) of each controller; the rest run with -m slow
+    for controller in ["paper", "oracle", "oracle-paper-loop"]:
+        for case in SIDE_BY_SIDE:
+            for command, cid in zip(COMMANDS, ["step", "harmonic"]):
+                fast = case == "aero2-saturating" and cid == "step"
+                yield pytest.param(
+                    controller,
+                    case,
+                    command,
+                    id=f"{controller}-{case}-{cid}",
+                    marks=() if fast else pytest.mark.slow,
+                )
+
+
+@pytest.mark.parametrize(("controller", "case", "command"), list(_side_by_side_cases()))
 def test_compiled_sampled_step_equals_the_reference_for_paper_and_oracle(
     controller: str, case: str, command: Command
 ):
@@ -912,7 +976,7 @@ def test_on_time_samples_give_the_nominal_run_exactly():
         np.testing.assert_array_equal(sc.theta_hat(st), ref.theta_hat[-1])
 
 
-@pytest.mark.parametrize("controller", ["robust", "oracle"])
+@pytest.mark.parametrize("controller", [pytest.param("robust", marks=pytest.mark.slow), "oracle"])
 def test_compiled_step_equals_the_reference_at_irregular_intervals(controller):
     # late (up to 14 periods), early (0.07 periods) and on-time samples, jittered
     # (the Aero 2 with every effect: the controllers' rig laws)
