@@ -108,7 +108,11 @@ def _both_engines(**kw):
 
 
 @pytest.mark.parametrize(
-    ("controller", "effects"), [("oracle", preset_effects("quanser_aero2")), ("robust", None)]
+    ("controller", "effects"),
+    [
+        ("oracle", preset_effects("quanser_aero2")),
+        pytest.param("robust", None, marks=pytest.mark.slow),
+    ],
 )
 def test_compiled_filtered_command_rate_equals_the_reference(controller, effects):
     runs = _both_engines(controller=controller, effects=effects)

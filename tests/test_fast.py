@@ -411,6 +411,7 @@ def test_kernel_cache_is_refreshed_where_numba_keeps_it(tmp_path, monkeypatch):
     assert not fast._refresh_cache(here)
 
 
+@pytest.mark.slow
 def test_tabulated_commands_run_compiled_and_agree_with_the_reference():
     """Commands other than steps and harmonics run on the compiled path through a table
     (r, dr, ddr at the base step, held for servo commands, linear otherwise): they
