@@ -47,6 +47,8 @@ plugins:
           paths: [src]
           options:
             docstring_style: numpy
+            extensions:
+              - docs/_hooks/sphinx_roles.py:SphinxRoles
             show_source: false
             show_root_heading: true
             show_root_full_path: true
