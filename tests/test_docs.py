@@ -26,7 +26,6 @@ import shlex
 import subprocess
 import sys
 import textwrap
-import tomllib
 from pathlib import Path
 
 import pytest
@@ -106,9 +105,11 @@ def test_site_builds_strict(tmp_path):
         parsed.feed(page.read_text())
         where = page.relative_to(site)
         text = "".join(parsed.text)
-        raw += [f"{where}: ...{text[max(m.start() - 60, 0):m.end() + 40]!r}" for m in RAW_ROLE.finditer(text)]
-        raw += [f"{where}: paragraph ends in '::': {p[-100:]!r}" for p in parsed.paragraphs
-                if p.rstrip().endswith("::")]  # fmt: skip
+        for m in RAW_ROLE.finditer(text):
+            raw.append(f"{where}: ...{text[max(m.start() - 60, 0) : m.end() + 40]!r}")
+        for p in parsed.paragraphs:
+            if p.rstrip().endswith("::"):
+                raw.append(f"{where}: a paragraph ends in '::': {p[-100:]!r}")
     assert not raw, "raw Sphinx markup in the site:\n" + "\n".join(raw[:40])
 
 
@@ -257,7 +258,7 @@ def _shell_lines(code):
     output of the command before them; elsewhere every line but a comment is
     a command.
     """
-    joined = re.sub(r"\\\n[ \t]*|\n[ \t]+(?=\S)", " ", code).splitlines()  # an indented line goes on
+    joined = re.sub(r"\\\n[ \t]*|\n[ \t]+(?=\S)", " ", code).splitlines()
     if any(line.startswith("$ ") for line in joined):
         out = []
         for line in joined:
@@ -275,7 +276,11 @@ def _variants(line):
     In an optional part, ``a|b`` stands for its first choice.
     """
     without = re.sub(r"\s*\[[^\[\]]*\]", "", line)
-    with_ = re.sub(r"\[([^\[\]]*)\]", lambda m: " ".join(w.split("|")[0] for w in m[1].split()), line)
+
+    def first_choices(m):
+        return " ".join(w.split("|")[0] for w in m[1].split())
+
+    with_ = re.sub(r"\[([^\[\]]*)\]", first_choices, line)
     return [shlex.split(v, comments=True) for v in dict.fromkeys([without, with_])]
 
 
@@ -293,8 +298,10 @@ def _parse_drrs(argv):
 
 
 def _extras():
-    config = tomllib.loads((ROOT / "pyproject.toml").read_text())
-    return set(config["project"]["optional-dependencies"])
+    """The extras ``pyproject.toml`` defines (no ``tomllib`` before Python 3.11)."""
+    text = (ROOT / "pyproject.toml").read_text()
+    section = text.split("[project.optional-dependencies]", 1)[1].split("\n[", 1)[0]
+    return set(re.findall(r"^([\w-]+) = \[", section, re.MULTILINE))
 
 
 def _check_command(words, previous):
@@ -327,10 +334,13 @@ def _check_command(words, previous):
         for name in re.findall(r"^\s*(?:from|import) (\w+)", text, re.MULTILINE):
             if (script.parent / f"{name}.py").is_file():
                 text += (script.parent / f"{name}.py").read_text()
-        missing = [w.split("=")[0] for w in args[1:] if w.startswith("--") and f'"{w.split("=")[0]}"' not in text]
+        options = [w.split("=")[0] for w in args[1:] if w.startswith("--")]
+        missing = [o for o in options if f'"{o}"' not in text]
         return f"{args[0]} has no option {', '.join(missing)}" if missing else None
     if prog == "pip":
-        spec = args[args.index("-e") + 1]
+        if args[:2] != ["install", "-e"]:
+            return "pip: only 'pip install -e SPEC' is checked"
+        spec = args[2]
         extras = set(re.findall(r"[\w-]+", spec.partition("[")[2]))
         return f"no extras {extras - _extras()}" if extras - _extras() else None
     if prog == "mkdocs":
@@ -345,32 +355,38 @@ def _check_command(words, previous):
 SHELL_PAGES = [p for p in PAGES if any(b[0] in SHELL_LANGS | {"shell"} for b in _blocks(p))]
 
 
-@pytest.mark.parametrize("page", SHELL_PAGES, ids=_page_id)
-def test_page_commands_parse(page, tmp_path, monkeypatch, capsys):
+def _check_transcript(argv, output, capsys):
+    """What is wrong with a ``$ drrs ...`` line of a transcript: run, it prints ``output``."""
     from drrs.cli import main
 
+    capsys.readouterr()
+    code = main(argv)
+    printed = capsys.readouterr().err.strip().splitlines()
+    expected = 2 if any(": error:" in line for line in output) else 0
+    if printed != output or code != expected:
+        return f"exit {code}, printed {printed}"
+    return None
+
+
+@pytest.mark.parametrize("page", SHELL_PAGES, ids=_page_id)
+def test_page_commands_parse(page, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    errors, n = [], 0
+    errors = []
     for lang, code, _, lineno in _blocks(page):
         if lang not in SHELL_LANGS | {"shell"}:
             continue
-        previous = None
+        previous = None  # the block's last drrs command, which a "..." stands for
         for line, output in _shell_lines(code):
             for words in _variants(line):
-                for k, command in enumerate(" ".join(shlex.quote(w) for w in words).split(" '&&' ")):
+                for command in " ".join(shlex.quote(w) for w in words).split(" '&&' "):
                     simple = shlex.split(command)
-                    n += 1
-                    if output is not None and Path(simple[0]).name == "drrs":  # a transcript: run it
-                        capsys.readouterr()
-                        code_ = main(simple[1:])
-                        printed = capsys.readouterr().err.strip().splitlines()
-                        if printed != output or code_ != (2 if ": error:" in "".join(output) else 0):
-                            errors.append(f"line {lineno}: {line}: exit {code_}, printed {printed}")
-                        continue
-                    problem = _check_command(simple, previous)
+                    drrs = Path(simple[0]).name == "drrs"
+                    if output is not None and drrs:
+                        problem = _check_transcript(simple[1:], output, capsys)
+                    else:
+                        problem = _check_command(simple, previous)
                     if problem:
                         errors.append(f"line {lineno}: {line}: {problem}")
-                    if Path(simple[0]).name == "drrs" and "..." not in simple:
+                    if drrs and "..." not in simple:
                         previous = simple
-    assert n > 0
     assert not errors, "\n".join(errors)

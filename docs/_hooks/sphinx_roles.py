@@ -12,13 +12,16 @@ the package is loaded (``on_package``, before any docstring is parsed):
   does: against the object's class and module and their parents (so
   ``Controller.kernel`` or ``preset`` work where those names are defined or
   imported), then as an absolute path, and ``.name`` or a dotted name also by
-  a unique suffix match in the package. It links to the object's canonical path. ``~a.b.c`` displays ``c``,
-  ``title <target>`` displays ``title``, ``!target`` does not link;
+  a unique suffix match in the package. It links to the object's canonical
+  path. ``~a.b.c`` displays ``c``, ``title <target>`` displays ``title``,
+  ``!target`` does not link;
 * a role whose target is not rendered anywhere (another package, a private
   or undocumented object, a module without an API page) becomes inline code,
   because autorefs reports an unresolved ``[display][target]`` as a warning,
   which fails ``mkdocs build --strict``;
 * ``:math:`x``` becomes ``$x$`` (arithmatex);
+* in the type of a numpydoc ``name : type`` line, which is shown as code, a
+  role becomes its text;
 * a paragraph ending in ``::`` ends in ``:`` (``text ::`` loses it, a lone
   ``::`` line goes), and the indented literal block after it becomes a fenced
   code block (indented to the next multiple of 4 spaces, so that it stays in
@@ -45,11 +48,12 @@ ROLE = re.compile(
     r"`(?P<body>[^`]+)`(?!`)"
 )
 DIRECTIVE = re.compile(r"^::: *(?P<ident>[\w.]+)[ \t]*\n(?P<opts>(?:[ \t]+\S.*\n?)*)", re.MULTILINE)
+TYPE_LINE = re.compile(r"^(\s*\*{0,2}\w+(?:, \*{0,2}\w+)* : )(.*)$", re.MULTILINE)
 FENCE = re.compile(r"^\s*(```|~~~)")
 
 
 def rendered_identifiers(docs: Path = DOCS) -> dict[str, bool]:
-    """The identifiers of the ``:::`` lines of the site's pages, each with whether its members show."""
+    """The identifiers of the site's ``:::`` lines, each with whether its members show."""
     out: dict[str, bool] = {}
     for page in docs.rglob("*.md"):
         if "_hooks" in page.parts:
@@ -116,7 +120,11 @@ def literal_blocks(text: str) -> list[tuple[str, bool]]:
         pad = " " * (-(-base // 4) * 4)  # Markdown nests by 4: a list item's ``1. `` text is at 3
         prose.append("")
         flush()
-        fenced = [f"{pad}```text", *(pad + b[cut:] if b.strip() else "" for b in block), f"{pad}```"]
+        fenced = [
+            f"{pad}```text",
+            *(pad + b[cut:] if b.strip() else "" for b in block),
+            f"{pad}```",
+        ]
         pieces.append(("\n".join(fenced), True))
         prose.append("")
         i = end
@@ -133,6 +141,7 @@ class SphinxRoles(Extension):
         self.unresolved: list[tuple[str, str]] = []  # (object path, role text), for debugging
 
     def on_package(self, *, pkg: Module, loader: Any = None, **kwargs: Any) -> None:
+        """Rewrite the docstring of every object of ``pkg``, once the package is loaded."""
         self._root = pkg
         self._collection = loader.modules_collection if loader is not None else {pkg.name: pkg}
         self._all = list(self._objects(pkg))
@@ -149,25 +158,17 @@ class SphinxRoles(Extension):
 
     def convert(self, text: str, obj: Object) -> str:
         """The docstring ``text`` of ``obj`` with its roles and literal blocks rewritten."""
+        # The type of a numpydoc ``name : type`` line shows as code: a role there keeps its text.
+        text = TYPE_LINE.sub(lambda m: m[1] + ROLE.sub(lambda r: _display(r)[0], m[2]), text)
         return "".join(
-            chunk if code else ROLE.sub(lambda m: self._role(m, obj), chunk) for chunk, code in _joined(text)
+            chunk if code else ROLE.sub(lambda m: self._role(m, obj), chunk)
+            for chunk, code in _joined(text)
         )
 
     def _role(self, m: re.Match, obj: Object) -> str:
-        role, body = m["role"], " ".join(m["body"].split())
-        if role == "math":
-            return f"${body}$"
-        title = re.match(r"(?P<title>.+?)\s*<(?P<target>[^<>]+)>$", body)
-        if title:
-            display, target = title["title"], title["target"]
-        else:
-            target = body
-            display = body.lstrip("~!")
-            if body.startswith("~"):
-                display = display.rsplit(".", 1)[-1]
-        target = target.lstrip("~")
-        if target.endswith("()"):
-            target = target[:-2]
+        if m["role"] == "math":
+            return f"${' '.join(m['body'].split())}$"
+        display, target = _display(m)
         code = f"`{display}`"
         if target.startswith("!"):
             return code
@@ -188,7 +189,8 @@ class SphinxRoles(Extension):
             scope = scope.parent
         if (found := _lookup(self._collection, name)) is not None:
             return found
-        if relative or "." in name:  # ``.kernel``, or ``Controller.kernel`` where it is not imported
+        # ``.kernel``, or ``Controller.kernel`` where ``Controller`` is not imported
+        if relative or "." in name:
             hits = [o for o in self._all if o.path.endswith("." + name)]
             if len(hits) == 1:
                 return hits[0]
@@ -203,17 +205,35 @@ class SphinxRoles(Extension):
                 if current is obj:
                     return True
                 return self.rendered[current.path] and all(
-                    not o.is_module and not o.name.startswith("_") and o.has_docstrings for o in chain
+                    not o.is_module and not o.name.startswith("_") and o.has_docstrings
+                    for o in chain
                 )
             chain.append(current)
             current = current.parent
         return False
 
 
+def _display(m: re.Match) -> tuple[str, str]:
+    """The text a role shows and the target it names (``!`` kept: no link)."""
+    body = " ".join(m["body"].split())
+    title = re.match(r"(?P<title>.+?)\s*<(?P<target>[^<>]+)>$", body)
+    if title:
+        display, target = title["title"], title["target"]
+    else:
+        target, display = body, body.lstrip("~!")
+        if body.startswith("~"):
+            display = display.rsplit(".", 1)[-1]
+    target = target.lstrip("~")
+    return display, target[:-2] if target.endswith("()") else target
+
+
 def _joined(text: str) -> list[tuple[str, bool]]:
     """``literal_blocks`` with the newlines between pieces restored."""
     pieces = literal_blocks(text)
-    return [(chunk + ("\n" if k < len(pieces) - 1 else ""), code) for k, (chunk, code) in enumerate(pieces)]
+    return [
+        (chunk + ("\n" if k < len(pieces) - 1 else ""), code)
+        for k, (chunk, code) in enumerate(pieces)
+    ]
 
 
 def _lookup(scope: Any, name: str) -> Object | None:
@@ -221,6 +241,6 @@ def _lookup(scope: Any, name: str) -> Object | None:
         found = scope[name]
         while isinstance(found, Alias):
             found = found.final_target
-    except Exception:  # noqa: BLE001 - a missing member, an alias to another package, a cycle
+    except Exception:
         return None
     return found if isinstance(found, Object) else None
