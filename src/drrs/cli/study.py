@@ -97,11 +97,59 @@ def _rig_options(args: argparse.Namespace) -> tuple[float | None, str | None]:
     return r, args.effects
 
 
+def check_study_budget(
+    *,
+    n: int,
+    dt: float,
+    rate: float | None,
+    jobs: int,
+    duration: float | None = None,
+    hints: tuple[str, str] = ("lower --n or raise --dt", "lower --n or --rate"),
+) -> Estimate:
+    """Refuse a Monte-Carlo study too large for this machine's memory or a day's time.
+
+    ``n`` plants of two runs each, of ``duration`` (default the study's) at
+    step ``dt`` (continuous, ``rate`` ``None``) or sampled at ``rate``, over
+    ``jobs`` processes; ``hints`` says what to change, continuous and sampled.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`drrs.validate.check_budget`, with the estimate's numbers.
+    """
+    from drrs.montecarlo import DURATION
+    from drrs.montecarlo.rig import SAMPLED_MAX_SUBSTEP
+
+    length = DURATION if duration is None else duration
+    runs = 2 * n
+    if rate is None:
+        steps = runs * (length / dt)
+        seconds = steps * SECONDS_PER_STEP_FAST / jobs
+        hint = hints[0]
+    else:
+        # The controller's runs; the oracle's re-runs of failed ones come on
+        # top (at most as many again), and stiff plants take smaller substeps.
+        one = estimate_run(duration=length, dt=SAMPLED_MAX_SUBSTEP, output_dt=None, rate=rate)
+        steps = runs * one.steps
+        seconds = runs * one.seconds / jobs
+        hint = hints[1]
+    return check_budget(
+        Estimate(
+            steps=steps,
+            rows=runs,
+            seconds=seconds,
+            memory=runs * MONTECARLO_BYTES_PER_RUN,
+            csv_bytes=0.0,
+            unit="runs",
+        ),
+        hint=hint,
+    )
+
+
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from drrs.montecarlo import DEFAULT_DT, DURATION, run_study
-    from drrs.montecarlo.rig import SAMPLED_MAX_SUBSTEP
+    from drrs.montecarlo import DEFAULT_DT, run_study
     from drrs.runio import write_json_atomic
 
     out = check_output_path(args.out, "--out", suffix=".json")
@@ -123,29 +171,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         )
     jobs = _jobs(args.jobs)
     dt = DEFAULT_DT if args.dt is None else args.dt
-    runs = 2 * args.n
-    if rate is None:
-        steps = runs * (DURATION / dt)
-        seconds = steps * SECONDS_PER_STEP_FAST / jobs
-        hint = "lower --n or raise --dt"
-    else:
-        # The controller's runs; the oracle's re-runs of failed ones come on
-        # top (at most as many again), and stiff plants take smaller substeps.
-        one = estimate_run(duration=DURATION, dt=SAMPLED_MAX_SUBSTEP, output_dt=None, rate=rate)
-        steps = runs * one.steps
-        seconds = runs * one.seconds / jobs
-        hint = "lower --n or --rate"
-    check_budget(
-        Estimate(
-            steps=steps,
-            rows=runs,
-            seconds=seconds,
-            memory=runs * MONTECARLO_BYTES_PER_RUN,
-            csv_bytes=0.0,
-            unit="runs",
-        ),
-        hint=hint,
-    )
+    check_study_budget(n=args.n, dt=dt, rate=rate, jobs=jobs)
     scheduler = check_scheduler(args.scheduler)
     if args.command_rate != "exact" and rate is None:
         raise ConfigError(
