@@ -35,12 +35,20 @@ A ``run`` scenario (the default kind)::
     figure = "run.png"
 
 A ``montecarlo`` scenario runs :func:`drrs.montecarlo.run_study`: top-level
-``n``, ``seed``, ``dt``, ``duration``, ``jobs``, ``scheduler``, ``store``
-(relative to the output folder), ``rate``, ``[controller] name``, ``[plant]
-model``, ``[effects]`` and ``[output] json`` and ``figure``. An ``[effects]``
-table holding only a ``preset`` is scaled to each plant
+``n``, ``seed``, ``dt``, ``duration``, ``jobs``, ``store`` (relative to the
+output folder), ``rate``, ``[controller] name``, ``[plant] model``,
+``[effects]`` and ``[output] json`` and ``figure``. An ``[effects]`` table
+holding only a ``preset`` is scaled to each plant
 (:func:`drrs.effects.scaled_to`); one with overrides is used as given on every
 plant.
+
+A scenario file is data, safe to run when someone else wrote it: it names no
+network endpoint (a ``scheduler`` key is refused; the Dask scheduler is given
+by ``--scheduler`` or ``run_scenario(scheduler=...)``), every file it names
+is written inside the output folder (no absolute path, no ``..``, no symlink
+leading out), no existing file is replaced without ``--overwrite``
+(``overwrite=True``), and its sizes meet the limits of the command line
+(:func:`drrs.validate.check_budget`). All of this is checked before any work.
 
 Every key is checked: an unknown key, a value of the wrong type or out of
 range is reported with the key and its line in the file. ``--set KEY=VALUE``
@@ -52,6 +60,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
 import sys
 from collections.abc import Callable, Mapping, Sequence
@@ -268,9 +277,32 @@ RUN_KEYS = (
 )  # fmt: skip
 MONTECARLO_KEYS = (
     "plant",
-    "kind", "name", "description", "n", "seed", "dt", "duration", "jobs", "scheduler",
+    "kind", "name", "description", "n", "seed", "dt", "duration", "jobs",
     "store", "rate", "effects", "controller", "output",
 )  # fmt: skip
+
+
+def _no_endpoint(ctx: _Context, data: Mapping[str, Any]) -> None:
+    """Refuse a ``scheduler`` key: a file never chooses where drrs connects."""
+    if "scheduler" in data:
+        raise ctx.fail(
+            ["scheduler"],
+            "a scenario file does not choose the Dask scheduler; remove the key and give it "
+            "on the command line: drrs run-scenario FILE --scheduler tcp://HOST:8786 (or local)",
+        )
+
+
+def _relative_name(ctx: _Context, key: Sequence[str], name: str) -> str:
+    """``name`` if it is a plain relative path (no ``..``, NUL or line break), else raise."""
+    fix = "give a name relative to the --out folder, such as 'run.csv' or 'sub/run.csv'"
+    if not name.strip() or any(c in name for c in "\0\n\r"):
+        raise ctx.fail(key, f"{name[:60]!r} is empty or holds a NUL or line break; {fix}")
+    p = Path(name)
+    if p.is_absolute() or name.startswith("~"):
+        raise ctx.fail(key, f"{name[:60]!r} is an absolute path; outputs stay inside --out: {fix}")
+    if ".." in p.parts:
+        raise ctx.fail(key, f"{name[:60]!r} climbs out with '..'; outputs stay inside --out: {fix}")
+    return name
 
 
 def _plant(ctx: _Context, raw: Any) -> tuple[Any, str | None]:
@@ -451,7 +483,7 @@ def _output(
     _only(ctx, ["output"], t, known)
     out = {}
     for k, v in t.items():
-        s = _str(ctx, ["output", k], v)
+        s = _relative_name(ctx, ["output", k], _str(ctx, ["output", k], v))
         if Path(s).suffix.lower() not in suffixes[k]:
             raise ctx.fail(["output", k], f"{s!r} must end in {', '.join(suffixes[k])}")
         out[k] = s
@@ -540,6 +572,7 @@ def load_scenario(path: str | Path, sets: Sequence[str] = ()) -> Scenario:
 
 
 def _validate_run(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
+    _no_endpoint(ctx, data)
     _only(ctx, [], data, RUN_KEYS)
     s: dict[str, Any] = {}
     plant_raw = data.get("plant", {})
@@ -586,7 +619,33 @@ def _validate_run(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
         every = round(s["output_dt"] * s["rate"])
         if every < 1 or abs(every / s["rate"] - s["output_dt"]) > 1e-9 * max(1.0, s["output_dt"]):
             raise ctx.fail(["output_dt"], f"{s['output_dt']:g} s is not a multiple of 1/rate")
+    s["estimate"] = _run_budget(ctx, s)
     return s
+
+
+#: What to change when a run scenario is too large (the keys of the file).
+RUN_HINT = "shorten duration, raise output_dt or dt, or lower rate"
+#: The same for a Monte-Carlo scenario: continuous, sampled.
+STUDY_HINTS = ("lower n, shorten duration or raise dt", "lower n, shorten duration or lower rate")
+
+
+def _run_budget(ctx: _Context, s: Mapping[str, Any]) -> Any:
+    """The run's estimate, refused as ``drrs simulate`` refuses the same sizes."""
+    from drrs.validate import check_budget, estimate_run
+
+    if s["rate"] is None:
+        output_dt = 0.01 if s["output_dt"] is None else s["output_dt"]
+        if output_dt < s["dt"]:
+            raise ctx.fail(
+                ["output_dt"], f"{output_dt:g} s must not be smaller than dt {s['dt']:g} s"
+            )
+    else:
+        output_dt = s["output_dt"]
+    est = estimate_run(duration=s["duration"], dt=s["dt"], output_dt=output_dt, rate=s["rate"])
+    try:
+        return check_budget(est, hint=RUN_HINT)
+    except ConfigError as exc:
+        raise ConfigError(f"{ctx.source}: {exc}") from None
 
 
 def _check_accepts(ctx: _Context, param: str, key: Sequence[str], sampled: bool) -> None:
@@ -605,6 +664,7 @@ def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
 
     from drrs.montecarlo import DEFAULT_DT, DURATION, RMS_FROM, run_study
 
+    _no_endpoint(ctx, data)
     _only(ctx, [], data, MONTECARLO_KEYS)
     s: dict[str, Any] = {}
     s["n"] = _int(ctx, ["n"], data.get("n", 20), lo=1)
@@ -613,9 +673,13 @@ def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
     s["duration"] = _positive(ctx, ["duration"], data.get("duration", DURATION))
     if s["duration"] <= RMS_FROM:
         raise ctx.fail(["duration"], f"{s['duration']:g} s must exceed {RMS_FROM:g} s (RMS window)")
-    s["jobs"] = _int(ctx, ["jobs"], data.get("jobs", 1), lo=1)
-    s["scheduler"] = _str(ctx, ["scheduler"], data["scheduler"]) if "scheduler" in data else None
-    s["store"] = _str(ctx, ["store"], data["store"]) if "store" in data else None
+    # More processes than cores run no faster; a file gets no more than the cores.
+    s["jobs"] = min(_int(ctx, ["jobs"], data.get("jobs", 1), lo=1), os.cpu_count() or 1)
+    s["store"] = (
+        _relative_name(ctx, ["store"], _str(ctx, ["store"], data["store"]))
+        if "store" in data
+        else None
+    )
     c = _table(ctx, ["controller"], data.get("controller", {}))
     _only(ctx, ["controller"], c, ("name",))
     from drrs.control.designs import controller_names
@@ -662,14 +726,147 @@ def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
         ("json", "figure"),
         {"json": (".json",), "figure": (".png", ".svg", ".pdf")},
     )
+    from drrs.cli.study import check_study_budget
+    from drrs.montecarlo.rig import sampled_settings
+
+    try:
+        rate, _ = sampled_settings(extra.get("rate"), extra.get("effects"))
+    except ConfigError as exc:
+        raise ctx.fail(["effects"], str(exc)) from None
+    try:
+        s["estimate"] = check_study_budget(
+            n=s["n"],
+            dt=s["dt"],
+            rate=rate,
+            jobs=s["jobs"],
+            duration=s["duration"],
+            hints=STUDY_HINTS,
+        )
+    except ConfigError as exc:
+        raise ConfigError(f"{ctx.source}: {exc}") from None
     return s
 
 
 # --- running ---------------------------------------------------------------------
 
 
-def run_scenario(scenario: Scenario, out_dir: str | Path = ".") -> dict[str, Any]:
+#: The first bytes of an SQLite file (a result store a study resumes).
+SQLITE_HEADER = b"SQLite format 3\x00"
+
+
+def _is_sqlite(path: Path) -> bool:
+    try:
+        with path.open("rb") as fh:
+            return fh.read(len(SQLITE_HEADER)) == SQLITE_HEADER
+    except OSError:
+        return False
+
+
+def _targets(scenario: Scenario, out: Path) -> list[tuple[str, Path]]:
+    """Every file the scenario writes: its key, and the path inside ``out``."""
+    from drrs.runio import metadata_path
+
+    names = scenario.settings["output"]
+    found = [(f"output.{k}", out / v) for k, v in names.items()]
+    if scenario.kind == "run" and "csv" in names:
+        found.append(("output.csv (its metadata)", metadata_path(out / names["csv"])))
+    return found
+
+
+def _check_inside(where: str, path: Path, inside: Path) -> Path:
+    """``path`` resolved, if it lies inside the resolved folder ``inside``, else raise."""
+    real = path.resolve()
+    if real == inside or not real.is_relative_to(inside):
+        raise ConfigError(
+            f"{where} {str(path)!r} leads outside the --out folder {str(inside)!r} (through a "
+            "symlink); give a name inside --out that no symlink leads out of"
+        )
+    probe = real.parent
+    while not probe.exists() and probe != inside:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ConfigError(f"{where} {str(path)!r}: {str(probe)!r} is not a folder")
+    return real
+
+
+def _preflight(
+    scenario: Scenario, out: Path, *, scheduler: str | None, overwrite: bool
+) -> str | None:
+    """Check where the scenario writes and connects, before any work; the scheduler checked.
+
+    Raises
+    ------
+    ConfigError
+        For an output leading outside ``out`` or onto an existing file (without
+        ``overwrite``), a store that is not one, a run's CSV the disk cannot
+        hold, or a ``scheduler`` that cannot be used.
+    """
+    from drrs.validate import check_budget, check_scheduler
+
+    src = scenario.source
+    s = scenario.settings
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {str(out)!r} exists and is not a folder")
+    inside = out.resolve()
+    seen: dict[Path, str] = {}
+    for key, path in _targets(scenario, out):
+        where = f"{src}: {key}"
+        real = _check_inside(where, path, inside)
+        if real in seen:
+            raise ConfigError(f"{where} {str(path)!r} is also {seen[real]}; give another name")
+        seen[real] = key
+        if path.is_dir():
+            raise ConfigError(f"{where} {str(path)!r} is a folder; give a file name")
+        if (path.exists() or path.is_symlink()) and not overwrite:
+            raise ConfigError(
+                f"{where} {str(path)!r} exists; give --overwrite to replace it, or another name"
+            )
+    if scenario.kind == "run":
+        if scheduler is not None:
+            raise ConfigError(
+                f"--scheduler applies to a montecarlo scenario; {src} is a run: drop --scheduler"
+            )
+        if "csv" in s["output"]:
+            check_budget(s["estimate"], out=out / s["output"]["csv"], hint=RUN_HINT)
+        return None
+    if s["store"] is not None:
+        path = out / s["store"]
+        where = f"{src}: store"
+        real = _check_inside(where, path, inside)
+        if real in seen:
+            raise ConfigError(f"{where} {str(path)!r} is also {seen[real]}; give another name")
+        if path.is_dir():
+            raise ConfigError(f"{where} {str(path)!r} is a folder; give a file name")
+        # An existing store is resumed; any other existing file is not written over.
+        if path.exists() and not _is_sqlite(path) and not overwrite:
+            raise ConfigError(
+                f"{where} {str(path)!r} exists and is not a result store; give --overwrite to "
+                "replace it, or another name"
+            )
+    return check_scheduler(scheduler)
+
+
+def run_scenario(
+    scenario: Scenario,
+    out_dir: str | Path = ".",
+    *,
+    scheduler: str | None = None,
+    overwrite: bool = False,
+) -> dict[str, Any]:
     """Run a scenario and write its outputs into ``out_dir``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        From :func:`load_scenario`.
+    out_dir : path
+        The folder every output goes to; a file named in the scenario that
+        would lead outside it (through a symlink) is refused.
+    scheduler : str, optional
+        A Monte-Carlo scenario's Dask scheduler (``"local"`` or an address),
+        as :func:`drrs.montecarlo.run_study` takes it; a file never names one.
+    overwrite : bool
+        Replace existing output files; without it an existing one is refused.
 
     Returns
     -------
@@ -677,13 +874,20 @@ def run_scenario(scenario: Scenario, out_dir: str | Path = ".") -> dict[str, Any
         ``{"result": Result}`` (run) or ``{"report": dict}`` (montecarlo), and
         ``"written"``: the paths of the files written.
 
+    Raises
+    ------
+    ConfigError
+        Before any work: for an output leading outside ``out_dir``, an existing
+        output without ``overwrite``, a ``store`` that is an existing file but
+        no result store, a CSV the disk cannot hold, a ``scheduler`` that
+        cannot be reached or is given to a run.
+
     """
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {str(out)!r} exists and is not a folder")
+    scheduler = _preflight(scenario, out, scheduler=scheduler, overwrite=overwrite)
     s = scenario.settings
     if scenario.kind == "montecarlo":
-        return _run_montecarlo(scenario, out)
+        return _run_montecarlo(scenario, out, scheduler)
     from drrs import plots
 
     kwargs: dict[str, Any] = {}
@@ -739,23 +943,26 @@ def run_scenario(scenario: Scenario, out_dir: str | Path = ".") -> dict[str, Any
     return {"result": res, "written": written}
 
 
-def _run_montecarlo(scenario: Scenario, out: Path) -> dict[str, Any]:
+def _run_montecarlo(scenario: Scenario, out: Path, scheduler: str | None) -> dict[str, Any]:
     from drrs import plots
     from drrs.montecarlo import run_study
     from drrs.runio import write_json_atomic
 
     s = scenario.settings
     store = s["store"]
-    if store is not None and not Path(store).is_absolute():
-        store = str(out / store)
-        out.mkdir(parents=True, exist_ok=True)
+    if store is not None:
+        path = out / store
+        if path.exists() and not _is_sqlite(path):
+            path.unlink()  # not a store: replaced, as --overwrite asked (_preflight)
+        store = str(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
     report = run_study(
         controller=s["controller"],
         n=s["n"],
         seed=s["seed"],
         dt=s["dt"],
         jobs=s["jobs"],
-        scheduler=s["scheduler"],
+        scheduler=scheduler,
         store=store,
         duration=s["duration"],
         **s["extra"],
@@ -791,6 +998,19 @@ def add_parser(subparsers: Any) -> Any:
         help="override a key: duration=2, plant.beta_a=pi/3, command.value=[0.2,0.5]; repeatable",
     )
     p.add_argument("--out", default=".", help="folder the outputs are written to (default: .)")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace output files that exist (without it an existing file is refused)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run a montecarlo scenario on Dask: 'local' starts a LocalCluster of its jobs "
+        "workers, anything else is a scheduler address (tcp://host:8786); a scenario file "
+        "never names one. Connect only to a cluster you control",
+    )
     p.set_defaults(func=main)
     return p
 
@@ -798,7 +1018,7 @@ def add_parser(subparsers: Any) -> Any:
 def main(args: Any) -> int:
     """Handler of ``drrs run-scenario``."""
     sc = load_scenario(args.file, args.set)
-    done = run_scenario(sc, args.out)
+    done = run_scenario(sc, args.out, scheduler=args.scheduler, overwrite=args.overwrite)
     files = ", ".join(str(p) for p in done["written"]) or "nothing (no [output])"
     if sc.kind == "run":
         res = done["result"]
