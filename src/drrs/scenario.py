@@ -782,7 +782,7 @@ def _check_inside(where: str, path: Path, inside: Path) -> Path:
             "symlink); give a name inside --out that no symlink leads out of"
         )
     probe = real.parent
-    while not probe.exists() and probe != inside:
+    while not probe.exists() and probe.parent != probe:
         probe = probe.parent
     if not probe.is_dir():
         raise ConfigError(f"{where} {str(path)!r}: {str(probe)!r} is not a folder")
