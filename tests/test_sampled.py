@@ -562,7 +562,6 @@ def _engines_side_by_side(
     ff = fast.fast_state(fast.init(ys[0]))
     states = []
     fields = _z_fields(controller, sr.z.size)
-    z_scale = np.ones(len(fields))
     bounds = _Bounds()
     for k, y in enumerate(ys):
         t = k / rate
@@ -570,35 +569,24 @@ def _engines_side_by_side(
         wf, sf = fast.step(t, y, sf)
         w2 = fast.step_fast(t, y, ff)
         np.testing.assert_array_equal(wf, w2)
-        # compare Omega = w |w|, the law's output: w = sign(Omega) sqrt|Omega| amplifies
-        # rounding by 1 / (2 sqrt|Omega|) where a rotor command passes through 0; the
-        # law's gain (the inverse of a weak row) takes the states' rounding, 1e-11 of
-        # their size, to about 1e-9 of Omega's at single samples
-        om_r = wr * np.abs(wr)
+        # Omega = w |w|, the law's output (w = sign(Omega) sqrt|Omega| amplifies
+        # rounding by 1 / (2 sqrt|Omega|) where a command passes through 0). The
+        # law's gain (the inverse of a weak row of Theta2_hat) takes the states'
+        # rounding to about 1e-9 of the commands' size: 1e-8 of it.
         for w in (wf, w2):
-            bounds.check("omega", w * np.abs(w) - om_r, 1e-8 * max(1.0, float(np.max(np.abs(om_r)))))
-        # each field of z within 1e-9 of the largest magnitude it has held: an
-        # element that passes through zero carries the rounding of the terms it
-        # is summed from (Omega ~ 1e4 rad^2/s^2 in the filtered regressors), so
-        # its own size is no bound
-        for i, sl in enumerate(fields):
-            z_scale[i] = max(z_scale[i], float(np.max(np.abs(sr.z[sl]))))
-        scale = max(1.0, float(np.max(np.abs(sr.est[6:]))), float(np.max(np.abs(sr.omega))))
+            bounds.check("Omega", w * np.abs(w), wr * np.abs(wr), 1e-8)
         for st in (sf, ff.to_state()):
-            for i, sl in enumerate(fields):
-                bounds.check(f"z[{sl.start}:{sl.stop}]", st.z[sl] - sr.z[sl], 1e-9 * z_scale[i])
-            bounds.check("est[:6]", st.est[:6] - sr.est[:6], 1e-12 + 1e-9 * np.abs(sr.est[:6]))
-            # the input's low-pass carries the engines' difference of Omega
-            # (within 1e-9 of its size, above) through a filter of unit gain
-            bounds.check("est[6:]", st.est[6:] - sr.est[6:], 1e-9 * (scale + np.abs(sr.est[6:])))
+            for sl in fields:  # each field of z on its own scale
+                bounds.check(f"z[{sl.start}:{sl.stop}]", st.z[sl], sr.z[sl])
+            bounds.check("rates", st.est[:6], sr.est[:6])
+            # the input's low-pass: the engines' difference of Omega through a
+            # filter of unit gain, on the scale of the rotor speeds
+            bounds.check("input filter", st.est[6:], sr.est[6:], scale=np.abs(sr.omega))
             for name in ("x_hat", "omega", "w_model", "pending"):
-                a, b = np.asarray(getattr(st, name)), np.asarray(getattr(sr, name))
-                assert a.shape == b.shape, name
-                bounds.check(name, a - b, 1e-9 * (1.0 + np.abs(b)))
+                bounds.check(name, getattr(st, name), getattr(sr, name))
             assert (st.saturated, st.k) == (sr.saturated, sr.k)
         states.append(sr)
-    th = ref.theta_hat(sr)
-    bounds.check("theta_hat", fast.theta_hat(sf) - th, 1e-9 * np.abs(th) + 1e-300)
+    bounds.check("theta_hat", fast.theta_hat(sf), ref.theta_hat(sr))
     _MARGINS[controller, preset, type(command).__name__, rate, rotor_limit, rig] = bounds.worst
     return states
 
@@ -610,16 +598,28 @@ _MARGINS: dict[tuple, dict[str, float]] = {}
 
 
 class _Bounds:
-    """Checks ``|difference| <= bound`` elementwise and keeps the largest ratio of each check."""
+    """``|a - b| <= rel * scale`` for the quantities two engines compute; keeps each one's margin.
+
+    ``scale`` is the largest magnitude the quantity has held in the run so far
+    (at least 1; ``scale=`` adds more to it): its rounding comes from the
+    terms it is summed from, which are of that size also where the quantity
+    itself passes through zero, so its own value is no bound. Measured with
+    ``python tests/margins.py`` (largest ratio of difference to bound over
+    every case): see the module's ``_MARGIN_NOTE``.
+    """
 
     def __init__(self) -> None:
         self.worst: dict[str, float] = {}
+        self.scale: dict[str, float] = {}
 
-    def check(self, name: str, diff, bound) -> None:
-        diff = np.asarray(diff)
-        if diff.size == 0:
+    def check(self, name: str, a, b, rel: float = 1e-9, *, scale=0.0) -> None:
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        assert a.shape == b.shape, name
+        if a.size == 0:
             return
-        ratio = float(np.max(np.abs(diff) / bound))
+        s = max(self.scale.get(name, 1.0), float(np.max(np.abs(b))), float(np.max(scale)))
+        self.scale[name] = s
+        ratio = float(np.max(np.abs(a - b))) / (rel * s)
         self.worst[name] = max(self.worst.get(name, 0.0), ratio)
         assert ratio <= 1.0, (name, ratio)
 
