@@ -13,6 +13,7 @@ from drrs.errors import CommandError, ConfigError, DrrsError, ParameterError
 from drrs.model import allocation_matrix, dynamics, regressor, theta_true
 from drrs.params import PlantParams, preset
 from drrs.simulation import Result, simulate
+from drrs.version import __version__ as __version__
 
 __all__ = [
     "Command",
@@ -35,5 +36,3 @@ __all__ = [
     "simulate",
     "theta_true",
 ]
-
-__version__ = "0.1.0"

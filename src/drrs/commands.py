@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from drrs.errors import CommandError
+from drrs.errors import CommandError, ConfigError
+from drrs.parsing import parse_number
 
 FloatArray = NDArray[np.float64]
 
@@ -482,9 +483,6 @@ def parse_command(text: str, *, interp: str = "linear") -> Command:
         If the text matches none of these forms.
 
     """
-    from drrs.errors import ConfigError
-    from drrs.validate import parse_number
-
     kind, _, arg = text.strip().partition(":")
     kind = kind.lower()
     usage = "use step:RV,RH, steps:T1:RV,RH;T2:RV,RH;..., harmonic, harmonic:A,W or csv:PATH"
@@ -522,9 +520,6 @@ def _parse_steps(text: str, arg: str) -> Steps:
     Empty items (a trailing ``;``) are skipped. Each error names the switch
     (counted from 1), what is wrong and how to write it.
     """
-    from drrs.errors import ConfigError
-    from drrs.validate import parse_number
-
     shown = f"malformed command {text[:80]!r}"
     fix = f"write each switch as T:RV,RH, separated by ';' (e.g. {STEPS_EXAMPLE})"
     segs = [seg for seg in arg.split(";") if seg.strip()]

@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from drrs.commands import Command
 from drrs.model import DEFAULT_PLANT
 from drrs.runio import CSV_HEADER, write_result_csv
+from drrs.version import __version__
 
 FloatArray = NDArray[np.float64]
 
@@ -100,10 +101,8 @@ class Result:
 
     def metadata(self) -> dict[str, object]:
         """JSON-ready description of the run: plant model, controller, command, status."""
-        import drrs
-
         return {
-            "drrs": drrs.__version__,
+            "drrs": __version__,
             "plant": self.plant,
             "controller": self.controller,
             "command": self.command,

@@ -7,9 +7,8 @@ returns the checked value. Three groups:
   name (``params``, ``command``, ``controller``, ``duration``, ...), so that
   ``simulate("paper", command=[0.3, 1])`` fails with one message naming the
   argument, what it must be and what it got;
-* :func:`parse_number` reads a number from the command line without ``eval``:
-  numbers, ``pi``, ``+ - * /``, unary minus and parentheses, bounded in length
-  and magnitude;
+* :func:`parse_number` reads a number from the command line without ``eval``
+  (it lives in :mod:`drrs.parsing`, and is importable from here too);
 * :func:`check_output_path`, :func:`estimate_run` with :func:`check_budget`,
   and :func:`check_scheduler` check an output file, the time and memory a run
   will take, and a Dask scheduler address before the computation starts.
@@ -17,7 +16,6 @@ returns the checked value. Three groups:
 
 from __future__ import annotations
 
-import ast
 import math
 import numbers
 import os
@@ -33,6 +31,10 @@ from urllib.parse import urlsplit
 import numpy as np
 
 from drrs.errors import ConfigError
+from drrs.parsing import MAX_MAGNITUDE as MAX_MAGNITUDE
+from drrs.parsing import MAX_NUMBER_TEXT as MAX_NUMBER_TEXT
+from drrs.parsing import parse_number as parse_number
+from drrs.parsing import parse_vector as parse_vector
 
 
 class ArgumentTypeError(ConfigError, TypeError):
@@ -237,103 +239,6 @@ def check_arguments(**arguments: Any) -> None:
     """
     for name, value in arguments.items():
         CHECKS[name](name, value)
-
-
-# --- numbers on the command line -------------------------------------------------
-
-#: Largest magnitude :func:`parse_number` accepts, for the value and every partial result.
-MAX_MAGNITUDE = 1e15
-#: Longest text :func:`parse_number` reads.
-MAX_NUMBER_TEXT = 100
-
-_BINOPS: dict[type[ast.operator], Callable[[float, float], float]] = {
-    ast.Add: lambda a, b: a + b,
-    ast.Sub: lambda a, b: a - b,
-    ast.Mult: lambda a, b: a * b,
-    ast.Div: lambda a, b: a / b,
-}
-
-
-class _NotANumber(Exception):
-    pass
-
-
-def _bounded(v: float) -> float:
-    if not math.isfinite(v) or abs(v) > MAX_MAGNITUDE:
-        raise _NotANumber("magnitude")
-    return v
-
-
-def _evaluate(node: ast.AST) -> float:
-    if isinstance(node, ast.Expression):
-        return _evaluate(node.body)
-    if isinstance(node, ast.Constant):
-        v = node.value
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise _NotANumber("constant")
-        return _bounded(float(v))
-    if isinstance(node, ast.Name) and node.id == "pi":
-        return math.pi
-    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
-        return -_evaluate(node.operand)
-    if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
-        a, b = _evaluate(node.left), _evaluate(node.right)
-        if isinstance(node.op, ast.Div) and b == 0.0:
-            raise _NotANumber("division by zero")
-        return _bounded(_BINOPS[type(node.op)](a, b))
-    raise _NotANumber("syntax")
-
-
-def parse_number(text: str, what: str) -> float:
-    """A number from the command line: a float, or an expression such as ``-3*pi/4``.
-
-    Allowed: decimal numbers, ``pi``, ``+ - * /``, unary minus and parentheses,
-    at most :data:`MAX_NUMBER_TEXT` characters; the value and every partial
-    result must be finite and at most :data:`MAX_MAGNITUDE` in magnitude.
-    Nothing is evaluated but these operations (no ``eval``).
-
-    Raises
-    ------
-    ConfigError
-        One line naming ``what`` and the text.
-    """
-    t = text.strip().lower()
-    bad = ConfigError(
-        f"{what}: {text[:40]!r} is not a number (examples: 0.785, 4e-3, pi/4, -3*pi/4)"
-    )
-    if not t or len(t) > MAX_NUMBER_TEXT:
-        raise bad
-    try:
-        value = float(t)
-    except ValueError:
-        value = None
-    if value is not None:
-        if not math.isfinite(value) or abs(value) > MAX_MAGNITUDE:
-            raise ConfigError(
-                f"{what}={t} is not finite or too large (at most {MAX_MAGNITUDE:g} in magnitude)"
-            )
-        return value
-    if "_" in t or not set(t) <= set("0123456789.e+-*/() pi"):
-        raise bad
-    try:
-        tree = ast.parse(t, mode="eval")
-        return _evaluate(tree)
-    except _NotANumber as exc:
-        if str(exc) in ("magnitude", "division by zero"):
-            raise ConfigError(
-                f"{what}={t} is not finite or too large (at most {MAX_MAGNITUDE:g} in magnitude)"
-            ) from None
-        raise bad from None
-    except (SyntaxError, ValueError, RecursionError, MemoryError, OverflowError):
-        raise bad from None
-
-
-def parse_vector(text: str, what: str, size: int) -> list[float]:
-    """``size`` comma-separated numbers (each as :func:`parse_number`)."""
-    parts = text.split(",")
-    if len(parts) != size or any(not p.strip() for p in parts):
-        raise ConfigError(f"{what}: expected {size} comma-separated numbers, got {text[:60]!r}")
-    return [parse_number(p, what) for p in parts]
 
 
 # --- output files -----------------------------------------------------------------

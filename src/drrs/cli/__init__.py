@@ -31,7 +31,6 @@ from drrs.cli.options import (
     DEFAULT_CONTROLLER,
     DEFAULT_PLANT,
     DEFAULT_PRESET,
-    parse_sets,
 )
 from drrs.cli.options import _accepts as _accepts
 from drrs.cli.options import _add_plant_options as _add_plant_options
@@ -62,7 +61,8 @@ from drrs.cli.study import _cmd_montecarlo as _cmd_montecarlo
 from drrs.cli.study import _cmd_paper as _cmd_paper
 from drrs.cli.study import _jobs as _jobs
 from drrs.errors import DrrsError
-from drrs.validate import PROGRESS_AFTER, parse_number
+from drrs.parsing import parse_number, parse_sets
+from drrs.validate import PROGRESS_AFTER
 from drrs.verdict import EXIT_USAGE
 
 # The "name as name" imports keep the names of the former single module

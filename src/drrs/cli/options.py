@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import inspect
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from drrs.commands import INTERPOLATIONS, Command, parse_command
@@ -13,7 +13,10 @@ from drrs.control.designs import controller_names
 from drrs.effects import EFFECT_NAMES, RigEffects, effects_with_overrides, preset_effects
 from drrs.errors import ConfigError
 from drrs.params import PARAMETER_NAMES, PlantParams, preset, preset_names, with_overrides
-from drrs.validate import PLANTS, parse_number, parse_vector
+from drrs.parsing import parse_number, parse_vector
+from drrs.parsing import parse_sets as parse_sets
+from drrs.validate import PLANTS
+from drrs.version import __version__
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
@@ -29,26 +32,7 @@ DEFAULT_PLANT = "gimbal"
 
 
 def _version() -> str:
-    from drrs import __version__
-
     return __version__
-
-
-def parse_sets(items: Sequence[str]) -> dict[str, float]:
-    """Parse ``NAME=VALUE`` items of ``--set`` (values may use ``pi``, e.g. ``pi/4``)."""
-    out: dict[str, float] = {}
-    for item in items:
-        name, sep, text = item.partition("=")
-        name = name.strip()
-        if not sep or not name:
-            raise ConfigError(f"--set {item[:60]!r}: expected NAME=VALUE, e.g. --set kf=4e-3")
-        if name not in PARAMETER_NAMES:
-            raise ConfigError(
-                f"--set {item[:60]!r}: unknown parameter {name[:30]!r}; "
-                f"settable names are {' '.join(PARAMETER_NAMES)}"
-            )
-        out[name] = parse_number(text, f"--set {name}")
-    return out
 
 
 def _accepts(func: Callable[..., Any], name: str) -> bool:
