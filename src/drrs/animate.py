@@ -29,7 +29,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.atomic import atomic_write
-from drrs.commands import INTERPOLATIONS
 from drrs.errors import ConfigError
 from drrs.params import PlantParams
 from drrs.runio import Run
@@ -369,7 +368,7 @@ def animate_run(
     return int(times.size)
 
 
-# --- drrs animate ---------------------------------------------------------------
+# --- the plant drawn -----------------------------------------------------------
 
 
 def geometry_for(run: Run, preset_name: str | None, sets: dict[str, float]) -> PlantParams:
@@ -387,86 +386,3 @@ def geometry_for(run: Run, preset_name: str | None, sets: dict[str, float]) -> P
         overrides.update({str(k): float(v) for k, v in meta_sets.items()})
     overrides.update(sets)
     return with_overrides(preset(name), overrides)
-
-
-def add_parser(subparsers: Any) -> Any:
-    """Add the ``drrs animate`` subcommand to ``subparsers``."""
-    from drrs.params import PARAMETER_NAMES, preset_names
-
-    p = subparsers.add_parser(
-        "animate",
-        help="animate a run (simulate CSV or recording): the arm in 3D beside its angles",
-        description="Draw the arm in 3D with its rotors and thrust arrows, beside the angle "
-        "traces, as a GIF (Pillow) or an MP4 (imageio-ffmpeg).",
-    )
-    p.add_argument("run", metavar="RUN", help="a drrs simulate CSV or a drrs run recording")
-    p.add_argument("--out", required=True, help="animation file: .gif or .mp4")
-    p.add_argument("--fps", type=int, default=DEFAULT_FPS, help="frames per second")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument(
-        "--duration",
-        type=float,
-        default=None,
-        metavar="S",
-        help="length of the animation [s] (default: the run's, real time)",
-    )
-    g.add_argument("--stride", type=int, default=None, metavar="N", help="a frame every N rows")
-    p.add_argument(
-        "--preset",
-        default=None,
-        choices=preset_names(),
-        help="plant whose geometry is drawn (default: the recording's, else paper)",
-    )
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help=f"override a parameter ({' '.join(PARAMETER_NAMES)}); beta_a, beta_b, ell are drawn",
-    )
-    p.add_argument(
-        "--command",
-        default=None,
-        help="the run's command, to draw the reference (the syntax of drrs simulate)",
-    )
-    p.add_argument(
-        "--interp",
-        default="linear",
-        choices=INTERPOLATIONS,
-        help="interpolation of a csv:PATH command (as the run's --interp)",
-    )
-    p.add_argument("--dpi", type=int, default=DEFAULT_DPI, help="frames are 9 x 4.5 inches")
-    p.add_argument("--title", default=None, help="title (default: file and command)")
-    p.set_defaults(func=main)
-    return p
-
-
-def main(args: Any) -> int:
-    """Handler of ``drrs animate``."""
-    import sys
-
-    from drrs.cli import parse_sets
-    from drrs.commands import parse_command
-    from drrs.runio import read_run
-
-    out = Path(args.out)
-    if out.is_dir():
-        raise ConfigError(f"--out {args.out!r} is a folder; give a .gif or .mp4 file path")
-    if out.suffix.lower() not in FORMATS:
-        raise ConfigError(f"--out {args.out!r}: give a file ending in .gif or .mp4")
-    sets = parse_sets(args.set)
-    run = read_run(args.run)
-    if args.command:
-        run = run.with_command(parse_command(args.command, interp=args.interp))
-    params = geometry_for(run, args.preset, sets)
-    title = (
-        args.title
-        if args.title is not None
-        else run.label + (f": {run.command}" if run.command else "")
-    )
-    n = animate_run(
-        run, params, out, fps=args.fps, duration=args.duration, stride=args.stride,
-        dpi=args.dpi, title=title,
-    )  # fmt: skip
-    print(f"drrs animate: {n} frames of {args.run} written to {out}", file=sys.stderr)
-    return 0

@@ -26,7 +26,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from drrs.commands import INTERPOLATIONS
 from drrs.runio import Run
 from drrs.simulation import Result
 
@@ -712,7 +711,7 @@ def save(fig: Any, path: str | Path, *, dpi: int = 110, format: str | None = Non
         _plt().close(fig)
 
 
-# --- drrs plot ------------------------------------------------------------------
+# --- output paths --------------------------------------------------------------
 
 
 def check_output(path: str | Path, suffixes: Sequence[str], what: str) -> Path:
@@ -734,59 +733,3 @@ def check_output(path: str | Path, suffixes: Sequence[str], what: str) -> Path:
             f"--out {str(out)!r}: give a file ending in {', '.join(suffixes)} for the {what}"
         )
     return out
-
-
-def add_parser(subparsers: Any) -> Any:
-    """Add the ``drrs plot`` subcommand to ``subparsers`` (an argparse subparsers action)."""
-    p = subparsers.add_parser(
-        "plot",
-        help="draw a run (a drrs simulate CSV or a drrs run recording) as PNG, SVG or PDF",
-        description="Draw the standard panels of a run: angles against the command, tracking "
-        "error (when the command is known), rates, rotor speeds and the estimates.",
-    )
-    p.add_argument("run", metavar="RUN", help="a drrs simulate CSV or a drrs run recording")
-    p.add_argument(
-        "--command",
-        default=None,
-        help="the run's command, to draw the reference and the error: step:RV,RH | "
-        "steps:T1:RV,RH;T2:RV,RH;... | harmonic | harmonic:A,W | csv:PATH (a recording's own "
-        "command is used by default)",
-    )
-    p.add_argument(
-        "--interp",
-        default="linear",
-        choices=INTERPOLATIONS,
-        help="interpolation of a csv:PATH command (as the run's --interp)",
-    )
-    p.add_argument(
-        "--rotor-scale",
-        choices=("auto", "linear", "symlog", "log"),
-        default="auto",
-        help="axis of the rotor speeds (auto: symlog when they span more than a decade)",
-    )
-    p.add_argument("--plant", default=None, help="plant model to name in the title")
-    p.add_argument("--title", default="", help="figure title (default: file and command)")
-    p.add_argument("--dpi", type=int, default=110, help="resolution of a PNG [dots per inch]")
-    p.add_argument("--out", required=True, help="figure file: .png, .svg or .pdf")
-    p.set_defaults(func=main)
-    return p
-
-
-def main(args: Any) -> int:
-    """Handler of ``drrs plot``: read the run, draw it, write the figure atomically."""
-    import sys
-
-    from drrs.commands import parse_command
-    from drrs.errors import ConfigError
-    from drrs.runio import read_run
-
-    out = check_output(args.out, tuple(FORMATS), "figure")
-    if not (0 < args.dpi <= 1200):
-        raise ConfigError(f"--dpi {args.dpi} must lie in 1..1200")
-    run = read_run(args.run)
-    if args.command:
-        run = run.with_command(parse_command(args.command, interp=args.interp))
-    fig = plot_run(run, title=args.title, plant=args.plant, rotor_scale=args.rotor_scale)
-    save(fig, out, dpi=args.dpi)
-    print(f"drrs plot: {len(run.t)} rows of {args.run} drawn to {out}", file=sys.stderr)
-    return 0

@@ -64,6 +64,7 @@ from numpy.typing import NDArray
 
 from drrs.commands import Command, Harmonic, Step
 from drrs.errors import CommandError, ConfigError, DrrsError
+from drrs.parsing import parse_number
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -201,8 +202,6 @@ def _number(ctx: _Context, key: Sequence[str], v: Any, *, allow_pi: bool = False
     if isinstance(v, (int, float)):
         x = float(v)
     elif allow_pi and isinstance(v, str):
-        from drrs.cli import parse_number
-
         try:
             x = parse_number(v, ".".join(key))
         except ConfigError:
@@ -770,48 +769,3 @@ def _run_montecarlo(scenario: Scenario, out: Path) -> dict[str, Any]:
         plots.save(plots.plot_montecarlo(report, title=""), path)
         written.append(path)
     return {"report": report, "written": written}
-
-
-# --- drrs run-scenario -----------------------------------------------------------
-
-
-def add_parser(subparsers: Any) -> Any:
-    """Add the ``drrs run-scenario`` subcommand to ``subparsers``."""
-    p = subparsers.add_parser(
-        "run-scenario",
-        help="run a whole experiment (run or Monte-Carlo study) from one TOML file",
-        description="Run the experiment a TOML scenario file describes; see examples/*.toml.",
-    )
-    p.add_argument("file", metavar="FILE.toml", help="the scenario file")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a key: duration=2, plant.beta_a=pi/3, command.value=[0.2,0.5]; repeatable",
-    )
-    p.add_argument("--out", default=".", help="folder the outputs are written to (default: .)")
-    p.set_defaults(func=main)
-    return p
-
-
-def main(args: Any) -> int:
-    """Handler of ``drrs run-scenario``."""
-    sc = load_scenario(args.file, args.set)
-    done = run_scenario(sc, args.out)
-    files = ", ".join(str(p) for p in done["written"]) or "nothing (no [output])"
-    if sc.kind == "run":
-        res = done["result"]
-        print(
-            f"drrs run-scenario {sc.name}: {res.controller}, {res.command}: {res.status} "
-            f"({res.message}); wrote {files}",
-            file=sys.stderr,
-        )
-        return 0
-    rep = done["report"]
-    print(
-        f"drrs run-scenario {sc.name}: {rep['controller']} success {rep['successes']}/{rep['n']}; "
-        f"wrote {files}",
-        file=sys.stderr,
-    )
-    return 0

@@ -1,48 +1,15 @@
-"""The ``drrs`` argument parser: one-line usage errors, and each subcommand's options."""
+"""The ``drrs`` argument parser: every subcommand, each added by the module that runs it."""
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-from typing import Any, NoReturn
 
-from drrs.cli import rig, simulate, study
+from drrs.cli import figures, rig, scenario, simulate, study
 from drrs.cli.options import _version
-from drrs.verdict import EXIT_USAGE, exit_codes_text
-
-EPILOG = "exit codes:\n" + exit_codes_text()
-
-
-class _Formatter(argparse.RawDescriptionHelpFormatter):
-    """Keeps the epilog's layout and shows each option's default."""
-
-    def _get_help_string(self, action: argparse.Action) -> str:
-        text = action.help or ""
-        default = action.default
-        if (
-            "%(default)" not in text
-            and "default" not in text
-            and action.option_strings
-            and default is not None
-            and default is not False
-            and default != []
-            and default is not argparse.SUPPRESS
-        ):
-            text += " (default: %(default)s)"
-        return text
-
-
-class _Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line and exit code 2."""
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        kwargs.setdefault("formatter_class", _Formatter)
-        kwargs.setdefault("epilog", EPILOG)
-        super().__init__(*args, **kwargs)
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message.splitlines()[0][:300]}\n")
-
+from drrs.cli.usage import EPILOG as EPILOG
+from drrs.cli.usage import _Formatter as _Formatter
+from drrs.cli.usage import _Parser
 
 #: Options whose value is a comma-separated list of numbers, which may start with a minus.
 VECTOR_OPTIONS = ("--x0",)
@@ -78,12 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     simulate.add_parser(sub)
     rig.add_parsers(sub)
-    # Figures, animations and scenario files: each module adds its subcommand,
-    # whose handler is its main(args).
-    from drrs import animate, plots, scenario
-
-    for module in (plots, animate, scenario):
-        module.add_parser(sub)
-
+    figures.add_parsers(sub)
+    scenario.add_parser(sub)
     study.add_parsers(sub)
     return parser

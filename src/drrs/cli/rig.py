@@ -6,7 +6,7 @@ import argparse
 import dataclasses
 import math
 import sys
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from drrs.cli.interrupts import _SIGNALS
 from drrs.cli.options import (
@@ -25,15 +25,13 @@ from drrs.cli.options import (
     _x0,
     parse_sets,
 )
+from drrs.cli.usage import _Parser
 from drrs.commands import parse_command
 from drrs.effects import RigEffects, preset_effects
 from drrs.errors import ConfigError, DrrsError
 from drrs.params import preset, preset_names, with_overrides
 from drrs.validate import check_budget, check_output_path, estimate_run
 from drrs.verdict import EXIT_INTERRUPTED, EXIT_OK, errors, judge
-
-if TYPE_CHECKING:
-    from drrs.cli.parser import _Parser
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

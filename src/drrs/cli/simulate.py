@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from drrs.cli.options import (
     _add_run_options,
@@ -21,14 +21,11 @@ from drrs.cli.options import (
     _x0,
 )
 from drrs.cli.progress import _report, _Ticker
+from drrs.cli.usage import _Parser
 from drrs.errors import ConfigError
 from drrs.sampled.controller import COMMAND_RATES
 from drrs.validate import check_budget, check_output_path, estimate_run
 from drrs.verdict import verdict
-
-if TYPE_CHECKING:
-    from drrs.cli.parser import _Parser
-
 
 #: The sampled loop's largest plant substep when ``--dt`` is not given [s].
 SAMPLED_SUBSTEP = 1e-3

@@ -7,9 +7,10 @@ import math
 import os
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from drrs.cli.options import DEFAULT_PLANT, _finite_option, _plant_kw
+from drrs.cli.usage import _Parser
 from drrs.control.designs import controller_names
 from drrs.effects import effects_preset_names
 from drrs.errors import ConfigError
@@ -24,9 +25,6 @@ from drrs.validate import (
     estimate_run,
 )
 from drrs.verdict import EXIT_LIMIT, EXIT_NONFINITE, EXIT_OK
-
-if TYPE_CHECKING:
-    from drrs.cli.parser import _Parser
 
 #: Memory a Monte-Carlo run's record and its draw hold until the report [bytes].
 MONTECARLO_BYTES_PER_RUN = 4000.0

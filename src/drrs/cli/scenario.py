@@ -1,0 +1,52 @@
+"""``drrs run-scenario``: the whole experiment one TOML scenario file describes."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from drrs.cli.usage import _Parser
+from drrs.scenario import load_scenario, run_scenario
+
+
+def add_parser(subparsers: argparse._SubParsersAction[_Parser]) -> Any:
+    """Add the ``drrs run-scenario`` subcommand to ``subparsers``."""
+    p = subparsers.add_parser(
+        "run-scenario",
+        help="run a whole experiment (run or Monte-Carlo study) from one TOML file",
+        description="Run the experiment a TOML scenario file describes; see examples/*.toml.",
+    )
+    p.add_argument("file", metavar="FILE.toml", help="the scenario file")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a key: duration=2, plant.beta_a=pi/3, command.value=[0.2,0.5]; repeatable",
+    )
+    p.add_argument("--out", default=".", help="folder the outputs are written to (default: .)")
+    p.set_defaults(func=_cmd_run_scenario)
+    return p
+
+
+def _cmd_run_scenario(args: argparse.Namespace) -> int:
+    """Handler of ``drrs run-scenario``."""
+    sc = load_scenario(args.file, args.set)
+    done = run_scenario(sc, args.out)
+    files = ", ".join(str(p) for p in done["written"]) or "nothing (no [output])"
+    if sc.kind == "run":
+        res = done["result"]
+        print(
+            f"drrs run-scenario {sc.name}: {res.controller}, {res.command}: {res.status} "
+            f"({res.message}); wrote {files}",
+            file=sys.stderr,
+        )
+        return 0
+    rep = done["report"]
+    print(
+        f"drrs run-scenario {sc.name}: {rep['controller']} success {rep['successes']}/{rep['n']}; "
+        f"wrote {files}",
+        file=sys.stderr,
+    )
+    return 0
