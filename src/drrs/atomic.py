@@ -13,6 +13,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 
 def atomic_write(path: str | Path, write: Callable[[str], None], *, suffix: str = ".tmp") -> None:
     """Call ``write(tmp_path)``, then move the file to ``path`` (mode 0644).
@@ -45,3 +48,11 @@ def write_json(path: str | Path, data: Any, *, indent: int = 2, allow_nan: bool 
             fh.write("\n")
 
     atomic_write(path, write)
+
+
+def write_csv_atomic(path: str | Path, header: str, data: NDArray[Any]) -> None:
+    """Write ``data`` under ``header`` to ``path`` via a temporary file and rename."""
+    atomic_write(
+        path,
+        lambda tmp: np.savetxt(tmp, data, delimiter=",", header=header, comments="", fmt="%.10g"),
+    )

@@ -10,7 +10,10 @@ return the same :class:`Result`:
   :data:`STATUS_NONFINITE`), else it completes (:data:`STATUS_OK`);
 * :func:`status_message` gives the account of how it ended;
 * :class:`RunRecorder` keeps the rows as the loop goes and
-  :func:`make_result` assembles them, with the labels, into a :class:`Result`.
+  :func:`make_result` assembles them, with the labels, into a :class:`Result`;
+* :func:`write_result_csv` (:meth:`Result.to_csv`) writes it as the CSV of
+  :data:`CSV_HEADER`, its description beside it in :func:`metadata_path`
+  (read back by :mod:`drrs.runio`).
 
 Rows after the stop are never recorded, so a :class:`Result` holds no NaN.
 """
@@ -25,12 +28,17 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from drrs.atomic import write_csv_atomic, write_json
 from drrs.commands import Command
 from drrs.model import DEFAULT_PLANT
-from drrs.runio import CSV_HEADER, write_result_csv
 from drrs.version import __version__
 
 FloatArray = NDArray[np.float64]
+
+#: Header of a run CSV (:meth:`Result.table`'s columns).
+CSV_HEADER = "t,phi_v,phi_h,dphi_v,dphi_h,omega_a,omega_b," + ",".join(
+    f"theta_hat_{i}" for i in range(1, 7)
+)
 
 #: Values of :attr:`Result.status`.
 STATUS_OK = "ok"
@@ -86,16 +94,16 @@ class Result:
         return self.status == STATUS_OK
 
     def table(self) -> FloatArray:
-        """The columns of :data:`~drrs.runio.CSV_HEADER` as an (n, 13) array."""
+        """The columns of :data:`CSV_HEADER` as an (n, 13) array."""
         return np.column_stack([self.t, self.x, self.omega, self.theta_hat])
 
     def to_csv(self, path: str | Path, *, metadata: bool = True) -> None:
-        """Write the CSV of :data:`~drrs.runio.CSV_HEADER` atomically (no partial file on failure).
+        """Write the CSV of :data:`CSV_HEADER` atomically (no partial file on failure).
 
         With ``metadata`` (default) the run's description is written next to it,
         as JSON in ``<path>.json`` (:meth:`metadata`): the CSV keeps its plain
         header for every reader, and the plant model, controller, command and
-        status that produced it travel with it (:func:`drrs.runio.write_result_csv`).
+        status that produced it travel with it (:func:`write_result_csv`).
         """
         write_result_csv(self, path, metadata=metadata)
 
@@ -300,3 +308,20 @@ class RunRecorder:
             rate=rate,
             cause=self.cause,
         )
+
+
+def metadata_path(csv_path: str | Path) -> Path:
+    """Where :meth:`~drrs.result.Result.to_csv` writes the run's metadata: ``<csv_path>.json``."""
+    return Path(f"{csv_path}.json")
+
+
+def write_result_csv(result: Result, path: str | Path, *, metadata: bool = True) -> None:
+    """Write ``result`` as the CSV of :data:`CSV_HEADER`, atomically.
+
+    With ``metadata`` (default) the run's description
+    (:meth:`~drrs.result.Result.metadata`) is written beside it as JSON, in
+    :func:`metadata_path`.
+    """
+    write_csv_atomic(path, CSV_HEADER, result.table())
+    if metadata:
+        write_json(metadata_path(path), result.metadata())

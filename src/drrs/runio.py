@@ -4,8 +4,10 @@ Writing (each file whole or not at all, through :func:`drrs.atomic.atomic_write`
 
 * :func:`write_result_csv`: a :class:`~drrs.result.Result` as the CSV of
   :data:`CSV_HEADER` and, beside it, the run's description as JSON in
-  :func:`metadata_path` (what :meth:`drrs.result.Result.to_csv` does);
-* :func:`write_csv_atomic`: any array under a header;
+  :func:`metadata_path` (what :meth:`drrs.result.Result.to_csv` does); these
+  three live in :mod:`drrs.result`, beside the columns they write, and are
+  importable from here;
+* :func:`write_csv_atomic`: any array under a header (from :mod:`drrs.atomic`);
 * :func:`write_json_atomic`: a JSON report (``NaN`` allowed, compact indent).
 
 Reading: a ``drrs simulate`` CSV or a ``drrs run`` recording becomes one
@@ -30,24 +32,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from drrs.atomic import atomic_write, write_json
+from drrs.atomic import write_csv_atomic as write_csv_atomic
+from drrs.atomic import write_json
 from drrs.commands import Command
 from drrs.errors import ConfigError, DrrsError
-
-if TYPE_CHECKING:
-    from drrs.result import Result
+from drrs.result import CSV_HEADER as CSV_HEADER
+from drrs.result import Result
+from drrs.result import metadata_path as metadata_path
+from drrs.result import write_result_csv as write_result_csv
 
 FloatArray = NDArray[np.float64]
-
-#: Header of a run CSV (:meth:`drrs.result.Result.table`'s columns).
-CSV_HEADER = "t,phi_v,phi_h,dphi_v,dphi_h,omega_a,omega_b," + ",".join(
-    f"theta_hat_{i}" for i in range(1, 7)
-)
 
 _MAGIC = "# drrs-recording "
 #: Columns a simulate CSV must have; the others are used where present.
@@ -59,34 +58,9 @@ REQUIRED_COLUMNS = ("t", "phi_v", "phi_h")
 # ---------------------------------------------------------------------------
 
 
-def metadata_path(csv_path: str | Path) -> Path:
-    """Where :meth:`~drrs.result.Result.to_csv` writes the run's metadata: ``<csv_path>.json``."""
-    return Path(f"{csv_path}.json")
-
-
-def write_csv_atomic(path: str | Path, header: str, data: FloatArray) -> None:
-    """Write ``data`` under ``header`` to ``path`` via a temporary file and rename."""
-    atomic_write(
-        path,
-        lambda tmp: np.savetxt(tmp, data, delimiter=",", header=header, comments="", fmt="%.10g"),
-    )
-
-
 def write_json_atomic(path: str | Path, data: dict[str, Any]) -> None:
     """Write ``data`` as JSON via a temporary file and rename (``NaN`` allowed, indent 1)."""
     write_json(path, data, indent=1, allow_nan=True)
-
-
-def write_result_csv(result: Result, path: str | Path, *, metadata: bool = True) -> None:
-    """Write ``result`` as the CSV of :data:`CSV_HEADER`, atomically.
-
-    With ``metadata`` (default) the run's description
-    (:meth:`~drrs.result.Result.metadata`) is written beside it as JSON, in
-    :func:`metadata_path`.
-    """
-    write_csv_atomic(path, CSV_HEADER, result.table())
-    if metadata:
-        write_json(metadata_path(path), result.metadata())
 
 
 # ---------------------------------------------------------------------------

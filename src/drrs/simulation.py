@@ -10,8 +10,8 @@ singular at 90 deg) or when any value stops being finite; rows after the stop
 are never produced, so a :class:`Result` holds no NaN.
 
 The recording, the status rules and :class:`Result` are shared with the
-sampled loop (:mod:`drrs.result`); the files a run is written to are
-:mod:`drrs.runio`'s. Both are re-exported here under their former names.
+sampled loop (:mod:`drrs.result`, which also writes a run's CSV; the files are
+read back by :mod:`drrs.runio`). Both are re-exported here under their former names.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.atomic import write_csv_atomic as write_csv_atomic
 from drrs.commands import Command, Step
 from drrs.control.base import Controller
 from drrs.control.designs import make_controller
@@ -29,6 +30,7 @@ from drrs.errors import CommandError, ConfigError
 from drrs.integrators import DyadicETDRK4
 from drrs.model import DEFAULT_PLANT, accelerations, check_plant, rotor_speed, theta_true
 from drrs.params import PlantParams
+from drrs.result import CSV_HEADER as CSV_HEADER
 from drrs.result import (
     STATUS_LIMIT,
     STATUS_NONFINITE,
@@ -38,16 +40,15 @@ from drrs.result import (
     make_result,
     past_limit,
 )
-
-# Re-exported: their former home (Result and the status rules are in drrs.result,
-# the CSV writing in drrs.runio).
 from drrs.result import STATUS_OK as STATUS_OK
 from drrs.result import Result as Result
+from drrs.result import metadata_path as metadata_path
 from drrs.result import status_message as status_message
-from drrs.runio import CSV_HEADER as CSV_HEADER
-from drrs.runio import metadata_path as metadata_path
-from drrs.runio import write_csv_atomic as write_csv_atomic
 from drrs.validate import check_arguments
+
+# The "name as name" imports are re-exports from the names' former home: Result,
+# the status rules and the CSV of a run are in drrs.result, the atomic CSV writer
+# in drrs.atomic.
 
 FloatArray = NDArray[np.float64]
 
