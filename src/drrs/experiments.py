@@ -6,7 +6,8 @@
 * ``motor_x*``: ``kf, ktau`` scaled by 0.5, 10, 100, 1000;
 * ``beta_a_*``: ``beta_a`` in pi/8, pi/6, pi/4, pi/3 with ``beta_b = -beta_a``.
 
-The paper does not say which command its sweeps use; they use the step of
+The experiments themselves, as data, are :mod:`drrs.paper`'s (re-exported
+here). The paper does not say which command its sweeps use; they use the step of
 sec. 4.1 here, the experiment whose figures they mirror. Gains and
 ``Theta_hat(0)`` stay at the paper's values throughout, as in the paper.
 
@@ -26,59 +27,20 @@ import math
 import sys
 import time
 from collections.abc import Iterable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from drrs import metrics
+from drrs import metrics, plots
 from drrs.atomic import write_json
 from drrs.batch import run_batch
-from drrs.commands import Command, Harmonic, Step
+from drrs.commands import parse_command
 from drrs.errors import ConfigError
+from drrs.paper import COMPARED, PAPER_STEP, Experiment, comparison_experiments, paper_experiments
 from drrs.params import PlantParams, preset
 from drrs.simulation import Result, simulate
 from drrs.validate import check_arguments
-
-PAPER_STEP = Step([math.pi / 4, -math.pi / 3])
-
-
-@dataclass(frozen=True)
-class Experiment:
-    """One closed-loop run: a name, a plant, a command and a controller."""
-
-    name: str
-    params: PlantParams
-    command: Command
-    controller: str = "paper"
-    label: str = ""
-    plant: str = "paper"
-
-
-def paper_experiments(base: PlantParams | None = None, *, plant: str = "paper") -> list[Experiment]:
-    """Every run of the paper's section 4, in figure order, on the plant model ``plant``."""
-    p = preset("paper") if base is None else base
-    runs = [
-        Experiment("step", p, PAPER_STEP, label="Table 1", plant=plant),
-        Experiment("harmonic", p, Harmonic(), label="Table 1", plant=plant),
-    ]
-    for a in (0.1, 0.5, 1.5, 2.0):
-        q = dataclasses.replace(p, J1=a * p.J1, J2=a * p.J2, J3=a * p.J3)
-        runs.append(
-            Experiment(f"inertia_x{a:g}", q, PAPER_STEP, label=f"alpha = {a:g}", plant=plant)
-        )
-    for a in (0.5, 10.0, 100.0, 1000.0):
-        q = dataclasses.replace(p, kf=a * p.kf, ktau=a * p.ktau)
-        runs.append(Experiment(f"motor_x{a:g}", q, PAPER_STEP, label=f"alpha = {a:g}", plant=plant))
-    for n in (8, 6, 4, 3):
-        b = math.pi / n
-        q = dataclasses.replace(p, beta_a=b, beta_b=-b)
-        runs.append(
-            Experiment(f"beta_a_pi/{n}", q, PAPER_STEP, label=f"beta_a = pi/{n}", plant=plant)
-        )
-    return runs
-
 
 #: Figures of the paper: file stem, title, and the runs each draws.
 FIGURES: tuple[tuple[str, str, str], ...] = (
@@ -157,8 +119,6 @@ def run_metrics(exp: Experiment, res: Result) -> dict[str, Any]:
 
 def write_figures(out: Path, exps: list[Experiment], results: dict[str, Result]) -> list[Path]:
     """Draw the seven figures of :data:`FIGURES` into ``out``."""
-    from drrs import plots
-
     by_name = {e.name: e for e in exps}
     written = []
     for stem, title, key in FIGURES:
@@ -182,8 +142,6 @@ def write_figures(out: Path, exps: list[Experiment], results: dict[str, Result])
 
 def write_plant_comparison(out: Path, paper: dict[str, Result], gimbal: dict[str, Result]) -> Path:
     """Draw ``plant_comparison.png``: the step and the harmonic on both plant models."""
-    from drrs import plots
-
     fig = plots.plot_plant_overlay(
         [
             ("step", paper["step"], gimbal["step"]),
@@ -196,24 +154,8 @@ def write_plant_comparison(out: Path, paper: dict[str, Result], gimbal: dict[str
     return path
 
 
-#: Controllers of the comparison figure, run on the Table 1 step and harmonic.
-COMPARED = ("paper", "robust", "oracle")
-
-
-def comparison_experiments(plant: str = "gimbal") -> list[Experiment]:
-    """The Table 1 step and harmonic under each of :data:`COMPARED`, on ``plant``."""
-    p = preset("paper")
-    return [
-        Experiment(f"{kind}:{ctrl}", p, cmd, controller=ctrl, label=ctrl, plant=plant)
-        for kind, cmd in (("step", PAPER_STEP), ("harmonic", Harmonic()))
-        for ctrl in COMPARED
-    ]
-
-
 def write_controller_comparison(out: Path, results: dict[str, Result]) -> list[Path]:
     """Draw ``compare_step.png`` and ``compare_harmonic.png`` from the comparison runs."""
-    from drrs import plots
-
     written = []
     for kind in ("step", "harmonic"):
         runs = {c: results[f"{kind}:{c}"] for c in COMPARED}
@@ -279,9 +221,6 @@ def record_run(payload: dict[str, Any]) -> dict[str, Any]:
     keys are ignored. The record is JSON-serializable, for
     :class:`drrs.store.ResultStore` and :func:`drrs.batch.run_batch` sweeps.
     """
-    from drrs.commands import parse_command
-    from drrs.params import PlantParams
-
     exp = Experiment(
         name=str(payload.get("name", "")),
         params=PlantParams(**payload["params"]),

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.montecarlo.distribution import MIN_GEOMETRY_SINE
 from drrs.runio import Run
 from drrs.simulation import Result
 
@@ -608,8 +609,6 @@ def plot_montecarlo(
         Drawn into if given.
 
     """
-    from drrs.montecarlo import MIN_GEOMETRY_SINE
-
     plant = plant or report.get("plant")
     runs = report["runs"]
     n = int(report["n"])

@@ -80,6 +80,7 @@ from drrs.montecarlo.rig import (
     plant_substep,
     sampled_settings,
 )
+from drrs.paper import paper_experiments
 from drrs.params import PlantParams
 from drrs.simulation import simulate
 from drrs.store import ResultStore, canonical
@@ -618,10 +619,8 @@ def table1_cases() -> dict[str, tuple[PlantParams, Command]]:
 
     The step and harmonic runs on Table 1 and the three sweeps (inertia, rotor
     coefficients, rotor tilt), each under the paper's step: the runs of
-    :func:`drrs.experiments.paper_experiments`.
+    :func:`drrs.paper.paper_experiments`.
     """
-    from drrs.experiments import paper_experiments
-
     return {e.name: (e.params, e.command) for e in paper_experiments()}
 
 
