@@ -774,11 +774,13 @@ def test_the_sampled_names_are_served_from_their_modules():
     import drrs.sampled.controller as controller
     import drrs.sampled.loop as loop
     import drrs.sampled.rates as rates
+    import drrs.sampled.state as state
 
     homes = {
         rates: "RateEstimator FilteredDifferentiator MeasuredRates angle_error_bound _foh_filter",
         controller: "SampledState SampledController find_servo_slice DEFAULT_RATE ENGINES "
         "AUTO _Auto",
+        state: "SampledState",
         loop: "simulate_sampled",
         plant: "PlantIntegrator advance_plant advance_plant_reference",
         fast_step: "FastState compiled_step_supported _CompiledStep",

@@ -20,10 +20,10 @@ from numpy.typing import NDArray
 from drrs.effects import RigEffects
 from drrs.fast.engine import _interrupts_between_chunks
 from drrs.layout import JOINT_LAYOUTS
+from drrs.sampled.controller import INTERVAL_TOLERANCE, SampledController
 
 if TYPE_CHECKING:
     from drrs.effects.plant import PlantIntegrator
-    from drrs.sampled.controller import SampledController
 
 FloatArray = NDArray[np.float64]
 
@@ -69,7 +69,6 @@ def run_compiled(
     the plant's initial state (4), the rotors at rest.
     """
     from drrs.fast import sampled_kernels as sk
-    from drrs.sampled.controller import INTERVAL_TOLERANCE
 
     kern = sc._kernel
     assert kern is not None

@@ -9,7 +9,7 @@ controller's :meth:`~drrs.sampled.SampledController.step_fast`).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,15 +25,43 @@ from drrs.fast.sampled_kernels import (
     S_WACT,
     S_XFROM,
     S_Z,
+    SampledLoop,
+    Scratch,
     StepState,
+    sampled_step,
 )
-from drrs.sampled.controller import SampledState
+from drrs.integrators import ETDRK4Coefficients
 from drrs.sampled.rates import FilteredDifferentiator, RateEstimator, _foh_filter
-
-if TYPE_CHECKING:
-    from drrs.sampled.controller import SampledController
+from drrs.sampled.state import SampledState
 
 FloatArray = NDArray[np.float64]
+
+
+class _Settings(Protocol):
+    """What :class:`_CompiledStep` packs: a :class:`~drrs.sampled.SampledController`'s settings."""
+
+    @property
+    def controller(self) -> Controller: ...
+    @property
+    def estimator(self) -> RateEstimator: ...
+    @property
+    def command(self) -> Command: ...
+    @property
+    def h(self) -> float: ...
+    @property
+    def rotor_limit(self) -> float: ...
+    @property
+    def anti_windup(self) -> bool: ...
+    @property
+    def servo_slice(self) -> slice | None: ...
+    @property
+    def actuator_lag(self) -> float: ...
+    @property
+    def filters_command(self) -> bool: ...
+    @property
+    def _rates(self) -> FloatArray: ...
+    @property
+    def _co(self) -> ETDRK4Coefficients: ...
 
 
 def compiled_step_supported(
@@ -136,13 +164,7 @@ class FastState:
 class _CompiledStep:
     """The packed settings of a :class:`SampledController` for the compiled step."""
 
-    def __init__(self, sc: SampledController) -> None:
-        from drrs.fast.sampled_kernels import (  # numba: compiled on use
-            SampledLoop,
-            Scratch,
-            sampled_step,
-        )
-
+    def __init__(self, sc: _Settings) -> None:
         ctrl = sc.controller
         est = sc.estimator
         assert isinstance(est, FilteredDifferentiator)

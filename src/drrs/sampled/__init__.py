@@ -23,8 +23,10 @@ hold, and returns the same :class:`~drrs.simulation.Result` as
 Where each part lives
 ---------------------
 * :mod:`drrs.sampled.rates`: the rate estimators and :func:`angle_error_bound`;
-* :mod:`drrs.sampled.controller`: :class:`SampledController` and its
-  :class:`SampledState`, :func:`find_servo_slice`;
+* :mod:`drrs.sampled.controller`: :class:`SampledController`,
+  :func:`find_servo_slice`;
+* :mod:`drrs.sampled.state`: the controller's state between samples,
+  :class:`SampledState`;
 * :mod:`drrs.sampled.loop`: :func:`simulate_sampled`, :func:`stalled_sample_times`;
 * :mod:`drrs.effects.plant`: the plant between samples,
   :class:`PlantIntegrator`, :func:`advance_plant`;
@@ -56,7 +58,6 @@ from drrs.sampled.controller import (
     DEFAULT_RATE,
     ENGINES,
     SampledController,
-    SampledState,
     find_servo_slice,
 )
 from drrs.sampled.controller import _Auto as _Auto
@@ -68,6 +69,7 @@ from drrs.sampled.rates import (
     angle_error_bound,
 )
 from drrs.sampled.rates import _foh_filter as _foh_filter
+from drrs.sampled.state import SampledState
 
 if TYPE_CHECKING:
     from drrs.fast.sampled_step import FastState, compiled_step_supported
