@@ -30,7 +30,8 @@ from numpy.typing import NDArray
 
 from drrs.atomic import atomic_write
 from drrs.errors import ConfigError
-from drrs.params import PlantParams
+from drrs.params import PlantParams, preset, with_overrides
+from drrs.plots import _plt
 from drrs.runio import Run
 
 FloatArray = NDArray[np.float64]
@@ -185,8 +186,6 @@ class ArmAnimation:
         title: str = "",
         dpi: int = DEFAULT_DPI,
     ) -> None:
-        from drrs.plots import _plt
-
         plt = _plt()
         self.run, self.params, self.times = run, params, times
         self.phi = _interp(run.t, times, run.phi)
@@ -284,8 +283,6 @@ class ArmAnimation:
 
     def close(self) -> None:
         """Close the figure."""
-        from drrs.plots import _plt
-
         _plt().close(self.fig)
 
 
@@ -376,8 +373,6 @@ def geometry_for(run: Run, preset_name: str | None, sets: dict[str, float]) -> P
 
     The recording's ``--set`` overrides apply under the preset it names, then ``sets``.
     """
-    from drrs.params import preset, with_overrides
-
     meta_preset = run.meta.get("preset")
     name = preset_name or (meta_preset if isinstance(meta_preset, str) else "paper")
     overrides: dict[str, float] = {}

@@ -45,8 +45,10 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from types import FrameType
 from typing import Any, TextIO
 
+from drrs.control.registry import ensure_registered, worker_registrations
 from drrs.errors import ConfigError
 from drrs.store import ResultStore
+from drrs.validate import check_arguments, check_scheduler
 
 
 class Progress:
@@ -187,8 +189,6 @@ def _register(registrations: Sequence[tuple[str, str]]) -> None:
     """Register the parent's run-time controllers in this worker (what imports)."""
     if not registrations:
         return
-    from drrs.control.registry import ensure_registered
-
     for name, reference in registrations:
         # one that does not import here is reported by name when a run asks for it
         with contextlib.suppress(Exception):
@@ -204,8 +204,6 @@ def _call_registered(
 
 
 def _registrations() -> tuple[tuple[str, str], ...]:
-    from drrs.control.registry import worker_registrations
-
     return worker_registrations()
 
 
@@ -428,8 +426,6 @@ def run_batch(
         How many of ``label`` each payload holds (default one each), for
         payloads that bundle several runs; the progress bar counts these.
     """
-    from drrs.validate import check_arguments, check_scheduler
-
     check_arguments(jobs=jobs, scheduler=scheduler, progress=progress)
     if jobs < 0:
         raise ConfigError(f"jobs={jobs} must be 0 (one per core) or a number of processes")

@@ -26,6 +26,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.atomic import atomic_write
+from drrs.errors import ConfigError
 from drrs.montecarlo.distribution import MIN_GEOMETRY_SINE
 from drrs.runio import Run
 from drrs.simulation import Result
@@ -121,8 +123,6 @@ def _set_scale(ax: Any, scale: str, traces: Sequence[FloatArray], floor: float) 
     elif scale == "log":
         ax.set_yscale("log")
     elif scale != "linear":
-        from drrs.errors import ConfigError
-
         raise ConfigError(f"axis scale {scale!r}: choose linear, log or symlog")
 
 
@@ -701,8 +701,6 @@ def save(fig: Any, path: str | Path, *, dpi: int = 110, format: str | None = Non
     ``format`` overrides the suffix; a suffix other than ``.png``, ``.svg`` and
     ``.pdf`` is written as PNG.
     """
-    from drrs.atomic import atomic_write
-
     fmt = format or FORMATS.get(Path(path).suffix.lower(), "png")
     try:
         atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt))
@@ -722,8 +720,6 @@ def check_output(path: str | Path, suffixes: Sequence[str], what: str) -> Path:
         If ``path`` is a folder, or its suffix is not one of ``suffixes``.
 
     """
-    from drrs.errors import ConfigError
-
     out = Path(path)
     if out.is_dir():
         raise ConfigError(f"--out {str(out)!r} is a folder; give a {what} file path")

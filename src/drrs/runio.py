@@ -29,6 +29,8 @@ Columns are found by name, so a CSV with extra columns (or a reference
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,12 +41,13 @@ from numpy.typing import NDArray
 
 from drrs.atomic import write_csv_atomic as write_csv_atomic
 from drrs.atomic import write_json
-from drrs.commands import Command
+from drrs.commands import Command, parse_command
 from drrs.errors import ConfigError, DrrsError
 from drrs.result import CSV_HEADER as CSV_HEADER
 from drrs.result import Result
 from drrs.result import metadata_path as metadata_path
 from drrs.result import write_result_csv as write_result_csv
+from drrs.rig.recorder import read_recording
 
 FloatArray = NDArray[np.float64]
 
@@ -109,8 +112,6 @@ class Run:
 
     def with_command(self, command: Command) -> Run:
         """The run with its reference taken from ``command``."""
-        import dataclasses
-
         return dataclasses.replace(self, r=command.r_many(self.t), command=command.describe())
 
     @classmethod
@@ -166,8 +167,6 @@ def read_run(path: str | Path) -> Run:
 
 
 def _read_recording(path: Path) -> Run:
-    from drrs.rig.recorder import read_recording
-
     rec = read_recording(path)
     if rec.data.shape[0] == 0:
         raise ConfigError(f"{path}: the recording holds no samples")
@@ -177,8 +176,6 @@ def _read_recording(path: Path) -> Run:
     command = ""
     spec = rec.meta.get("command_spec")
     if isinstance(spec, str):
-        from drrs.commands import parse_command
-
         try:
             cmd = parse_command(spec, interp=str(rec.meta.get("interp", "linear")))
         except (DrrsError, OSError):
@@ -262,8 +259,6 @@ def _read_csv(path: Path, text: str) -> Run:
 
 def _sidecar(path: Path) -> dict[str, object]:
     """The run's description ``<path>.json`` written by ``Result.to_csv``, if readable."""
-    import json
-
     side = metadata_path(path)
     if not side.is_file():
         return {}

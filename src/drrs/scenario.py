@@ -51,6 +51,7 @@ overrides a key (``duration=2``, ``plant.beta_a=pi/3``,
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import re
 import sys
@@ -62,9 +63,28 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs import plots
 from drrs.commands import Command, Harmonic, Step
+from drrs.control.designs import OracleController, PaperController, controller_names
+from drrs.control.robust import RobustController, make_robust
+from drrs.effects import (
+    EFFECT_NAMES,
+    RigEffects,
+    effects_preset_names,
+    effects_with_overrides,
+    preset_effects,
+)
 from drrs.errors import CommandError, ConfigError, DrrsError
+from drrs.estimation.finite_time import FiniteTimeEstimator
+from drrs.estimation.least_squares import LeastSquaresEstimator
+from drrs.model import DEFAULT_PLANT, PLANTS
+from drrs.montecarlo import DEFAULT_DT, DURATION, RMS_FROM, run_study
+from drrs.montecarlo.rig import check_rate
+from drrs.params import PARAMETER_NAMES, preset, preset_names, with_overrides
 from drrs.parsing import parse_number
+from drrs.runio import write_json_atomic
+from drrs.sampled import simulate_sampled
+from drrs.simulation import simulate
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -273,9 +293,6 @@ MONTECARLO_KEYS = (
 
 
 def _plant(ctx: _Context, raw: Any) -> tuple[Any, str | None]:
-    from drrs.model import PLANTS
-    from drrs.params import PARAMETER_NAMES, preset, preset_names, with_overrides
-
     t = _table(ctx, ["plant"], raw)
     _only(ctx, ["plant"], t, ("preset", "model", *PARAMETER_NAMES))
     name = _str(ctx, ["plant", "preset"], t.get("preset", "paper"), preset_names())
@@ -296,14 +313,6 @@ def _plant(ctx: _Context, raw: Any) -> tuple[Any, str | None]:
 
 
 def _effects(ctx: _Context, raw: Any, plant_preset: str) -> Any:
-    from drrs.effects import (
-        EFFECT_NAMES,
-        RigEffects,
-        effects_preset_names,
-        effects_with_overrides,
-        preset_effects,
-    )
-
     t = _table(ctx, ["effects"], raw)
     _only(ctx, ["effects"], t, ("preset", *EFFECT_NAMES))
     name = _str(
@@ -335,10 +344,6 @@ def _float_fields(cls: type) -> tuple[str, ...]:
 
 def _controller_settings() -> dict[str, tuple[tuple[str, ...], tuple[str, ...], bool]]:
     """Per controller: its float settings, its estimator's, and whether it takes ``theta0``."""
-    from drrs.control.robust import RobustController
-    from drrs.estimation.finite_time import FiniteTimeEstimator
-    from drrs.estimation.least_squares import LeastSquaresEstimator
-
     weights = ("q_weight", "r_weight")
     return {
         "paper": (weights, _float_fields(FiniteTimeEstimator), True),
@@ -349,8 +354,6 @@ def _controller_settings() -> dict[str, tuple[tuple[str, ...], tuple[str, ...], 
 
 def _controller(ctx: _Context, raw: Any, params: Any, plant: str | None) -> tuple[str, Any]:
     """The controller's name and what to pass as ``controller=`` (the name or an instance)."""
-    from drrs.control.designs import controller_names
-
     t = _table(ctx, ["controller"], raw)
     name = _str(ctx, ["controller", "name"], t.get("name", "paper"), controller_names())
     table = _controller_settings()
@@ -388,11 +391,6 @@ def _build_controller(
     theta0: list[float] | None,
 ) -> Any:
     """The controller ``name`` with settings, for a run on ``plant`` (default the default)."""
-    from drrs.control.designs import OracleController, PaperController
-    from drrs.control.robust import make_robust
-    from drrs.estimation.finite_time import FiniteTimeEstimator
-    from drrs.model import DEFAULT_PLANT
-
     model = DEFAULT_PLANT if plant is None else plant
     kwargs: dict[str, Any] = dict(settings)
 
@@ -589,21 +587,12 @@ def _validate_run(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
 
 
 def _check_accepts(ctx: _Context, param: str, key: Sequence[str], sampled: bool) -> None:
-    import inspect
-
-    from drrs.sampled import simulate_sampled
-    from drrs.simulation import simulate
-
     fn: Callable[..., Any] = simulate_sampled if sampled else simulate
     if param not in inspect.signature(fn).parameters:
         raise ctx.fail(key, f"this version of drrs.{fn.__name__} takes no {param}= option")
 
 
 def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
-    import inspect
-
-    from drrs.montecarlo import DEFAULT_DT, DURATION, RMS_FROM, run_study
-
     _only(ctx, [], data, MONTECARLO_KEYS)
     s: dict[str, Any] = {}
     s["n"] = _int(ctx, ["n"], data.get("n", 20), lo=1)
@@ -617,8 +606,6 @@ def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
     s["store"] = _str(ctx, ["store"], data["store"]) if "store" in data else None
     c = _table(ctx, ["controller"], data.get("controller", {}))
     _only(ctx, ["controller"], c, ("name",))
-    from drrs.control.designs import controller_names
-
     s["controller"] = _str(ctx, ["controller", "name"], c.get("name", "robust"), controller_names())
     accepted = inspect.signature(run_study).parameters
     extra: dict[str, Any] = {}
@@ -628,8 +615,6 @@ def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
                 ["rate"], "this version of drrs.montecarlo.run_study has no sampled loop"
             )
         extra["rate"] = _positive(ctx, ["rate"], data["rate"])
-        from drrs.montecarlo.rig import check_rate
-
         try:
             check_rate(extra["rate"])
         except ConfigError as exc:
@@ -646,8 +631,6 @@ def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
         # does; with overrides the effects are used as given on every plant.
         extra["effects"] = name if set(table) == {"preset"} and name != "none" else effects
     if "plant" in data:
-        from drrs.model import PLANTS
-
         t = _table(ctx, ["plant"], data["plant"])
         _only(ctx, ["plant"], t, ("model",))
         if "model" in t:
@@ -683,14 +666,10 @@ def run_scenario(scenario: Scenario, out_dir: str | Path = ".") -> dict[str, Any
     s = scenario.settings
     if scenario.kind == "montecarlo":
         return _run_montecarlo(scenario, out)
-    from drrs import plots
-
     kwargs: dict[str, Any] = {}
     if s["model"] is not None:
         kwargs["plant"] = s["model"]
     if s["rate"] is None:
-        from drrs.simulation import simulate
-
         res = simulate(
             s["params"],
             controller=s["controller"],
@@ -702,8 +681,6 @@ def run_scenario(scenario: Scenario, out_dir: str | Path = ".") -> dict[str, Any
             **kwargs,
         )
     else:
-        from drrs.sampled import simulate_sampled
-
         res = simulate_sampled(
             s["params"],
             controller=s["controller"],
@@ -726,8 +703,6 @@ def run_scenario(scenario: Scenario, out_dir: str | Path = ".") -> dict[str, Any
     if "figure" in s["output"]:
         path = out / s["output"]["figure"]
         sampled = f", sampled at {s['rate']:g} Hz" if s["rate"] else ""
-        from drrs.model import DEFAULT_PLANT
-
         fig = plots.plot_response(
             [(s["controller_name"], res)],
             title=f"{scenario.name}: {res.command}{sampled}",
@@ -739,10 +714,6 @@ def run_scenario(scenario: Scenario, out_dir: str | Path = ".") -> dict[str, Any
 
 
 def _run_montecarlo(scenario: Scenario, out: Path) -> dict[str, Any]:
-    from drrs import plots
-    from drrs.montecarlo import run_study
-    from drrs.runio import write_json_atomic
-
     s = scenario.settings
     store = s["store"]
     if store is not None and not Path(store).is_absolute():

@@ -30,7 +30,11 @@ from urllib.parse import urlsplit
 
 import numpy as np
 
+from drrs.commands import Command
+from drrs.control.base import Controller
+from drrs.effects import RigEffects
 from drrs.errors import ConfigError
+from drrs.params import PlantParams
 from drrs.parsing import MAX_MAGNITUDE as MAX_MAGNITUDE
 from drrs.parsing import MAX_NUMBER_TEXT as MAX_NUMBER_TEXT
 from drrs.parsing import parse_number as parse_number
@@ -71,8 +75,6 @@ def check_int(name: str, value: object) -> int:
 
 def check_params(name: str, value: object) -> object:
     """A :class:`~drrs.params.PlantParams`."""
-    from drrs.params import PlantParams
-
     if not isinstance(value, PlantParams):
         example = value if isinstance(value, str) else "paper"
         raise ArgumentTypeError(
@@ -84,8 +86,6 @@ def check_params(name: str, value: object) -> object:
 
 def check_command_type(name: str, value: object) -> object:
     """A :class:`~drrs.commands.Command` (``None`` allowed: the default)."""
-    from drrs.commands import Command
-
     if value is not None and not isinstance(value, Command):
         hint = ""
         if isinstance(value, (list, tuple, np.ndarray)):
@@ -101,8 +101,6 @@ def check_command_type(name: str, value: object) -> object:
 
 def check_controller_type(name: str, value: object) -> object:
     """A controller name (``str``) or a :class:`~drrs.control.base.Controller`."""
-    from drrs.control.base import Controller
-
     if not isinstance(value, (str, Controller)):
         raise ArgumentTypeError(
             f"{name} must be a controller name such as 'paper' or a Controller, got {_shown(value)}"
@@ -112,8 +110,6 @@ def check_controller_type(name: str, value: object) -> object:
 
 def check_effects(name: str, value: object) -> object:
     """A :class:`~drrs.effects.RigEffects` (``None`` allowed: no effects)."""
-    from drrs.effects import RigEffects
-
     if value is not None and not isinstance(value, RigEffects):
         raise ArgumentTypeError(
             f"{name} must be a drrs.effects.RigEffects (e.g. preset_effects('quanser_aero2')) "

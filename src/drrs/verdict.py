@@ -31,6 +31,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from drrs.errors import ConfigError
+
 if TYPE_CHECKING:
     from drrs.simulation import Result
 
@@ -200,8 +202,6 @@ def verdict(
     """
     for name, value in (("require_rms", require_rms), ("require_final", require_final)):
         if value is not None and not (math.isfinite(value) and value >= 0):
-            from drrs.errors import ConfigError
-
             raise ConfigError(f"{name}={value!r} must be a non-negative number of radians")
     t = np.asarray(res.t, dtype=float)
     x = np.asarray(res.x, dtype=float)

@@ -9,11 +9,14 @@ finite, 5 supervisor trip, 6 criterion missed, 130 interrupted (Ctrl-C),
 143 terminated (SIGTERM).
 
 The package has one module per concept: :mod:`~drrs.cli.parser` (the argument
-parser), :mod:`~drrs.cli.options` (options several subcommands share),
+parser), :mod:`~drrs.cli.usage` (its one-line errors and help layout),
+:mod:`~drrs.cli.options` (options several subcommands share),
 :mod:`~drrs.cli.progress` (progress and summary lines),
 :mod:`~drrs.cli.interrupts` (signals and their exit codes), and one module per
 group of subcommands: :mod:`~drrs.cli.simulate`, :mod:`~drrs.cli.rig` (``run``,
-``replay``) and :mod:`~drrs.cli.study` (``paper``, ``montecarlo``).
+``replay``), :mod:`~drrs.cli.figures` (``plot``, ``animate``),
+:mod:`~drrs.cli.scenario` (``run-scenario``) and :mod:`~drrs.cli.study`
+(``paper``, ``montecarlo``). No module outside this package imports it.
 """
 
 from __future__ import annotations
@@ -46,9 +49,7 @@ from drrs.cli.options import _phi_v_limit as _phi_v_limit
 from drrs.cli.options import _plant_kw as _plant_kw
 from drrs.cli.options import _version as _version
 from drrs.cli.options import _x0 as _x0
-from drrs.cli.parser import EPILOG, build_parser, join_vector_values
-from drrs.cli.parser import _Formatter as _Formatter
-from drrs.cli.parser import _Parser as _Parser
+from drrs.cli.parser import build_parser, join_vector_values
 from drrs.cli.progress import _quiet as _quiet
 from drrs.cli.progress import _report as _report
 from drrs.cli.progress import _Ticker as _Ticker
@@ -60,6 +61,9 @@ from drrs.cli.study import MONTECARLO_BYTES_PER_RUN
 from drrs.cli.study import _cmd_montecarlo as _cmd_montecarlo
 from drrs.cli.study import _cmd_paper as _cmd_paper
 from drrs.cli.study import _jobs as _jobs
+from drrs.cli.usage import EPILOG
+from drrs.cli.usage import _Formatter as _Formatter
+from drrs.cli.usage import _Parser as _Parser
 from drrs.errors import DrrsError
 from drrs.parsing import parse_number, parse_sets
 from drrs.validate import PROGRESS_AFTER

@@ -8,6 +8,8 @@ import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from drrs.commands import INTERPOLATIONS, Command, parse_command
 from drrs.control.designs import controller_names
 from drrs.effects import EFFECT_NAMES, RigEffects, effects_with_overrides, preset_effects
@@ -62,8 +64,6 @@ def _command(args: argparse.Namespace) -> Command:
 
 
 def _x0(args: argparse.Namespace) -> FloatArray | None:
-    import numpy as np
-
     if args.x0 is None:
         return None
     return np.array(parse_vector(args.x0, "--x0 PHI_V,PHI_H,DPHI_V,DPHI_H", 4))

@@ -8,6 +8,8 @@ import math
 import sys
 from typing import Any
 
+import numpy as np
+
 from drrs.cli.interrupts import _SIGNALS
 from drrs.cli.options import (
     DEFAULT_PLANT,
@@ -27,22 +29,26 @@ from drrs.cli.options import (
 )
 from drrs.cli.usage import _Parser
 from drrs.commands import parse_command
+from drrs.control.designs import make_controller
 from drrs.effects import RigEffects, preset_effects
 from drrs.errors import ConfigError, DrrsError
 from drrs.params import preset, preset_names, with_overrides
+from drrs.rig import (
+    SafetyLimits,
+    SimulatedRig,
+    Supervisor,
+    read_recording,
+    replay_model,
+    run_realtime,
+)
+from drrs.rig.recorder import check_record_path
+from drrs.sampled import SampledController, angle_error_bound
+from drrs.simulation import DEFAULT_PHI_V_LIMIT, check_start
 from drrs.validate import check_budget, check_output_path, estimate_run
 from drrs.verdict import EXIT_INTERRUPTED, EXIT_OK, errors, judge
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from drrs.control.designs import make_controller
-    from drrs.rig import SafetyLimits, SimulatedRig, Supervisor, read_recording, run_realtime
-    from drrs.rig.recorder import check_record_path
-    from drrs.sampled import SampledController, angle_error_bound
-    from drrs.simulation import DEFAULT_PHI_V_LIMIT, check_start
-
     if args.rig != "simulated":
         raise ConfigError(f"unknown rig {args.rig[:40]!r}; the command line knows 'simulated'")
     check_record_path(args.record, overwrite=args.overwrite)
@@ -148,10 +154,6 @@ def _same(a: object, b: object) -> bool:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from drrs.rig import read_recording, replay_model
-
     rec = read_recording(args.record)
     meta = rec.meta
 

@@ -23,7 +23,9 @@ from drrs.cli.options import (
 from drrs.cli.progress import _report, _Ticker
 from drrs.cli.usage import _Parser
 from drrs.errors import ConfigError
+from drrs.sampled import simulate_sampled
 from drrs.sampled.controller import COMMAND_RATES
+from drrs.simulation import DEFAULT_PHI_V_LIMIT, check_start, default_dt, simulate
 from drrs.validate import check_budget, check_output_path, estimate_run
 from drrs.verdict import verdict
 
@@ -32,8 +34,6 @@ SAMPLED_SUBSTEP = 1e-3
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-
-    from drrs.simulation import check_start, default_dt, simulate
 
     out = check_output_path(args.out, "--out")
     sampled = (
@@ -69,8 +69,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         out=out,
     )
     if sampled:
-        from drrs.sampled import simulate_sampled
-
         if args.rate is not None and args.output_dt is not None:
             every = round(args.output_dt * args.rate)
             if every < 1 or abs(every / args.rate - args.output_dt) > 1e-9 * max(1, args.output_dt):
@@ -126,8 +124,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 def add_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
     """Add the ``drrs simulate`` subcommand to ``sub``."""
-    from drrs.simulation import DEFAULT_PHI_V_LIMIT
-
     s = sub.add_parser(
         "simulate",
         help="simulate one closed-loop run and write it as CSV",

@@ -9,11 +9,19 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from drrs import plots
 from drrs.cli.options import DEFAULT_PLANT, _finite_option, _plant_kw
 from drrs.cli.usage import _Parser
 from drrs.control.designs import controller_names
 from drrs.effects import effects_preset_names
 from drrs.errors import ConfigError
+from drrs.experiments import run_paper
+from drrs.montecarlo import DEFAULT_DT, DURATION, run_study
+from drrs.montecarlo.report import RIG_WINDOW, has_rig_effects
+from drrs.montecarlo.rig import MAX_RATE, MIN_RATE, SAMPLED_MAX_SUBSTEP, sampled_settings
+from drrs.runio import write_json_atomic
 from drrs.sampled.controller import COMMAND_RATES
 from drrs.validate import (
     PLANTS,
@@ -37,8 +45,6 @@ def _jobs(value: int) -> int:
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    from drrs.experiments import run_paper
-
     out = Path(args.out)
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise ConfigError(f"--duration {args.duration:g} must be a positive number of seconds")
@@ -83,8 +89,6 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 def _rig_options(args: argparse.Namespace) -> tuple[float | None, str | None]:
     """``--rate`` and ``--effects`` as :func:`drrs.montecarlo.run_study` takes them, checked."""
-    from drrs.montecarlo.rig import MAX_RATE, MIN_RATE, sampled_settings
-
     rate = args.rate
     if rate is not None and not (math.isfinite(rate) and MIN_RATE <= rate <= MAX_RATE):
         raise ConfigError(
@@ -96,12 +100,6 @@ def _rig_options(args: argparse.Namespace) -> tuple[float | None, str | None]:
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from drrs.montecarlo import DEFAULT_DT, DURATION, run_study
-    from drrs.montecarlo.rig import SAMPLED_MAX_SUBSTEP
-    from drrs.runio import write_json_atomic
-
     out = check_output_path(args.out, "--out", suffix=".json")
     check_output_path(out.with_suffix(".png"), "--out (its PNG)")
     if args.store is not None:
@@ -168,8 +166,6 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         **rig_kw,
     )
     write_json_atomic(out, report)
-    from drrs import plots
-
     plots.save(plots.plot_montecarlo(report), str(out.with_suffix(".png")))
     lo, hi = report["ci95"]
     errs = [
@@ -177,8 +173,6 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         for r in report.get("runs", [])
         if r.get("tracking_error") and any(e is not None for e in r["tracking_error"])
     ]
-    from drrs.montecarlo.report import RIG_WINDOW, has_rig_effects
-
     judged = (
         f"RMS over the last {RIG_WINDOW:g} s"
         if has_rig_effects(report)

@@ -81,9 +81,9 @@ from drrs.control.designs import RIG_Q_WEIGHT
 from drrs.control.disturbance import DisturbanceObserver
 from drrs.control.iol import iol_law
 from drrs.errors import ConfigError
-from drrs.estimation.least_squares import RHO_RIDGE, LeastSquaresEstimator
+from drrs.estimation.least_squares import RHO_RIDGE, LeastSquaresEstimator, reciprocal_condition_2x2
 from drrs.layout import LEAST_SQUARES_GAINS, ROBUST_GAINS, ROBUST_Z, STRUCTURE_CODES, KernelSpec
-from drrs.model import accelerations
+from drrs.model import accelerations, theta2
 from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
@@ -204,9 +204,6 @@ def check_geometry(params: PlantParams, *, rcond_min: float = 1e-6) -> None:
     the controller and its factory never read the plant.
 
     """
-    from drrs.estimation.least_squares import reciprocal_condition_2x2
-    from drrs.model import theta2
-
     rc = reciprocal_condition_2x2(theta2(params))
     if rc < rcond_min:
         raise ConfigError(

@@ -75,7 +75,7 @@ from numpy.typing import NDArray
 
 from drrs.errors import ParameterError
 from drrs.layout import STRUCTURE_CODES, Layout
-from drrs.model import DEFAULT_PLANT, accelerations, p, theta_true
+from drrs.model import DEFAULT_PLANT, accelerations, allocation_matrix, p, theta_true
 from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
@@ -490,8 +490,6 @@ def allocation_norms(params: PlantParams) -> FloatArray:
     (pitch, yaw) that the two rotors give with ``|w| <= w_max``: each rotor
     at the limit with the sign that adds (:func:`torque_authority`).
     """
-    from drrs.model import allocation_matrix
-
     return np.asarray(np.abs(allocation_matrix(params)).sum(axis=1), dtype=float)
 
 

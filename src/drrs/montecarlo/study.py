@@ -32,8 +32,10 @@ import numpy as np
 from drrs.batch import run_batch
 from drrs.commands import Command, Harmonic, Step
 from drrs.control.registry import controller_names, worker_reference
+from drrs.control.robust import check_geometry
 from drrs.effects import RigEffects
 from drrs.errors import ConfigError
+from drrs.estimation.least_squares import LeastSquaresEstimator
 from drrs.metrics import (
     final_error,
     max_abs_rotor_speed,
@@ -68,6 +70,7 @@ from drrs.montecarlo.report import (
     has_rig_effects,
 )
 from drrs.montecarlo.rig import (
+    SAMPLED_MAX_SUBSTEP,
     STREAM_NOISE,
     RunSetup,
     check_initial,
@@ -82,6 +85,8 @@ from drrs.montecarlo.rig import (
 )
 from drrs.paper import paper_experiments
 from drrs.params import PlantParams
+from drrs.sampled import simulate_sampled
+from drrs.sampled.controller import COMMAND_RATES
 from drrs.simulation import simulate
 from drrs.store import ResultStore, canonical
 from drrs.validate import check_arguments
@@ -128,8 +133,6 @@ def run_one(
         )
         t_tol = 1e-9
     else:
-        from drrs.sampled import simulate_sampled
-
         res = simulate_sampled(
             draw.params,
             controller=controller,
@@ -319,8 +322,6 @@ def rig_config(
     A ``command_rate`` other than the exact one is added as a key of its own
     (so the stores of studies with the exact rate keep their key).
     """
-    from drrs.montecarlo.rig import SAMPLED_MAX_SUBSTEP
-
     out: dict[str, Any] = {
         "rate": rate,
         "effects": effects_config(effects),
@@ -347,9 +348,6 @@ def check_assumption(controller: str, params: PlantParams) -> None:
 
     """
     if controller == "robust":
-        from drrs.control.robust import check_geometry
-        from drrs.estimation.least_squares import LeastSquaresEstimator
-
         check_geometry(params, rcond_min=LeastSquaresEstimator().rcond_min)
 
 
@@ -366,8 +364,6 @@ def warm_up(
     of the oracle (which checks the failed runs).
     """
     if setup is not None and setup.rate is not None:
-        from drrs.sampled import simulate_sampled
-
         for ctrl in dict.fromkeys((controller, ORACLE)):
             simulate_sampled(
                 draw.params,
@@ -525,8 +521,6 @@ def run_study(
         raise ConfigError(f"duration={duration} must exceed {RMS_FROM} s (the RMS window start)")
     if not (math.isfinite(dt) and 0 < dt < duration):
         raise ConfigError(f"dt={dt} must be positive and below the duration")
-    from drrs.sampled.controller import COMMAND_RATES
-
     if command_rate not in COMMAND_RATES:
         raise ConfigError(
             f"command_rate={command_rate!r} must be one of {', '.join(COMMAND_RATES)}"

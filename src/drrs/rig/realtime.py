@@ -36,8 +36,9 @@ import numpy as np
 from drrs.errors import ConfigError
 from drrs.rig.interface import Rig
 from drrs.rig.recorder import Recorder, check_record_path
-from drrs.rig.supervisor import Supervisor
+from drrs.rig.supervisor import SafetyLimits, Supervisor
 from drrs.sampled import SampledController
+from drrs.validate import check_arguments
 
 STATUS_COMPLETED = "completed"
 STATUS_TRIPPED = "tripped"
@@ -174,8 +175,6 @@ def run_realtime(
         stopped.
 
     """
-    from drrs.validate import check_arguments
-
     check_arguments(
         duration=duration,
         record=record,
@@ -190,8 +189,6 @@ def run_realtime(
     if record is not None:
         check_record_path(record, overwrite=overwrite)
     if supervisor is None:
-        from drrs.rig.supervisor import SafetyLimits
-
         supervisor = Supervisor(SafetyLimits(rotor_limit=controller.rotor_limit))
     h = controller.h
     n = max(1, round(duration * controller.rate))

@@ -27,6 +27,7 @@ from drrs.errors import ConfigError
 from drrs.params import PlantParams
 from drrs.rig.recorder import Recording
 from drrs.sampled import SampledController
+from drrs.validate import check_arguments
 
 FloatArray = NDArray[np.float64]
 
@@ -107,8 +108,6 @@ def replay_model(
     not report one) to the next write.
 
     """
-    from drrs.validate import check_arguments
-
     check_arguments(params=params, effects=effects, x0=x0, max_substep=max_substep, plant=plant)
     _require(rec)
     effects = RigEffects() if effects is None else effects

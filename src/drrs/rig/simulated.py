@@ -14,6 +14,7 @@ from drrs.effects.plant import PlantIntegrator
 from drrs.errors import ConfigError
 from drrs.params import PlantParams
 from drrs.rig.interface import Measurement, Rig
+from drrs.validate import check_arguments
 
 FloatArray = NDArray[np.float64]
 
@@ -62,8 +63,6 @@ class SimulatedRig(Rig):
         max_substep: float = 1e-3,
         plant: str = "gimbal",
     ) -> None:
-        from drrs.validate import check_arguments
-
         check_arguments(
             params=params, effects=effects, x0=x0, seed=seed, max_substep=max_substep, plant=plant
         )
