@@ -14,7 +14,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-import test_sampled as ts  # noqa: E402
+import test_sampled as ts
 
 
 def main() -> None:

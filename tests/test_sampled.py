@@ -676,7 +676,7 @@ def _side_by_side_cases():
     # and of the anti-windup) of each controller; the rest run with -m slow
     for controller in ["paper", "oracle", "oracle-paper-loop"]:
         for case in SIDE_BY_SIDE:
-            for command, cid in zip(COMMANDS, ["step", "harmonic"]):
+            for command, cid in zip(COMMANDS, ["step", "harmonic"], strict=True):
                 fast = case == "aero2-saturating" and cid == "step"
                 yield pytest.param(
                     controller,
@@ -838,11 +838,13 @@ def test_the_sampled_names_are_served_from_their_modules():
     import drrs.sampled.controller as controller
     import drrs.sampled.loop as loop
     import drrs.sampled.rates as rates
+    import drrs.sampled.state as state
 
     homes = {
         rates: "RateEstimator FilteredDifferentiator MeasuredRates angle_error_bound _foh_filter",
         controller: "SampledState SampledController find_servo_slice DEFAULT_RATE ENGINES "
         "AUTO _Auto",
+        state: "SampledState",
         loop: "simulate_sampled",
         plant: "PlantIntegrator advance_plant advance_plant_reference",
         fast_step: "FastState compiled_step_supported _CompiledStep",

@@ -10,6 +10,7 @@ import pytest
 
 import drrs.montecarlo
 import drrs.sampled
+import drrs.scenario
 import drrs.simulation
 from drrs.cli import main
 from drrs.errors import ConfigError
@@ -58,6 +59,9 @@ def no_work(monkeypatch):
     refuse(drrs.sampled, "simulate_sampled")
     refuse(drrs.montecarlo, "run_study")
     refuse(drrs.montecarlo.study, "run_study")
+    # the names the scenario runner holds itself
+    for name in ("simulate", "simulate_sampled", "run_study"):
+        refuse(drrs.scenario, name)
 
 
 @pytest.fixture
@@ -105,7 +109,7 @@ def test_the_scheduler_comes_from_the_command_line(tmp_path, capsys, monkeypatch
         seen.update(kwargs)
         return {"controller": kwargs["controller"], "successes": 1, "n": kwargs["n"]}
 
-    monkeypatch.setattr(drrs.montecarlo, "run_study", study)
+    monkeypatch.setattr(drrs.scenario, "run_study", study)
     path = _write(tmp_path, 'kind = "montecarlo"\nn = 1\n')
     argv = ["run-scenario", str(path), "--out", str(tmp_path / "out")]
     assert main([*argv, "--scheduler", "local"]) == 0

@@ -59,6 +59,7 @@ overrides a key (``duration=2``, ``plant.beta_a=pi/3``,
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import os
 import re
@@ -71,8 +72,31 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs import plots
 from drrs.commands import Command, Harmonic, Step
+from drrs.control.designs import OracleController, PaperController, controller_names
+from drrs.control.robust import RobustController, make_robust
+from drrs.effects import (
+    EFFECT_NAMES,
+    RigEffects,
+    effects_preset_names,
+    effects_with_overrides,
+    preset_effects,
+)
 from drrs.errors import CommandError, ConfigError, DrrsError
+from drrs.estimation.finite_time import FiniteTimeEstimator
+from drrs.estimation.least_squares import LeastSquaresEstimator
+from drrs.model import DEFAULT_PLANT, PLANTS
+from drrs.montecarlo import DEFAULT_DT, DURATION, RMS_FROM, run_study
+from drrs.montecarlo.budget import check_study_budget
+from drrs.montecarlo.rig import check_rate, sampled_settings
+from drrs.params import PARAMETER_NAMES, preset, preset_names, with_overrides
+from drrs.parsing import parse_number
+from drrs.result import metadata_path
+from drrs.runio import write_json_atomic
+from drrs.sampled import simulate_sampled
+from drrs.simulation import simulate
+from drrs.validate import check_budget, check_scheduler, estimate_run
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -210,8 +234,6 @@ def _number(ctx: _Context, key: Sequence[str], v: Any, *, allow_pi: bool = False
     if isinstance(v, (int, float)):
         x = float(v)
     elif allow_pi and isinstance(v, str):
-        from drrs.cli import parse_number
-
         try:
             x = parse_number(v, ".".join(key))
         except ConfigError:
@@ -306,9 +328,6 @@ def _relative_name(ctx: _Context, key: Sequence[str], name: str) -> str:
 
 
 def _plant(ctx: _Context, raw: Any) -> tuple[Any, str | None]:
-    from drrs.model import PLANTS
-    from drrs.params import PARAMETER_NAMES, preset, preset_names, with_overrides
-
     t = _table(ctx, ["plant"], raw)
     _only(ctx, ["plant"], t, ("preset", "model", *PARAMETER_NAMES))
     name = _str(ctx, ["plant", "preset"], t.get("preset", "paper"), preset_names())
@@ -329,14 +348,6 @@ def _plant(ctx: _Context, raw: Any) -> tuple[Any, str | None]:
 
 
 def _effects(ctx: _Context, raw: Any, plant_preset: str) -> Any:
-    from drrs.effects import (
-        EFFECT_NAMES,
-        RigEffects,
-        effects_preset_names,
-        effects_with_overrides,
-        preset_effects,
-    )
-
     t = _table(ctx, ["effects"], raw)
     _only(ctx, ["effects"], t, ("preset", *EFFECT_NAMES))
     name = _str(
@@ -368,10 +379,6 @@ def _float_fields(cls: type) -> tuple[str, ...]:
 
 def _controller_settings() -> dict[str, tuple[tuple[str, ...], tuple[str, ...], bool]]:
     """Per controller: its float settings, its estimator's, and whether it takes ``theta0``."""
-    from drrs.control.robust import RobustController
-    from drrs.estimation.finite_time import FiniteTimeEstimator
-    from drrs.estimation.least_squares import LeastSquaresEstimator
-
     weights = ("q_weight", "r_weight")
     return {
         "paper": (weights, _float_fields(FiniteTimeEstimator), True),
@@ -382,8 +389,6 @@ def _controller_settings() -> dict[str, tuple[tuple[str, ...], tuple[str, ...], 
 
 def _controller(ctx: _Context, raw: Any, params: Any, plant: str | None) -> tuple[str, Any]:
     """The controller's name and what to pass as ``controller=`` (the name or an instance)."""
-    from drrs.control.designs import controller_names
-
     t = _table(ctx, ["controller"], raw)
     name = _str(ctx, ["controller", "name"], t.get("name", "paper"), controller_names())
     table = _controller_settings()
@@ -421,11 +426,6 @@ def _build_controller(
     theta0: list[float] | None,
 ) -> Any:
     """The controller ``name`` with settings, for a run on ``plant`` (default the default)."""
-    from drrs.control.designs import OracleController, PaperController
-    from drrs.control.robust import make_robust
-    from drrs.estimation.finite_time import FiniteTimeEstimator
-    from drrs.model import DEFAULT_PLANT
-
     model = DEFAULT_PLANT if plant is None else plant
     kwargs: dict[str, Any] = dict(settings)
 
@@ -631,8 +631,6 @@ STUDY_HINTS = ("lower n, shorten duration or raise dt", "lower n, shorten durati
 
 def _run_budget(ctx: _Context, s: Mapping[str, Any]) -> Any:
     """The run's estimate, refused as ``drrs simulate`` refuses the same sizes."""
-    from drrs.validate import check_budget, estimate_run
-
     if s["rate"] is None:
         output_dt = 0.01 if s["output_dt"] is None else s["output_dt"]
         if output_dt < s["dt"]:
@@ -649,21 +647,12 @@ def _run_budget(ctx: _Context, s: Mapping[str, Any]) -> Any:
 
 
 def _check_accepts(ctx: _Context, param: str, key: Sequence[str], sampled: bool) -> None:
-    import inspect
-
-    from drrs.sampled import simulate_sampled
-    from drrs.simulation import simulate
-
     fn: Callable[..., Any] = simulate_sampled if sampled else simulate
     if param not in inspect.signature(fn).parameters:
         raise ctx.fail(key, f"this version of drrs.{fn.__name__} takes no {param}= option")
 
 
 def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
-    import inspect
-
-    from drrs.montecarlo import DEFAULT_DT, DURATION, RMS_FROM, run_study
-
     _no_endpoint(ctx, data)
     _only(ctx, [], data, MONTECARLO_KEYS)
     s: dict[str, Any] = {}
@@ -682,8 +671,6 @@ def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
     )
     c = _table(ctx, ["controller"], data.get("controller", {}))
     _only(ctx, ["controller"], c, ("name",))
-    from drrs.control.designs import controller_names
-
     s["controller"] = _str(ctx, ["controller", "name"], c.get("name", "robust"), controller_names())
     accepted = inspect.signature(run_study).parameters
     extra: dict[str, Any] = {}
@@ -693,8 +680,6 @@ def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
                 ["rate"], "this version of drrs.montecarlo.run_study has no sampled loop"
             )
         extra["rate"] = _positive(ctx, ["rate"], data["rate"])
-        from drrs.montecarlo.rig import check_rate
-
         try:
             check_rate(extra["rate"])
         except ConfigError as exc:
@@ -711,8 +696,6 @@ def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
         # does; with overrides the effects are used as given on every plant.
         extra["effects"] = name if set(table) == {"preset"} and name != "none" else effects
     if "plant" in data:
-        from drrs.model import PLANTS
-
         t = _table(ctx, ["plant"], data["plant"])
         _only(ctx, ["plant"], t, ("model",))
         if "model" in t:
@@ -726,8 +709,6 @@ def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
         ("json", "figure"),
         {"json": (".json",), "figure": (".png", ".svg", ".pdf")},
     )
-    from drrs.cli.study import check_study_budget
-    from drrs.montecarlo.rig import sampled_settings
 
     try:
         rate, _ = sampled_settings(extra.get("rate"), extra.get("effects"))
@@ -764,8 +745,6 @@ def _is_sqlite(path: Path) -> bool:
 
 def _targets(scenario: Scenario, out: Path) -> list[tuple[str, Path]]:
     """Every file the scenario writes: its key, and the path inside ``out``."""
-    from drrs.runio import metadata_path
-
     names = scenario.settings["output"]
     found = [(f"output.{k}", out / v) for k, v in names.items()]
     if scenario.kind == "run" and "csv" in names:
@@ -801,8 +780,6 @@ def _preflight(
         ``overwrite``), a store that is not one, a run's CSV the disk cannot
         hold, or a ``scheduler`` that cannot be used.
     """
-    from drrs.validate import check_budget, check_scheduler
-
     src = scenario.source
     s = scenario.settings
     if out.exists() and not out.is_dir():
@@ -888,14 +865,10 @@ def run_scenario(
     s = scenario.settings
     if scenario.kind == "montecarlo":
         return _run_montecarlo(scenario, out, scheduler)
-    from drrs import plots
-
     kwargs: dict[str, Any] = {}
     if s["model"] is not None:
         kwargs["plant"] = s["model"]
     if s["rate"] is None:
-        from drrs.simulation import simulate
-
         res = simulate(
             s["params"],
             controller=s["controller"],
@@ -907,8 +880,6 @@ def run_scenario(
             **kwargs,
         )
     else:
-        from drrs.sampled import simulate_sampled
-
         res = simulate_sampled(
             s["params"],
             controller=s["controller"],
@@ -931,8 +902,6 @@ def run_scenario(
     if "figure" in s["output"]:
         path = out / s["output"]["figure"]
         sampled = f", sampled at {s['rate']:g} Hz" if s["rate"] else ""
-        from drrs.model import DEFAULT_PLANT
-
         fig = plots.plot_response(
             [(s["controller_name"], res)],
             title=f"{scenario.name}: {res.command}{sampled}",
@@ -944,10 +913,6 @@ def run_scenario(
 
 
 def _run_montecarlo(scenario: Scenario, out: Path, scheduler: str | None) -> dict[str, Any]:
-    from drrs import plots
-    from drrs.montecarlo import run_study
-    from drrs.runio import write_json_atomic
-
     s = scenario.settings
     store = s["store"]
     if store is not None:
@@ -977,61 +942,3 @@ def _run_montecarlo(scenario: Scenario, out: Path, scheduler: str | None) -> dic
         plots.save(plots.plot_montecarlo(report, title=""), path)
         written.append(path)
     return {"report": report, "written": written}
-
-
-# --- drrs run-scenario -----------------------------------------------------------
-
-
-def add_parser(subparsers: Any) -> Any:
-    """Add the ``drrs run-scenario`` subcommand to ``subparsers``."""
-    p = subparsers.add_parser(
-        "run-scenario",
-        help="run a whole experiment (run or Monte-Carlo study) from one TOML file",
-        description="Run the experiment a TOML scenario file describes; see examples/*.toml.",
-    )
-    p.add_argument("file", metavar="FILE.toml", help="the scenario file")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a key: duration=2, plant.beta_a=pi/3, command.value=[0.2,0.5]; repeatable",
-    )
-    p.add_argument("--out", default=".", help="folder the outputs are written to (default: .)")
-    p.add_argument(
-        "--overwrite",
-        action="store_true",
-        help="replace output files that exist (without it an existing file is refused)",
-    )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="run a montecarlo scenario on Dask: 'local' starts a LocalCluster of its jobs "
-        "workers, anything else is a scheduler address (tcp://host:8786); a scenario file "
-        "never names one. Connect only to a cluster you control",
-    )
-    p.set_defaults(func=main)
-    return p
-
-
-def main(args: Any) -> int:
-    """Handler of ``drrs run-scenario``."""
-    sc = load_scenario(args.file, args.set)
-    done = run_scenario(sc, args.out, scheduler=args.scheduler, overwrite=args.overwrite)
-    files = ", ".join(str(p) for p in done["written"]) or "nothing (no [output])"
-    if sc.kind == "run":
-        res = done["result"]
-        print(
-            f"drrs run-scenario {sc.name}: {res.controller}, {res.command}: {res.status} "
-            f"({res.message}); wrote {files}",
-            file=sys.stderr,
-        )
-        return 0
-    rep = done["report"]
-    print(
-        f"drrs run-scenario {sc.name}: {rep['controller']} success {rep['successes']}/{rep['n']}; "
-        f"wrote {files}",
-        file=sys.stderr,
-    )
-    return 0

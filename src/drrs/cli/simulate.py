@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from drrs.cli.options import (
     _add_run_options,
@@ -21,22 +21,19 @@ from drrs.cli.options import (
     _x0,
 )
 from drrs.cli.progress import _report, _Ticker
+from drrs.cli.usage import _Parser
 from drrs.errors import ConfigError
+from drrs.sampled import simulate_sampled
 from drrs.sampled.controller import COMMAND_RATES
+from drrs.simulation import DEFAULT_PHI_V_LIMIT, check_start, default_dt, simulate
 from drrs.validate import check_budget, check_output_path, estimate_run
 from drrs.verdict import verdict
-
-if TYPE_CHECKING:
-    from drrs.cli.parser import _Parser
-
 
 #: The sampled loop's largest plant substep when ``--dt`` is not given [s].
 SAMPLED_SUBSTEP = 1e-3
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-
-    from drrs.simulation import check_start, default_dt, simulate
 
     out = check_output_path(args.out, "--out")
     sampled = (
@@ -72,8 +69,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         out=out,
     )
     if sampled:
-        from drrs.sampled import simulate_sampled
-
         if args.rate is not None and args.output_dt is not None:
             every = round(args.output_dt * args.rate)
             if every < 1 or abs(every / args.rate - args.output_dt) > 1e-9 * max(1, args.output_dt):
@@ -129,8 +124,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 def add_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
     """Add the ``drrs simulate`` subcommand to ``sub``."""
-    from drrs.simulation import DEFAULT_PHI_V_LIMIT
-
     s = sub.add_parser(
         "simulate",
         help="simulate one closed-loop run and write it as CSV",

@@ -7,29 +7,29 @@ import math
 import os
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+import numpy as np
+
+from drrs import plots
 from drrs.cli.options import DEFAULT_PLANT, _finite_option, _plant_kw
+from drrs.cli.usage import _Parser
 from drrs.control.designs import controller_names
 from drrs.effects import effects_preset_names
 from drrs.errors import ConfigError
+from drrs.experiments import run_paper
+from drrs.montecarlo import DEFAULT_DT, run_study
+from drrs.montecarlo.budget import check_study_budget
+from drrs.montecarlo.report import RIG_WINDOW, has_rig_effects
+from drrs.montecarlo.rig import MAX_RATE, MIN_RATE, sampled_settings
+from drrs.runio import write_json_atomic
 from drrs.sampled.controller import COMMAND_RATES
 from drrs.validate import (
     PLANTS,
-    SECONDS_PER_STEP_FAST,
-    Estimate,
-    check_budget,
     check_output_path,
     check_scheduler,
-    estimate_run,
 )
 from drrs.verdict import EXIT_LIMIT, EXIT_NONFINITE, EXIT_OK
-
-if TYPE_CHECKING:
-    from drrs.cli.parser import _Parser
-
-#: Memory a Monte-Carlo run's record and its draw hold until the report [bytes].
-MONTECARLO_BYTES_PER_RUN = 4000.0
 
 
 def _jobs(value: int) -> int:
@@ -39,8 +39,6 @@ def _jobs(value: int) -> int:
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    from drrs.experiments import run_paper
-
     out = Path(args.out)
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise ConfigError(f"--duration {args.duration:g} must be a positive number of seconds")
@@ -85,8 +83,6 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 def _rig_options(args: argparse.Namespace) -> tuple[float | None, str | None]:
     """``--rate`` and ``--effects`` as :func:`drrs.montecarlo.run_study` takes them, checked."""
-    from drrs.montecarlo.rig import MAX_RATE, MIN_RATE, sampled_settings
-
     rate = args.rate
     if rate is not None and not (math.isfinite(rate) and MIN_RATE <= rate <= MAX_RATE):
         raise ConfigError(
@@ -97,61 +93,7 @@ def _rig_options(args: argparse.Namespace) -> tuple[float | None, str | None]:
     return r, args.effects
 
 
-def check_study_budget(
-    *,
-    n: int,
-    dt: float,
-    rate: float | None,
-    jobs: int,
-    duration: float | None = None,
-    hints: tuple[str, str] = ("lower --n or raise --dt", "lower --n or --rate"),
-) -> Estimate:
-    """Refuse a Monte-Carlo study too large for this machine's memory or a day's time.
-
-    ``n`` plants of two runs each, of ``duration`` (default the study's) at
-    step ``dt`` (continuous, ``rate`` ``None``) or sampled at ``rate``, over
-    ``jobs`` processes; ``hints`` says what to change, continuous and sampled.
-
-    Raises
-    ------
-    ConfigError
-        As :func:`drrs.validate.check_budget`, with the estimate's numbers.
-    """
-    from drrs.montecarlo import DURATION
-    from drrs.montecarlo.rig import SAMPLED_MAX_SUBSTEP
-
-    length = DURATION if duration is None else duration
-    runs = 2 * n
-    if rate is None:
-        steps = runs * (length / dt)
-        seconds = steps * SECONDS_PER_STEP_FAST / jobs
-        hint = hints[0]
-    else:
-        # The controller's runs; the oracle's re-runs of failed ones come on
-        # top (at most as many again), and stiff plants take smaller substeps.
-        one = estimate_run(duration=length, dt=SAMPLED_MAX_SUBSTEP, output_dt=None, rate=rate)
-        steps = runs * one.steps
-        seconds = runs * one.seconds / jobs
-        hint = hints[1]
-    return check_budget(
-        Estimate(
-            steps=steps,
-            rows=runs,
-            seconds=seconds,
-            memory=runs * MONTECARLO_BYTES_PER_RUN,
-            csv_bytes=0.0,
-            unit="runs",
-        ),
-        hint=hint,
-    )
-
-
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from drrs.montecarlo import DEFAULT_DT, run_study
-    from drrs.runio import write_json_atomic
-
     out = check_output_path(args.out, "--out", suffix=".json")
     check_output_path(out.with_suffix(".png"), "--out (its PNG)")
     if args.store is not None:
@@ -196,8 +138,6 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         **rig_kw,
     )
     write_json_atomic(out, report)
-    from drrs import plots
-
     plots.save(plots.plot_montecarlo(report), str(out.with_suffix(".png")))
     lo, hi = report["ci95"]
     errs = [
@@ -205,8 +145,6 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         for r in report.get("runs", [])
         if r.get("tracking_error") and any(e is not None for e in r["tracking_error"])
     ]
-    from drrs.montecarlo.report import RIG_WINDOW, has_rig_effects
-
     judged = (
         f"RMS over the last {RIG_WINDOW:g} s"
         if has_rig_effects(report)
