@@ -582,8 +582,13 @@ def _engines_side_by_side(
             # the input's low-pass: the engines' difference of Omega through a
             # filter of unit gain, on the scale of the rotor speeds
             bounds.check("input filter", st.est[6:], sr.est[6:], scale=np.abs(sr.omega))
-            for name in ("x_hat", "omega", "w_model", "pending"):
+            for name in ("x_hat", "omega"):
                 bounds.check(name, getattr(st, name), getattr(sr, name))
+            # rotor speeds as Omega = w |w| (w = sign(Omega) sqrt|Omega| amplifies
+            # the rounding of Omega where a speed passes through 0)
+            for name in ("w_model", "pending"):
+                a, b = np.asarray(getattr(st, name)), np.asarray(getattr(sr, name))
+                bounds.check(name, a * np.abs(a), b * np.abs(b))
             assert (st.saturated, st.k) == (sr.saturated, sr.k)
         states.append(sr)
     bounds.check("theta_hat", fast.theta_hat(sf), ref.theta_hat(sr))
