@@ -239,6 +239,35 @@ def _run_chunk(tasks: Sequence[Task]) -> dict[str, Any]:
     return {"runs": [_judge_feasibility(run_one(*t), t) for t in tasks]}
 
 
+def chunk_check(payloads: Sequence[Sequence[Task]]) -> Any:
+    """The store's check of a stored payload (:attr:`drrs.store.ResultStore.validate`).
+
+    A record of payload ``i`` must be ``{"runs": [...]}`` with one run per
+    task, each of the task's plant and command with a boolean ``success``;
+    anything else is damaged and run again.
+    """
+
+    def check(index: int, record: dict[str, Any]) -> str | None:
+        if not 0 <= index < len(payloads):
+            return f"no payload {index} in a study of {len(payloads)}"
+        runs = record.get("runs")
+        tasks = payloads[index]
+        if not isinstance(runs, list) or len(runs) != len(tasks):
+            return f"not the {len(tasks)} runs of payload {index}"
+        for run, task in zip(runs, tasks, strict=True):
+            if not (
+                isinstance(run, dict)
+                and run.get("index") == task[0].index
+                and run.get("command") == task[2]
+                and type(run.get("success")) is bool
+                and isinstance(run.get("tracking_error"), list)
+            ):
+                return f"run of plant {task[0].index} ({task[2]}) is malformed"
+        return None
+
+    return check
+
+
 def plants_per_chunk(n: int) -> int:
     """Plants bundled into one payload of a study of ``n`` plants.
 
@@ -582,6 +611,9 @@ def run_study(
         opened: ResultStore | None = None
     else:
         st = opened = None if store is None else ResultStore(store, config)
+    check = None if st is None else st.validate
+    if st is not None:
+        st.validate = chunk_check(payloads)
     try:
         if jobs > 1 or scheduler is not None:
             warm_up(controller, draws[0], dt, plant, setups[0])
@@ -596,6 +628,8 @@ def run_study(
             sizes=[len(p) for p in payloads],
         )
     finally:
+        if st is not None:
+            st.validate = check
         if opened is not None:
             opened.close()
     records: list[dict[str, Any]] = [r for c in chunks for r in c["runs"]]
