@@ -16,6 +16,9 @@ numba's option for this (``_nrt``) is not part of its documented interface:
 where a numba release does not have it, the kernels are compiled with
 reference counting, slower but the same (:data:`NRT_OFF` says which).
 
+The kernels are cached on disk unless no folder can be written
+(:data:`drrs.fast.CACHE`).
+
 A small kernel called several times from a hot one (the estimator's
 least-squares solves, four times per ETDRK4 step) is inlined into its caller
 (:data:`inline_kernel`): a call of its own costs about as much as its
@@ -29,17 +32,19 @@ from typing import Any
 from numba import njit
 from numba.core import cpu
 
+from drrs.fast import CACHE
+
 #: True if this numba compiles the scalar kernels without reference counting.
 NRT_OFF = hasattr(cpu.CPUTargetOptions, "_nrt")
 
-_SCALAR: dict[str, Any] = {"cache": True, **({"_nrt": False} if NRT_OFF else {})}
+_SCALAR: dict[str, Any] = {"cache": CACHE, **({"_nrt": False} if NRT_OFF else {})}
 
 #: The decorator of a kernel that allocates no array (no reference counting).
 scalar_kernel = njit(**_SCALAR)
 
 #: The decorator of a small kernel inlined where it is called (in numba's IR;
 #: it is compiled with its caller, so it takes the caller's reference counting).
-inline_kernel = njit(cache=True, inline="always")
+inline_kernel = njit(cache=CACHE, inline="always")
 
 #: The decorator of a kernel that allocates arrays.
-allocating_kernel = njit(cache=True)
+allocating_kernel = njit(cache=CACHE)
