@@ -32,17 +32,20 @@ def probe(*args, dir=None, **kwargs):
 
 tempfile.TemporaryFile = probe
 import numba  # imported before drrs: its environment is read already
+import numpy as np
 import drrs.fast
 from drrs.fast import kernels
 
-assert kernels.servo(0.25) == kernels.servo.py_func(0.25)
+cmd = np.zeros(4)
+assert kernels.servo(cmd) == kernels.servo.py_func(cmd)
 print("CACHE", drrs.fast.CACHE, numba.config.CACHE_DIR)
 """
 
 
 def run(tmp_path, read_only, **env):
     environ = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
-    environ.update(HOME=str(tmp_path / "home"), XDG_CACHE_HOME=str(tmp_path / "xdg"), **env)
+    environ.update({"HOME": str(tmp_path / "home"), "XDG_CACHE_HOME": str(tmp_path / "xdg")})
+    environ.update(env)
     environ["PYTHONPATH"] = str(Path(PACKAGE).parent)
     script = SCRIPT.format(read_only=[str(p) for p in read_only])
     return subprocess.run(
