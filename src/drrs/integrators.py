@@ -55,8 +55,8 @@ def _contour_mean(
 ) -> FloatArray:
     """Mean of ``fun`` on a unit circle around each ``z`` (Kassam-Trefethen)."""
     roots = np.exp(1j * np.pi * (np.arange(1, _CONTOUR_POINTS + 1) - 0.5) / _CONTOUR_POINTS)
-    w = z[:, None] + roots[None, :]
-    return np.asarray(np.real(np.mean(fun(w), axis=1)), dtype=float)
+    w: NDArray[np.complex128] = (z[:, None] + roots[None, :]).astype(np.complex128)
+    return np.asarray(np.real(np.mean(fun(w), axis=1)), dtype=np.float64)
 
 
 @dataclass(frozen=True)

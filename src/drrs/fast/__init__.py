@@ -17,12 +17,25 @@ when the hash differs from the one they were compiled under, in the folder
 numba caches them in (:func:`numba_cache_dir`: the package's
 ``__pycache__``, or the folder named by ``NUMBA_CACHE_DIR``, or numba's
 user-wide cache where the package's folder is read-only).
+
+Where the package's folder cannot be written (a read-only install) and
+``NUMBA_CACHE_DIR`` is not set, the kernels are cached in the user's cache
+folder, ``$XDG_CACHE_HOME/drrs/numba`` or ``~/.cache/drrs/numba``
+(:func:`user_cache_dir`), by setting ``numba.config.CACHE_DIR`` before any
+kernel is compiled: numba reads the environment variable only when it is
+imported, which may be before drrs is, while its cache locators read
+``numba.config.CACHE_DIR`` when a kernel module is imported. That setting
+applies to the process's other numba functions too. Where no folder can be
+written, the kernels are compiled uncached (:data:`CACHE`: False), after one
+line on standard error.
 """
 
 from __future__ import annotations
 
 import hashlib
 from pathlib import Path
+
+from drrs.fast.cache import CACHE, user_cache_dir
 
 #: The modules compiled by numba, which call each other, and the modules whose
 #: constants and types they compile in (paths relative to this package).
@@ -94,14 +107,17 @@ def _refresh_cache(here: Path | None = None, cache: Path | None = None) -> bool:
     return True
 
 
-_refresh_cache()
+if CACHE:
+    _refresh_cache()
 
 from drrs.fast.engine import fast_supported, simulate_fast  # noqa: E402
 
 __all__ = [
+    "CACHE",
     "KERNEL_MODULES",
     "fast_supported",
     "kernel_source_hash",
     "numba_cache_dir",
     "simulate_fast",
+    "user_cache_dir",
 ]
