@@ -63,6 +63,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.checks import check_params, check_vector
 from drrs.errors import ConfigError
 from drrs.params import PlantParams
 
@@ -239,7 +240,17 @@ def dynamics(
     array (4,)
         ``[dphi_v, dphi_h, ddphi_v, ddphi_h]``.
 
+    Raises
+    ------
+    ConfigError
+        For an ``x`` or ``omega_in`` of the wrong shape or not finite, or a
+        ``params`` that is not a :class:`~drrs.params.PlantParams` (an
+        :class:`~drrs.checks.ArgumentTypeError`, also a ``TypeError``).
+
     """
+    x = check_vector("x", x, 4, "[phi_v, phi_h, dphi_v, dphi_h]")
+    omega_in = check_vector("omega_in", omega_in, 2, "[Omega_a, Omega_b]")
+    check_params("params", params)
     dd = accelerations(x, omega_in, theta_true(params, plant), plant)
     return np.array([x[2], x[3], dd[0], dd[1]])
 

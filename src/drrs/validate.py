@@ -17,11 +17,11 @@ returns the checked value. Three groups:
 from __future__ import annotations
 
 import math
-import numbers
 import os
 import shutil
 import socket
 import tempfile
+import unicodedata
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,58 +30,26 @@ from urllib.parse import urlsplit
 
 import numpy as np
 
+from drrs.checks import ArgumentTypeError as ArgumentTypeError
+from drrs.checks import check_int as check_int
+from drrs.checks import check_lag as check_lag
+from drrs.checks import check_params as check_params
+from drrs.checks import check_real as check_real
+from drrs.checks import shown
 from drrs.commands import Command
 from drrs.control.base import Controller
 from drrs.effects import RigEffects
 from drrs.errors import ConfigError
-from drrs.params import PlantParams
 from drrs.parsing import MAX_MAGNITUDE as MAX_MAGNITUDE
 from drrs.parsing import MAX_NUMBER_TEXT as MAX_NUMBER_TEXT
 from drrs.parsing import parse_number as parse_number
 from drrs.parsing import parse_vector as parse_vector
 
-
-class ArgumentTypeError(ConfigError, TypeError):
-    """An argument of a public function has the wrong type.
-
-    Both a :class:`~drrs.errors.DrrsError` (a ``ValueError``) and a ``TypeError``,
-    so either ``except`` clause catches it.
-    """
-
-
 # --- argument types --------------------------------------------------------------
 
-
-def _shown(value: object) -> str:
-    text = repr(value)
-    if len(text) > 60:
-        text = text[:57] + "..."
-    return f"{type(value).__name__} {text}"
-
-
-def check_real(name: str, value: object) -> float:
-    """A real number (not a bool, not a string); returned as ``float``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ArgumentTypeError(f"{name} must be a real number, got {_shown(value)}")
-    return float(value)
-
-
-def check_int(name: str, value: object) -> int:
-    """An integer (not a bool); returned as ``int``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ArgumentTypeError(f"{name} must be an integer, got {_shown(value)}")
-    return int(value)
-
-
-def check_params(name: str, value: object) -> object:
-    """A :class:`~drrs.params.PlantParams`."""
-    if not isinstance(value, PlantParams):
-        example = value if isinstance(value, str) else "paper"
-        raise ArgumentTypeError(
-            f"{name} must be a drrs.PlantParams (e.g. drrs.preset({example!r})), "
-            f"got {_shown(value)}"
-        )
-    return value
+# The checks of one value live in drrs.checks (the model's modules use them too);
+# they are re-exported here.
+_shown = shown
 
 
 def check_command_type(name: str, value: object) -> object:
@@ -197,7 +165,7 @@ CHECKS: dict[str, Callable[[str, object], object]] = {
     "max_step": check_real,
     "atol": check_real,
     "rtol": check_real,
-    "actuator_lag": check_optional_real,
+    "actuator_lag": lambda n, v: None if v is None else check_lag(n, v),
     "max_lateness": check_real,
     "n": check_int,
     "seed": check_int,
@@ -244,7 +212,8 @@ def check_output_path(path: str | Path, option: str, *, suffix: str | None = Non
     """Check that ``path`` can be written, before any work starts.
 
     The folder must exist (or be creatable) and accept a new file; an existing
-    ``path`` must be a writable file. The check creates and removes a probe
+    ``path`` must be a writable file; the name must hold no control character
+    (a newline, a tab, an escape: Unicode category ``Cc``). The check creates and removes a probe
     file in the folder.
 
     Raises
@@ -256,6 +225,12 @@ def check_output_path(path: str | Path, option: str, *, suffix: str | None = Non
     shown = str(path)
     if not shown.strip():
         raise ConfigError(f"{option}: the path is empty")
+    bad = next((c for c in shown if unicodedata.category(c) == "Cc"), None)
+    if bad is not None:
+        raise ConfigError(
+            f"{option} {shown!r} holds the control character {bad!r}; give a name without "
+            "control characters (newlines, tabs, escapes)"
+        )
     if p.is_dir():
         raise ConfigError(f"{option} {shown!r} is a folder; give a file path")
     if suffix is not None and p.suffix.lower() != suffix:
@@ -393,13 +368,17 @@ def estimate_run(
             seconds = steps * SECONDS_PER_PERIOD_REFERENCE
         else:
             seconds = steps * (SECONDS_PER_PERIOD + substeps * SECONDS_PER_SUBSTEP)
-    rows = math.floor(steps / every) + 1
+    # Floats throughout: a huge duration or a tiny step gives inf, which the
+    # budget refuses, never an OverflowError.
+    rows = float(steps) / float(every) + 1.0
+    if math.isfinite(rows):
+        rows = float(math.floor(rows))
     return Estimate(
         steps=float(steps),
-        rows=int(min(rows, 2**62)),
+        rows=int(min(rows, 2.0**62)),
         seconds=float(seconds),
-        memory=float(rows * BYTES_PER_ROW),
-        csv_bytes=float(rows * CSV_BYTES_PER_ROW),
+        memory=rows * BYTES_PER_ROW,
+        csv_bytes=rows * CSV_BYTES_PER_ROW,
     )
 
 
@@ -434,6 +413,8 @@ def check_budget(
         With the estimate's numbers and what is available.
     """
     mem = available_memory() if memory is None else memory
+    if not (math.isfinite(est.steps) and math.isfinite(est.seconds)):
+        raise ConfigError(f"this run has more steps than can be counted ({est.describe()}); {hint}")
     if est.memory > 0.8 * mem:
         raise ConfigError(
             f"this run needs about {human_bytes(est.memory)} of memory ({est.describe()}) "
@@ -458,6 +439,36 @@ def check_budget(
             f"more than the {human_seconds(max_seconds)} allowed; {hint}"
         )
     return est
+
+
+#: What to change, in the words of the Python API, when :func:`check_run_budget` refuses.
+API_HINT = "shorten duration or raise output_dt or dt"
+SAMPLED_API_HINT = "shorten duration, raise output_dt or max_substep, or lower rate"
+
+
+def check_run_budget(
+    *,
+    duration: float,
+    dt: float,
+    output_dt: float | None,
+    rate: float | None = None,
+    engine: str = "fast",
+    memory: float | None = None,
+) -> Estimate:
+    """The command line's budget rules, for a run asked through the Python API.
+
+    :func:`estimate_run` and :func:`check_budget` (memory, a day's time,
+    countable steps) on the run's own numbers, with a hint in the API's
+    argument names. :func:`drrs.simulate` and
+    :func:`drrs.sampled.simulate_sampled` call it before any work starts.
+
+    Raises
+    ------
+    ConfigError
+        With the estimate's numbers, what is available, and what to change.
+    """
+    est = estimate_run(duration=duration, dt=dt, output_dt=output_dt, rate=rate, engine=engine)
+    return check_budget(est, memory=memory, hint=API_HINT if rate is None else SAMPLED_API_HINT)
 
 
 # --- Dask scheduler addresses -------------------------------------------------------
