@@ -44,7 +44,7 @@ from drrs.result import STATUS_OK as STATUS_OK
 from drrs.result import Result as Result
 from drrs.result import metadata_path as metadata_path
 from drrs.result import status_message as status_message
-from drrs.validate import check_arguments
+from drrs.validate import check_arguments, check_run_budget
 
 # The "name as name" imports are re-exports from the names' former home: Result,
 # the status rules and the CSV of a run are in drrs.result, the atomic CSV writer
@@ -244,7 +244,10 @@ def simulate(
     ------
     ConfigError, CommandError
         For a non-positive duration or step, a limit outside ``(0, pi/2)``, an
-        unsafe initial state, or a command that reaches the pitch limit.
+        unsafe initial state, a command that reaches the pitch limit, or a run
+        the command line's budget refuses (too many steps, more memory than
+        is available, more than a day: :func:`drrs.validate.check_run_budget`),
+        before any work starts.
 
     """
     check_arguments(
@@ -280,6 +283,7 @@ def simulate(
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ConfigError(f"{name}={value!r} must be a positive tolerance")
     check_plant(plant)
+    check_run_budget(duration=duration, dt=dt, output_dt=output_dt, engine=engine)
     ctrl = make_controller(controller, params, plant=plant)
     x0 = check_start(x0, command, duration, phi_v_limit)
     if engine not in ("auto", "fast", "reference"):

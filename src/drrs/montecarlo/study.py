@@ -43,6 +43,7 @@ from drrs.metrics import (
     settling_time,
 )
 from drrs.model import DEFAULT_PLANT, check_plant, theta_true
+from drrs.montecarlo.budget import check_study_budget
 from drrs.montecarlo.distribution import (
     DISTRIBUTION,
     MIN_GEOMETRY_SINE,
@@ -494,6 +495,9 @@ def run_study(
     run (and its plant) is infeasible (:data:`FEASIBILITY_RULE`), and the
     report gives the success rate over all plants and over feasible ones.
     The noise and initial-state seeds are in :mod:`drrs.montecarlo.rig`.
+    A study too large for this machine's memory or a day's time is refused
+    before any plant is drawn, by the rule the command line applies
+    (:func:`drrs.montecarlo.budget.check_study_budget`).
 
     """
     check_arguments(
@@ -529,6 +533,14 @@ def run_study(
         raise ConfigError(
             f"command_rate={command_rate!r} applies to the sampled loop: give a rate or effects"
         )
+    check_study_budget(
+        n=n,
+        dt=dt,
+        rate=rate,
+        jobs=jobs,
+        duration=duration,
+        hints=("lower n, shorten duration or raise dt", "lower n, shorten duration or lower rate"),
+    )
     draws = sample_draws(n, seed)
     for d in draws:
         check_assumption(controller, d.params)

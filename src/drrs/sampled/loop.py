@@ -48,7 +48,7 @@ from drrs.result import (
 from drrs.sampled.controller import DEFAULT_RATE, MAX_INTERVAL_PERIODS, SampledController
 from drrs.sampled.rates import RateEstimator, angle_error_bound
 from drrs.simulation import DEFAULT_PHI_V_LIMIT, check_start
-from drrs.validate import check_arguments
+from drrs.validate import check_arguments, check_run_budget
 
 FloatArray = NDArray[np.float64]
 
@@ -248,7 +248,9 @@ def simulate_sampled(
         For a non-positive rate, duration or step, an ``output_dt`` that is not
         a multiple of the period, ``sample_times`` of the wrong length, not
         increasing from 0 or with a gap beyond the controller's
-        ``max_interval``, or an unsafe initial state or command.
+        ``max_interval``, an unsafe initial state or command, or a run the
+        command line's budget refuses (:func:`drrs.validate.check_run_budget`),
+        before any work starts.
 
     Notes
     -----
@@ -285,6 +287,15 @@ def simulate_sampled(
         raise ConfigError(
             f"phi_v_limit={phi_v_limit!r} rad must lie in (0, pi/2): the model is singular at pi/2"
         )
+    if output_dt is not None:
+        output_dt = check_positive("output_dt", output_dt, "seconds")
+    check_run_budget(
+        duration=duration,
+        dt=max_substep,
+        output_dt=output_dt,
+        rate=rate,
+        engine="reference" if engine == "reference" else "fast",
+    )
     h = 1.0 / rate
     n = round(duration * rate)
     if n < 1:
@@ -292,7 +303,6 @@ def simulate_sampled(
     if output_dt is None:
         every = 1
     else:
-        output_dt = check_positive("output_dt", output_dt, "seconds")
         every = max(1, round(output_dt * rate))
         if abs(every * h - output_dt) > 1e-9 * max(1.0, output_dt):
             raise ConfigError(
