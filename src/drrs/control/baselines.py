@@ -44,6 +44,7 @@ from dataclasses import InitVar, dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.checks import check_weights
 from drrs.commands import Command
 from drrs.control.base import Controller
 from drrs.control.outer import lqr
@@ -220,9 +221,7 @@ class LQRController(_NominalServo):
     name = "lqr"
 
     def __post_init__(self, params: PlantParams, plant: str) -> None:
-        for label, value in (("q_weight", self.q_weight), ("r_weight", self.r_weight)):
-            if not (math.isfinite(value) and value > 0):
-                raise ConfigError(f"{label}={value!r} must be a positive number")
+        check_weights(self.q_weight, self.r_weight)
         t2_inv = _nominal_inverse(params)
         a, b = hover_model(params)
         c = np.hstack([np.eye(2), np.zeros((2, 2))])

@@ -26,6 +26,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from drrs.checks import check_lag, check_weights
+
 FloatArray = NDArray[np.float64]
 
 A_C = np.block([[np.zeros((2, 2)), np.eye(2)], [np.zeros((2, 4))]])
@@ -56,6 +58,7 @@ def servo_gain(q_weight: float = 10.0, r_weight: float = 1.0) -> FloatArray:
     With the paper's ``Q = 10 I6, R = I2`` it is
     ``[[6.333, 0, 4.761, 0, -3.162, 0], [0, 6.333, 0, 4.761, 0, -3.162]]``.
     """
+    q_weight, r_weight = check_weights(q_weight, r_weight)
     a6, b6 = augmented_pair()
     return _frozen(lqr(a6, b6, q_weight * np.eye(6), r_weight * np.eye(2)))
 
@@ -67,6 +70,7 @@ def tracking_gain(q_weight: float = 10.0, r_weight: float = 1.0) -> FloatArray:
     Per axis this is the double integrator, whose gain is known in closed form:
     ``[sqrt(q/r), sqrt(q/r + 2 sqrt(q/r))]``.
     """
+    q_weight, r_weight = check_weights(q_weight, r_weight)
     return _frozen(lqr(A_C, B_C, q_weight * np.eye(4), r_weight * np.eye(2)))
 
 
@@ -94,11 +98,18 @@ def rig_gain(q_weight: float = 10.0, r_weight: float = 1.0, tau: float = 0.0) ->
     LQR gain of :func:`lag_augmented_pair` with ``Q = diag(q I4, 0 I2, q I2)``
     (the same weights as ``K6`` on angles, rates and integral; none on
     ``a``), ``R = r I2``. As ``tau -> 0`` it tends to ``[K6_x, 0, K6_q]``.
+
+    Raises
+    ------
+    ConfigError
+        For weights outside :data:`drrs.checks.WEIGHT_RANGE` (or their ratio
+        outside :data:`drrs.checks.WEIGHT_RATIO`), or a ``tau`` neither 0 nor
+        in :data:`drrs.checks.LAG_RANGE`: there the Riccati equation is not
+        well posed.
     """
-    if tau == 0.0:
+    q_weight, r_weight = check_weights(q_weight, r_weight)
+    if check_lag("lag", tau) == 0.0:
         return servo_gain(q_weight, r_weight)
-    if not (tau > 0.0 and np.isfinite(tau)):
-        raise ValueError(f"tau={tau!r} must be >= 0 and finite")
     a8, b8 = lag_augmented_pair(tau)
     q = q_weight * np.diag([1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0])
     return _frozen(lqr(a8, b8, q, r_weight * np.eye(2)))

@@ -73,6 +73,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.checks import LAG_RANGE
 from drrs.errors import ParameterError
 from drrs.layout import STRUCTURE_CODES, Layout
 from drrs.model import DEFAULT_PLANT, accelerations, allocation_matrix, p, theta_true
@@ -102,6 +103,49 @@ EFFECT_NAMES = (
 )
 
 
+#: Allowed range ``(low, high)`` of each effect, bounds included, checked when
+#: a :class:`RigEffects` is made. Wide enough for any rig of the Monte-Carlo
+#: distribution (whose torques :func:`scaled_to` scales by the inertias),
+#: narrow enough that the loop's arithmetic stays finite. ``rotor_lag``'s
+#: range is :data:`drrs.checks.LAG_RANGE` (a lag under 1 ms is refused, not
+#: taken as none: give 0 for none).
+EFFECT_RANGES: dict[str, tuple[float, float]] = {
+    "gravity_torque": (0.0, 1e6),
+    "rest_pitch": (-math.pi / 2, math.pi / 2),
+    "viscous_v": (0.0, 1e6),
+    "viscous_h": (0.0, 1e6),
+    "coulomb_v": (0.0, 1e6),
+    "coulomb_h": (0.0, 1e6),
+    "coulomb_velocity": (1e-6, 1e3),
+    "disturbance_v": (-1e6, 1e6),
+    "disturbance_h": (-1e6, 1e6),
+    "rotor_lag": LAG_RANGE,
+    "rotor_limit": (1e-3, 1e9),
+    "encoder_counts": (0, 2**32),
+    "noise_std": (0.0, 1.0),
+    "input_delay": (0, 1000),
+}
+#: The effects for which 0 means "none" whatever their range (``rotor_lag``).
+ZERO_MEANS_NONE = ("rotor_lag",)
+#: Unit of each effect, for messages.
+EFFECT_UNITS: dict[str, str] = {
+    "gravity_torque": "N m",
+    "rest_pitch": "rad",
+    "viscous_v": "N m s/rad",
+    "viscous_h": "N m s/rad",
+    "coulomb_v": "N m",
+    "coulomb_h": "N m",
+    "coulomb_velocity": "rad/s",
+    "disturbance_v": "N m",
+    "disturbance_h": "N m",
+    "rotor_lag": "s",
+    "rotor_limit": "rad/s",
+    "encoder_counts": "counts per revolution",
+    "noise_std": "rad",
+    "input_delay": "samples",
+}
+
+
 @dataclass(frozen=True)
 class RigEffects:
     """Non-ideal effects of a rig; the defaults are the ideal plant.
@@ -122,7 +166,8 @@ class RigEffects:
     disturbance_v, disturbance_h : float
         Constant disturbance torque about the pitch and yaw axes [N m].
     rotor_lag : float
-        Time constant of the first-order rotor speed lag [s], >= 0 (0: none).
+        Time constant of the first-order rotor speed lag [s]: 0 (none) or
+        from 1 ms to 1000 s (:data:`drrs.checks.LAG_RANGE`).
     rotor_limit : float
         Limit of ``|w_cmd|`` [rad/s], > 0 (``inf``: none).
     encoder_counts : int
@@ -138,7 +183,9 @@ class RigEffects:
     ------
     ParameterError
         If a value is not finite (``rotor_limit`` may be ``inf``), a magnitude
-        is negative, or a count is not a whole number.
+        is negative, a count is not a whole number, or a value is outside its
+        range in :data:`EFFECT_RANGES` (the message names the field and the
+        range).
 
     """
 
@@ -194,6 +241,22 @@ class RigEffects:
             raise ParameterError(
                 f"effect rotor_limit={self.rotor_limit} must be positive (inf for no limit)"
             )
+        for name, (low, high) in EFFECT_RANGES.items():
+            number = getattr(self, name)
+            if number == 0.0 and name in ZERO_MEANS_NONE:
+                continue
+            if name == "rotor_limit" and math.isinf(number):
+                continue
+            if not (low <= number <= high):
+                unit = EFFECT_UNITS[name]
+                allowed = f"{low:g} to {high:g} {unit}"
+                if name in ZERO_MEANS_NONE:
+                    allowed = f"0 (none) or {allowed}"
+                elif name == "rotor_limit":
+                    allowed += " (inf for no limit)"
+                raise ParameterError(
+                    f"effect {name}={number:g} is outside its allowed range: give {allowed}"
+                )
 
     @property
     def resolution(self) -> float:
