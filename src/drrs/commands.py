@@ -289,6 +289,30 @@ class FunctionCommand(Command):
 
 #: Interpolations of :class:`SampledCommand`.
 INTERPOLATIONS = ("previous", "linear", "cubic")
+#: Most samples a :class:`SampledCommand` (and a ``csv:`` command file) may
+#: have: a million rows, 1000 s at 1 kHz. A longer file is refused, before it
+#: is parsed, with its number of rows; resample it.
+MAX_COMMAND_ROWS = 1_000_000
+#: Most bytes a command file may have (a hundred per row): a larger file is
+#: refused before its rows are counted.
+MAX_COMMAND_BYTES = 100 * MAX_COMMAND_ROWS
+
+
+def _too_many_rows(where: str, rows: int) -> CommandError:
+    return CommandError(
+        f"{where} has {rows} rows, more than the {MAX_COMMAND_ROWS} a sampled command may "
+        "have; resample it to fewer rows"
+    )
+
+
+def _count_rows(path: Path) -> int:
+    """The lines of ``path`` (a last line without a newline counted), read in binary chunks."""
+    lines, last = 0, b"\n"
+    with path.open("rb") as fh:
+        while chunk := fh.read(1 << 20):
+            lines += chunk.count(b"\n")
+            last = chunk[-1:]
+    return lines + (last != b"\n")
 
 
 class SampledCommand(Command):
@@ -328,6 +352,8 @@ class SampledCommand(Command):
             )
         if tt.size < 2:
             raise CommandError("sampled command needs at least two samples")
+        if tt.size > MAX_COMMAND_ROWS:
+            raise _too_many_rows("sampled command", tt.size)
         if not (np.all(np.isfinite(tt)) and np.all(np.isfinite(rr))):
             raise CommandError("sampled command has a non-finite time or angle")
         if np.any(np.diff(tt) <= 0):
@@ -420,11 +446,27 @@ class SampledCommand(Command):
     def from_csv(cls, path: str | Path, *, interp: str = "linear") -> SampledCommand:
         """Read a CSV with columns ``t, r_v, r_h`` (a header line is optional).
 
-        ``interp`` as for the constructor; default ``"linear"``.
+        ``interp`` as for the constructor; default ``"linear"``. A file of more
+        than :data:`MAX_COMMAND_ROWS` rows (besides a header) or
+        :data:`MAX_COMMAND_BYTES` bytes is refused with a
+        :class:`~drrs.errors.CommandError` before it is parsed.
         """
         path = Path(path)
         if not path.is_file():
             raise CommandError(f"command file {str(path)!r} does not exist")
+        size = path.stat().st_size
+        if size > MAX_COMMAND_BYTES:
+            raise CommandError(
+                f"command file {str(path)!r} has {size} bytes, more than the "
+                f"{MAX_COMMAND_BYTES} of {MAX_COMMAND_ROWS} rows a sampled command may have; "
+                "resample it to fewer rows"
+            )
+        try:
+            lines = _count_rows(path)
+        except OSError as exc:
+            raise CommandError(f"cannot read command file {str(path)!r} ({exc})") from None
+        if lines > MAX_COMMAND_ROWS + 1:  # a header line allowed
+            raise _too_many_rows(f"command file {str(path)!r}", lines)
         rows: list[list[float]] = []
         try:
             with path.open(newline="") as fh:

@@ -8,6 +8,7 @@ from typing import Any
 
 from drrs.cli.usage import _Parser
 from drrs.scenario import load_scenario, run_scenario
+from drrs.verdict import verdict
 
 
 def add_parser(subparsers: argparse._SubParsersAction[_Parser]) -> Any:
@@ -15,7 +16,11 @@ def add_parser(subparsers: argparse._SubParsersAction[_Parser]) -> Any:
     p = subparsers.add_parser(
         "run-scenario",
         help="run a whole experiment (run or Monte-Carlo study) from one TOML file",
-        description="Run the experiment a TOML scenario file describes; see examples/*.toml.",
+        description=(
+            "Run the experiment a TOML scenario file describes; see examples/*.toml. A run "
+            "exits with the code drrs simulate gives its status (3 at the pitch limit, 4 "
+            "nonfinite)."
+        ),
     )
     p.add_argument("file", metavar="FILE.toml", help="the scenario file")
     p.add_argument(
@@ -55,7 +60,8 @@ def _cmd_run_scenario(args: argparse.Namespace) -> int:
             f"({res.message}); wrote {files}",
             file=sys.stderr,
         )
-        return 0
+        # The exit code drrs simulate gives the same status (drrs.verdict).
+        return verdict(res).exit_code
     rep = done["report"]
     print(
         f"drrs run-scenario {sc.name}: {rep['controller']} success {rep['successes']}/{rep['n']}; "

@@ -13,10 +13,18 @@ from drrs.effects import RigEffects, applied_rotor_speed, measure
 from drrs.effects.plant import PlantIntegrator
 from drrs.errors import ConfigError
 from drrs.params import PlantParams
-from drrs.rig.interface import Measurement, Rig
+from drrs.rig.interface import Measurement, Rig, RigError
 from drrs.validate import check_arguments
 
 FloatArray = NDArray[np.float64]
+
+#: Longest time one reading or write of a :class:`SimulatedRig` may advance
+#: the plant [s]: a second, hundreds of sample periods of any loop. A clock
+#: that jumps further (a process suspended, a clock that is not monotonic) is
+#: refused with a :class:`~drrs.rig.interface.RigError` naming the jump,
+#: rather than integrated, which at 1 ms substeps would take a million
+#: substeps for each 1000 s of the jump.
+MAX_ADVANCE = 1.0
 
 
 class SimulatedRig(Rig):
@@ -41,6 +49,14 @@ class SimulatedRig(Rig):
     plant : {"gimbal", "paper"}
         The plant model: the physical gimbal (default) or the paper's printed
         equations (:class:`~drrs.sampled.PlantIntegrator`).
+
+    Raises
+    ------
+    RigError
+        From :meth:`read` and :meth:`write`, when the clock has moved more than
+        :data:`MAX_ADVANCE` since the last reading or write (the message gives
+        the jump, how late the loop is); :meth:`stop_motors` then still stops
+        the motors, leaving the plant where it was.
 
     Notes
     -----
@@ -92,13 +108,26 @@ class SimulatedRig(Rig):
         """The true extended state ``[phi_v, phi_h, dphi_v, dphi_h, w_a, w_b]`` (a copy)."""
         return self._s.copy()
 
-    def _advance_to_now(self) -> float:
+    def _advance_to_now(self, *, stopping: bool = False) -> float:
         now = self._clock()
         if self._t0 is None:
             self._t0 = now
             self._t_last = now
         elif now > self._t_last:
-            self._s = self._plant.advance(self._s, self._applied, now - self._t_last)
+            jump = now - self._t_last
+            if not jump <= MAX_ADVANCE:
+                if stopping:
+                    # The motors stop whatever the clock did; the plant is left
+                    # where it was rather than run through the jump.
+                    self._t_last = now
+                    return self._t_last - self._t0
+                raise RigError(
+                    f"the simulated rig's clock jumped {jump:.6g} s since its last reading, "
+                    f"more than the {MAX_ADVANCE:g} s one reading may advance the plant: the "
+                    f"loop is {jump:.6g} s late (a suspended process or a clock that is not "
+                    "monotonic?)"
+                )
+            self._s = self._plant.advance(self._s, self._applied, jump)
             self._t_last = now
         return self._t_last - self._t0
 
@@ -125,7 +154,7 @@ class SimulatedRig(Rig):
 
     def stop_motors(self) -> None:  # noqa: D102
         if self._t0 is not None:
-            self._advance_to_now()
+            self._advance_to_now(stopping=True)
         self._applied = np.zeros(2)
         self._pending = deque(np.zeros(2) for _ in range(len(self._pending)))
         self.stopped = True
