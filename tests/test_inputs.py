@@ -82,7 +82,7 @@ def test_a_tiny_rotor_lag_is_refused_with_its_range():
 
 
 def test_the_lag_a_controller_is_told_has_the_same_range(no_simulation):
-    with pytest.raises(ConfigError, match=r"actuator_lag=1e-300 s .*0 \(no lag\)"):
+    with pytest.raises(ConfigError, match=r"actuator_lag=1e-300 s .*0 \(no lag\) .*1e-06 to"):
         simulate_sampled(PAPER, actuator_lag=1e-300)
     with pytest.raises(ConfigError, match="lag=1e-300"):
         rig_gain(10.0, 1.0, 1e-300)

@@ -26,13 +26,18 @@ from drrs.params import PlantParams
 WEIGHT_RANGE = (1e-6, 1e6)
 #: Range of the ratio ``q_weight / r_weight``.
 WEIGHT_RATIO = (1e-8, 1e8)
-#: Range of a rotor time constant [s] (``rotor_lag`` of a rig's effects, the
-#: ``actuator_lag`` a controller is told), 0 meaning no lag. A lag below 1 ms
-#: is refused, not read as no lag: it is shorter than the plant's RK4 substep
-#: (1 ms), on which a lag that short is not integrated stably, and the lag
-#: law's Riccati equation, with ``1 / lag`` in its matrices, is ill posed
-#: as the lag tends to 0. Give 0 for rotors that follow their command at once.
+#: Range of a plant's rotor time constant [s] (``rotor_lag`` of a rig's
+#: effects), 0 meaning no lag. A lag below 1 ms is refused, not read as no
+#: lag: the plant is integrated by RK4 on substeps of up to 1 ms, on which a
+#: much shorter lag is not integrated stably (and near 1e-15 s the lag law's
+#: Riccati equation fails). Give 0 for rotors that follow their command at once.
 LAG_RANGE = (1e-3, 1e3)
+#: Range of the rotor time constant a controller's law is designed for [s]
+#: (``actuator_lag``, :func:`drrs.control.outer.rig_gain`), 0 meaning no lag:
+#: down to 1 us the lag law's Riccati equation is solved to the servo's gain
+#: within 1e-4 (it fails near 1e-15 s). The plant's own lag is bounded by
+#: :data:`LAG_RANGE`.
+DESIGN_LAG_RANGE = (1e-6, 1e3)
 
 
 class ArgumentTypeError(ConfigError, TypeError):
@@ -115,10 +120,10 @@ def check_vector(name: str, value: object, size: int, what: str) -> np.ndarray:
     return arr
 
 
-def check_lag(name: str, value: object) -> float:
-    """A rotor time constant [s]: 0 (no lag) or within :data:`LAG_RANGE`."""
+def check_lag(name: str, value: object, bounds: tuple[float, float] = DESIGN_LAG_RANGE) -> float:
+    """A rotor time constant [s]: 0 (no lag) or within ``bounds`` [s]."""
     v = check_real(name, value)
-    low, high = LAG_RANGE
+    low, high = bounds
     if v != 0.0 and not (low <= v <= high):
         raise ConfigError(
             f"{name}={value!r} s is outside the allowed range: give 0 (no lag) or a time "
