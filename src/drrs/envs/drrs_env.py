@@ -282,10 +282,12 @@ class DRRSEnv(gymnasium.Env[FloatArray, FloatArray]):
         """The extended plant state ``[phi_v, phi_h, dphi_v, dphi_h, w_a, w_b]`` (a copy)."""
         return self._s.copy()
 
-    def step(
-        self, action: FloatArray
-    ) -> tuple[FloatArray, SupportsFloat, bool, bool, dict[str, Any]]:
-        """Hold ``action * rotor_limit`` for one period; measure; score."""
+    def _advance(self, action: Any) -> tuple[FloatArray, FloatArray, str]:
+        """Hold the clipped ``action`` for one period: ``(action, w_cmd, status)``.
+
+        ``status`` is ``"nonfinite"`` when the integration left the finite
+        numbers (the state is then kept at its last finite value), else ``"ok"``.
+        """
         if self._ended:
             raise ConfigError("the episode has ended (or not started): call reset() first")
         a = np.asarray(action, dtype=float).reshape(2)
@@ -300,13 +302,20 @@ class DRRSEnv(gymnasium.Env[FloatArray, FloatArray]):
             w_applied = w_cmd
         s_new = self._integrator.advance(self._s, w_applied, self.h)
         self._k += 1
-        t = self.t
         status = "ok"
         if np.all(np.isfinite(s_new)):
             self._s = s_new
         else:
             status = "nonfinite"
         self._w_applied = applied_rotor_speed(self._s, w_applied, self.effects)
+        return a, w_cmd, status
+
+    def step(
+        self, action: FloatArray
+    ) -> tuple[FloatArray, SupportsFloat, bool, bool, dict[str, Any]]:
+        """Hold ``action * rotor_limit`` for one period; measure; score."""
+        a, w_cmd, status = self._advance(action)
+        t = self.t
         terminated = status != "ok"
         if not terminated and abs(self._s[0]) >= self.pitch_limit:
             status = "phi_v_limit"
