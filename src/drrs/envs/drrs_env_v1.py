@@ -75,7 +75,6 @@ Version History
 from __future__ import annotations
 
 import math
-import warnings
 from typing import Any, SupportsFloat
 
 import numpy as np
@@ -142,7 +141,7 @@ class DRRSEnvV1(DRRSEnv):
     ``gymnasium.make`` wraps the environment in a ``TimeLimit`` of the spec's
     ``max_episode_steps`` (2000: 20 s at 100 Hz). When another ``rate`` or
     ``time_limit`` is given, pass ``max_episode_steps=round(time_limit *
-    rate)`` too (the environment warns at reset when the two differ).
+    rate)`` too, else the wrapper truncates at step 2000 whatever the rate.
 
     """
 
@@ -192,27 +191,9 @@ class DRRSEnvV1(DRRSEnv):
         if self.observe_rotors:
             bound += [1.0, 1.0]
         high = np.array(bound, dtype=np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)  # type: ignore[assignment]
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)  # type: ignore[assignment]
         self._high = high
-        self._checked_spec = False
-
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[Float32Array, dict[str, Any]]:  # type: ignore[override]
-        """Start an episode; ``options={"x0": (4,)}`` sets the initial state."""
-        if not self._checked_spec:
-            self._checked_spec = True
-            steps = None if self.spec is None else self.spec.max_episode_steps
-            if steps is not None and steps != self.max_steps:
-                warnings.warn(
-                    f"the spec's max_episode_steps={steps} differs from the episode's "
-                    f"{self.max_steps} steps (time_limit * rate): pass "
-                    f"max_episode_steps={self.max_steps} to gymnasium.make",
-                    UserWarning,
-                    stacklevel=2,
-                )
-        return super().reset(seed=seed, options=options)  # type: ignore[return-value]
 
     def errors(self, t: float | None = None) -> FloatArray:
         """The true tracking errors ``[r_v - phi_v, wrap(r_h - phi_h)]`` at ``t`` (default now)."""
@@ -226,9 +207,7 @@ class DRRSEnvV1(DRRSEnv):
         a = np.asarray(action, dtype=float)
         return self.tracking_weight * float(e @ e) + self.effort_weight * float(a @ a)
 
-    def step(
-        self, action: Any
-    ) -> tuple[Float32Array, SupportsFloat, bool, bool, dict[str, Any]]:  # type: ignore[override]
+    def step(self, action: Any) -> tuple[Float32Array, SupportsFloat, bool, bool, dict[str, Any]]:  # type: ignore[override]
         """Hold ``action * rotor_limit`` for one period; measure; score (see the module notes)."""
         a, w_cmd, reason = self._advance(action)
         t = self.t

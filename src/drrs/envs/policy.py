@@ -4,7 +4,14 @@
 that :func:`drrs.sampled.simulate_sampled` would build for the environment's
 episode (its plant, command, rate and effects) and turns each observation into
 an action: the measured angles go to the controller, its rotor speed command
-is divided by the environment's rotor limit.
+is divided by the environment's rotor limit. On a ``-v1`` environment
+(:class:`~drrs.envs.DRRSEnvV1`, whose observation holds the tracking errors)
+the measured angles are recovered from it: ``y_v`` is observed, ``y_h =
+r_h(t) - e_h + 2 pi n`` with the whole number of turns ``n`` that puts it
+nearest the last one (at reset, nearest zero). The controller so sees the
+measured angles, to the float32 precision of the observation (about 1e-7
+rad), whenever the episode starts with ``|phi_h| < pi`` (the default start
+is at zero), and tracks the yaw reference itself, not its wrapped error.
 """
 
 from __future__ import annotations
@@ -14,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.commands import Command
 from drrs.control.base import Controller
 from drrs.control.designs import make_controller
 from drrs.errors import ConfigError
@@ -68,6 +76,9 @@ class SampledControllerPolicy:
         self._state: SampledState | None = None
         self._k = 0
         self._limit = 1.0
+        self._errors_observed = False
+        self._command: Command | None = None
+        self._y_h = 0.0
 
     def reset(self, env: Any, observation: FloatArray) -> None:
         """Build the sampled controller for ``env``'s episode; ``observation`` from its reset."""
@@ -89,16 +100,29 @@ class SampledControllerPolicy:
         )
         self._limit = float(e.rotor_limit)
         self._k = 0
-        self._state = self.sampled.init(np.asarray(observation[:2], dtype=float))
+        from drrs.envs.drrs_env_v1 import DRRSEnvV1
+
+        self._errors_observed = isinstance(e, DRRSEnvV1)
+        self._command = e.command
+        self._y_h = 0.0
+        self._state = self.sampled.init(self._angles(observation))
+
+    def _angles(self, observation: FloatArray) -> FloatArray:
+        """The measured angles ``[y_v, y_h]`` in ``observation`` (at step ``self._k``)."""
+        if not self._errors_observed or self._command is None or self.sampled is None:
+            return np.asarray(observation[:2], dtype=float)
+        r_h = float(self._command.r(self._k * self.sampled.h)[1])
+        y_h = r_h - float(observation[1])
+        y_h += 2.0 * np.pi * round((self._y_h - y_h) / (2.0 * np.pi))
+        self._y_h = y_h
+        return np.array([float(observation[2]), y_h])
 
     def __call__(self, observation: FloatArray) -> FloatArray:
         """The action for ``observation`` (the rotor speed command / the rotor limit)."""
         if self.sampled is None or self._state is None:
             raise ConfigError("call reset(env, observation) before asking for an action")
         sc = self.sampled
-        w_cmd, self._state = sc.step(
-            self._k * sc.h, np.asarray(observation[:2], dtype=float), self._state
-        )
+        w_cmd, self._state = sc.step(self._k * sc.h, self._angles(observation), self._state)
         self._k += 1
         return np.asarray(w_cmd, dtype=float) / self._limit
 
