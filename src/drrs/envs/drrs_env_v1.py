@@ -102,11 +102,19 @@ DEFAULT_RATE_LIMIT = 50.0
 DEFAULT_COST_MAX = 20.0
 #: Default number of steps of a ``-v1`` episode (``DEFAULT_TIME_LIMIT * DEFAULT_ENV_RATE``).
 DEFAULT_MAX_EPISODE_STEPS = round(DEFAULT_TIME_LIMIT * DEFAULT_ENV_RATE)
+_TWO_PI = 2.0 * math.pi
 
 
 def wrap_angle(x: Any) -> Any:
-    """``x`` wrapped to ``(-pi, pi]`` [rad] (``pi - ((pi - x) mod 2 pi)``)."""
-    return math.pi - np.mod(math.pi - np.asarray(x, dtype=float), 2.0 * math.pi)
+    """``x`` wrapped to ``(-pi, pi]`` [rad] (``pi - ((pi - x) mod 2 pi)``), elementwise."""
+    w = math.pi - np.mod(math.pi - np.asarray(x, dtype=float), _TWO_PI)
+    return np.where(w <= -math.pi, math.pi, w)  # (pi - x) mod 2 pi rounded up to 2 pi
+
+
+def _wrap(x: float) -> float:
+    """:func:`wrap_angle` of one float."""
+    w = math.pi - (math.pi - x) % _TWO_PI
+    return math.pi if w <= -math.pi else w
 
 
 class DRRSEnvV1(DRRSEnv):
@@ -197,9 +205,8 @@ class DRRSEnvV1(DRRSEnv):
 
     def errors(self, t: float | None = None) -> FloatArray:
         """The true tracking errors ``[r_v - phi_v, wrap(r_h - phi_h)]`` at ``t`` (default now)."""
-        e = self.command.r(self.t if t is None else t) - self._s[:2]
-        e[1] = wrap_angle(e[1])
-        return e
+        r = self.command.r(self.t if t is None else t)
+        return np.array([r[0] - self._s[0], _wrap(r[1] - self._s[1])])
 
     def cost(self, action: FloatArray) -> float:
         """``tracking_weight |e|^2 + effort_weight |action|^2`` (uncapped) now."""
@@ -222,24 +229,33 @@ class DRRSEnvV1(DRRSEnv):
             reason = "time_limit"
         self._ended = terminated or truncated
         y = measure(s, self.effects, self.np_random)
-        cost = self.cost(a)
+        r = self.command.r(t)
+        e_v, e_h = r[0] - s[0], _wrap(r[1] - s[1])
+        a0, a1 = float(a[0]), float(a[1])
+        cost = self.tracking_weight * (e_v * e_v + e_h * e_h) + self.effort_weight * (
+            a0 * a0 + a1 * a1
+        )
         reward = -self.h * min(cost, self.cost_max)
         if terminated:
             reward -= self.cost_max * max(self.time_limit - t, 0.0)
         info = self._info(t, w_cmd, reason)
-        info["cost"] = cost
-        return self._observation(y, t), reward, terminated, truncated, info
+        info["cost"] = float(cost)
+        return self._observe(y, r), float(reward), terminated, truncated, info
 
     def _observation(self, y: FloatArray, t: float) -> Float32Array:  # type: ignore[override]
-        e = self.command.r(t) - np.asarray(y[:2], dtype=float)
-        e[1] = wrap_angle(e[1])
-        parts = [e, np.asarray(y[:1], dtype=float)]
+        return self._observe(y, self.command.r(t))
+
+    def _observe(self, y: FloatArray, r: FloatArray) -> Float32Array:
+        """The observation for the measured angles ``y`` and the reference ``r``."""
+        s = self._s
+        parts = [r[0] - y[0], _wrap(r[1] - y[1]), y[0]]
         if self.observe_rates:
-            parts.append(self._s[2:4])
+            parts += [s[2], s[3]]
         if self.observe_rotors:
-            parts.append(self._w_applied / self.rotor_limit)
-        obs = np.concatenate(parts).astype(np.float32)
-        return np.clip(obs, -self._high, self._high)
+            w = self._w_applied
+            parts += [w[0] / self.rotor_limit, w[1] / self.rotor_limit]
+        obs = np.array(parts, dtype=np.float32)
+        return np.minimum(np.maximum(obs, -self._high, out=obs), self._high, out=obs)
 
     def _info(self, t: float, w_cmd: FloatArray, status: str) -> dict[str, Any]:
         return {
