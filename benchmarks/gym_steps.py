@@ -16,14 +16,13 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
 
 import gymnasium
 import numpy as np
 
 import _record  # benchmarks/_record.py
-import drrs.envs  # noqa: F401  (registers the environments)
+import drrs.envs
 
 V1 = "drrs/DRRS-Aero2-v1"
 V0 = "drrs/DRRS-v0"
@@ -72,9 +71,7 @@ def main(argv: list[str] | None = None) -> int:
             runs[env_id].append(_steps_per_second(env, actions[env_id], args.seed))
     med = {k: statistics.median(v) for k, v in runs.items()}
     ratio = med[V1] / med[V0]
-    print(
-        f"Aero 2 with its rig effects, {args.rate:g} Hz, {args.steps} steps x {args.repeat} runs"
-    )
+    print(f"Aero 2 with its rig effects, {args.rate:g} Hz, {args.steps} steps x {args.repeat} runs")
     for env_id in (V1, V0):
         lo, hi = min(runs[env_id]), max(runs[env_id])
         print(f"{env_id:22s} {med[env_id]:9.0f} steps/s (median; runs {lo:.0f} to {hi:.0f})")
