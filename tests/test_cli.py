@@ -14,6 +14,11 @@ import pytest
 from drrs.cli import DEFAULT_COMMAND, DEFAULT_CONTROLLER, DEFAULT_PRESET, build_parser, main
 from drrs.rig import read_recording
 
+#: ``drrs run`` is a real-time loop: on a loaded machine its samples start late,
+#: and the supervisor's default lateness limit (100 ms) trips it. Tests of what a
+#: run records, not of its timing, allow 10 s.
+LOAD_TOLERANT = ("--max-lateness", "10")
+
 
 def run(args, capsys):
     code = main(args)
@@ -363,7 +368,8 @@ def test_x0_starts_a_sampled_run_there(tmp_path, capsys):
 def test_run_starts_the_rig_at_x0(tmp_path, capsys):
     rec = tmp_path / "r.csv"
     code, err = cli(["run", "--controller", "oracle", "--rate", "100", "--duration", "0.2",
-                     "--effect", "noise_std=0", "--x0", "0.25,-0.5,0,0", "--record", str(rec)],
+                     "--effect", "noise_std=0", "--x0", "0.25,-0.5,0,0", "--record", str(rec),
+                     *LOAD_TOLERANT],
                     capsys)  # fmt: skip
     assert code == 0, err
     r = read_recording(rec)
@@ -500,7 +506,7 @@ def test_replay_takes_the_model_from_the_recording(tmp_path, capsys):
     rec = tmp_path / "r.csv"
     code, err = cli(["run", "--preset", "quanser_aero2", "--controller", "oracle", "--command",
                      "step:0.3,1.0", "--rate", "100", "--duration", "0.5", "--effect",
-                     "noise_std=0", "--record", str(rec)], capsys)  # fmt: skip
+                     "noise_std=0", "--record", str(rec), *LOAD_TOLERANT], capsys)  # fmt: skip
     assert code == 0, err
     assert "final error [" in err
     meta = read_recording(rec).meta
@@ -584,7 +590,8 @@ def test_interp_chooses_how_a_csv_command_is_read(tmp_path, capsys):
 
     rec = tmp_path / "r.csv"
     code, err = cli(["run", "--controller", "oracle", "--rate", "100", "--duration", "0.2",
-                     "--command", f"csv:{cmd}", "--interp", "previous", "--record", str(rec)],
+                     "--command", f"csv:{cmd}", "--interp", "previous", "--record", str(rec),
+                     *LOAD_TOLERANT],
                     capsys)  # fmt: skip
     assert code == 0, err
     assert read_recording(rec).meta["interp"] == "previous"

@@ -161,7 +161,7 @@ def test_continuous_simulate_stops_cleanly_on_ctrl_c(tmp_path):
     assert_clean_stop(code, err, 130, tmp_path, "interrupted")
 
 
-def test_compiled_run_stops_at_the_next_chunk(monkeypatch):
+def test_compiled_run_stops_at_the_next_chunk(monkeypatch, request):
     # the promise of a continuous run: an interrupt during a compiled chunk is
     # raised as soon as that chunk returns, and no further chunk starts. The
     # signal is raised inside the chunk's call (signal.raise_signal runs its
@@ -177,6 +177,11 @@ def test_compiled_run_stops_at_the_next_chunk(monkeypatch):
             signal.raise_signal(signal.SIGINT)
         return run(*args)
 
+    # Python's own SIGINT handler, as in a process started from a terminal: a
+    # process started in the background by a non-interactive shell inherits
+    # SIGINT ignored, and the loop leaves an ignored signal ignored
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    request.addfinalizer(lambda: signal.signal(signal.SIGINT, previous))
     monkeypatch.setattr(engine, "CHUNK_STEPS", 100)
     monkeypatch.setattr(kernels, "run", interrupted_in_second)
     with pytest.raises(KeyboardInterrupt):

@@ -156,7 +156,7 @@ def test_compiled_loop_stops_on_a_nonfinite_command_as_the_reference():
     _assert_same_run(runs)
 
 
-def test_compiled_loop_is_interrupted_between_chunks(monkeypatch):
+def test_compiled_loop_is_interrupted_between_chunks(monkeypatch, request):
     # Ctrl-C during a long run: seen between two compiled calls, raised as
     # KeyboardInterrupt (not lost, not a half-finished result)
     from drrs.fast import sampled_kernels as sk
@@ -173,6 +173,11 @@ def test_compiled_loop_is_interrupted_between_chunks(monkeypatch):
             # hand the signal to another thread, whose handler can run late
             signal.raise_signal(signal.SIGINT)
 
+    # Python's own SIGINT handler, as in a process started from a terminal: a
+    # process started in the background by a non-interactive shell inherits
+    # SIGINT ignored, and the loop leaves an ignored signal ignored
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    request.addfinalizer(lambda: signal.signal(signal.SIGINT, previous))
     monkeypatch.setattr(sampled_loop, "CHUNK_SAMPLES", 100)
     monkeypatch.setattr(sk, "sampled_run", interrupted_after_two)
     with pytest.raises(KeyboardInterrupt):
