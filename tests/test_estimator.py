@@ -85,8 +85,10 @@ def test_converges_to_theta_true_under_excitation():
     # largest relative error over the last 2 s). Where in that band the run
     # ends is decided by rounding (a start of 1e-14 rad moves the final error
     # from 3e-4 to 4e-3 at h = 10 ms), so the test bounds the whole band over
-    # the last 2 s, at h = 2 ms: its largest value over nine starts perturbed
-    # by up to 1e-10 rad was 1.74e-4, 5.7 times below the bound.
+    # the last 2 s, at h = 2 ms. Its largest value over nine starts perturbed
+    # by up to 1e-10 rad: 1.74e-4 with numpy 2.4 on this project's x86-64
+    # host, 1.73e-4 with numpy 1.26 and numba 0.60 (the oldest the ranges
+    # allow): 5.7 times below the bound.
     est = FiniteTimeEstimator(gamma=10.0, lam=0.5, c1=20.0, c2=20.0, a1=0.5, a2=1.5)
     res = _run(est, 20.0, dt=2e-3)
     assert res.ok

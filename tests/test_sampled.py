@@ -608,9 +608,16 @@ class _Bounds:
     ``scale`` is the largest magnitude the quantity has held in the run so far
     (at least 1; ``scale=`` adds more to it): its rounding comes from the
     terms it is summed from, which are of that size also where the quantity
-    itself passes through zero, so its own value is no bound. Measured with
-    ``python tests/margins.py`` (largest ratio of difference to bound over
-    every case): see the module's ``_MARGIN_NOTE``.
+    itself passes through zero, so its own value is no bound.
+
+    Margins measured with ``python tests/margins.py`` (the largest ratio of
+    difference to bound over every check of every case, default and slow):
+    0.129 on this project's x86-64 host (numpy 2.4, numba 0.68: a margin of
+    7.8); 0.241 with numpy 1.26 and numba 0.60, the oldest the dependency
+    ranges allow (4.1); 2.2e-4 with ``NUMBA_CPU_NAME=generic`` and numpy
+    without AVX2 or AVX-512 (no fused multiply-add: the engines then agree
+    nearly bit for bit). The worst check is robust's data matrix ``Phibar``
+    on the step with its paper loop.
     """
 
     def __init__(self) -> None:
