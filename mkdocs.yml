@@ -73,6 +73,7 @@ nav:
       - Scenario files: scenarios.md
       - The sampled loop and the rig runtime: rig.md
       - The robust controller: robust.md
+      - Speed and benchmarks: performance.md
       - Contributing: contributing.md
   - API reference:
       - Plant: api/plant.md
