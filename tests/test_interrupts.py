@@ -22,6 +22,9 @@ from drrs.rig import read_recording
 
 SRC = str(Path(drrs.__file__).parents[1])
 ENV = dict(os.environ, PYTHONPATH=SRC, MPLBACKEND="Agg")
+#: How long to wait for work to get under way [s]: a time-out, not a measure (a
+#: loaded machine may compile kernels for minutes before the first sample).
+TIMEOUT = 300.0
 
 
 def start(args, cwd):
@@ -93,7 +96,7 @@ def workers_running(pgid, n=3):
 @pytest.mark.parametrize("signals", [1, 3])
 def test_montecarlo_pool_stops_on_ctrl_c_once_or_repeatedly(tmp_path, signals):
     proc = start(["montecarlo", "--n", "500", "--jobs", "2", "--out", "mc.json"], tmp_path)
-    wait_for(workers_running(proc.pid), 60, "the pool's workers")
+    wait_for(workers_running(proc.pid), TIMEOUT, "the pool's workers")
     time.sleep(0.5)
     for _ in range(signals):
         os.killpg(proc.pid, signal.SIGINT)
@@ -105,7 +108,7 @@ def test_montecarlo_pool_stops_on_ctrl_c_once_or_repeatedly(tmp_path, signals):
 
 def test_montecarlo_sigterm_stops_the_pool(tmp_path):
     proc = start(["montecarlo", "--n", "500", "--jobs", "2", "--out", "mc.json"], tmp_path)
-    wait_for(workers_running(proc.pid), 60, "the pool's workers")
+    wait_for(workers_running(proc.pid), TIMEOUT, "the pool's workers")
     time.sleep(0.3)
     proc.send_signal(signal.SIGTERM)  # to the parent only, as a supervisor would
     code, err = finish(proc)
@@ -115,7 +118,7 @@ def test_montecarlo_sigterm_stops_the_pool(tmp_path):
 
 def test_workers_die_with_a_killed_parent(tmp_path):
     proc = start(["montecarlo", "--n", "500", "--jobs", "2", "--out", "mc.json"], tmp_path)
-    wait_for(workers_running(proc.pid), 60, "the pool's workers")
+    wait_for(workers_running(proc.pid), TIMEOUT, "the pool's workers")
     time.sleep(0.3)
     proc.send_signal(signal.SIGKILL)
     proc.communicate(timeout=20)
@@ -125,7 +128,7 @@ def test_workers_die_with_a_killed_parent(tmp_path):
 
 def test_paper_stops_on_ctrl_c(tmp_path):
     proc = start(["paper", "--out", "res", "--jobs", "2"], tmp_path)
-    wait_for(workers_running(proc.pid), 60, "the pool's workers")
+    wait_for(workers_running(proc.pid), TIMEOUT, "the pool's workers")
     time.sleep(0.5)
     os.killpg(proc.pid, signal.SIGINT)
     time.sleep(0.15)
@@ -199,7 +202,7 @@ def test_run_keeps_the_recording_on_interrupt(tmp_path, sig, code):
          "--record", str(path)],
         tmp_path,
     )  # fmt: skip
-    wait_for(lambda: path.exists() and path.read_text().count("\n") >= 52, 60, "50 samples")
+    wait_for(lambda: path.exists() and path.read_text().count("\n") >= 52, TIMEOUT, "50 samples")
     if sig == signal.SIGINT:
         os.killpg(proc.pid, sig)
         time.sleep(0.15)

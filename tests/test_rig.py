@@ -354,13 +354,17 @@ def test_a_recording_survives_a_kill(tmp_path):
         stderr=subprocess.DEVNULL,
     )
     try:
-        deadline = time.monotonic() + 60.0
+        # a time-out, not a measure: a loaded machine whose kernels are not yet
+        # cached may spend minutes compiling before the first sample
+        deadline = time.monotonic() + 300.0
         while time.monotonic() < deadline:
             if path.exists() and path.read_text().count("\n") >= 2 + 100:
                 break
+            if proc.poll() is not None:
+                pytest.fail(f"the run ended (exit {proc.returncode}) before 100 samples")
             time.sleep(0.05)
         else:
-            pytest.fail("the run wrote fewer than 100 samples in 60 s")
+            pytest.fail("the run wrote fewer than 100 samples in 300 s")
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
