@@ -188,7 +188,9 @@ def add_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser(
         "paper",
         help="reproduce every experiment of the paper's section 4",
-        description="Run the 14 experiments of the paper's section 4 and write seven figures "
+        description="Run the 14 experiments of the paper's section 4 on both plant models, and "
+        "the comparison of the paper's design with robust and the oracle, and write ten figures "
+        "(the paper's seven, one overlaying the two plant models, two comparing the designs) "
         "and metrics.json.",
     )
     p.add_argument("--out", required=True, help="output folder for figures and metrics.json")
