@@ -397,6 +397,11 @@ def available_memory() -> float:
         return math.inf
 
 
+#: Memory [bytes] a run may need without being checked against what the
+#: machine has available: every machine drrs runs on has it.
+ALWAYS_FITS = 64.0 * 2**20
+
+
 def check_budget(
     est: Estimate,
     *,
@@ -412,9 +417,14 @@ def check_budget(
     ConfigError
         With the estimate's numbers and what is available.
     """
-    mem = available_memory() if memory is None else memory
     if not (math.isfinite(est.steps) and math.isfinite(est.seconds)):
         raise ConfigError(f"this run has more steps than can be counted ({est.describe()}); {hint}")
+    # a small run always fits: reading the machine's memory would cost more than
+    # the run's own checks (the studies ask this once per run)
+    if memory is None and est.memory <= ALWAYS_FITS:
+        mem = math.inf
+    else:
+        mem = available_memory() if memory is None else memory
     if est.memory > 0.8 * mem:
         raise ConfigError(
             f"this run needs about {human_bytes(est.memory)} of memory ({est.describe()}) "
