@@ -18,25 +18,12 @@ import test_sampled as ts
 
 
 def main() -> None:
-    """Run the cases and print their margins, worst first."""
-    for rig, command in [(r, c) for r in (True, False) for c in ts.COMMANDS]:
-        rate, duration = (100.0, 14.0) if rig else (500.0, 6.0)
-        ts._engines_side_by_side(
-            "robust", "quanser_aero2", command, rate=rate, duration=duration, rig=rig
-        )
+    """Run every case and print its largest ratio, then the largest of all."""
+    for rig in (True, False):
+        for command in ts.COMMANDS:
+            ts._robust_side_by_side(rig, command)
     for case in ts._side_by_side_cases():
-        controller, name, command = case.values
-        ctrl = controller.removesuffix("-paper-loop")
-        preset, rate, duration, limits = ts.SIDE_BY_SIDE[name]
-        ts._engines_side_by_side(
-            ctrl,
-            preset,
-            command,
-            rate=rate,
-            duration=duration,
-            rotor_limit=None if limits is None else limits[ctrl, command.constant],
-            rig=ctrl == controller,
-        )
+        ts._paper_oracle_side_by_side(*case.values)
     worst = 0.0
     for key, ratios in ts._MARGINS.items():
         name, ratio = max(ratios.items(), key=lambda kv: kv[1])

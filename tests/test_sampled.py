@@ -651,10 +651,8 @@ def test_compiled_sampled_step_equals_the_reference(command: Command, rig: bool)
     # the identification phase into closed loop: with its rig law (rotor lag,
     # integral tracking, disturbance observer; at 100 Hz, where its
     # identification ends at about 10 s) and with the paper's loop
-    rate, duration = (100.0, 14.0) if rig else (500.0, 6.0)
-    states = _engines_side_by_side(
-        "robust", "quanser_aero2", command, rate=rate, duration=duration, rig=rig
-    )
+    rate = 100.0 if rig else 500.0
+    states = _robust_side_by_side(rig, command)
     closed_at = next((k for k, s in enumerate(states) if RobustController.closed(s.z)), None)
     # the runs go through the loop's identification phase and into closed loop
     assert closed_at is not None
@@ -683,6 +681,29 @@ SIDE_BY_SIDE = {
 }
 
 
+def _robust_side_by_side(rig: bool, command: Command) -> list[SampledState]:
+    """``robust`` on the Aero 2, with its rig law at 100 Hz or its paper loop at 500 Hz."""
+    rate, duration = (100.0, 14.0) if rig else (500.0, 6.0)
+    return _engines_side_by_side(
+        "robust", "quanser_aero2", command, rate=rate, duration=duration, rig=rig
+    )
+
+
+def _paper_oracle_side_by_side(controller: str, case: str, command: Command) -> list[SampledState]:
+    """``paper``, ``oracle`` or ``oracle-paper-loop`` on a case of :data:`SIDE_BY_SIDE`."""
+    name = controller.removesuffix("-paper-loop")
+    preset, rate, duration, limits = SIDE_BY_SIDE[case]
+    return _engines_side_by_side(
+        name,
+        preset,
+        command,
+        rate=rate,
+        duration=duration,
+        rotor_limit=None if limits is None else limits[name, command.constant],
+        rig=name == controller,
+    )
+
+
 def _side_by_side_cases():
     # the default suite keeps the saturating cases (both branches of the limit
     # and of the anti-windup) of each controller; the rest run with -m slow
@@ -705,19 +726,11 @@ def test_compiled_sampled_step_equals_the_reference_for_paper_and_oracle(
 ):
     # the oracle with its rig law (told the lag and the angles' error) and with
     # the paper's loop on the same measurements
-    name = controller.removesuffix("-paper-loop")
-    preset, rate, duration, limits = SIDE_BY_SIDE[case]
-    states = _engines_side_by_side(
-        name,
-        preset,
-        command,
-        rate=rate,
-        duration=duration,
-        rotor_limit=None if limits is None else limits[name, command.constant],
-        rig=name == controller,
-    )
+    states = _paper_oracle_side_by_side(controller, case, command)
     n_saturated = sum(s.saturated for s in states)
-    if limits is not None:  # both branches of the limit and of the anti-windup are exercised
+    if (
+        SIDE_BY_SIDE[case][3] is not None
+    ):  # both branches of the limit and of the anti-windup are exercised
         assert 0 < n_saturated < len(states)
 
 
