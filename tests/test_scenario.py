@@ -9,7 +9,8 @@ from drrs.cli import main
 from drrs.control.designs import PaperController
 from drrs.control.robust import RobustController
 from drrs.errors import CommandError, ConfigError
-from drrs.scenario import StepSequence, line_of, load_scenario, parse_set
+from drrs.commands import Steps
+from drrs.scenario import line_of, load_scenario, parse_set
 
 EXAMPLES = sorted((Path(__file__).parent.parent / "examples").glob("*.toml"))
 #: Shorter runs for the test (the files themselves are run as written otherwise).
@@ -129,7 +130,7 @@ def test_controller_settings_build_instances(tmp_path):
 
 
 def test_step_sequence():
-    cmd = StepSequence([[0.0, 0.1, 0.2], [1.0, 0.5, -0.5], [2.0, -0.3, 0.0]])
+    cmd = Steps.from_rows([[0.0, 0.1, 0.2], [1.0, 0.5, -0.5], [2.0, -0.3, 0.0]])
     assert cmd.constant
     np.testing.assert_allclose(cmd.r(0.5), [0.1, 0.2])
     np.testing.assert_allclose(cmd.r(1.0), [0.5, -0.5])
@@ -138,9 +139,15 @@ def test_step_sequence():
     assert cmd.pitch_peak(0.5) == (0.0, 0.1)
     np.testing.assert_allclose(cmd.dr(0.3), 0.0)
     with pytest.raises(CommandError):
-        StepSequence([])
+        Steps.from_rows([])
     with pytest.raises(CommandError):
-        StepSequence([[0, 1]])
+        Steps.from_rows([[0, 1]])
+    # the first row's value holds before its time
+    late = Steps.from_rows([[2.0, 0.3, 0.0], [4.0, 0.1, 0.0]])
+    np.testing.assert_allclose(late.r(1.0), [0.3, 0.0])
+    np.testing.assert_allclose(late.r(4.5), [0.1, 0.0])
+    with pytest.raises(CommandError, match="increas"):
+        Steps.from_rows([[0.0, 0.1, 0.0], [1.0, 0.2, 0.0], [1.0, 0.3, 0.0]])
 
 
 def test_step_sequence_past_the_pitch_limit_is_refused(tmp_path, capsys):

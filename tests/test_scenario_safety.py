@@ -10,7 +10,7 @@ import pytest
 
 import drrs.montecarlo
 import drrs.sampled
-import drrs.scenario
+import drrs.scenario.run
 import drrs.simulation
 from drrs.cli import main
 from drrs.errors import ConfigError
@@ -61,7 +61,7 @@ def no_work(monkeypatch):
     refuse(drrs.montecarlo.study, "run_study")
     # the names the scenario runner holds itself
     for name in ("simulate", "simulate_sampled", "run_study"):
-        refuse(drrs.scenario, name)
+        refuse(drrs.scenario.run, name)
 
 
 @pytest.fixture
@@ -109,7 +109,7 @@ def test_the_scheduler_comes_from_the_command_line(tmp_path, capsys, monkeypatch
         seen.update(kwargs)
         return {"controller": kwargs["controller"], "successes": 1, "n": kwargs["n"]}
 
-    monkeypatch.setattr(drrs.scenario, "run_study", study)
+    monkeypatch.setattr(drrs.scenario.run, "run_study", study)
     path = _write(tmp_path, 'kind = "montecarlo"\nn = 1\n')
     argv = ["run-scenario", str(path), "--out", str(tmp_path / "out")]
     assert main([*argv, "--scheduler", "local"]) == 0

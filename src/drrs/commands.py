@@ -214,6 +214,37 @@ class Steps(Command):
         object.__setattr__(self, "times", tuple(tt))
         object.__setattr__(self, "values", tuple(vals))
 
+    @classmethod
+    def from_rows(cls, rows: Sequence[Sequence[float]]) -> Steps:
+        """The command of rows ``[t, rv, rh]``: each value from its time to the next row's.
+
+        The first row's value also holds before its time (its time is taken
+        as 0), so the rows may start after the run does.
+
+        Raises
+        ------
+        CommandError
+            If there is no row, a row is not three finite numbers, or the
+            times are negative or do not increase.
+
+        """
+        try:
+            arr = np.asarray(rows, dtype=float)
+        except (TypeError, ValueError):
+            raise CommandError("steps must be rows [t, rv, rh] of numbers") from None
+        if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] < 1:
+            raise CommandError("steps must be a non-empty list of rows [t, rv, rh]")
+        if not np.all(np.isfinite(arr)):
+            raise CommandError("steps must be finite numbers")
+        if arr[0, 0] < 0 or np.any(np.diff(arr[:, 0]) <= 0):
+            shown = ", ".join(f"{v:g}" for v in arr[:, 0])
+            raise CommandError(
+                f"step times must be non-negative and increasing, got [{shown}] s; "
+                "list the rows in time order, each time once"
+            )
+        times = [0.0, *arr[1:, 0].tolist()]
+        return cls(times, arr[:, 1:].tolist())
+
     def _index(self, t: float) -> int:
         return max(0, int(np.searchsorted(self.times, t, side="right")) - 1)
 

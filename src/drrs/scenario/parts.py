@@ -1,0 +1,220 @@
+"""The parts of a scenario (plant, effects, controller, command, outputs), key by key."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drrs.commands import Command, Harmonic, Step, Steps
+from drrs.control.designs import OracleController, PaperController, controller_names
+from drrs.control.robust import RobustController, make_robust
+from drrs.effects import (
+    EFFECT_NAMES,
+    RigEffects,
+    effects_preset_names,
+    effects_with_overrides,
+    preset_effects,
+)
+from drrs.errors import CommandError, DrrsError
+from drrs.estimation.finite_time import FiniteTimeEstimator
+from drrs.estimation.least_squares import LeastSquaresEstimator
+from drrs.model import DEFAULT_PLANT, PLANTS
+from drrs.params import PARAMETER_NAMES, preset, preset_names, with_overrides
+from drrs.scenario.values import (
+    _Context,
+    _int,
+    _number,
+    _only,
+    _positive,
+    _relative_name,
+    _str,
+    _table,
+    _vector,
+)
+
+RUN_KEYS = (
+    "kind", "name", "description", "duration", "rate", "seed", "dt", "output_dt",
+    "phi_v_limit_deg", "actuator_lag", "plant", "effects", "controller", "command", "output",
+)  # fmt: skip
+MONTECARLO_KEYS = (
+    "plant",
+    "kind", "name", "description", "n", "seed", "dt", "duration", "jobs",
+    "store", "rate", "effects", "controller", "output",
+)  # fmt: skip
+
+
+def _no_endpoint(ctx: _Context, data: Mapping[str, Any]) -> None:
+    """Refuse a ``scheduler`` key: a file never chooses where drrs connects."""
+    if "scheduler" in data:
+        raise ctx.fail(
+            ["scheduler"],
+            "a scenario file does not choose the Dask scheduler; remove the key and give it "
+            "on the command line: drrs run-scenario FILE --scheduler tcp://HOST:8786 (or local)",
+        )
+
+
+def _plant(ctx: _Context, raw: Any) -> tuple[Any, str | None]:
+    t = _table(ctx, ["plant"], raw)
+    _only(ctx, ["plant"], t, ("preset", "model", *PARAMETER_NAMES))
+    name = _str(ctx, ["plant", "preset"], t.get("preset", "paper"), preset_names())
+    model = None
+    if "model" in t:
+        model = _str(ctx, ["plant", "model"], t["model"], tuple(PLANTS))
+    overrides = {
+        k: _number(ctx, ["plant", k], v, allow_pi=True)
+        for k, v in t.items()
+        if k in PARAMETER_NAMES
+    }
+    try:
+        params = with_overrides(preset(name), overrides)
+    except DrrsError as exc:
+        key = ["plant", next(iter(overrides))] if len(overrides) == 1 else ["plant"]
+        raise ctx.fail(key, str(exc)) from None
+    return params, model
+
+
+def _effects(ctx: _Context, raw: Any, plant_preset: str) -> Any:
+    t = _table(ctx, ["effects"], raw)
+    _only(ctx, ["effects"], t, ("preset", *EFFECT_NAMES))
+    name = _str(
+        ctx, ["effects", "preset"], t.get("preset", plant_preset), (*effects_preset_names(), "none")
+    )
+    base = RigEffects() if name == "none" else preset_effects(name)
+    overrides = {}
+    for k, v in t.items():
+        if k == "preset":
+            continue
+        x = _number(ctx, ["effects", k], v)
+        if k in ("encoder_counts", "input_delay"):
+            x = _int(ctx, ["effects", k], v)
+        overrides[k] = x
+    try:
+        return effects_with_overrides(base, overrides)
+    except DrrsError as exc:
+        key = ["effects", next(iter(overrides))] if len(overrides) == 1 else ["effects"]
+        raise ctx.fail(key, str(exc)) from None
+
+
+def _float_fields(cls: type) -> tuple[str, ...]:
+    return tuple(
+        f.name
+        for f in dataclasses.fields(cls)
+        if f.init and f.name not in ("estimator", "name") and f.type in ("float", float)
+    )
+
+
+def _controller_settings() -> dict[str, tuple[tuple[str, ...], tuple[str, ...], bool]]:
+    """Per controller: its float settings, its estimator's, and whether it takes ``theta0``."""
+    weights = ("q_weight", "r_weight")
+    return {
+        "paper": (weights, _float_fields(FiniteTimeEstimator), True),
+        "oracle": (weights, (), False),
+        "robust": (_float_fields(RobustController), _float_fields(LeastSquaresEstimator), False),
+    }
+
+
+def _controller(ctx: _Context, raw: Any, params: Any, plant: str | None) -> tuple[str, Any]:
+    """The controller's name and what to pass as ``controller=`` (the name or an instance)."""
+    t = _table(ctx, ["controller"], raw)
+    name = _str(ctx, ["controller", "name"], t.get("name", "paper"), controller_names())
+    table = _controller_settings()
+    if name not in table:
+        _only(ctx, ["controller"], t, ("name",))
+        return name, name
+    scalars, est_fields, takes_theta0 = table[name]
+    known = (
+        ("name", *scalars)
+        + (("estimator",) if est_fields else ())
+        + (("theta0",) if takes_theta0 else ())
+    )
+    _only(ctx, ["controller"], t, known)
+    settings = {k: _positive(ctx, ["controller", k], v) for k, v in t.items() if k in scalars}
+    est = {}
+    if "estimator" in t:
+        et = _table(ctx, ["controller", "estimator"], t["estimator"])
+        _only(ctx, ["controller", "estimator"], et, est_fields)
+        est = {k: _positive(ctx, ["controller", "estimator", k], v) for k, v in et.items()}
+    theta0 = _vector(ctx, ["controller", "theta0"], t["theta0"], 6) if "theta0" in t else None
+    if not settings and not est and theta0 is None:
+        return name, name
+    try:
+        return name, _build_controller(name, params, plant, settings, est, theta0)
+    except DrrsError as exc:
+        raise ctx.fail(["controller"], str(exc)) from None
+
+
+def _build_controller(
+    name: str,
+    params: Any,
+    plant: str | None,
+    settings: dict[str, float],
+    est: dict[str, float],
+    theta0: list[float] | None,
+) -> Any:
+    """The controller ``name`` with settings, for a run on ``plant`` (default the default)."""
+    model = DEFAULT_PLANT if plant is None else plant
+    kwargs: dict[str, Any] = dict(settings)
+
+    if name == "paper":
+        return PaperController(
+            estimator=FiniteTimeEstimator(**est),
+            theta0=None if theta0 is None else np.asarray(theta0),
+            **kwargs,
+        )
+    if name == "oracle":
+        return OracleController(params, plant=model, **kwargs)
+    base = make_robust(params, model)
+    if est:
+        kwargs["estimator"] = dataclasses.replace(base.estimator, **dict[str, Any](est))
+    return dataclasses.replace(base, **kwargs)
+
+
+def _command(ctx: _Context, raw: Any) -> Command:
+    t = _table(ctx, ["command"], raw)
+    kind = _str(ctx, ["command", "kind"], t.get("kind", "step"), ("step", "harmonic", "steps"))
+    try:
+        if kind == "step":
+            _only(ctx, ["command"], t, ("kind", "value"))
+            if "value" not in t:
+                return Step()
+            return Step(_vector(ctx, ["command", "value"], t["value"], 2))
+        if kind == "harmonic":
+            _only(ctx, ["command"], t, ("kind", "amplitude", "frequency", "phase"))
+            kw: dict[str, Any] = {}
+            if "amplitude" in t:
+                a = t["amplitude"]
+                kw["amplitude"] = (
+                    [_number(ctx, ["command", "amplitude"], a, allow_pi=True)] * 2
+                    if not isinstance(a, list)
+                    else _vector(ctx, ["command", "amplitude"], a, 2)
+                )
+            if "frequency" in t:
+                kw["frequency"] = _positive(ctx, ["command", "frequency"], t["frequency"])
+            if "phase" in t:
+                kw["phase"] = _vector(ctx, ["command", "phase"], t["phase"], 2)
+            return Harmonic(**kw)
+        _only(ctx, ["command"], t, ("kind", "steps"))
+        rows = t.get("steps")
+        if not isinstance(rows, list) or not rows:
+            raise ctx.fail(["command", "steps"], "expected a list of rows [t, rv, rh]")
+        return Steps.from_rows([_vector(ctx, ["command", "steps"], r, 3) for r in rows])
+    except CommandError as exc:
+        raise ctx.fail(["command"], str(exc)) from None
+
+
+def _output(
+    ctx: _Context, raw: Any, known: Sequence[str], suffixes: Mapping[str, Sequence[str]]
+) -> dict[str, str]:
+    t = _table(ctx, ["output"], raw)
+    _only(ctx, ["output"], t, known)
+    out = {}
+    for k, v in t.items():
+        s = _relative_name(ctx, ["output", k], _str(ctx, ["output", k], v))
+        if Path(s).suffix.lower() not in suffixes[k]:
+            raise ctx.fail(["output", k], f"{s!r} must end in {', '.join(suffixes[k])}")
+        out[k] = s
+    return out
