@@ -8,6 +8,7 @@ import pytest
 from PIL import Image
 
 from drrs import plots
+from drrs.plots.style import _plt
 from drrs.cli import main
 from drrs.commands import Harmonic, Step
 from drrs.params import preset
@@ -61,13 +62,13 @@ def test_response_has_error_panels_on_a_symlog_axis(harmonic_run):
     title = fig._suptitle.get_text()
     assert "controller paper" in title
     assert "plant gimbal" in title
-    plots._plt().close(fig)
+    _plt().close(fig)
 
 
 def test_response_without_errors_keeps_the_four_panels(step_run):
     fig = plots.plot_response([("a", step_run)], errors=False)
     assert len(fig.axes) == 4
-    plots._plt().close(fig)
+    _plt().close(fig)
 
 
 def test_rotor_axis_is_symlog_when_traces_span_decades(step_run):
@@ -76,12 +77,12 @@ def test_rotor_axis_is_symlog_when_traces_span_decades(step_run):
     rot = [ax for ax in fig.axes if "rotor" in ax.get_title(loc="left")]
     assert [ax.get_yscale() for ax in rot] == ["symlog", "symlog"]
     assert "symlog axis" in rot[0].get_title(loc="left")
-    plots._plt().close(fig)
+    _plt().close(fig)
     assert plots.rotor_scale_for([np.array([1.0, -2.0, 1.5])]) == "linear"
     fig = plots.plot_response([("one", step_run)], rotor_scale="linear")
     rot = [ax for ax in fig.axes if "rotor" in ax.get_title(loc="left")]
     assert rot[0].get_yscale() == "linear"
-    plots._plt().close(fig)
+    _plt().close(fig)
 
 
 def test_estimates_use_one_notation(step_run):
@@ -90,7 +91,7 @@ def test_estimates_use_one_notation(step_run):
     assert [lab.split(" ")[0] for lab in labels] == list(plots.THETA_LABELS)
     assert all(r"\hat\Theta_" in lab and "(1," not in lab for lab in labels)
     assert "plant paper" in fig._suptitle.get_text()
-    plots._plt().close(fig)
+    _plt().close(fig)
 
 
 def test_sweep_figures_carry_the_scaling_note(step_run):
@@ -100,7 +101,7 @@ def test_sweep_figures_carry_the_scaling_note(step_run):
     assert plots.figure_note("step_response") == ""
     fig = plots.plot_response([("a", step_run)], note=note)
     assert note in _texts(fig)
-    plots._plt().close(fig)
+    _plt().close(fig)
 
 
 def test_comparison_names_every_controller():
@@ -114,7 +115,7 @@ def test_comparison_names_every_controller():
     title = fig._suptitle.get_text()
     assert "paper, oracle, robust" in title
     assert any("exact" in t and "oracle" in t for t in _texts(fig))
-    plots._plt().close(fig)
+    _plt().close(fig)
 
 
 def _report():

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from drrs.atomic import atomic_write
 from drrs.errors import ConfigError
 from drrs.params import PlantParams, preset, with_overrides
-from drrs.plots import _plt
+from drrs.plots.style import _plt
 from drrs.runio import Run
 
 FloatArray = NDArray[np.float64]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +16,7 @@ from drrs.errors import ConfigError
 from drrs.params import PARAMETER_NAMES, preset_names
 from drrs.parsing import parse_sets
 from drrs.plots import FORMATS as FIGURE_FORMATS
-from drrs.plots import check_output, plot_run, save
+from drrs.plots import plot_run, save
 from drrs.runio import read_run
 
 
@@ -148,3 +149,22 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     )  # fmt: skip
     print(f"drrs animate: {n} frames of {args.run} written to {out}", file=sys.stderr)
     return 0
+
+
+def check_output(path: str | Path, suffixes: Sequence[str], what: str) -> Path:
+    """Refuse an output path that is a folder or has an unknown suffix.
+
+    Raises
+    ------
+    ConfigError
+        If ``path`` is a folder, or its suffix is not one of ``suffixes``.
+
+    """
+    out = Path(path)
+    if out.is_dir():
+        raise ConfigError(f"--out {str(out)!r} is a folder; give a {what} file path")
+    if out.suffix.lower() not in suffixes:
+        raise ConfigError(
+            f"--out {str(out)!r}: give a file ending in {', '.join(suffixes)} for the {what}"
+        )
+    return out

@@ -16,7 +16,7 @@ and statistical inference", JASA 22(158), 209-212; computed by
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -202,3 +202,25 @@ def build_report(
         "infeasible_by_status": by_status,
         "runs": list(records),
     }
+
+
+#: Why a run failed, the most severe first: it diverged, it reached the pitch
+#: limit, or it ended with an error above the criterion.
+FAILURE_REASONS = ("nonfinite", "phi_v_limit", "error")
+
+
+def failure_reason(record: Mapping[str, Any]) -> str | None:
+    """Why a Monte-Carlo run failed: ``nonfinite``, ``phi_v_limit``, ``error`` or None (success)."""
+    if record.get("success"):
+        return None
+    status = str(record.get("status", ""))
+    return status if status in ("nonfinite", "phi_v_limit") else "error"
+
+
+def plant_failure_reason(runs: Sequence[Mapping[str, Any]]) -> str | None:
+    """The reason of a plant's failure from its runs, the most severe first."""
+    reasons = {failure_reason(r) for r in runs} - {None}
+    for key in FAILURE_REASONS:
+        if key in reasons:
+            return key
+    return None
