@@ -8,10 +8,10 @@ import pytest
 from PIL import Image
 
 from drrs import plots
-from drrs.plots.style import _plt
 from drrs.cli import main
 from drrs.commands import Harmonic, Step
 from drrs.params import preset
+from drrs.plots.style import _plt
 from drrs.rig.recorder import RECORD_COLUMNS, Recorder
 from drrs.runio import read_run
 from drrs.simulation import simulate

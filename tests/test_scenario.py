@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from drrs.cli import main
+from drrs.commands import Steps
 from drrs.control.designs import PaperController
 from drrs.control.robust import RobustController
 from drrs.errors import CommandError, ConfigError
-from drrs.commands import Steps
 from drrs.scenario import line_of, load_scenario, parse_set
 
 EXAMPLES = sorted((Path(__file__).parent.parent / "examples").glob("*.toml"))
