@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import drrs.montecarlo
+import drrs.montecarlo.runs
 import drrs.montecarlo.study
 from drrs.cli import main
 from drrs.errors import ConfigError
@@ -138,16 +139,17 @@ def test_interrupted_study_resumes_to_the_uninterrupted_report(tmp_path, monkeyp
     # a process that dies (os._exit: no clean-up) while running plant 4 (the third chunk)
     script = textwrap.dedent(f"""
         import os
+        import drrs.montecarlo.runs as runs
         import drrs.montecarlo.study as mc
 
-        run_one = mc.run_one
+        run_one = runs.run_one
 
         def dying(draw, *args):
             if draw.index == 4:
                 os._exit(3)
             return run_one(draw, *args)
 
-        mc.run_one = dying
+        runs.run_one = dying
         mc.plants_per_chunk = lambda n: 2
         mc.run_study(**{kwargs!r}, jobs=1, store={str(store)!r})
     """)
@@ -167,7 +169,7 @@ def test_interrupted_study_resumes_to_the_uninterrupted_report(tmp_path, monkeyp
     with ResultStore(store, config) as st:
         assert len(st) == 3
     # resuming again runs nothing and gives the same report
-    monkeypatch.setattr(drrs.montecarlo.study, "run_one", None)
+    monkeypatch.setattr(drrs.montecarlo.runs, "run_one", None)
     assert run_study(**kwargs, jobs=1, store=store) == full
     # the chunking is part of the configuration
     monkeypatch.undo()

@@ -13,13 +13,14 @@ Wilson 95 % interval (Wilson, 1927, "Probable inference, the law of succession,
 and statistical inference", JASA 22(158), 209-212; computed by
 :func:`scipy.stats.binomtest`).
 
-The study lives in three modules, whose names are all importable from here:
+The study lives in four modules, whose names are all importable from here:
 
 * :mod:`drrs.montecarlo.distribution`: the plants and step commands
   (:class:`Draw`, :func:`sample_plant`, :func:`sample_draws`);
-* :mod:`drrs.montecarlo.study`: the runs (:func:`run_one`,
-  :func:`run_study`, payloads, :func:`warm_up`, :func:`study_config`,
-  :func:`compare_table1`);
+* :mod:`drrs.montecarlo.runs`: one run and its judgement (:func:`run_one`),
+  payloads of runs, :func:`compare_table1`;
+* :mod:`drrs.montecarlo.study`: the study (:func:`run_study`, payload
+  sizes, :func:`warm_up`, :func:`study_config`);
 * :mod:`drrs.montecarlo.report`: the criteria and the report
   (:func:`criteria`, :func:`wilson_interval`, :func:`build_report`).
 
@@ -82,20 +83,16 @@ from drrs.montecarlo.report import (
 )
 from drrs.montecarlo.report import _finite as _finite
 from drrs.montecarlo.report import _finite_list as _finite_list
+from drrs.montecarlo.runs import Task, check_assumption, compare_table1, run_one, table1_cases
+from drrs.montecarlo.runs import _run_chunk as _run_chunk
 from drrs.montecarlo.study import (
     MAX_PLANTS_PER_CHUNK,
-    Task,
-    check_assumption,
-    compare_table1,
     distribution_version,
     plants_per_chunk,
-    run_one,
     run_study,
     study_config,
-    table1_cases,
     warm_up,
 )
-from drrs.montecarlo.study import _run_chunk as _run_chunk
 
 __all__ = [
     "DEFAULT_DT",
