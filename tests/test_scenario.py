@@ -193,3 +193,39 @@ def test_controller_with_settings_is_built_for_the_plant_model(tmp_path):
     )
     ctrl = load_scenario(path).settings["controller"]
     assert ctrl.structure == "paper"
+
+
+def test_every_controller_is_configured_by_its_own_constructor(tmp_path):
+    # pid's gains follow from its bandwidth by its design rule (pid_gains)
+    from drrs.control.baselines import PIDController, pid_gains
+
+    path = _write(tmp_path, '[controller]\nname = "pid"\nbandwidth = 3.0\n')
+    ctrl = load_scenario(path).settings["controller"]
+    assert isinstance(ctrl, PIDController)
+    assert (ctrl.kp, ctrl.ki, ctrl.kd) == pid_gains(3.0)
+    # a key the constructor does not take is refused, naming the keys it does
+    path = _write(tmp_path, '[controller]\nname = "pid"\nq_weight = 3.0\n')
+    with pytest.raises(ConfigError, match="known keys: bandwidth, name"):
+        load_scenario(path)
+
+
+def test_a_registered_controller_needs_nothing_declared_for_scenarios(tmp_path):
+    import dataclasses as dc
+
+    from drrs.control.designs import OracleController
+    from drrs.control.registry import _REGISTERED, register_controller
+
+    @dc.dataclass(frozen=True, eq=False)
+    class Slow(OracleController):
+        slowness: float = dc.field(default=1.0, kw_only=True)
+
+    register_controller("slow-oracle", lambda params, plant="gimbal": Slow(params, plant=plant))
+    try:
+        path = _write(
+            tmp_path, '[controller]\nname = "slow-oracle"\nslowness = 4.0\nq_weight = 2.0\n'
+        )
+        ctrl = load_scenario(path).settings["controller"]
+        assert isinstance(ctrl, Slow)
+        assert (ctrl.slowness, ctrl.q_weight, ctrl.r_weight) == (4.0, 2.0, 1.0)
+    finally:
+        _REGISTERED.pop("slow-oracle", None)

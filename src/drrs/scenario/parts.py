@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -10,8 +11,7 @@ from typing import Any
 import numpy as np
 
 from drrs.commands import Command, Harmonic, Step, Steps
-from drrs.control.designs import OracleController, PaperController, controller_names
-from drrs.control.robust import RobustController, make_robust
+from drrs.control.registry import controller_names, make_controller
 from drrs.effects import (
     EFFECT_NAMES,
     RigEffects,
@@ -20,8 +20,6 @@ from drrs.effects import (
     preset_effects,
 )
 from drrs.errors import CommandError, DrrsError
-from drrs.estimation.finite_time import FiniteTimeEstimator
-from drrs.estimation.least_squares import LeastSquaresEstimator
 from drrs.model import DEFAULT_PLANT, PLANTS
 from drrs.params import PARAMETER_NAMES, preset, preset_names, with_overrides
 from drrs.scenario.values import (
@@ -99,33 +97,57 @@ def _effects(ctx: _Context, raw: Any, plant_preset: str) -> Any:
         raise ctx.fail(key, str(exc)) from None
 
 
+def _is_float(annotation: Any) -> bool:
+    return annotation in ("float", float)
+
+
 def _float_fields(cls: type) -> tuple[str, ...]:
+    """The float settings of a dataclass (an estimator), by its fields."""
     return tuple(
         f.name
         for f in dataclasses.fields(cls)
-        if f.init and f.name not in ("estimator", "name") and f.type in ("float", float)
+        if f.init and f.name not in ("estimator", "name") and _is_float(f.type)
     )
 
 
-def _controller_settings() -> dict[str, tuple[tuple[str, ...], tuple[str, ...], bool]]:
-    """Per controller: its float settings, its estimator's, and whether it takes ``theta0``."""
-    weights = ("q_weight", "r_weight")
-    return {
-        "paper": (weights, _float_fields(FiniteTimeEstimator), True),
-        "oracle": (weights, (), False),
-        "robust": (_float_fields(RobustController), _float_fields(LeastSquaresEstimator), False),
-    }
+#: Constructor arguments a scenario never sets: the plant is the scenario's own.
+_NOT_SETTINGS = ("params", "plant", "name", "estimator", "theta0")
+
+
+def _settings_of(base: Any) -> tuple[tuple[str, ...], tuple[str, ...], bool]:
+    """What a scenario may set on the controller ``base``, read from its own constructor.
+
+    Its float keyword arguments; the float fields of its ``estimator`` (a
+    dataclass), if it takes one; and whether it takes ``theta0``. A
+    controller added to the registry is configurable in the same way, with
+    nothing to declare here.
+    """
+    try:
+        sig = inspect.signature(type(base))
+    except (TypeError, ValueError):
+        return (), (), False
+    names = sig.parameters
+    scalars = tuple(
+        k for k, p in names.items() if k not in _NOT_SETTINGS and _is_float(p.annotation)
+    )
+    est = getattr(base, "estimator", None)
+    est_fields = (
+        _float_fields(type(est)) if "estimator" in names and dataclasses.is_dataclass(est) else ()
+    )
+    return scalars, est_fields, "theta0" in names
 
 
 def _controller(ctx: _Context, raw: Any, params: Any, plant: str | None) -> tuple[str, Any]:
     """The controller's name and what to pass as ``controller=`` (the name or an instance)."""
     t = _table(ctx, ["controller"], raw)
     name = _str(ctx, ["controller", "name"], t.get("name", "paper"), controller_names())
-    table = _controller_settings()
-    if name not in table:
-        _only(ctx, ["controller"], t, ("name",))
+    if set(t) <= {"name"}:
         return name, name
-    scalars, est_fields, takes_theta0 = table[name]
+    try:
+        base = make_controller(name, params, plant=DEFAULT_PLANT if plant is None else plant)
+    except DrrsError as exc:
+        raise ctx.fail(["controller", "name"], str(exc)) from None
+    scalars, est_fields, takes_theta0 = _settings_of(base)
     known = (
         ("name", *scalars)
         + (("estimator",) if est_fields else ())
@@ -142,35 +164,40 @@ def _controller(ctx: _Context, raw: Any, params: Any, plant: str | None) -> tupl
     if not settings and not est and theta0 is None:
         return name, name
     try:
-        return name, _build_controller(name, params, plant, settings, est, theta0)
+        return name, _configured(base, params, plant, settings, est, theta0)
     except DrrsError as exc:
         raise ctx.fail(["controller"], str(exc)) from None
 
 
-def _build_controller(
-    name: str,
+def _configured(
+    base: Any,
     params: Any,
     plant: str | None,
     settings: dict[str, float],
     est: dict[str, float],
     theta0: list[float] | None,
 ) -> Any:
-    """The controller ``name`` with settings, for a run on ``plant`` (default the default)."""
-    model = DEFAULT_PLANT if plant is None else plant
-    kwargs: dict[str, Any] = dict(settings)
+    """``base`` built again by its own constructor, with ``settings`` changed.
 
-    if name == "paper":
-        return PaperController(
-            estimator=FiniteTimeEstimator(**est),
-            theta0=None if theta0 is None else np.asarray(theta0),
-            **kwargs,
-        )
-    if name == "oracle":
-        return OracleController(params, plant=model, **kwargs)
-    base = make_robust(params, model)
-    if est:
-        kwargs["estimator"] = dataclasses.replace(base.estimator, **dict[str, Any](est))
-    return dataclasses.replace(base, **kwargs)
+    Every other argument keeps the value ``base`` holds; the plant's
+    parameters and model are the scenario's.
+    """
+    kwargs: dict[str, Any] = {}
+    args: list[Any] = []
+    for k in inspect.signature(type(base)).parameters:
+        if k == "params":
+            args.append(params)
+        elif k == "plant":
+            kwargs[k] = DEFAULT_PLANT if plant is None else plant
+        elif k in settings:
+            kwargs[k] = settings[k]
+        elif k == "estimator" and est:
+            kwargs[k] = dataclasses.replace(base.estimator, **dict[str, Any](est))
+        elif k == "theta0" and theta0 is not None:
+            kwargs[k] = np.asarray(theta0, dtype=float)
+        elif hasattr(base, k):
+            kwargs[k] = getattr(base, k)
+    return type(base)(*args, **kwargs)
 
 
 def _command(ctx: _Context, raw: Any) -> Command:
