@@ -2,11 +2,13 @@
 
 Every input error is reported as one line on standard error with exit code 2,
 before any work starts, and no output file is left behind. A run's summary
-line gives its final error and its RMS error against the command; its exit
-code says how it ended (:mod:`drrs.verdict`): 0 completed (and met its
-``--require-rms`` / ``--require-final`` criterion), 3 pitch limit, 4 not
-finite, 5 supervisor trip, 6 criterion missed, 130 interrupted (Ctrl-C),
-143 terminated (SIGTERM).
+line says whether it completed and whether it tracked its command (the RMS
+error over its last 5 s below 0.02 rad), with its final and RMS error; its
+exit code says how it ended (:mod:`drrs.verdict`): 0 completed and tracked
+(or met its ``--require-rms`` / ``--require-final`` criterion), 3 pitch
+limit, 4 not finite, 5 supervisor trip, 6 criterion missed, 7 completed
+without tracking (0 with ``--explore``), 130 interrupted (Ctrl-C), 143
+terminated (SIGTERM).
 
 The package has one module per concept: :mod:`~drrs.cli.parser` (the argument
 parser), :mod:`~drrs.cli.usage` (its one-line errors and help layout),

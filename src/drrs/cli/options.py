@@ -78,6 +78,7 @@ def _criterion(args: argparse.Namespace) -> dict[str, Any]:
                 f"--{name.replace('_', '-')} {v:g} must be a non-negative angle [rad]"
             )
         out[name] = v
+    out["explore"] = bool(getattr(args, "explore", False))
     if not (math.isfinite(args.rms_from) and args.rms_from >= 0):
         raise ConfigError(f"--rms-from {args.rms_from:g} must be a non-negative time [s]")
     return out
@@ -172,7 +173,8 @@ def _add_verdict_options(s: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         metavar="RAD",
-        help="exit 6 unless the RMS error (largest axis) is at most this",
+        help="exit 6 unless the RMS error (largest axis) is at most this (in place of the "
+        "default criterion: RMS error over the last 5 s below 0.02 rad)",
     )
     s.add_argument(
         "--require-final",
@@ -186,7 +188,13 @@ def _add_verdict_options(s: argparse.ArgumentParser) -> None:
         type=float,
         default=0.0,
         metavar="S",
-        help="start of the RMS error window [s]",
+        help="start of the reported RMS error window [s]",
+    )
+    s.add_argument(
+        "--explore",
+        action="store_true",
+        help="an exploratory run: exit 0 when it completes, tracked or not (the summary "
+        "still says whether it tracked its command)",
     )
 
 

@@ -45,7 +45,7 @@ from drrs.rig.recorder import check_record_path
 from drrs.sampled import SampledController, angle_error_bound
 from drrs.simulation import DEFAULT_PHI_V_LIMIT, check_start
 from drrs.validate import check_budget, check_output_path, estimate_run
-from drrs.verdict import EXIT_INTERRUPTED, EXIT_OK, errors, judge
+from drrs.verdict import EXIT_INTERRUPTED, EXIT_OK, errors, judge, window_rms
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -130,8 +130,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     rec = read_recording(args.record)
     t = rec.column("k") / args.rate
     y = np.column_stack([rec.column("phi_v"), rec.column("phi_h")])
-    final, rms = errors(t, y, command.r_many(t), rms_from=args.rms_from)
-    v = judge(report.status, final, rms, rms_from=args.rms_from, **crit)
+    r = command.r_many(t)
+    final, rms = errors(t, y, r, rms_from=args.rms_from)
+    w, window = window_rms(t, y, r)
+    v = judge(
+        report.status, final, rms, rms_from=args.rms_from, window_rms=w, window=window, **crit
+    )
     code = v.exit_code
     if report.status == "interrupted":
         code = _SIGNALS.code() if _SIGNALS.first is not None else EXIT_INTERRUPTED

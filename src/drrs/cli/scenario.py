@@ -44,6 +44,11 @@ def add_parser(subparsers: argparse._SubParsersAction[_Parser]) -> Any:
         "workers, anything else is a scheduler address (tcp://host:8786); a scenario file "
         "never names one. Connect only to a cluster you control",
     )
+    p.add_argument(
+        "--explore",
+        action="store_true",
+        help="an exploratory run: exit 0 when a run scenario completes, tracked or not",
+    )
     p.set_defaults(func=_cmd_run_scenario)
     return p
 
@@ -55,13 +60,15 @@ def _cmd_run_scenario(args: argparse.Namespace) -> int:
     files = ", ".join(str(p) for p in done["written"]) or "nothing (no [output])"
     if sc.kind == "run":
         res = done["result"]
+        # The verdict and exit code drrs simulate gives the same run (drrs.verdict).
+        v = verdict(res, explore=args.explore)
+        how = str(res.message) if res.ok else f"{res.status} ({res.message})"
         print(
-            f"drrs run-scenario {sc.name}: {res.controller}, {res.command}: {res.status} "
-            f"({res.message}); wrote {files}",
+            f"drrs run-scenario {sc.name}: {res.controller}, {res.command}: {how}; "
+            f"{v.summary()}; wrote {files}",
             file=sys.stderr,
         )
-        # The exit code drrs simulate gives the same status (drrs.verdict).
-        return verdict(res).exit_code
+        return v.exit_code
     rep = done["report"]
     print(
         f"drrs run-scenario {sc.name}: {rep['controller']} success {rep['successes']}/{rep['n']}; "

@@ -116,7 +116,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise ConfigError(f"--out {args.out!r}: cannot write ({exc.strerror or exc})") from None
     return _report(
         "simulate",
-        f"{res.controller}, {res.command}{label}: {res.status} ({res.message})",
+        f"{res.controller}, {res.command}{label}: "
+        + (str(res.message) if res.ok else f"{res.status} ({res.message})"),
         v,
         f"{len(res.t)} rows written to {args.out}",
     )

@@ -153,7 +153,8 @@ class Harmonic(Command):
         return -np.asarray(self.amplitude) * self.frequency**2 * np.sin(self._arg(t))
 
     def describe(self) -> str:  # noqa: D102
-        return f"harmonic, amplitude {list(self.amplitude)} rad, {self.frequency:g} rad/s"
+        a = self.amplitude
+        return f"harmonic, amplitude [{a[0]:.4g}, {a[1]:.4g}] rad, {self.frequency:g} rad/s"
 
 
 @dataclass(frozen=True)

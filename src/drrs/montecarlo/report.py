@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from drrs.model import DEFAULT_PLANT
 from drrs.montecarlo.distribution import DISTRIBUTION
+from drrs.verdict import TRACK_TOL, TRACK_WINDOW
 
 FloatArray = NDArray[np.float64]
 
@@ -32,9 +33,10 @@ STEP_TOL = 0.01
 HARMONIC_TOL = 0.01
 #: With rig effects (noise, quantization, friction): the RMS of ``r - y`` over
 #: the last :data:`RIG_WINDOW` seconds below :data:`RIG_TOL` on both axes, for
-#: both commands (a final value alone would judge one noisy sample).
-RIG_TOL = 0.02
-RIG_WINDOW = 5.0
+#: both commands (a final value alone would judge one noisy sample): the
+#: default criterion of a single run (:data:`drrs.verdict.TRACK_TOL`).
+RIG_TOL = TRACK_TOL
+RIG_WINDOW = TRACK_WINDOW
 DURATION = 20.0
 RMS_FROM = 10.0
 #: Base integration step [s] and step-halving tolerances on the plant state of
