@@ -29,7 +29,7 @@ def test_simulate_writes_csv(tmp_path, capsys):
     out = tmp_path / "r.csv"
     code, _ = run(
         [
-            "simulate",
+            "simulate", "--explore",
             "--controller",
             "oracle",
             "--set",
@@ -176,7 +176,7 @@ def test_cli_simulate_with_set_agrees_with_independent_implementation(tmp_path, 
 
     out = tmp_path / "run.csv"
     sets = ["kf=1e-2", "ktau=2e-3", "J2=0.021", "J3=0.0215", "beta_a=pi/5", "beta_b=-pi/3"]
-    args = ["simulate", "--controller", controller, "--command", "step:0.5,0.9", "--duration", "6"]
+    args = ["simulate", "--explore", "--controller", controller, "--command", "step:0.5,0.9", "--duration", "6"]
     for s in sets:
         args += ["--set", s]
     code, _ = run([*args, "--out", str(out)], capsys)
@@ -244,12 +244,17 @@ def test_simulate_and_run_share_their_defaults():
     )
 
 
-def test_summary_gives_final_and_rms_error_and_criteria_set_the_code(tmp_path, capsys):
+def test_summary_says_completed_and_tracked_and_criteria_set_the_code(tmp_path, capsys):
     out = tmp_path / "a.csv"
     base = ["simulate", "--controller", "oracle", "--command", "step:0.3,0.2", "--duration", "8"]
     code, err = cli([*base, "--out", str(out)], capsys)
-    assert code == 0
-    assert "ok (completed 8 s); final error [" in err
+    # the oracle inverts the true plant: the LQR servo's 2 % settling is ~4.6 s,
+    # so over the last 4 s of 8 (the judged window: the run's second half) it
+    # holds the step
+    assert code == 0, err
+    assert "completed 8 s; tracked its command: RMS error over t in [4, 8] s [" in err
+    assert "below 0.02 rad; 2 % settling [" in err
+    assert "final error [" in err
     assert "RMS error [" in err
     code, err = cli([*base, "--require-final", "1e-3", "--out", str(out)], capsys)
     assert code == 0
@@ -262,6 +267,15 @@ def test_summary_gives_final_and_rms_error_and_criteria_set_the_code(tmp_path, c
     code, err = cli([*base, "--require-rms", "1e-3", "--rms-from", "7.5", "--out", str(out)],
                     capsys)  # fmt: skip
     assert code == 0
+    # 1 s is too short to settle: completed, not tracked, exit 7 (0 when exploring)
+    short = ["simulate", "--controller", "oracle", "--command", "step:0.3,0.2", "--duration", "1"]
+    code, err = cli([*short, "--out", str(out)], capsys)
+    assert code == 7, err
+    assert "completed 1 s; did NOT track its command" in err
+    assert "above 0.02 rad" in err
+    code, err = cli([*short, "--explore", "--out", str(out)], capsys)
+    assert code == 0
+    assert "did NOT track its command" in err
 
 
 def test_the_paper_controller_on_the_aero2_is_not_silently_ok(tmp_path, capsys):
@@ -269,19 +283,20 @@ def test_the_paper_controller_on_the_aero2_is_not_silently_ok(tmp_path, capsys):
     args = ["simulate", "--preset", "quanser_aero2", "--controller", "paper", "--command",
             "step:0.3,1.0", "--rate", "500", "--out", str(out)]  # fmt: skip
     code, err = cli(args, capsys)
-    # the paper's design on the Aero 2 either ends far from the command (exit 0,
-    # and the summary says how far) or stops at the pitch limit (exit 3): never
+    # the paper's design on the Aero 2 either does not track (exit 7, and the
+    # summary says so and how far) or stops at the pitch limit (exit 3): never
     # a silent success
-    assert code in (0, 3), err
+    assert code in (7, 3), err
     if code == 3:
         assert "phi_v_limit" in err
         assert out.exists()  # what happened up to the stop is written
     else:
+        assert "did NOT track its command" in err
         final = [float(v) for v in err.split("final error [")[1].split("]")[0].split(",")]
         assert max(final) > 0.1
     code2, err = cli([*args, "--require-final", "0.05"], capsys)
-    assert code2 == (6 if code == 0 else 3)
-    if code == 0:
+    assert code2 == (6 if code == 7 else 3)
+    if code == 7:
         assert "criterion missed: final error" in err
 
 
@@ -300,7 +315,7 @@ def test_pitch_limit_and_nonfinite_have_their_own_codes(tmp_path, capsys):
 
 def test_x0_is_the_first_row_and_validated_like_a_command(tmp_path, capsys):
     out = tmp_path / "a.csv"
-    code, _ = cli(["simulate", "--controller", "oracle", "--x0", "0.1,-0.2,0.3,0", "--duration",
+    code, _ = cli(["simulate", "--explore", "--controller", "oracle", "--x0", "0.1,-0.2,0.3,0", "--duration",
                    "0.5", "--out", str(out)], capsys)  # fmt: skip
     assert code == 0
     np.testing.assert_allclose(np.loadtxt(out, delimiter=",", skiprows=1)[0, 1:5],
@@ -314,14 +329,14 @@ def test_x0_is_the_first_row_and_validated_like_a_command(tmp_path, capsys):
                         ("0,0,1e99,0", "is not finite or too large"),
                         ("nan,0,0,0", "is not finite")]:  # fmt: skip
         out.unlink(missing_ok=True)
-        code, err = cli(["simulate", "--x0", bad, "--out", str(out)], capsys)
+        code, err = cli(["simulate", "--explore", "--x0", bad, "--out", str(out)], capsys)
         assert code == 2
         assert needle in err
         assert "--x0" in err or "x0[0]" in err
         assert len(err.splitlines()) == 1
         assert not out.exists()
     # the limit is --phi-v-limit's
-    code, err = cli(["simulate", "--x0", "0.9,0,0,0", "--phi-v-limit", "50", "--out", str(out)],
+    code, err = cli(["simulate", "--explore", "--x0", "0.9,0,0,0", "--phi-v-limit", "50", "--out", str(out)],
                     capsys)  # fmt: skip
     assert code == 2
     assert "is at or past the phi_v limit of 50.0 deg" in err
@@ -331,7 +346,7 @@ def test_x0_is_the_first_row_and_validated_like_a_command(tmp_path, capsys):
 def test_x0_may_start_with_a_minus(tmp_path, capsys):
     out = tmp_path / "a.csv"
     for spelling in (["--x0", "-pi/8,0.2,-0.3,0"], ["--x0=-pi/8,0.2,-0.3,0"]):
-        args = ["simulate", "--controller", "oracle", *spelling, "--duration", "0.2", "--dt",
+        args = ["simulate", "--explore", "--controller", "oracle", *spelling, "--duration", "0.2", "--dt",
                 "5e-3", "--output-dt", "0.05", "--out", str(out)]  # fmt: skip
         code, err = cli(args, capsys)
         assert code == 0, err
@@ -357,7 +372,7 @@ def test_only_a_list_after_x0_is_joined_to_it(tmp_path, capsys):
 
 def test_x0_starts_a_sampled_run_there(tmp_path, capsys):
     out = tmp_path / "a.csv"
-    code, err = cli(["simulate", "--controller", "oracle", "--rate", "100", "--effects", "none",
+    code, err = cli(["simulate", "--explore", "--controller", "oracle", "--rate", "100", "--effects", "none",
                      "--x0", "0.2,-0.4,0.1,0.05", "--duration", "0.2", "--out", str(out)],
                     capsys)  # fmt: skip
     assert code == 0, err
@@ -367,7 +382,7 @@ def test_x0_starts_a_sampled_run_there(tmp_path, capsys):
 
 def test_run_starts_the_rig_at_x0(tmp_path, capsys):
     rec = tmp_path / "r.csv"
-    code, err = cli(["run", "--controller", "oracle", "--rate", "100", "--duration", "0.2",
+    code, err = cli(["run", "--explore", "--controller", "oracle", "--rate", "100", "--duration", "0.2",
                      "--effect", "noise_std=0", "--x0", "0.25,-0.5,0,0", "--record", str(rec),
                      *LOAD_TOLERANT],
                     capsys)  # fmt: skip
@@ -381,7 +396,7 @@ def test_run_starts_the_rig_at_x0(tmp_path, capsys):
     for bad, needle in [("1.2,0,0,0", "is at or past the phi_v limit of 60.0 deg"),
                         ("0,0,0", "expected 4 comma-separated numbers"),
                         ("0,inf,0,0", "is not finite")]:  # fmt: skip
-        code, err = cli(["run", "--x0", bad, "--record", str(rec)], capsys)
+        code, err = cli(["run", "--explore", "--x0", bad, "--record", str(rec)], capsys)
         assert code == 2
         assert needle in err
         assert not rec.exists()
@@ -504,7 +519,7 @@ def test_run_applies_the_command_limits_of_simulate(tmp_path, capsys):
 
 def test_replay_takes_the_model_from_the_recording(tmp_path, capsys):
     rec = tmp_path / "r.csv"
-    code, err = cli(["run", "--preset", "quanser_aero2", "--controller", "oracle", "--command",
+    code, err = cli(["run", "--explore", "--preset", "quanser_aero2", "--controller", "oracle", "--command",
                      "step:0.3,1.0", "--rate", "100", "--duration", "0.5", "--effect",
                      "noise_std=0", "--record", str(rec), *LOAD_TOLERANT], capsys)  # fmt: skip
     assert code == 0, err
@@ -536,7 +551,7 @@ def test_csv_command_and_interp_on_the_command_line(tmp_path, capsys):
     cmd = tmp_path / "cmd.csv"
     cmd.write_text("t,r_v,r_h\n0,0,0\n1,0.2,0.1\n5,0.2,0.1\n")
     out = tmp_path / "a.csv"
-    code, err = cli(["simulate", "--controller", "oracle", "--command", f"csv:{cmd}",
+    code, err = cli(["simulate", "--explore", "--controller", "oracle", "--command", f"csv:{cmd}",
                      "--duration", "0.2", "--dt", "5e-3", "--output-dt", "0.05",
                      "--out", str(out)], capsys)  # fmt: skip
     assert code == 0, err
@@ -547,7 +562,7 @@ def test_csv_command_and_interp_on_the_command_line(tmp_path, capsys):
 
 def test_steps_command_end_to_end(tmp_path, capsys):
     out = tmp_path / "a.csv"
-    code, err = cli(["simulate", "--controller", "oracle", "--command", "steps:0:0.3,1.0;1:0,-0.5",
+    code, err = cli(["simulate", "--explore", "--controller", "oracle", "--command", "steps:0:0.3,1.0;1:0,-0.5",
                      "--duration", "2", "--dt", "5e-3", "--output-dt", "0.05", "--out", str(out)],
                     capsys)  # fmt: skip
     assert code == 0, err
@@ -562,7 +577,7 @@ def test_steps_command_end_to_end(tmp_path, capsys):
         ("steps:2:0,0", "first switch time must be 0 (got 2 s)"),
     ]:
         out.unlink(missing_ok=True)
-        code, err = cli(["simulate", "--command", bad, "--duration", "2", "--out", str(out)],
+        code, err = cli(["simulate", "--explore", "--command", bad, "--duration", "2", "--out", str(out)],
                         capsys)  # fmt: skip
         assert code == 2, bad
         assert needle in err, (bad, err)
@@ -574,7 +589,7 @@ def test_interp_chooses_how_a_csv_command_is_read(tmp_path, capsys):
     cmd = tmp_path / "cmd.csv"
     cmd.write_text("t,r_v,r_h\n0,0,0\n0.1,0.2,0.4\n1,0.2,0.4\n")
     out = tmp_path / "a.csv"
-    base = ["simulate", "--controller", "oracle", "--command", f"csv:{cmd}", "--duration", "0.2",
+    base = ["simulate", "--explore", "--controller", "oracle", "--command", f"csv:{cmd}", "--duration", "0.2",
             "--dt", "5e-3", "--output-dt", "0.05", "--out", str(out)]  # fmt: skip
     for interp in ("previous", "linear", "cubic"):
         code, err = cli([*base, "--interp", interp], capsys)
@@ -589,7 +604,7 @@ def test_interp_chooses_how_a_csv_command_is_read(tmp_path, capsys):
     from drrs.runio import read_run
 
     rec = tmp_path / "r.csv"
-    code, err = cli(["run", "--controller", "oracle", "--rate", "100", "--duration", "0.2",
+    code, err = cli(["run", "--explore", "--controller", "oracle", "--rate", "100", "--duration", "0.2",
                      "--command", f"csv:{cmd}", "--interp", "previous", "--record", str(rec),
                      *LOAD_TOLERANT],
                     capsys)  # fmt: skip

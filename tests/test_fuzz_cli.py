@@ -151,7 +151,7 @@ def runner(tmp_path_factory):
     inputs.mkdir()
     (inputs / "cmd.csv").write_text("t,r_v,r_h\n0,0,0\n0.5,0.2,-0.3\n2,0.2,-0.3\n")
     code, _, err, cwd = r.run(
-        ["run", "--preset", "quanser_aero2", "--controller", "oracle", "--command",
+        ["run", "--explore", "--preset", "quanser_aero2", "--controller", "oracle", "--command",
          "step:0.3,1.0", "--rate", "100", "--duration", "0.3", "--record", "rec.csv"],
         {},
     )  # fmt: skip

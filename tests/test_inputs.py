@@ -120,7 +120,7 @@ def _long_file(tmp_path, rows):
 
 def test_a_command_file_over_the_row_limit_is_refused_before_parsing(tmp_path, monkeypatch):
     path = _long_file(tmp_path, MAX_COMMAND_ROWS + 1)
-    monkeypatch.setattr("drrs.commands.csv.reader", _never)
+    monkeypatch.setattr("drrs.commands.sampled.csv.reader", _never)
     with pytest.raises(CommandError, match=rf"{MAX_COMMAND_ROWS + 2} rows, more than the "):
         SampledCommand.from_csv(path)
     with pytest.raises(CommandError, match="resample it"):

@@ -385,7 +385,7 @@ def test_cli_run_and_replay(tmp_path, capsys):
 
     path = tmp_path / "run.csv"
     rc = main(
-        ["run", "--rig", "simulated", "--rate", "100", "--duration", "0.3", "--record", str(path)]
+        ["run", "--explore", "--rig", "simulated", "--rate", "100", "--duration", "0.3", "--record", str(path)]
     )
     err = capsys.readouterr().err
     assert rc == 0, err

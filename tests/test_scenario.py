@@ -29,7 +29,8 @@ def test_every_example_is_tested():
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
 def test_example_runs(path, tmp_path, capsys):
     sets = [a for s in SHORT[path.name] for a in ("--set", s)]
-    assert main(["run-scenario", str(path), *sets, "--out", str(tmp_path)]) == 0
+    # shortened runs do not settle: explored (exit 0), the summary still judges them
+    assert main(["run-scenario", "--explore", str(path), *sets, "--out", str(tmp_path)]) == 0
     err = capsys.readouterr().err
     written = sorted(p.name for p in tmp_path.iterdir() if not p.name.endswith(".csv.json"))
     stem = path.stem
@@ -40,7 +41,8 @@ def test_example_runs(path, tmp_path, capsys):
         assert written == [f"{stem}.csv", f"{stem}.png"]
         data = np.loadtxt(tmp_path / f"{stem}.csv", delimiter=",", skiprows=1)
         assert data.shape[1] == 13
-        assert ": ok (" in err
+        assert ": completed " in err
+        assert "track its command: RMS error over t in [" in err
 
 
 def _write(tmp_path, text):

@@ -191,7 +191,7 @@ def test_a_symlink_staying_inside_is_accepted(tmp_path, capsys):
     (out / "real").mkdir(parents=True)
     (out / "link").symlink_to(out / "real", target_is_directory=True)
     path = _write(tmp_path, 'duration = 0.2\n[output]\ncsv = "link/run.csv"\n')
-    assert main(["run-scenario", str(path), "--out", str(out)]) == 0
+    assert main(["run-scenario", "--explore", "--explore", str(path), "--out", str(out)]) == 0
     assert (out / "real" / "run.csv").is_file()
 
 
@@ -239,7 +239,7 @@ def test_overwrite_replaces_every_file_of_a_run(tmp_path, capsys, figure):
     path = _write(
         tmp_path, f'duration = 0.2\n[output]\ncsv = "victim.csv"\nfigure = "victim.{figure}"\n'
     )
-    assert main(["run-scenario", str(path), "--out", str(out), "--overwrite"]) == 0
+    assert main(["run-scenario", "--explore", "--explore", str(path), "--out", str(out), "--overwrite"]) == 0
     for name in names:
         data = (out / name).read_bytes()
         assert data != OLD, name

@@ -41,6 +41,7 @@ from drrs.paper import COMPARED, PAPER_STEP, Experiment, comparison_experiments,
 from drrs.params import PlantParams, preset
 from drrs.simulation import Result, simulate
 from drrs.validate import check_arguments
+from drrs.verdict import verdict
 
 #: Figures of the paper: file stem, title, and the runs each draws.
 FIGURES: tuple[tuple[str, str, str], ...] = (
@@ -92,7 +93,12 @@ def _clean(a: np.ndarray | float) -> Any:
 
 
 def run_metrics(exp: Experiment, res: Result) -> dict[str, Any]:
-    """The metrics.json entry of one run (the schema of the README's metrics.json, plus context)."""
+    """The metrics.json entry of one run (the schema of the README's metrics.json, plus context).
+
+    ``tracked`` is the verdict of :func:`drrs.verdict.verdict` (the RMS error
+    over the run's last 5 s below 0.02 rad), ``tracking_rms`` that RMS error
+    and ``tracking_window`` its window [s].
+    """
     entry: dict[str, Any] = {
         "controller": exp.controller,
         "plant_model": exp.plant,
@@ -109,6 +115,10 @@ def run_metrics(exp: Experiment, res: Result) -> dict[str, Any]:
         "theta_hat_moved": float(np.linalg.norm(res.theta_hat[-1] - res.theta_hat[0])),
         "parameter_error": metrics.parameter_error(res),
     }
+    v = verdict(res)
+    entry["tracked"] = v.tracked
+    entry["tracking_rms"] = _clean(v.window_rms)
+    entry["tracking_window"] = _clean(np.asarray(v.window))
     if exp.command.constant:
         entry["settling_time_2pct"] = _clean(metrics.settling_time(res))
         entry["overshoot"] = _clean(metrics.overshoot(res))

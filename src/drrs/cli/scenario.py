@@ -62,7 +62,7 @@ def _cmd_run_scenario(args: argparse.Namespace) -> int:
         res = done["result"]
         # The verdict and exit code drrs simulate gives the same run (drrs.verdict).
         v = verdict(res, explore=args.explore)
-        how = str(res.message) if res.ok else f"{res.status} ({res.message})"
+        how = str(res.message) if res.status == "ok" else f"{res.status} ({res.message})"
         print(
             f"drrs run-scenario {sc.name}: {res.controller}, {res.command}: {how}; "
             f"{v.summary()}; wrote {files}",

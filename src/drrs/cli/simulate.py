@@ -117,7 +117,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return _report(
         "simulate",
         f"{res.controller}, {res.command}{label}: "
-        + (str(res.message) if res.ok else f"{res.status} ({res.message})"),
+        + (str(res.message) if res.status == "ok" else f"{res.status} ({res.message})"),
         v,
         f"{len(res.t)} rows written to {args.out}",
     )

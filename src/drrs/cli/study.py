@@ -29,7 +29,7 @@ from drrs.validate import (
     check_output_path,
     check_scheduler,
 )
-from drrs.verdict import EXIT_LIMIT, EXIT_NONFINITE, EXIT_OK
+from drrs.verdict import EXIT_LIMIT, EXIT_NONFINITE, EXIT_OK, TRACK_TOL, TRACK_WINDOW
 
 
 def _jobs(value: int) -> int:
@@ -60,6 +60,9 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         return max(vals, key=lambda nv: nv[1]) if vals else None
 
     bad = {n: str(e.get("status")) for n, e in runs.items() if e.get("status") != "ok"}
+    untracked = [
+        n for n, e in runs.items() if e.get("status") == "ok" and e.get("tracked") is False
+    ]
     fe, rms = worst("final_error"), worst("rms_error_after_10s")
     parts = [
         f"{len(runs)} runs completed"
@@ -68,6 +71,12 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         + ", ".join(f"{n}: {st}" for n, st in bad.items())
         + ")"
     ]
+    done = len(runs) - len(bad)
+    parts.append(
+        f"{done - len(untracked)} of {done} completed runs tracked their command "
+        f"(RMS error over the last {TRACK_WINDOW:g} s below {TRACK_TOL:g} rad)"
+        + (f"; did NOT track: {', '.join(untracked)}" if untracked else "")
+    )
     if fe is not None:
         parts.append(f"largest final error {fe[1]:.3g} rad ({fe[0]})")
     if rms is not None:
