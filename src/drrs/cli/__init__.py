@@ -24,6 +24,7 @@ group of subcommands: :mod:`~drrs.cli.simulate`, :mod:`~drrs.cli.rig` (``run``,
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from collections.abc import Callable, Sequence
 
@@ -104,12 +105,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     return code
 
 
+class _StderrHandler(logging.Handler):
+    """The ``drrs`` logger's lines on the standard error of the moment, as they are."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        print(record.getMessage(), file=sys.stderr, flush=True)
+
+
+def _notices(quiet: bool) -> None:
+    """The ``drrs`` logger's notices (a kernel compiling) on standard error unless ``quiet``."""
+    logger = logging.getLogger("drrs")
+    if not any(isinstance(h, _StderrHandler) for h in logger.handlers):
+        logger.addHandler(_StderrHandler())
+    logger.setLevel(logging.WARNING if quiet else logging.INFO)
+
+
 def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(join_vector_values(sys.argv[1:] if argv is None else argv))
     except SystemExit as exc:  # --help, --version, or a usage error (already printed)
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    _notices(bool(getattr(args, "quiet", False)))
     _SIGNALS.cmd = args.cmd
     func: Callable[[argparse.Namespace], int] = args.func
     try:

@@ -16,6 +16,7 @@ from drrs.commands import Command, Harmonic, Step
 from drrs.control.base import Controller
 from drrs.errors import ConfigError
 from drrs.fast.bundles import ClosedLoop, StepControl
+from drrs.fast.notice import compile_notice
 from drrs.integrators import HO_FIELDS, HochbruckOstermannCoefficients
 from drrs.layout import (
     JOINT_LAYOUTS,
@@ -256,9 +257,10 @@ def simulate_fast(
             if interrupted:
                 raise KeyboardInterrupt
             i_end = min(n_steps, i + CHUNK_STEPS)
-            tc, yc, omc, rows_c, status, stop, fin, level = kernels.run(
-                y, i, i_end, level, t_last, sc, lp
-            )
+            with compile_notice(kernels.run, "the continuous loop's kernels"):
+                tc, yc, omc, rows_c, status, stop, fin, level = kernels.run(
+                    y, i, i_end, level, t_last, sc, lp
+                )
             finest = max(finest, int(fin))
             if rows_c:
                 parts.append((tc[:rows_c], yc[:rows_c], omc[:rows_c]))

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from drrs.effects import RigEffects
 from drrs.fast.engine import _interrupts_between_chunks
+from drrs.fast.notice import compile_notice
 from drrs.layout import JOINT_LAYOUTS
 from drrs.sampled.controller import INTERVAL_TOLERANCE, SampledController
 
@@ -122,27 +123,28 @@ def run_compiled(
             if interrupted:
                 raise KeyboardInterrupt
             k1 = min(n + 1, k + CHUNK_SAMPLES)
-            sk.sampled_run(
-                kern.lp,
-                kern.sl,
-                plant,
-                k,
-                k1,
-                n,
-                tt,
-                bool(nominal),
-                int(every),
-                noise,
-                int(theta_at),
-                float(INTERVAL_TOLERANCE),
-                s,
-                ring,
-                state,
-                fs.arrays,
-                y,
-                out,
-                kern.scratch,
-            )
+            with compile_notice(sk.sampled_run, "the sampled loop's kernels"):
+                sk.sampled_run(
+                    kern.lp,
+                    kern.sl,
+                    plant,
+                    k,
+                    k1,
+                    n,
+                    tt,
+                    bool(nominal),
+                    int(every),
+                    noise,
+                    int(theta_at),
+                    float(INTERVAL_TOLERANCE),
+                    s,
+                    ring,
+                    state,
+                    fs.arrays,
+                    y,
+                    out,
+                    kern.scratch,
+                )
             k = int(state[8])
             if int(state[6]) != sk.RUN_OK:
                 break
