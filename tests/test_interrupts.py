@@ -221,3 +221,45 @@ def test_run_keeps_the_recording_on_interrupt(tmp_path, sig, code):
     assert n >= 50
     assert [int(k) for k in rec.column("k")] == list(range(n))
     assert_no_orphans(proc.pid)
+
+
+def _catches(pid, sig):
+    """True once process ``pid`` has a handler for ``sig`` (Linux: SigCgt of /proc/PID/status)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    mask = next(
+        int(line.split()[1], 16) for line in status.splitlines() if line.startswith("SigCgt")
+    )
+    return bool(mask >> (sig - 1) & 1)
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc (Linux)")
+def test_sigterm_while_starting_exits_143(tmp_path):
+    # the console script's first instruction installs the handler: a SIGTERM as
+    # soon as the process can catch it (long before numpy and numba are loaded)
+    # exits with the code of a SIGTERM during a run, after one line. (SIGINT is
+    # caught by the interpreter itself from its start, so its handler cannot be
+    # told apart this way.)
+    sig, code = signal.SIGTERM, 143
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "drrs", "simulate", "--out", str(tmp_path / "a.csv")],
+        cwd=tmp_path,
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + TIMEOUT
+    while not _catches(proc.pid, sig) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.002)
+    os.kill(proc.pid, sig)
+    _, err = proc.communicate(timeout=TIMEOUT)
+    assert proc.returncode == code, err
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err
+    # the start-up handler's line: the command line itself was not loaded yet
+    assert err.strip() == "drrs: terminated while starting; nothing was run"
+    assert not (tmp_path / "a.csv").exists()
