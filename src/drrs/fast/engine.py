@@ -8,12 +8,12 @@ import math
 import signal
 import threading
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from drrs.commands import Command, Harmonic, Step
-from drrs.control.base import Controller
 from drrs.errors import ConfigError
 from drrs.fast.bundles import ClosedLoop, StepControl
 from drrs.integrators import HO_FIELDS, HochbruckOstermannCoefficients
@@ -27,6 +27,10 @@ from drrs.layout import (
 )
 from drrs.model import rotor_speed, theta_true
 from drrs.params import PlantParams
+
+if TYPE_CHECKING:
+    # the controllers' modules hold kernels (drrs.fast.jit), whose import starts this package
+    from drrs.control.base import Controller
 
 FloatArray = NDArray[np.float64]
 
