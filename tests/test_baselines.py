@@ -62,6 +62,25 @@ def test_pid_law_maps_through_nominal_theta2():
     np.testing.assert_allclose(theta2(p) @ om, v, rtol=1e-12)
 
 
+def test_lqr_law_is_the_servo_through_nominal_theta2():
+    """Omega = Theta2^-1 (-K6 [x - x_d; q] + ddr), K6 from python-control's lqr."""
+    import control as ct  # an independent Riccati solver
+
+    from drrs.control.outer import augmented_pair
+
+    p = drrs.preset("quanser_aero2")
+    ctrl = LQRController(p)
+    a6, b6 = augmented_pair()
+    k6, _, _ = ct.lqr(a6, b6, 10.0 * np.eye(6), np.eye(2))
+    cmd = drrs.Harmonic()
+    t = 0.8
+    x = np.array([0.1, -0.2, 0.3, 0.4])
+    z = np.array([0.05, -0.02])
+    e = np.concatenate([x - np.concatenate([cmd.r(t), cmd.dr(t)]), z])
+    om = ctrl.control(t, x, z, cmd)
+    np.testing.assert_allclose(theta2(p) @ om, -np.asarray(k6) @ e + cmd.ddr(t), rtol=1e-8)
+
+
 @pytest.mark.parametrize("preset", ["paper", "quanser_aero2"])
 def test_lqr_gain_and_poles(preset):
     p = drrs.preset(preset)

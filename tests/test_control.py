@@ -68,10 +68,8 @@ def test_iol_singular_estimate_is_flagged_not_divided():
 @pytest.mark.parametrize("plant", ["gimbal", "paper"])
 def test_iol_gives_ddxi_equal_v_on_both_plants(plant):
     """The oracle's law inverts the model it runs on: ddxi = v to 1e-9, at random
-    states, commands and plants of the Monte-Carlo distribution (compiled law too)."""
+    states, commands and plants of the Monte-Carlo distribution."""
     from drrs.control.iol import iol_input
-    from drrs.fast import kernels
-    from drrs.fast.engine import plant_code
     from drrs.model import accelerations, theta_true
     from drrs.montecarlo import sample_draws
 
@@ -82,9 +80,89 @@ def test_iol_gives_ddxi_equal_v_on_both_plants(plant):
         v = rng.normal(0, 5, 2)
         om = iol_input(x, th, v, plant)
         np.testing.assert_allclose(accelerations(x, om, th, plant), v, rtol=1e-9, atol=1e-9)
-        om_fast = np.empty(2)
-        kernels.iol(x, th, v[0], v[1], om_fast, plant_code(plant), math.sin(x[0]), math.cos(x[0]))
-        np.testing.assert_allclose(om_fast, om, rtol=1e-12)
+
+
+def test_iol_law_on_a_diagonal_theta2_worked_by_hand():
+    """phi_v = pi/6 (s = 1/2, c = sqrt(3)/2, tan = 1/sqrt(3)), dphi = (2, 1),
+    Theta = [1/2, 3, 2, 0, 0, 4], v = (1, 2): Theta2 = diag(2, 4), Omega = w / diag.
+
+    pitch (both): w_v = 1 - (1/2)(1/2)(sqrt(3)/2) 1^2 = 1 - sqrt(3)/8
+    gimbal: c^2 + 3 s^2 = 3/2, 2 (3 - 1) s c 2 1 = 2 sqrt(3):
+            w_h = (3/2 2 + 2 sqrt(3)) / (sqrt(3)/2) = 2 sqrt(3) + 4
+    paper:  w_h = (sqrt(3)/2) (2 - (1 + 3) (1/sqrt(3)) 2 1) = sqrt(3) - 4
+    """
+    from drrs.control.iol import iol_input
+
+    r3 = math.sqrt(3.0)
+    x = np.array([math.pi / 6, 0.7, 2.0, 1.0])
+    th = np.array([0.5, 3.0, 2.0, 0.0, 0.0, 4.0])
+    v = np.array([1.0, 2.0])
+    np.testing.assert_allclose(
+        iol_input(x, th, v, "gimbal"), [(1 - r3 / 8) / 2, (2 * r3 + 4) / 4], rtol=1e-14
+    )
+    np.testing.assert_allclose(
+        iol_input(x, th, v, "paper"), [(1 - r3 / 8) / 2, (r3 - 4) / 4], rtol=1e-14
+    )
+    # at rest the law is Theta2^-1 v: [[1, 1], [0, 2]]^-1 = [[1, -1/2], [0, 1/2]], v = (3, 4)
+    th = np.array([0.5, 3.0, 1.0, 1.0, 0.0, 2.0])
+    for plant in ("gimbal", "paper"):
+        np.testing.assert_allclose(iol_input(np.zeros(4), th, np.array([3.0, 4.0]), plant), [1, 2])
+
+
+def _lqr_ct(a, b, q, r):
+    import control as ct  # python-control: an independent Riccati solver
+
+    k, _, _ = ct.lqr(a, b, q, r)
+    return np.asarray(k)
+
+
+def test_outer_loop_v_worked_by_hand_with_python_controls_gains():
+    """v of the servo, of tracking (with and without the integral) and with a rotor
+    lag, an observer's d_hat and the jerk feedforward, against gains from
+    python-control's ``lqr`` and the command's own r, dr, ddr."""
+    from drrs.control.base import OuterLoop
+    from drrs.control.outer import A_C, B_C, augmented_pair, lag_augmented_pair
+
+    a6, b6 = augmented_pair()
+    k6 = _lqr_ct(a6, b6, 10.0 * np.eye(6), np.eye(2))
+    k4 = _lqr_ct(A_C, B_C, 10.0 * np.eye(4), np.eye(2))
+    x = np.array([0.1, -0.2, 0.3, 0.4])
+    q = np.array([0.05, -0.02])
+    # constant command: v = -K6 [x; q]; per axis the gain is [k_p, k_d, k_q] on (phi, dphi, q)
+    v = OuterLoop().v(0.0, x, q, drrs.Step([0.3, 0.5]))
+    expected = [
+        -(k6[0, 0] * 0.1 + k6[0, 2] * 0.3 + k6[0, 4] * 0.05),
+        -(k6[1, 1] * -0.2 + k6[1, 3] * 0.4 + k6[1, 5] * -0.02),
+    ]
+    np.testing.assert_allclose(v, expected, rtol=1e-9)
+    # with the printed K6 (servo_gain's docstring): -(6.333 0.1 + 4.761 0.3 - 3.162 0.05) = -1.9035
+    np.testing.assert_allclose(
+        v, [-1.9035, -(6.333 * -0.2 + 4.761 * 0.4 + 3.162 * 0.02)], atol=1e-3
+    )
+    # tracking a harmonic: v = -K4 (x - [r, dr]) + ddr (q unused)
+    cmd = drrs.Harmonic()
+    t = 1.3
+    xd = np.concatenate([cmd.r(t), cmd.dr(t)])
+    v = OuterLoop().v(t, x, q, cmd)
+    np.testing.assert_allclose(v, -k4 @ (x - xd) + cmd.ddr(t), rtol=1e-9)
+    v = OuterLoop(integral_tracking=True).v(t, x, q, cmd)
+    np.testing.assert_allclose(v, -k6 @ np.concatenate([x - xd, q]) + cmd.ddr(t), rtol=1e-9)
+    # a rotor lag: K8 on [e; a_e; q], a_e = a + d_hat - ddr, then - d_hat - lag dd_hat
+    lag = 0.16
+    a8, b8 = lag_augmented_pair(lag)
+    k8 = _lqr_ct(a8, b8, 10.0 * np.diag([1, 1, 1, 1, 0, 0, 1, 1]), np.eye(2))
+    outer = OuterLoop(lag=lag, integral_tracking=True)
+    acc = np.array([0.7, -0.4])
+    d_hat, dd_hat = np.array([0.2, -0.1]), np.array([0.05, 0.3])
+    v = outer.v(0.0, x, q, drrs.Step([0.3, 0.5]), acc, d_hat, dd_hat)
+    expected = -k8 @ np.concatenate([x, acc + d_hat, q]) - d_hat - lag * dd_hat
+    np.testing.assert_allclose(v, expected, rtol=1e-8)
+    # tracking with a lag: + ddr + lag dddr, r = A sin(w t + p): dddr = -A w^3 cos(w t + p)
+    w = cmd.frequency
+    dddr = -np.array(cmd.amplitude) * w**3 * np.cos(w * t + np.array(cmd.phase))
+    v = outer.v(t, x, q, cmd, acc)
+    e = np.concatenate([x - xd, acc - cmd.ddr(t), q])
+    np.testing.assert_allclose(v, -k8 @ e + cmd.ddr(t) + lag * dddr, rtol=1e-8)
 
 
 def test_oracle_on_the_gimbal_is_exactly_linear():
@@ -273,3 +351,14 @@ def test_disturbance_observer_follows_a_ramp_disturbance_with_its_triple_pole():
     for bad in (0.0, -1.0, math.inf):
         with pytest.raises(ConfigError, match="bandwidth"):
             DisturbanceObserver(bad)
+
+
+def test_disturbance_observer_derivative_worked_by_hand():
+    from drrs.control.disturbance import DisturbanceObserver
+
+    # lam = 2, rates (1, 2), s = [w, d_hat, dd_hat] = [0.5, 1 | 0.1, 0.2 | 0.3, 0.4], a = (1, -1):
+    # e = (0.5, 1); dw = a + d_hat + 6 e = (4.1, 5.2); dd = dd_hat + 12 e = (6.3, 12.4);
+    # ddd = 8 e = (4, 8)
+    s = np.array([0.5, 1.0, 0.1, 0.2, 0.3, 0.4])
+    ds = DisturbanceObserver(2.0).derivative(np.array([0.0, 0.0, 1.0, 2.0]), s, np.array([1, -1]))
+    np.testing.assert_allclose(ds, [4.1, 5.2, 6.3, 12.4, 4.0, 8.0], rtol=1e-14)

@@ -365,6 +365,7 @@ def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path):
     here.mkdir()
     (tmp_path / "effects").mkdir()
     (tmp_path / "estimation").mkdir()
+    (tmp_path / "control").mkdir()
     for name in fast.KERNEL_MODULES:
         (here / name).write_text(f"# {name}\n")
     assert (tmp_path / "layout.py").exists()  # the layouts sit beside the package
@@ -388,6 +389,15 @@ def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path):
     (tmp_path / "estimation" / "least_squares.py").write_text("TORQUE_RIDGE = 1e-8\n")
     assert refresh()  # a compiled-in constant of the estimator changed
     assert not list(cache.glob("*.nbi"))
+    # a kernel beside its concept (drrs.control) is cached in its own folder: cleared too
+    control_cache = tmp_path / "control" / "__pycache__"
+    control_cache.mkdir()
+    (control_cache / "iol.iol-1.py311.nbi").write_text("index")
+    (cache / "kernels.run-1.py311.nbi").write_text("index")
+    (tmp_path / "layout.py").write_text("# the structures' codes moved\n")
+    assert refresh()
+    assert not list(cache.glob("*.nbi"))
+    assert not list(control_cache.glob("*.nbi"))
 
 
 def test_kernel_cache_is_refreshed_where_numba_keeps_it(tmp_path, monkeypatch):

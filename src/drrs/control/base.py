@@ -37,7 +37,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.commands import Command
-from drrs.control.outer import rig_gain, servo_gain, tracking_gain
+from drrs.control.outer import (
+    JERK_STEP,
+    jerk_interval,
+    outer_v,
+    rig_gain,
+    servo_gain,
+    tracking_gain,
+)
 from drrs.layout import KernelSpec, RigLaw
 
 FloatArray = NDArray[np.float64]
@@ -249,45 +256,58 @@ class OuterLoop:
         q: FloatArray,
         command: Command,
         a: FloatArray | None = None,
+        d_hat: FloatArray | None = None,
+        dd_hat: FloatArray | None = None,
     ) -> FloatArray:
-        """Desired angular acceleration ``v`` (2,) [rad/s^2].
+        """Desired angular acceleration ``v`` (2,) [rad/s^2] (:func:`~drrs.control.outer.outer_v`).
 
         ``a`` (2,) is the acceleration the rotors produce now [rad/s^2],
-        needed with a ``lag`` (and ignored without one).
+        needed with a ``lag`` (and ignored without one). ``d_hat`` (2,), a
+        disturbance observer's estimate of the acceleration the model does
+        not explain, and ``dd_hat`` (2,), its rate, are taken off ``v`` (see
+        :func:`~drrs.control.iol.iol_law`).
         """
-        if self.k8 is not None:
-            if a is None:
-                raise ValueError("an outer loop with a rotor lag needs the rotors' acceleration a")
-            if command.constant:
-                return -(self.k8[:, :4] @ x + self.k8[:, 4:6] @ a + self.k8[:, 6:] @ q)
-            xd = np.concatenate([command.r(t), command.dr(t)])
-            ddr = command.ddr(t)
-            q_eff = q if self.integral_tracking else np.zeros(2)
-            return (
-                -(self.k8[:, :4] @ (x - xd) + self.k8[:, 4:6] @ (a - ddr) + self.k8[:, 6:] @ q_eff)
-                + ddr
-                + self.lag * _jerk(command, t)
-            )
-        if command.constant:
-            return -(self.k6[:, :4] @ x + self.k6[:, 4:] @ q)
-        xd = np.concatenate([command.r(t), command.dr(t)])
-        if self.integral_tracking:
-            return -(self.k6[:, :4] @ (x - xd) + self.k6[:, 4:] @ q) + command.ddr(t)
-        return -(self.k4 @ (x - xd)) + command.ddr(t)
+        if self.k8 is not None and a is None:
+            raise ValueError("an outer loop with a rotor lag needs the rotors' acceleration a")
+        constant = bool(command.constant)
+        ref = np.zeros((3, 2))
+        if not constant:
+            ref[0] = command.r(t)
+            ref[1] = command.dr(t)
+            ref[2] = command.ddr(t)
+        ddr_hi = ddr_lo = ref[2]
+        span = 1.0
+        if self.lag > 0.0 and not constant:
+            hi, lo, span = jerk_interval(t, JERK_STEP)
+            ddr_hi = np.asarray(command.ddr(hi), dtype=float)
+            ddr_lo = np.asarray(command.ddr(lo), dtype=float)
+        d = np.zeros(4)
+        if d_hat is not None:
+            d[0:2] = d_hat
+            if dd_hat is not None:
+                d[2:4] = dd_hat
+        v0, v1 = outer_v(
+            np.asarray(x, dtype=float),
+            np.asarray(q, dtype=float),
+            ref,
+            constant,
+            self.k6,
+            self.k4,
+            self.paper and d_hat is None,  # the compiled paper loop's negation (outer_v)
+            float(self.lag),
+            self.k6 if self.k8 is None else self.k8,
+            bool(self.integral_tracking),
+            ref[2] if a is None else np.asarray(a, dtype=float),
+            ddr_hi,
+            ddr_lo,
+            span,
+            d_hat is not None,
+            d,
+        )
+        return np.array([v0, v1])
 
     def dq(self, t: float, x: FloatArray, command: Command) -> FloatArray:
         """``dq = r - y`` for constant commands (and while tracking with an integral), else 0."""
         if command.constant or self.integral_tracking:
             return command.r(t) - x[:2]
         return np.zeros(2)
-
-
-#: Half-width [s] of the central difference of ``ddr`` giving the command's jerk.
-JERK_STEP = 1e-4
-
-
-def _jerk(command: Command, t: float) -> FloatArray:
-    """``d/dt ddr`` of a time-varying command, by a central difference of ``ddr``."""
-    h = JERK_STEP
-    lo = max(t - h, 0.0)
-    return (command.ddr(t + h) - command.ddr(lo)) / (t + h - lo)

@@ -32,8 +32,11 @@ so with ``Omega = Theta2_nom^-1 v`` each angle is a unit double integrator
     :func:`drrs.control.outer.servo_gain`, and the poles of the loop closed on
     the nominal hover model are those of the drrs servo.
 
-Both integrators are declared as ``servo_slice`` (``z[0:2]``), so the sampled
-loop freezes them while a command saturates.
+Both are the one linear law ``Omega = -Kx (x - x_d) + Kq q + M ddr``
+(:meth:`_NominalServo.linear_law`), the compiled kernel :func:`linear_input`,
+which the classes' ``control`` calls from Python, as the compiled closed loop
+(:mod:`drrs.fast`) does. Both integrators are declared as ``servo_slice``
+(``z[0:2]``), so the sampled loop freezes them while a command saturates.
 """
 
 from __future__ import annotations
@@ -49,11 +52,17 @@ from drrs.commands import Command
 from drrs.control.base import Controller
 from drrs.control.outer import lqr
 from drrs.errors import ConfigError
+from drrs.fast.jit import scalar_kernel
 from drrs.layout import LINEAR_GAINS, KernelSpec
 from drrs.model import check_plant, theta2, theta_true
 from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
+
+# the linear law's packed gains (drrs.layout.LINEAR_GAINS)
+_KX = LINEAR_GAINS.start("kx")
+_KQ = LINEAR_GAINS.start("kq")
+_M = LINEAR_GAINS.start("m")
 
 #: Default closed-loop bandwidth of the PID's pole placement [rad/s].
 DEFAULT_PID_BANDWIDTH = 2.0
@@ -74,6 +83,34 @@ def pid_gains(bandwidth: float) -> tuple[float, float, float]:
     return 3.0 * w * w, w**3, 3.0 * w
 
 
+@scalar_kernel
+def linear_input(
+    x: FloatArray, q: FloatArray, gains: FloatArray, ref: FloatArray, om: FloatArray
+) -> None:
+    """The linear law ``Omega = -Kx (x - [r, dr]) + Kq q + M ddr`` into ``om`` (2).
+
+    ``x`` is the state (4), ``q`` the integrals of ``r - phi`` (2), ``ref``
+    (3, 2) the command's ``r, dr, ddr``, ``gains`` the packed ``Kx`` (2, 4),
+    ``Kq`` (2, 2) and ``M`` (2, 2), row-major (:data:`drrs.layout.LINEAR_GAINS`).
+    Per rotor ``i``, with ``e = x - [r, dr]``::
+
+        Omega_i = -(Kx_i . e) + (Kq_i . q) + (M_i . ddr)
+    """
+    e0 = x[0] - ref[0, 0]
+    e1 = x[1] - ref[0, 1]
+    e2 = x[2] - ref[1, 0]
+    e3 = x[3] - ref[1, 1]
+    for i in range(2):
+        kx = _KX + 4 * i
+        kq = _KQ + 2 * i
+        m = _M + 2 * i
+        om[i] = (
+            -(gains[kx] * e0 + gains[kx + 1] * e1 + gains[kx + 2] * e2 + gains[kx + 3] * e3)
+            + (gains[kq] * q[0] + gains[kq + 1] * q[1])
+            + (gains[m] * ref[2, 0] + gains[m + 1] * ref[2, 1])
+        )
+
+
 def _nominal_inverse(params: PlantParams) -> FloatArray:
     t2 = theta2(params)
     sv = np.linalg.svd(t2, compute_uv=False)
@@ -91,6 +128,7 @@ class _NominalServo(Controller):
 
     servo_slice = slice(0, 2)
     theta: FloatArray
+    gains: FloatArray
 
     def init(self, x0: FloatArray, command: Command) -> FloatArray:
         return np.zeros(2)
@@ -107,18 +145,34 @@ class _NominalServo(Controller):
         """The nominal ``Theta`` (fixed; the baselines do not adapt)."""
         return self.theta
 
+    def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:
+        """The linear law at ``t``: the kernel :func:`linear_input` of :attr:`gains`."""
+        ref = np.empty((3, 2))
+        ref[0] = command.r(t)
+        ref[1] = command.dr(t)
+        ref[2] = command.ddr(t)
+        om = np.empty(2)
+        linear_input(
+            np.asarray(x, dtype=float), np.asarray(z[:2], dtype=float), self.gains, ref, om
+        )
+        return om
+
     def linear_law(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(Kx, Kq, M)`` of the law as ``Omega = -Kx (x - [r, dr]) + Kq q + M ddr``."""
         raise NotImplementedError
+
+    def _pack_gains(self) -> None:
+        # the law's gains as the kernel reads them, once, at construction
+        kx, kq, m = self.linear_law()
+        gains = LINEAR_GAINS.pack({"kx": kx.ravel(), "kq": kq.ravel(), "m": m.ravel()})
+        object.__setattr__(self, "gains", gains)
 
     def kernel(self) -> KernelSpec | None:
         """The compiled linear law (this class only: a subclass describes itself)."""
         if type(self) not in (PIDController, LQRController):
             return None
-        kx, kq, m = self.linear_law()
-        gains = LINEAR_GAINS.pack({"kx": kx.ravel(), "kq": kq.ravel(), "m": m.ravel()})
         unused = np.zeros((2, 6)), np.zeros((2, 4))
-        return KernelSpec("linear", "gimbal", gains, self.theta, *unused)
+        return KernelSpec("linear", "gimbal", self.gains, self.theta, *unused)
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,6 +197,8 @@ class PIDController(_NominalServo):
         The nominal ``Theta2^-1``.
     theta : (6,)
         The nominal ``Theta`` on ``plant``.
+    gains : array
+        The law's ``Kx, Kq, M`` packed for :func:`linear_input`.
 
     Notes
     -----
@@ -158,6 +214,7 @@ class PIDController(_NominalServo):
     kd: float = field(init=False)
     t2_inv: FloatArray = field(init=False, repr=False)
     theta: FloatArray = field(init=False, repr=False)
+    gains: FloatArray = field(init=False, repr=False)
 
     name = "pid"
 
@@ -173,12 +230,7 @@ class PIDController(_NominalServo):
         }
         for key, item in derived.items():
             object.__setattr__(self, key, item)
-
-    def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
-        e = command.r(t) - x[:2]
-        de = command.dr(t) - x[2:4]
-        v = self.kp * e + self.ki * z[:2] + self.kd * de + command.ddr(t)
-        return self.t2_inv @ v
+        self._pack_gains()
 
     def linear_law(self) -> tuple[FloatArray, FloatArray, FloatArray]:  # noqa: D102
         eye = np.eye(2)
@@ -205,6 +257,7 @@ class LQRController(_NominalServo):
     a6, b6 : the augmented nominal pair the gain was designed on.
     t2_inv : (2, 2) the nominal ``Theta2^-1``.
     theta : (6,) the nominal ``Theta`` on ``plant``.
+    gains : the law's ``Kx, Kq, M`` packed for :func:`linear_input`.
 
     """
 
@@ -217,6 +270,7 @@ class LQRController(_NominalServo):
     b6: FloatArray = field(init=False, repr=False)
     t2_inv: FloatArray = field(init=False, repr=False)
     theta: FloatArray = field(init=False, repr=False)
+    gains: FloatArray = field(init=False, repr=False)
 
     name = "lqr"
 
@@ -243,11 +297,7 @@ class LQRController(_NominalServo):
         }
         for key, item in derived.items():
             object.__setattr__(self, key, item)
-
-    def control(self, t: float, x: FloatArray, z: FloatArray, command: Command) -> FloatArray:  # noqa: D102
-        xd = np.concatenate([command.r(t), command.dr(t)])
-        k = self.gain
-        return -(k[:, :4] @ (x - xd)) - k[:, 4:] @ z[:2] + self.t2_inv @ command.ddr(t)
+        self._pack_gains()
 
     def linear_law(self) -> tuple[FloatArray, FloatArray, FloatArray]:  # noqa: D102
         return self.gain[:, :4], -self.gain[:, 4:], self.t2_inv

@@ -23,6 +23,10 @@ disturbance rejection control", IEEE Trans. Industrial Electronics 56(3),
 2009, 900-906, and its linear form with one bandwidth parameter: Z. Gao,
 "Scaling and bandwidth-parameterization based controller tuning", Proc.
 American Control Conference, 2003, 4989-4996.
+
+The observer's derivative is the compiled kernel :func:`observer_derivative`;
+:meth:`DisturbanceObserver.derivative` calls it from Python, as the compiled
+sampled loop (:mod:`drrs.fast`) does.
 """
 
 from __future__ import annotations
@@ -34,8 +38,31 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.errors import ConfigError
+from drrs.fast.jit import inline_kernel
 
 FloatArray = NDArray[np.float64]
+
+
+@inline_kernel
+def observer_derivative(
+    lam: float, x: FloatArray, a: FloatArray, s: FloatArray, ds: FloatArray
+) -> None:
+    """``ds`` (6) of the observer of bandwidth ``lam`` in state ``s = [w, d_hat, dd_hat]`` (6).
+
+    ``x`` is the plant state (its rates ``x[2:4]`` are read), ``a`` (2) the
+    model's acceleration at the acting rotor input. Per angle ``i``, with
+    ``e = dxi - w``::
+
+        dw = a + d_hat + 3 lam e,   d(d_hat) = dd_hat + 3 lam^2 e,   d(dd_hat) = lam^3 e
+    """
+    e0 = x[2] - s[0]
+    e1 = x[3] - s[1]
+    ds[0] = a[0] + s[2] + 3.0 * lam * e0
+    ds[1] = a[1] + s[3] + 3.0 * lam * e1
+    ds[2] = s[4] + 3.0 * lam**2 * e0
+    ds[3] = s[5] + 3.0 * lam**2 * e1
+    ds[4] = lam**3 * e0
+    ds[5] = lam**3 * e1
 
 
 @dataclass(frozen=True)
@@ -78,16 +105,19 @@ class DisturbanceObserver:
         return np.asarray(s[2:4], dtype=float), np.asarray(s[4:6], dtype=float)
 
     def derivative(self, x: FloatArray, s: FloatArray, a: FloatArray) -> FloatArray:
-        """``ds`` given the state ``x`` and ``a``, the model's acceleration at the acting input."""
-        lam = float(self.bandwidth)
-        e = np.asarray(x[2:4], dtype=float) - s[0:2]
-        return np.concatenate(
-            [
-                np.asarray(a, dtype=float) + s[2:4] + 3.0 * lam * e,
-                s[4:6] + 3.0 * lam**2 * e,
-                lam**3 * e,
-            ]
+        """``ds`` given the state ``x`` and ``a``, the model's acceleration at the acting input.
+
+        The kernel :func:`observer_derivative`.
+        """
+        ds = np.empty(6)
+        observer_derivative(
+            float(self.bandwidth),
+            np.asarray(x, dtype=float),
+            np.asarray(a, dtype=float),
+            np.asarray(s, dtype=float),
+            ds,
         )
+        return ds
 
     def linear_rates(self) -> FloatArray:
         """``-3 lam`` on ``w``, none on ``d_hat`` and ``dd_hat``."""

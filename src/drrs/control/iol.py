@@ -19,6 +19,9 @@ gives ``ddxi = v`` exactly when ``Theta`` is the true parameter vector. The
 paper prints ``-(G Theta2_hat)^-1 (F1 + F2 Theta1_hat + v)``; that is the same
 law with its ``v`` standing for MATLAB's ``K z`` where ``u = -K z``, i.e. the
 negative of the ``v`` used here.
+
+The law is the compiled kernel :func:`iol`; :func:`iol_input` calls it from
+Python, as the compiled closed loops (:mod:`drrs.fast`) do.
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.fast.jit import scalar_kernel
+from drrs.layout import STRUCTURE_CODES
 from drrs.model import accelerations
 
 if TYPE_CHECKING:
@@ -37,11 +42,62 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
+#: The kernels' code of the paper's structure (:data:`drrs.layout.STRUCTURE_CODES`).
+PAPER_STRUCTURE = STRUCTURE_CODES["paper"]
+#: The kernels' code of the gimbal's structure.
+GIMBAL_STRUCTURE = STRUCTURE_CODES["gimbal"]
+
+
+@scalar_kernel
+def iol(
+    x: FloatArray,
+    th: FloatArray,
+    v0: float,
+    v1: float,
+    om: FloatArray,
+    law: int,
+    s: float,
+    c: float,
+) -> None:
+    """The IOL law: the rotor input ``Omega`` making ``ddxi = v`` into ``om`` (2).
+
+    ``x`` is the state ``[phi_v, phi_h, dphi_v, dphi_h, ...]`` (its first four
+    entries are read), ``th`` the ``Theta`` (6) the law uses, ``v = [v0,
+    v1]`` the desired accelerations [rad/s^2], ``law`` the structure it
+    inverts (:data:`PAPER_STRUCTURE`, else the gimbal's), ``s, c`` the
+    ``sin, cos`` of the pitch ``x[0]`` (the caller has them). With ``s, c``
+    and ``Theta2 = [[a, b], [cc, d]]`` (``th[2:6]``) the law solves
+    ``Theta2 Omega = w`` for::
+
+        w_v = v_v - Theta_0 s c dphi_h^2
+        paper:  w_h = c (v_h - tan(phi_v) dphi_v dphi_h - Theta_1 tan(phi_v) dphi_v dphi_h)
+        gimbal: w_h = ((c^2 + rho s^2) v_h + 2 (rho - 1) s c dphi_v dphi_h) / c,  rho = Theta_1
+
+    by Cramer's rule, ``Omega = [d w_v - b w_h, a w_h - cc w_v] / (a d - b cc)``;
+    ``Omega = [inf, inf]`` where ``Theta2`` is singular (``a d - b cc = 0``),
+    on which the simulators stop with a clear status.
+    """
+    w0 = v0 - th[0] * s * c * x[3] * x[3]
+    if law == PAPER_STRUCTURE:
+        # w = G^-1 (v - F1 - F2 Theta1), G^-1 = diag(1, cos(phi_v))
+        tan_dvdh = s / c * x[2] * x[3]
+        w1 = c * (v1 - tan_dvdh - th[1] * tan_dvdh)
+    else:
+        rho = th[1]
+        w1 = ((c * c + rho * s * s) * v1 + 2.0 * (rho - 1.0) * s * c * x[2] * x[3]) / c
+    det = th[2] * th[5] - th[3] * th[4]
+    if det == 0.0:
+        om[0] = math.inf
+        om[1] = math.inf
+    else:
+        om[0] = (th[5] * w0 - th[3] * w1) / det
+        om[1] = (th[2] * w1 - th[4] * w0) / det
+
 
 def iol_input(
     x: FloatArray, theta: FloatArray, v: FloatArray, structure: str = "gimbal"
 ) -> FloatArray:
-    """Rotor input ``Omega`` (2,) that makes ``ddxi = v`` for parameters ``theta``.
+    """Rotor input ``Omega`` (2,) that makes ``ddxi = v`` for parameters ``theta``: :func:`iol`.
 
     Parameters
     ----------
@@ -56,24 +112,25 @@ def iol_input(
 
     Returns
     -------
-    (2,) ``Omega`` [rad^2/s^2]; ``inf``/``nan`` if ``Theta2`` is singular (the
+    (2,) ``Omega`` [rad^2/s^2]; ``inf`` if ``Theta2`` is singular (the
     simulator stops on it with a clear status).
 
     """
-    s, c = math.sin(x[0]), math.cos(x[0])
-    w0 = v[0] - theta[0] * s * c * x[3] * x[3]
-    if structure == "paper":
-        # w = G^-1 (v - F1 - F2 Theta1), G^-1 = diag(1, cos(phi_v))
-        tan_dvdh = s / c * x[2] * x[3]
-        w1 = c * (v[1] - tan_dvdh - theta[1] * tan_dvdh)
-    else:
-        rho = theta[1]
-        w1 = ((c * c + rho * s * s) * v[1] + 2.0 * (rho - 1.0) * s * c * x[2] * x[3]) / c
-    a, b, cc, d = theta[2], theta[3], theta[4], theta[5]
-    det = a * d - b * cc
-    if det == 0.0:
-        return np.array([math.inf, math.inf])
-    return np.array([(d * w0 - b * w1) / det, (a * w1 - cc * w0) / det])
+    xs = np.asarray(x, dtype=float)
+    om = np.empty(2)
+    law = PAPER_STRUCTURE if structure == "paper" else GIMBAL_STRUCTURE
+    phi = float(xs[0])
+    iol(
+        xs,
+        np.asarray(theta, dtype=float),
+        float(v[0]),
+        float(v[1]),
+        om,
+        law,
+        math.sin(phi),
+        math.cos(phi),
+    )
+    return om
 
 
 def iol_law(
@@ -99,15 +156,6 @@ def iol_law(
     rotors' answer to a changing disturbance comes ``lag`` late).
     """
     xs = x[:4]
-    if outer.lag > 0.0:
-        a = accelerations(xs, x[4:6], theta, structure)
-        if d_hat is not None:
-            a = a + d_hat
-        v = outer.v(t, xs, q, command, a)
-    else:
-        v = outer.v(t, xs, q, command)
-    if d_hat is not None:
-        v = v - d_hat
-        if dd_hat is not None and outer.lag > 0.0:
-            v = v - outer.lag * dd_hat
+    a = accelerations(xs, x[4:6], theta, structure) if outer.lag > 0.0 else None
+    v = outer.v(t, xs, q, command, a, d_hat, dd_hat)
     return iol_input(xs, theta, v, structure)

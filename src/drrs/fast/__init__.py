@@ -33,6 +33,7 @@ line on standard error.
 from __future__ import annotations
 
 import hashlib
+import os
 from pathlib import Path
 
 from drrs.fast.cache import CACHE, user_cache_dir
@@ -49,6 +50,10 @@ KERNEL_MODULES = (
     "../layout.py",
     "../effects/__init__.py",
     "../estimation/least_squares.py",  # TORQUE_RIDGE, compiled into robust_kernels
+    "../control/iol.py",
+    "../control/outer.py",
+    "../control/baselines.py",
+    "../control/disturbance.py",
 )
 
 
@@ -62,32 +67,36 @@ def kernel_source_hash(here: Path | None = None) -> str:
     return h.hexdigest()
 
 
-def numba_cache_dir(here: Path | None = None) -> Path:
-    """The folder numba caches the kernels of ``here`` in (this package by default).
+def numba_cache_dir(here: Path | None = None, module: str = "kernels.py") -> Path:
+    """The folder numba caches the kernels of ``module`` of ``here`` in (this package by default).
 
     numba's own choice, by its cache locators in their order (a folder given
-    by ``NUMBA_CACHE_DIR``, the package's ``__pycache__`` if writable, a
-    user-wide cache); the package's ``__pycache__`` where numba cannot say.
+    by ``NUMBA_CACHE_DIR``, the module's ``__pycache__`` if writable, a
+    user-wide cache); the module's ``__pycache__`` where numba cannot say.
+    ``module`` is a path relative to ``here``, as in :data:`KERNEL_MODULES`.
     """
     here = Path(__file__).parent if here is None else here
+    path = Path(os.path.normpath(here / module))
     try:
         from numba.core import caching
 
         impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # type: ignore[attr-defined]
         for cls in impl._locator_classes:
-            loc = cls.from_function(kernel_source_hash, str(here / "kernels.py"))
+            loc = cls.from_function(kernel_source_hash, str(path))
             if loc is not None:
                 return Path(loc.get_cache_path())
     except Exception:  # a numba without these internals: its default folder
         pass
-    return here / "__pycache__"
+    return path.parent / "__pycache__"
 
 
 def _refresh_cache(here: Path | None = None, cache: Path | None = None) -> bool:
     """Drop numba's cached kernels if any kernel module changed since they were compiled.
 
     ``cache`` is the folder they are cached in (default :func:`numba_cache_dir`).
-    Returns True when the cache was cleared (or started).
+    Returns True when the cache was cleared (or started). The kernels of the
+    modules outside this package (those of :mod:`drrs.control`) are cleared
+    too, from the folders numba caches them in.
     """
     here = Path(__file__).parent if here is None else here
     cache = numba_cache_dir(here) if cache is None else cache
@@ -96,9 +105,11 @@ def _refresh_cache(here: Path | None = None, cache: Path | None = None) -> bool:
         digest = kernel_source_hash(here)
         if stamp.exists() and stamp.read_text().strip() == digest:
             return False
-        if cache.is_dir():
-            for f in (*cache.glob("*.nbi"), *cache.glob("*.nbc")):
-                f.unlink(missing_ok=True)
+        others = {numba_cache_dir(here, name) for name in KERNEL_MODULES if "/" in name}
+        for folder in (cache, *sorted(others - {cache})):
+            if folder.is_dir():
+                for f in (*folder.glob("*.nbi"), *folder.glob("*.nbc")):
+                    f.unlink(missing_ok=True)
         cache.mkdir(parents=True, exist_ok=True)
         stamp.write_text(digest + "\n")
     except OSError:

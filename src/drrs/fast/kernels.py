@@ -1,10 +1,11 @@
-"""numba kernels: plant, IOL law, outer loops, estimator, exponential RK4 with step halving.
+"""numba kernels: plant, closed-loop law, estimator, exponential RK4 with step halving.
 
 Each function mirrors a reference function (named in its docstring); the
-equations are those of :mod:`drrs.model`, :mod:`drrs.control.iol`,
-:mod:`drrs.control.base`, :mod:`drrs.estimation.finite_time` and
-:mod:`drrs.integrators`; the ``robust`` controller's own parts are in
-:mod:`drrs.fast.robust_kernels`. Compiled functions are cached on disk
+equations are those of :mod:`drrs.model`, :mod:`drrs.estimation.finite_time`
+and :mod:`drrs.integrators`; the laws' kernels are those of their modules
+(:func:`drrs.control.iol.iol`, :func:`drrs.control.outer.outer_v`,
+:func:`drrs.control.baselines.linear_input`); the ``robust`` controller's own
+parts are in :mod:`drrs.fast.robust_kernels`. Compiled functions are cached on disk
 (``cache=True``), so the compilation cost is paid once per installation.
 """
 
@@ -14,12 +15,15 @@ import math
 
 import numpy as np
 
+from drrs.control.baselines import linear_input
+from drrs.control.iol import iol
+from drrs.control.outer import outer_v
 from drrs.fast.jit import allocating_kernel, inline_kernel, scalar_kernel
 from drrs.fast.robust_kernels import RUN as ROBUST_RUN
 from drrs.fast.robust_kernels import THETA as ROBUST_THETA
 from drrs.fast.robust_kernels import derivative_sc as robust_derivative_sc
 from drrs.fast.robust_kernels import excitation as robust_excitation
-from drrs.layout import KIND_CODES, LINEAR_GAINS, ORACLE_Y, PAPER_GAINS, PAPER_Y, STRUCTURE_CODES
+from drrs.layout import KIND_CODES, ORACLE_Y, PAPER_GAINS, PAPER_Y, STRUCTURE_CODES
 
 # controller kinds
 ORACLE = KIND_CODES["oracle"]
@@ -57,10 +61,6 @@ PG_C1 = PAPER_GAINS.start("c1")
 PG_C2 = PAPER_GAINS.start("c2")
 PG_A1 = PAPER_GAINS.start("a1")
 PG_A2 = PAPER_GAINS.start("a2")
-# the linear law's gains
-LG_KX = LINEAR_GAINS.start("kx")
-LG_KQ = LINEAR_GAINS.start("kq")
-LG_M = LINEAR_GAINS.start("m")
 
 
 @scalar_kernel
@@ -118,28 +118,6 @@ def yaw_acceleration(plant, th1, s, c, dv, dh, u1):  # pragma: no cover - compil
     return tn * dv * dh + th1 * tn * dv * dh + u1 / c
 
 
-@scalar_kernel
-def iol(x, th, v0, v1, om, law, s, c):  # pragma: no cover - compiled
-    """IOL law of structure ``law`` into ``om`` (control/iol.py :func:`iol_input`).
-
-    ``s, c`` are ``sin, cos`` of the pitch ``x[0]`` (the caller has them).
-    """
-    w0 = v0 - th[0] * s * c * x[3] * x[3]
-    if law == PLANT_PAPER:
-        tan_dvdh = s / c * x[2] * x[3]
-        w1 = c * (v1 - tan_dvdh - th[1] * tan_dvdh)
-    else:
-        rho = th[1]
-        w1 = ((c * c + rho * s * s) * v1 + 2.0 * (rho - 1.0) * s * c * x[2] * x[3]) / c
-    det = th[2] * th[5] - th[3] * th[4]
-    if det == 0.0:
-        om[0] = math.inf
-        om[1] = math.inf
-    else:
-        om[0] = (th[5] * w0 - th[3] * w1) / det
-        om[1] = (th[2] * w1 - th[4] * w0) / det
-
-
 @inline_kernel
 def control(t, y, lp, ref, om):  # pragma: no cover - compiled
     """Rotor input of the closed loop ``lp`` (designs.py, robust.py ``control``)."""
@@ -164,47 +142,35 @@ def control_sc(t, y, lp, ref, om, s, c, dr_given, dr):  # pragma: no cover - com
         ref[1, 0] = dr[0]
         ref[1, 1] = dr[1]
     if kind == LINEAR:
-        _linear_law(y, lp.gains, ref, om)
+        linear_input(y, y[Q : Q + 2], lp.gains, ref, om)
         return
-    if servo(lp.cmd):
-        v0 = 0.0
-        v1 = 0.0
-        for j in range(4):
-            v0 -= k6[0, j] * y[j]
-            v1 -= k6[1, j] * y[j]
-        v0 -= k6[0, 4] * y[Q] + k6[0, 5] * y[Q + 1]
-        v1 -= k6[1, 4] * y[Q] + k6[1, 5] * y[Q + 1]
-    else:
-        e0 = y[0] - ref[0, 0]
-        e1 = y[1] - ref[0, 1]
-        e2 = y[2] - ref[1, 0]
-        e3 = y[3] - ref[1, 1]
-        v0 = -(k4[0, 0] * e0 + k4[0, 1] * e1 + k4[0, 2] * e2 + k4[0, 3] * e3) + ref[2, 0]
-        v1 = -(k4[1, 0] * e0 + k4[1, 1] * e1 + k4[1, 2] * e2 + k4[1, 3] * e3) + ref[2, 1]
+    # the paper's outer loops (no lag, no integral while tracking, no observer):
+    # k6 stands in for the unused K8, no (ref[2]) for the unused rig inputs
+    no = ref[2]
+    v0, v1 = outer_v(
+        y,
+        y[Q : Q + 2],
+        ref,
+        servo(lp.cmd),
+        k6,
+        k4,
+        True,
+        0.0,
+        k6,
+        False,
+        no,
+        no,
+        no,
+        1.0,
+        False,
+        no,
+    )
     if kind == PAPER:
         iol(y, y[P_THETA : P_THETA + 6], v0, v1, om, lp.law, s, c)
     elif kind == ROBUST:
         iol(y, y[ROBUST_THETA : ROBUST_THETA + 6], v0, v1, om, lp.law, s, c)
     else:
         iol(y, lp.theta_c, v0, v1, om, lp.law, s, c)
-
-
-@scalar_kernel
-def _linear_law(y, g, ref, om):  # pragma: no cover - compiled
-    """``Omega = -Kx (x - [r, dr]) + Kq q + M ddr`` (baselines.py ``control``)."""
-    e0 = y[0] - ref[0, 0]
-    e1 = y[1] - ref[0, 1]
-    e2 = y[2] - ref[1, 0]
-    e3 = y[3] - ref[1, 1]
-    for i in range(2):
-        kx = LG_KX + 4 * i
-        kq = LG_KQ + 2 * i
-        m = LG_M + 2 * i
-        om[i] = (
-            -(g[kx] * e0 + g[kx + 1] * e1 + g[kx + 2] * e2 + g[kx + 3] * e3)
-            + (g[kq] * y[Q] + g[kq + 1] * y[Q + 1])
-            + (g[m] * ref[2, 0] + g[m + 1] * ref[2, 1])
-        )
 
 
 @scalar_kernel

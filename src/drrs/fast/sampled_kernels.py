@@ -46,6 +46,9 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.control.disturbance import observer_derivative
+from drrs.control.iol import iol
+from drrs.control.outer import jerk_interval, outer_v
 from drrs.fast.jit import allocating_kernel, inline_kernel, scalar_kernel
 from drrs.fast.kernels import (
     N_ORACLE,
@@ -57,7 +60,6 @@ from drrs.fast.kernels import (
     etd_combine,
     etd_stage,
     etd_stage_c,
-    iol,
     paper_derivative_sc,
     reference,
     servo,
@@ -105,7 +107,7 @@ class SampledLoop(NamedTuple):
     ``integral_tracking``, and the disturbance observer's bandwidth
     ``observer`` (0: none), whose state follows the controller's own layout
     in ``z``; ``jerk_step``: the half-width of the central difference of the
-    command's ``ddr`` (control/base.py ``JERK_STEP``).
+    command's ``ddr`` (:data:`drrs.control.outer.JERK_STEP`).
     """
 
     h: float
@@ -327,15 +329,15 @@ def _accelerations(law, x, om, th, out, s, c):  # pragma: no cover - compiled
 
 @inline_kernel
 def rig_control(t, y, lp, sl, w_model, work, refs, om):  # pragma: no cover - compiled
-    """The rig law's rotor input into ``om`` (iol.py ``iol_law``, base.py ``OuterLoop.v``).
+    """The rig law's rotor input into ``om`` (iol.py ``iol_law``).
 
     ``y`` is the joint state ``[x_hat, z]``, ``w_model`` the model of the
     lagging rotors' speeds at the sample. With a lag, the acceleration the
     rotors produce, ``a`` (plus the observer's ``d_hat``), closes the loop
     through ``K8``, and the feedforward of a time-varying command is ``ddr +
     lag dddr``, ``dddr`` by the central difference of ``ddr`` of half-width
-    ``sl.jerk_step`` (base.py ``_jerk``); the observer's ``d_hat`` (and ``lag
-    dd_hat``) is taken off ``v``.
+    ``sl.jerk_step``; the observer's ``d_hat`` (and ``lag dd_hat``) is taken
+    off ``v``: the outer loop's :func:`~drrs.control.outer.outer_v`.
     """
     kind = lp.kind
     if kind == ROBUST and not (y[ROBUST_RUN] > 0.0):
@@ -355,76 +357,36 @@ def rig_control(t, y, lp, sl, w_model, work, refs, om):  # pragma: no cover - co
     ob = _observer_start(lp)
     sp = math.sin(y[0])  # not s, c: inlined where those names are other variables
     cp = math.cos(y[0])
-    has_obs = sl.observer > 0.0
-    q0 = y[Q]
-    q1 = y[Q + 1]
-    if not constant and not sl.integral_tracking:
-        q0 = 0.0
-        q1 = 0.0
-    if constant:
-        e0, e1, e2, e3 = y[0], y[1], y[2], y[3]
-    else:
-        e0 = y[0] - ref[0, 0]
-        e1 = y[1] - ref[0, 1]
-        e2 = y[2] - ref[1, 0]
-        e3 = y[3] - ref[1, 1]
+    hi = refs[1]
+    lo_ref = refs[2]
+    span = 1.0
     if lag > 0.0:
         wm = work[10, 20:22]
         wm[0] = w_model[0] * abs(w_model[0])
         wm[1] = w_model[1] * abs(w_model[1])
         _accelerations(lp.law, y, wm, th, acc, sp, cp)
-        a0 = acc[0]
-        a1 = acc[1]
-        if has_obs:
-            a0 += y[ob + 2]
-            a1 += y[ob + 3]
         if not constant:
-            a0 -= ref[2, 0]
-            a1 -= ref[2, 1]
-        k8 = sl.k8
-        v0 = -(
-            (k8[0, 0] * e0 + k8[0, 1] * e1 + k8[0, 2] * e2 + k8[0, 3] * e3)
-            + (k8[0, 4] * a0 + k8[0, 5] * a1)
-            + (k8[0, 6] * q0 + k8[0, 7] * q1)
-        )
-        v1 = -(
-            (k8[1, 0] * e0 + k8[1, 1] * e1 + k8[1, 2] * e2 + k8[1, 3] * e3)
-            + (k8[1, 4] * a0 + k8[1, 5] * a1)
-            + (k8[1, 6] * q0 + k8[1, 7] * q1)
-        )
-        if not constant:
-            hi = refs[1]
-            lo_ref = refs[2]
-            jh = sl.jerk_step
-            lo = max(t - jh, 0.0)
-            reference(t + jh, cmd, hi)
+            t_hi, lo, span = jerk_interval(t, sl.jerk_step)
+            reference(t_hi, cmd, hi)
             reference(lo, cmd, lo_ref)
-            span = t + jh - lo
-            v0 += ref[2, 0] + lag * ((hi[2, 0] - lo_ref[2, 0]) / span)
-            v1 += ref[2, 1] + lag * ((hi[2, 1] - lo_ref[2, 1]) / span)
-    elif constant or sl.integral_tracking:
-        k6 = lp.k6
-        v0 = -(
-            (k6[0, 0] * e0 + k6[0, 1] * e1 + k6[0, 2] * e2 + k6[0, 3] * e3)
-            + (k6[0, 4] * q0 + k6[0, 5] * q1)
-        )
-        v1 = -(
-            (k6[1, 0] * e0 + k6[1, 1] * e1 + k6[1, 2] * e2 + k6[1, 3] * e3)
-            + (k6[1, 4] * q0 + k6[1, 5] * q1)
-        )
-        if not constant:
-            v0 += ref[2, 0]
-            v1 += ref[2, 1]
-    else:
-        k4 = lp.k4
-        v0 = -(k4[0, 0] * e0 + k4[0, 1] * e1 + k4[0, 2] * e2 + k4[0, 3] * e3) + ref[2, 0]
-        v1 = -(k4[1, 0] * e0 + k4[1, 1] * e1 + k4[1, 2] * e2 + k4[1, 3] * e3) + ref[2, 1]
-    if has_obs:
-        v0 -= y[ob + 2]
-        v1 -= y[ob + 3]
-        if lag > 0.0:
-            v0 -= lag * y[ob + 4]
-            v1 -= lag * y[ob + 5]
+    v0, v1 = outer_v(
+        y,
+        y[Q : Q + 2],
+        ref,
+        constant,
+        lp.k6,
+        lp.k4,
+        False,
+        lag,
+        sl.k8,
+        sl.integral_tracking,
+        acc,
+        hi[2],
+        lo_ref[2],
+        span,
+        sl.observer > 0.0,
+        y[ob + 2 : ob + 6],
+    )
     iol(y, th, v0, v1, om, lp.law, sp, cp)
 
 
@@ -452,7 +414,7 @@ def _nonlinear(
     sample's state and input, held, for the servo and the observer.
     ``lp.kind`` selects the derivative: the servo's ``dq`` alone (``oracle``),
     followed by the estimator's (``paper``, ``robust``); a rig law's
-    disturbance observer follows (disturbance.py ``derivative``, on the
+    disturbance observer follows (:func:`~drrs.control.disturbance.observer_derivative`, on the
     model's acceleration at ``omn`` with the law's ``Theta`` of ``zz``).
     ``t`` is the time of the stage (a servo integrating a time-varying command).
     """
@@ -484,14 +446,7 @@ def _nonlinear(
         _law_theta(lp, full, th)
         _accelerations(lp.law, x, omn, th, acc, spn, cpn)
         ob = _observer_start(lp)
-        e0 = x[2] - full[ob]
-        e1 = x[3] - full[ob + 1]
-        dfull[ob] = acc[0] + full[ob + 2] + 3.0 * lam * e0
-        dfull[ob + 1] = acc[1] + full[ob + 3] + 3.0 * lam * e1
-        dfull[ob + 2] = full[ob + 4] + 3.0 * lam**2 * e0
-        dfull[ob + 3] = full[ob + 5] + 3.0 * lam**2 * e1
-        dfull[ob + 4] = lam**3 * e0
-        dfull[ob + 5] = lam**3 * e1
+        observer_derivative(lam, x, acc, full[ob : ob + 6], dfull[ob : ob + 6])
     for i in range(n):
         out[i] = dfull[Z0 + i] - rates[Z0 + i] * zz[i]
     if freeze:

@@ -15,7 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.commands import Command, Harmonic, Step
-from drrs.control.base import JERK_STEP, Controller
+from drrs.control.base import Controller
+from drrs.control.outer import JERK_STEP
 from drrs.errors import ConfigError
 from drrs.fast.engine import _encode_command, closed_loop, kernel_spec
 from drrs.fast.sampled_kernels import (
@@ -233,7 +234,7 @@ class _CompiledStep:
         :meth:`SampledController.interval`.
         """
         w_cmd = np.empty(2)
-        finite, saturated, head = self._fn(
+        finite, saturated, head = self._fn(  # type: ignore[no-untyped-call]
             self.lp,
             self.sl,
             t,
