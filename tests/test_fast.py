@@ -391,7 +391,7 @@ def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path):
     assert not list(cache.glob("*.nbi"))
     # a kernel beside its concept (drrs.control) is cached in its own folder: cleared too
     control_cache = tmp_path / "control" / "__pycache__"
-    control_cache.mkdir()
+    control_cache.mkdir(exist_ok=True)  # numba may have made it, finding where it caches
     (control_cache / "iol.iol-1.py311.nbi").write_text("index")
     (cache / "kernels.run-1.py311.nbi").write_text("index")
     (tmp_path / "layout.py").write_text("# the structures' codes moved\n")
