@@ -154,15 +154,15 @@ def control_sc(t, y, lp, ref, om, s, c, dr_given, dr):  # pragma: no cover - com
         servo(lp.cmd),
         k6,
         k4,
-        True,
-        0.0,
+        True,  # from_zero: the paper's v = 0 - K6 [x; q]
+        0.0,  # lag
         k6,
-        False,
+        False,  # integral_tracking
         no,
         no,
         no,
         1.0,
-        False,
+        False,  # observer
         no,
     )
     if kind == PAPER:

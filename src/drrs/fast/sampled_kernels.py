@@ -376,7 +376,7 @@ def rig_control(t, y, lp, sl, w_model, work, refs, om):  # pragma: no cover - co
         constant,
         lp.k6,
         lp.k4,
-        False,
+        False,  # from_zero: v = -K [...]
         lag,
         sl.k8,
         sl.integral_tracking,
