@@ -7,21 +7,58 @@ import drrs
 from drrs.control.base import Controller
 from drrs.control.iol import iol_input
 from drrs.errors import ConfigError
-from drrs.estimation.finite_time import FiniteTimeEstimator, power_term
+from drrs.estimation.finite_time import FiniteTimeEstimator
 
 THETA0 = np.array([1.0, -1.0, 0.1, 0.0, 0.0, 0.1])
 
 
-def test_power_term_is_safe_at_zero():
-    np.testing.assert_array_equal(power_term(np.zeros(6), 0.5), np.zeros(6))
-    xi = np.array([3.0, 4.0, 0, 0, 0, 0])  # |xi| = 5
-    np.testing.assert_allclose(power_term(xi, 0.5), xi / math.sqrt(5.0))
-    np.testing.assert_allclose(power_term(xi, 1.5), xi * math.sqrt(5.0))
+def _update(est: FiniteTimeEstimator, theta) -> np.ndarray:
+    """``dTheta_hat`` at rest (no regressor, no filtered output) with ``Phibar = I`` and
+    ``xibar = 0``: the finite-time update of the residual ``Xi = theta``."""
+    from drrs.layout import FINITE_TIME
+
+    z = est.init(np.asarray(theta, dtype=float), np.zeros(2))
+    z[FINITE_TIME.slice("phibar")] = np.eye(6).ravel()
+    return est.derivative(z, np.zeros(4), np.zeros(2))[FINITE_TIME.slice("theta")]
 
 
-def test_update_at_xi_zero_is_zero():
-    est = FiniteTimeEstimator()
-    np.testing.assert_array_equal(est.update(np.zeros(6)), np.zeros(6))
+def test_update_worked_by_hand():
+    """``Xi = [3, 4, 0, 0, 0, 0]``, ``|Xi| = 5``: ``Xi |Xi|^(a - 1)`` is ``Xi / sqrt(5)``
+    for ``a = 0.5`` and ``Xi sqrt(5)`` for ``a = 1.5``; at ``Xi = 0`` the update is 0."""
+    xi = np.array([3.0, 4.0, 0, 0, 0, 0])
+    est = FiniteTimeEstimator(c1=0.1, c2=0.3, a1=0.5, a2=0.5)
+    np.testing.assert_allclose(_update(est, xi), -0.4 * xi / math.sqrt(5.0), rtol=1e-14)
+    est = FiniteTimeEstimator(c1=0.1, c2=0.3, a1=0.5, a2=1.5)
+    want = -0.1 * xi / math.sqrt(5.0) - 0.3 * xi * math.sqrt(5.0)
+    np.testing.assert_allclose(_update(est, xi), want, rtol=1e-14)
+    np.testing.assert_array_equal(_update(FiniteTimeEstimator(), np.zeros(6)), np.zeros(6))
+
+
+def test_filters_and_data_worked_by_hand():
+    """At pitch 0 (s = 0, c = 1), rates [0.5, -2], Omega = [3, 7], z1 = [0.1, 0.2],
+    gamma = 10, lam = 0.8, the rest 0: xi_f = rates - gamma z1 = [-0.5, -4], the
+    regressor Phi = [[0, 0, 3, 7, 0, 0], [0, 0, 0, 0, 3, 7]] (s = 0: no Coriolis terms),
+    so dz1 = -gamma z1 + rates = [-0.5, -4], dz2 = 0, dPhi_f = Phi, and with
+    Phi_f = 0 the data's rates are 0."""
+    from drrs.layout import FINITE_TIME
+
+    f = FINITE_TIME.slice
+    est = FiniteTimeEstimator(gamma=10.0, lam=0.8)
+    z = np.zeros(FINITE_TIME.size)
+    z[f("z1")] = [0.1, 0.2]
+    dz = est.derivative(z, np.array([0.0, 0.3, 0.5, -2.0]), np.array([3.0, 7.0]))
+    np.testing.assert_allclose(dz[f("z1")], [-0.5, -4.0], rtol=1e-15)
+    np.testing.assert_array_equal(dz[f("z2")], 0.0)
+    phi = np.zeros((2, 6))
+    phi[0, 2:4] = phi[1, 4:6] = [3.0, 7.0]
+    np.testing.assert_array_equal(dz[f("phif")], phi.ravel())
+    np.testing.assert_array_equal(dz[f("xibar")], 0.0)
+    np.testing.assert_array_equal(dz[f("phibar")], 0.0)
+    # with Phi_f = Phi: dxibar = Phi_f^T xi_f, dPhibar = Phi_f^T Phi_f
+    z[f("phif")] = phi.ravel()
+    dz = est.derivative(z, np.array([0.0, 0.3, 0.5, -2.0]), np.array([3.0, 7.0]))
+    np.testing.assert_allclose(dz[f("xibar")], phi.T @ [-0.5, -4.0], rtol=1e-15)
+    np.testing.assert_allclose(dz[f("phibar")], (phi.T @ phi).ravel(), rtol=1e-15)
 
 
 def test_gains_are_validated():

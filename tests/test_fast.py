@@ -16,7 +16,6 @@ from drrs.control.robust import RobustController, check_geometry
 from drrs.errors import ConfigError
 from drrs.estimation.least_squares import LeastSquaresEstimator
 from drrs.fast import fast_supported
-from drrs.layout import ROBUST_Y, ROBUST_Z
 
 
 @st.composite
@@ -242,88 +241,6 @@ def test_fast_equals_reference_robust_settings(ctrl, harmonic):
     assert _closed_at(b, ctrl) < 2.0
 
 
-def _random_robust_state(rng, closed, structure="gimbal"):
-    """A joint state ``[x, z]`` of the robust loop whose data reach every branch of the
-    estimator: projection (``|Theta1_k| > 1``), collinear inputs, no data, a singular
-    anchor."""
-    ctrl = RobustController(estimator=LeastSquaresEstimator(structure=structure))
-    x = np.array([rng.uniform(-1, 1), rng.uniform(-2, 2), *rng.normal(0, 1, 2)])
-    z = ctrl.init(x, drrs.Step([0.0, 0.0]))
-    f = ROBUST_Z.slice
-    z[f("q")] = rng.normal(0, 1, 2)
-    z[f("run")] = 1.0 if closed else 0.0
-    z[f("meas")] = rng.choice([0.0, 0.01, 0.05])
-    z[f("loga")] = rng.uniform(-5, 25)
-    z[f("pose")] = rng.uniform(-1, 1, 4)
-    z[f("age")] = rng.choice([0.0, 0.1, 0.3])  # in a warm-up of 0.2 s, or past it
-    z[f("base")] = rng.uniform(-1, 1, 4)
-    z[f("est.z1")] = rng.normal(0, 1, 2)
-    z[f("est.z2")] = rng.normal(0, 1, 2)
-    z[f("est.phif")] = rng.normal(0, 1, 6)
-    theta = rng.normal(0, 1, 6)
-    theta[:2] *= rng.choice([0.5, 3.0])  # outside |Theta1| <= 1: projection
-    if rng.random() < 0.3:  # collinear rotor inputs: not informative
-        theta[3], theta[5] = theta[2], theta[4]
-    phibar = z[f("est.phibar")].reshape(2, 3, 3)  # views into z
-    xibar = z[f("est.xibar")].reshape(2, 3)
-    energy = z[f("est.energy")]
-    for k, cols in ((0, [0, 2, 3]), (1, [1, 4, 5])):
-        a = rng.normal(0, 1, (5, 3)) * np.array([1.0, *rng.choice([1e-3, 1.0, 1e3], 2)])
-        if rng.random() < 0.3:
-            a[:, 2] = a[:, 1] * rng.choice([1.0, 1.0 + 1e-3])
-        pb = a.T @ a
-        phibar[k] = pb
-        xibar[k] = pb @ theta[cols] + rng.normal(0, 1e-3, 3)
-        energy[k] = rng.uniform(0, 2)
-        if rng.random() < 0.1:  # no data yet: singular normal equations
-            phibar[k] = 0.0
-            energy[k] = 0.0
-    z[f("est.theta")] = theta + rng.normal(0, rng.choice([1e-4, 1e-1]), 6)
-    anchor = z[f("est.anchor")]
-    anchor[:] = theta + rng.normal(0, 1e-1, 6)
-    if rng.random() < 0.2:  # singular anchor: no target
-        anchor[2:6] = [1.0, 2.0, 2.0, 4.0]
-    return ctrl, x, z
-
-
-@settings(max_examples=200, deadline=None)
-@given(
-    st.integers(0, 2**32 - 1),
-    st.booleans(),
-    st.booleans(),
-    st.sampled_from(["gimbal", "paper"]),
-    st.booleans(),
-)
-def test_robust_kernel_derivative_equals_reference(seed, closed, dead_zone, structure, rig):
-    from drrs.fast import robust_kernels
-
-    rng = np.random.default_rng(seed)
-    ctrl, x, z = _random_robust_state(rng, closed, structure)
-    if dead_zone:
-        ctrl = dataclasses.replace(ctrl, noise_energy=1.0)
-    if rig:  # a warm-up, and a start that is moving or not (pose rates within 1 of 0)
-        moving = float(rng.choice([0.5, 10.0]))
-        ctrl = dataclasses.replace(ctrl, t_warm=0.2, moving_rate=moving, moving_bandwidth=2.5)
-        if rng.random() < 0.5:  # the pitch's test (swings from rest), a pulse with a quiet start
-            ctrl = dataclasses.replace(
-                ctrl,
-                measure="pitch",
-                yaw_safe=1.5,
-                yaw_rate_safe=float(rng.uniform(0.1, 2.0)),
-                pulse_ratio=float(rng.choice([1.5, 7.0])),
-                pulse_quiet=float(rng.choice([0.0, 0.02])),
-                t_hold=0.01,
-            )
-    cmd = drrs.Step([0.3, -0.2])
-    om = rng.normal(0, 10, 2)
-    want = ctrl.derivative(0.1, x, z, om, cmd)
-    y = np.concatenate([x, z])
-    out = np.full(y.size, np.nan)
-    out[ROBUST_Y.slice("q")] = np.array(cmd.value) - x[:2]  # the servo's dq, from kernels.nonlinear
-    robust_kernels.derivative(y, om, ctrl.kernel().gains, out)
-    np.testing.assert_allclose(out[ROBUST_Y.size - z.size :], want, rtol=1e-12, atol=1e-300)
-
-
 @pytest.mark.parametrize("harmonic", [False, True])
 def test_fast_equals_reference_robust_at_the_monte_carlo_step_settings(harmonic):
     # the study's coarse base step and looser halving tolerances, both engines
@@ -365,6 +282,7 @@ def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path):
     here.mkdir()
     (tmp_path / "effects").mkdir()
     (tmp_path / "estimation").mkdir()
+    (tmp_path / "control").mkdir()
     for name in fast.KERNEL_MODULES:
         (here / name).write_text(f"# {name}\n")
     assert (tmp_path / "layout.py").exists()  # the layouts sit beside the package
@@ -377,15 +295,15 @@ def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path):
     (cache / "kernels.run-1.py311.nbi").write_text("index")
     assert not refresh()  # unchanged sources: cache kept
     assert list(cache.glob("*.nbi"))
-    (here / "robust_kernels.py").write_text("# edited\n")
-    assert refresh()  # a callee changed: the caller's cache goes too
+    (tmp_path / "control" / "supervisor.py").write_text("# edited\n")
+    assert refresh()  # a callee in a concept module changed: the caller's cache goes too
     assert not list(cache.glob("*.nbi"))
     (cache / "kernels.run-1.py311.nbi").write_text("index")
     (tmp_path / "layout.py").write_text("# offsets moved\n")
     assert refresh()  # the compiled-in offsets changed: cleared
     assert not list(cache.glob("*.nbi"))
     (cache / "kernels.run-1.py311.nbi").write_text("index")
-    (tmp_path / "estimation" / "least_squares.py").write_text("TORQUE_RIDGE = 1e-8\n")
+    (tmp_path / "estimation" / "regression.py").write_text("TORQUE_RIDGE = 1e-8\n")
     assert refresh()  # a compiled-in constant of the estimator changed
     assert not list(cache.glob("*.nbi"))
 

@@ -87,10 +87,13 @@ def test_estimator_sizes():
 
 
 def test_kernel_offsets_are_the_layouts():
-    from drrs.fast import kernels, plant_kernels, robust_kernels
+    from drrs.control import supervisor
+    from drrs.estimation import finite_time, regression
+    from drrs.fast import kernels, plant_kernels
 
-    assert L.ROBUST_Y.start("est.theta") == robust_kernels.THETA
-    assert L.ROBUST_GAINS.size == robust_kernels.N_GAINS
+    assert L.ROBUST_Y.start("est.theta") == regression.THETA
+    assert L.ROBUST_GAINS.size == supervisor.N_GAINS
+    assert L.PAPER_Y.start("est.theta") == finite_time.P_THETA
     assert L.PAPER_Y.start("est.theta") == kernels.P_THETA
     assert drrs.effects.EFFECTS.size == plant_kernels.N_EFFECTS
 

@@ -21,6 +21,7 @@ from drrs.control.robust import RobustController, check_geometry
 from drrs.errors import ConfigError
 from drrs.estimation.least_squares import LeastSquaresEstimator, reciprocal_condition_2x2
 from drrs.integrators import ETDRK4Coefficients, etdrk4_step
+from drrs.layout import STRUCTURE_CODES
 from drrs.metrics import rms_error, settling_time
 from drrs.model import accelerations, theta2, theta_true
 from drrs.simulation import PlantChange
@@ -153,54 +154,67 @@ def test_torque_regression_option_is_validated():
         assert joint_size(spec) == ROBUST_Y.size + 38 * torques
 
 
+def _torque_state(e: LeastSquaresEstimator, row: int, phi, nn, out) -> np.ndarray:
+    """An estimator state whose row ``row`` holds the data of the samples ``phi`` (n, 3),
+    torque regressors ``nn`` (n, m) and output ``out`` (n)."""
+    from drrs.layout import LEAST_SQUARES, TORQUE_REGRESSION
+
+    est = e.init(np.zeros(6), np.zeros(2))
+    m = nn.shape[1]
+    est[LEAST_SQUARES.slice("phibar")].reshape(2, 3, 3)[row] = phi.T @ phi
+    est[LEAST_SQUARES.slice("xibar")].reshape(2, 3)[row] = phi.T @ out
+    est[LEAST_SQUARES.slice("energy")][row] = out @ out
+    sfx = "_v" if row == 0 else "_h"
+    t0 = LEAST_SQUARES.size
+    for name, value, size in (
+        ("pnn", nn.T @ nn, m * m),
+        ("pn", nn.T @ phi, 3 * m),
+        ("xn", nn.T @ out, m),
+    ):
+        at = t0 + TORQUE_REGRESSION.start(name + sfx)
+        est[at : at + size] = np.ravel(value)
+    return est
+
+
 @pytest.mark.parametrize("left_out", [None, 2])
 @pytest.mark.parametrize("row", [0, 1])
-def test_compiled_torque_data_equal_the_reference(row: int, left_out: int | None):
-    """The kernel's partialled-out data (Cholesky) against the reference's (LU), on random
-    data matrices; a torque regressor with no information yet is left out."""
-    from drrs.fast import robust_kernels as rk
-    from drrs.layout import ROBUST_Z
+def test_partialled_out_data_are_the_schur_complements(row: int, left_out: int | None):
+    """The row's data with the torque regressors partialled out against the Schur
+    complements of the augmented information ``[[Phibar, P_n^T], [P_n, P_nn]]``,
+    computed by numpy (``np.linalg.solve``) with the kernel's relative ridge
+    ``TORQUE_RIDGE P_nn,ii`` on the torque block, on random data; a torque regressor
+    with no information yet is left out (its rows and columns dropped)."""
+    from drrs.estimation.regression import TORQUE_REGRESSORS, TORQUE_RIDGE
 
-    c = RobustController(estimator=LeastSquaresEstimator(torques=True))
-    spec = c.kernel()
-    assert spec is not None
+    e = LeastSquaresEstimator(torques=True)
     rng = np.random.default_rng(11 + row)
-    z = c.init(np.zeros(4), Step([0.0, 0.0]))
-    est0 = ROBUST_Z.start("est")
-    e = c.estimator
-    m = (3, 2)[row]
+    m = TORQUE_REGRESSORS[row]
+    assert m == (3, 2)[row]
     if left_out is not None:
         left_out = min(left_out, m - 1)
-    # data of one regression on [Phi, N]: 50 samples of 3 + m regressors and an output
     a = rng.normal(size=(50, 3 + m)) * [1.0, 30.0, 0.01, 2.0, 1e-3, 5.0][: 3 + m]
     if left_out is not None:
         a[:, 3 + left_out] = 0.0
     out = a @ rng.normal(size=3 + m) + 0.05 * rng.normal(size=50)
-    phi, nn = a[:, :3], a[:, 3:]
-    from drrs.estimation.least_squares import _T, TORQUE_REGRESSORS
-
-    assert TORQUE_REGRESSORS[row] == m
-    sfx = "_v" if row == 0 else "_h"
-    ls = slice(est0, None)
-    est = z[ls]
-    from drrs.layout import LEAST_SQUARES
-
-    est[LEAST_SQUARES.slice("phibar")].reshape(2, 3, 3)[row] = phi.T @ phi
-    est[LEAST_SQUARES.slice("xibar")].reshape(2, 3)[row] = phi.T @ out
-    est[LEAST_SQUARES.slice("energy")][row] = out @ out
-    est[_T["pnn" + sfx] : _T["pnn" + sfx] + m * m] = (nn.T @ nn).ravel()
-    est[_T["pn" + sfx] : _T["pn" + sfx] + 3 * m] = (nn.T @ phi).ravel()
-    est[_T["xn" + sfx] : _T["xn" + sfx] + m] = nn.T @ out
-    pb, xb, en = e.data(est, row)
-    y = np.concatenate([np.zeros(4), z])
-    d = np.array(rk.row_data(y, row, spec.gains))
-    np.testing.assert_allclose(d[:9], pb.ravel(), rtol=1e-9, atol=1e-9 * np.abs(pb).max())
-    np.testing.assert_allclose(d[9:12], xb, rtol=1e-9, atol=1e-9 * np.abs(xb).max())
-    assert d[12] == pytest.approx(en, rel=1e-9)
-    # and both are the least squares of the regression on [Phi, N] (the N kept)
-    keep = [i for i in range(3 + m) if i != (None if left_out is None else 3 + left_out)]
-    full = np.linalg.lstsq(a[:, keep], out, rcond=None)[0]
-    np.testing.assert_allclose(np.linalg.solve(d[:9].reshape(3, 3), d[9:12]), full[:3], rtol=1e-6)
+    pb, xb, en = e.data(_torque_state(e, row, a[:, :3], a[:, 3:], out), row)
+    # the augmented information and its Schur complement, by numpy
+    keep = [i for i in range(m) if i != left_out]
+    full = a.T @ a
+    pnn = full[3:, 3:][np.ix_(keep, keep)]
+    pnn = pnn + TORQUE_RIDGE * np.diag(np.diag(pnn))
+    pn = full[3:, :3][keep]
+    xn = (a[:, 3:].T @ out)[keep]
+    want_pb = full[:3, :3] - pn.T @ np.linalg.solve(pnn, pn)
+    want_xb = a[:, :3].T @ out - pn.T @ np.linalg.solve(pnn, xn)
+    want_e = out @ out - xn @ np.linalg.solve(pnn, xn)
+    np.testing.assert_allclose(pb, want_pb, rtol=1e-9, atol=1e-9 * np.abs(want_pb).max())
+    np.testing.assert_allclose(xb, want_xb, rtol=1e-9, atol=1e-9 * np.abs(want_xb).max())
+    assert en == pytest.approx(want_e, rel=1e-7)
+    np.testing.assert_array_equal(pb, pb.T)  # symmetrized
+    # and they are the least squares of the regression on [Phi, N] (the N kept)
+    cols = [0, 1, 2, *(3 + i for i in keep)]
+    lsq = np.linalg.lstsq(a[:, cols], out, rcond=None)[0]
+    np.testing.assert_allclose(np.linalg.solve(pb, xb), lsq[:3], rtol=1e-6)
 
 
 def test_torque_regression_compiled_equals_the_reference_loop():
@@ -217,20 +231,84 @@ def test_torque_regression_compiled_equals_the_reference_loop():
 
 def test_partial_out_is_the_augmented_least_squares():
     """The Schur complements give the Theta part of the least squares of [Phi, N]."""
-    from drrs.estimation.least_squares import partial_out
-
+    e = LeastSquaresEstimator(torques=True)
     rng = np.random.default_rng(3)
     phi, n = rng.normal(size=(40, 3)), rng.normal(size=(40, 2))
     y = phi @ [1.0, -2.0, 0.5] + n @ [3.0, 0.7] + 0.1 * rng.normal(size=40)
-    pb, xb, e = partial_out(n.T @ n, n.T @ phi, n.T @ y, phi.T @ phi, phi.T @ y, float(y @ y))
+    pb, xb, en = e.data(_torque_state(e, 1, phi, n, y), 1)
     full = np.linalg.lstsq(np.hstack([phi, n]), y, rcond=None)[0]
     np.testing.assert_allclose(np.linalg.solve(pb, xb), full[:3], rtol=1e-7)
     # the energy left is that of the residual of the regression on N alone
     resid = y - n @ np.linalg.lstsq(n, y, rcond=None)[0]
-    assert e == pytest.approx(float(resid @ resid), rel=1e-7)
+    assert en == pytest.approx(float(resid @ resid), rel=1e-7)
     # no information on the torque regressors yet: the data unchanged
-    z = np.zeros((2, 2))
-    assert partial_out(z, np.zeros((2, 3)), np.zeros(2), pb, xb, e)[2] == e
+    none = e.data(_torque_state(e, 1, phi, np.zeros((40, 2)), y), 1)
+    np.testing.assert_array_equal(none[0], phi.T @ phi)
+    assert none[2] == y @ y
+
+
+def _solve_row(d, row: int, anchor=None, structure: str = "gimbal", **gains):
+    """The kernel's solve of one row on the data ``d = (Phibar, xibar, E)``."""
+    from drrs.estimation.least_squares import solve_row
+    from drrs.layout import ROBUST_GAINS
+
+    values = dict.fromkeys(ROBUST_GAINS.names(), 0.0)
+    values.update(gains)
+    values["structure"] = float(STRUCTURE_CODES[structure])
+    g = ROBUST_GAINS.pack(values)
+    pb, xb, e = d
+    flat = (*np.ravel(pb).tolist(), *np.ravel(xb).tolist(), float(e))
+    a = (0.0, 0.0, 0.0) if anchor is None else tuple(anchor)
+    ok, *sol = solve_row(flat, row, g, anchor is not None, *a)
+    return np.array(sol) if ok else None
+
+
+def test_row_solve_worked_by_hand():
+    """``Phibar = [[2, 1, 0], [1, 2, 1], [0, 1, 2]]`` (det 4), no ridge (E = 0, mu = 0).
+    xibar = [1, 2, 3]: a = (1 - b)/2, c = (3 - b)/2 in the middle row give b = 0, so
+    [0.5, 0, 1.5]. xibar = [5, 2, 3]: [3.5, -2, 2.5], Theta1 beyond 1: projected to 1,
+    then 2 b + c = 1, b + 2 c = 3: [1, -1/3, 5/3]. The gimbal's yaw row (rho >= 0) at
+    xibar = [-3, 2, 3]: [-2.5, 2, 0.5], projected to 0: 2 b + c = 2, b + 2 c = 3:
+    [0, 1/3, 4/3]; on the paper's yaw row (|Theta1| <= 1) it is projected to -1:
+    2 b + c = 3, b + 2 c = 3: [-1, 1, 1]."""
+    pb = np.array([[2.0, 1.0, 0.0], [1.0, 2.0, 1.0], [0.0, 1.0, 2.0]])
+    np.testing.assert_allclose(_solve_row((pb, [1.0, 2.0, 3.0], 0.0), 0), [0.5, 0.0, 1.5])
+    np.testing.assert_allclose(
+        _solve_row((pb, [5.0, 2.0, 3.0], 0.0), 0), [1.0, -1 / 3, 5 / 3], rtol=1e-14
+    )
+    np.testing.assert_allclose(
+        _solve_row((pb, [-3.0, 2.0, 3.0], 0.0), 1), [0.0, 1 / 3, 4 / 3], rtol=1e-14, atol=1e-15
+    )
+    np.testing.assert_allclose(
+        _solve_row((pb, [-3.0, 2.0, 3.0], 0.0), 1, structure="paper"), [-1.0, 1.0, 1.0]
+    )
+    # no data: singular
+    assert _solve_row((np.zeros((3, 3)), np.zeros(3), 0.0), 0) is None
+
+
+def test_row_solve_is_the_regularized_normal_equations():
+    """Against numpy's solve of the same regularized normal equations: without the
+    anchor ``D = diag(eps1 E, mu P11, mu P22)``; with it ``D = delta diag(Phibar) +
+    diag(eps1 E, 0, 0)`` and the right-hand side ``xibar + D anchor``; on the gimbal's
+    yaw row ``eps1`` is ``eps1 rho_ridge``."""
+    rng = np.random.default_rng(5)
+    a = rng.normal(size=(20, 3)) * [1.0, 10.0, 0.1]
+    pb = a.T @ a
+    xb = pb @ [0.3, -2.0, 5.0] + rng.normal(size=3)
+    e = 7.0
+    g = dict(eps1=0.05, mu=0.01, delta=0.2, rho_ridge=1e-2)
+    d_free = np.diag([0.05 * e, 0.01 * pb[1, 1], 0.01 * pb[2, 2]])
+    want = np.linalg.solve(pb + d_free, xb)
+    assert abs(want[0]) < 1.0  # inside the interval: no projection
+    np.testing.assert_allclose(_solve_row((pb, xb, e), 0, **g), want, rtol=1e-12)
+    anchor = np.array([0.1, -1.0, 4.0])
+    d_anchor = 0.2 * np.diag(np.diag(pb)) + np.diag([0.05 * e, 0.0, 0.0])
+    want = np.linalg.solve(pb + d_anchor, xb + d_anchor @ anchor)
+    np.testing.assert_allclose(_solve_row((pb, xb, e), 0, anchor, **g), want, rtol=1e-12)
+    d_rho = 0.2 * np.diag(np.diag(pb)) + np.diag([0.05 * 1e-2 * e, 0.0, 0.0])
+    want = np.linalg.solve(pb + d_rho, xb + d_rho @ anchor)
+    assert want[0] > 0.0
+    np.testing.assert_allclose(_solve_row((pb, xb, e), 1, anchor, **g), want, rtol=1e-12)
 
 
 def test_reciprocal_condition_closed_form():
@@ -455,9 +533,7 @@ def test_for_sampled_loop_settings_closed_forms():
 
 def _head(c: RobustController, x, **fields) -> dict[str, np.ndarray]:
     """``dz`` of the identification's head at ``x`` (rotating input, from rest at 0,
-    the named fields of ``z`` set first), reference and compiled
-    (``drrs.fast.robust_kernels.derivative`` on the packed gains), which must agree."""
-    from drrs.fast import robust_kernels as rk
+    the named fields of ``z`` set first)."""
     from drrs.layout import ROBUST_Z
 
     x = np.asarray(x, dtype=float)
@@ -466,14 +542,7 @@ def _head(c: RobustController, x, **fields) -> dict[str, np.ndarray]:
         z[ROBUST_Z.slice(name)] = value
     om = np.array([1.0, -1.0])
     dz = c.derivative(0.0, x, z, om, Step([0.0, 0.0]))
-    spec = c.kernel()
-    assert spec is not None
-    y = np.concatenate([x, z])
-    out = np.zeros(y.size)
-    rk.derivative(y, om, spec.gains, out)
-    head = slice(4, 4 + ROBUST_Z.start("est"))
-    np.testing.assert_array_equal(out[head], dz[: ROBUST_Z.start("est")])
-    return {k: dz[ROBUST_Z.slice(k)] for k in ("meas", "loga", "age", "pose", "base")}
+    return {k: dz[ROBUST_Z.slice(k)] for k in ("meas", "loga", "age", "pose", "base", "run", "q")}
 
 
 def _identification_head(c: RobustController, x: np.ndarray, loga: float | None = None):
@@ -564,21 +633,11 @@ def _pulse_state(c: RobustController, theta, meas: float, loga: float):
     return z
 
 
-def _both_excitations(
+def _excitation(
     c: RobustController, t: float, z: np.ndarray, x: np.ndarray | None = None
 ) -> np.ndarray:
-    """The reference excitation at plant state ``x`` (at rest at 0 if None), checked
-    equal to the compiled one."""
-    from drrs.fast import robust_kernels as rk
-
-    ref = c.excitation(t, z, x)
-    spec = c.kernel()
-    assert spec is not None
-    om = np.empty(2)
-    xs = np.zeros(4) if x is None else x
-    rk.excitation(t, np.concatenate([xs, z]), spec.gains, om)
-    np.testing.assert_array_equal(om, ref)
-    return ref
+    """The excitation at plant state ``x`` (at rest at 0 if None)."""
+    return c.excitation(t, z, x)
 
 
 def test_pulse_across_the_pitch_row_worked_by_hand():
@@ -589,7 +648,7 @@ def test_pulse_across_the_pitch_row_worked_by_hand():
     c = RobustController(pulse_ratio=7.0, pulse_gain=16.0, t_hold=0.5, frequency=5.0)
     theta = [0.0, 0.0, 0.3, 0.4, 0.01, 0.02]
     z = _pulse_state(c, theta, meas=0.6, loga=math.log(2.0))
-    om = _both_excitations(c, 1.234, z)
+    om = _excitation(c, 1.234, z)
     expected = 320.0 * math.sqrt(5.0) * math.sin(0.5) * np.array([-0.8, 0.6])
     np.testing.assert_allclose(om, expected, rtol=1e-12)
     assert abs(0.3 * om[0] + 0.4 * om[1]) < 1e-12  # by the estimate it leaves the pitch alone
@@ -603,27 +662,27 @@ def test_pulse_across_the_pitch_row_worked_by_hand():
         (RobustController(t_hold=0.5, frequency=5.0), theta, 0.6),
     ):
         np.testing.assert_allclose(
-            _both_excitations(cc, 1.234, _pulse_state(cc, th, meas, math.log(2.0))),
+            _excitation(cc, 1.234, _pulse_state(cc, th, meas, math.log(2.0))),
             rotating,
             rtol=1e-12,
         )
     # the rotor limit caps the pulse
     low = RobustController(pulse_ratio=7.0, t_hold=0.5, frequency=5.0, a_max=100.0)
-    om = _both_excitations(low, 1.234, _pulse_state(low, theta, 0.6, math.log(2.0)))
+    om = _excitation(low, 1.234, _pulse_state(low, theta, 0.6, math.log(2.0)))
     np.testing.assert_allclose(om, 100.0 * math.sin(0.5) * np.array([-0.8, 0.6]), rtol=1e-12)
     # the pitch's hold (w_c = 2): at pitch 0.1 rad from the start, pitch rate -0.3
     # rad/s, v_p = -4 * 0.1 - 2 * 2 * (-0.3) = 0.8, along the pitch row [0.3, 0.4]:
     # [0.3, 0.4] * 0.8 / 0.25 = [0.96, 1.28] added to the pulse
     held = dataclasses.replace(c, pulse_hold=2.0)
     x = np.array([0.1, 0.7, -0.3, 0.2])
-    om = _both_excitations(held, 1.234, _pulse_state(held, theta, 0.6, math.log(2.0)), x)
+    om = _excitation(held, 1.234, _pulse_state(held, theta, 0.6, math.log(2.0)), x)
     np.testing.assert_allclose(om, expected + np.array([0.96, 1.28]), rtol=1e-12)
     np.testing.assert_allclose(0.3 * om[0] + 0.4 * om[1], 0.8, rtol=1e-12)  # v_p on the pitch
     # at rest at the start: nothing added; no pulse: the rotating input, unheld
-    om = _both_excitations(held, 1.234, _pulse_state(held, theta, 0.6, math.log(2.0)))
+    om = _excitation(held, 1.234, _pulse_state(held, theta, 0.6, math.log(2.0)))
     np.testing.assert_allclose(om, expected, rtol=1e-12)
     z = _pulse_state(held, theta, 0.4, math.log(2.0))
-    np.testing.assert_allclose(_both_excitations(held, 1.234, z, x), rotating, rtol=1e-12)
+    np.testing.assert_allclose(_excitation(held, 1.234, z, x), rotating, rtol=1e-12)
     for bad in (1.0, 0.5, math.nan):
         with pytest.raises(ConfigError, match="pulse_ratio"):
             RobustController(pulse_ratio=bad)
@@ -634,9 +693,9 @@ def test_pulse_across_the_pitch_row_worked_by_hand():
     # a quiet start of 0.3 s: at 0.1 s past t_hold only the hold acts; at 0.45 s the
     # pulse's phase is 5 * (0.45 - 0.3) = 0.75 rad
     quiet = dataclasses.replace(held, pulse_quiet=0.3)
-    om = _both_excitations(quiet, 1.234, _pulse_state(quiet, theta, 0.6, math.log(2.0)), x)
+    om = _excitation(quiet, 1.234, _pulse_state(quiet, theta, 0.6, math.log(2.0)), x)
     np.testing.assert_allclose(om, [0.96, 1.28], rtol=1e-12)
-    om = _both_excitations(quiet, 1.234, _pulse_state(quiet, theta, 0.95, math.log(2.0)), x)
+    om = _excitation(quiet, 1.234, _pulse_state(quiet, theta, 0.95, math.log(2.0)), x)
     late = 320.0 * math.sqrt(5.0) * math.sin(0.75) * np.array([-0.8, 0.6])
     np.testing.assert_allclose(om, late + np.array([0.96, 1.28]), rtol=1e-12)
     with pytest.raises(ConfigError, match="pulse_quiet"):
@@ -646,9 +705,7 @@ def test_pulse_across_the_pitch_row_worked_by_hand():
 def test_pulse_delays_the_close_by_half_a_turn():
     """Data whose least-squares solution is the estimate itself (identity information,
     xibar = the rows): the loop may close at t_hold without a pulse, and with one no
-    earlier than pi / frequency after it (and after its quiet start), on the reference
-    and the compiled derivative."""
-    from drrs.fast import robust_kernels as rk
+    earlier than pi / frequency after it (and after its quiet start)."""
     from drrs.layout import ROBUST_Z
 
     f = ROBUST_Z.slice
@@ -671,12 +728,6 @@ def test_pulse_delays_the_close_by_half_a_turn():
         z[f("est.energy")] = 1.0
         dz = c.derivative(0.0, x, z, om, Step([0.0, 0.0]))
         assert dz[ROBUST_Z.start("run")] == (1.0 if closes else 0.0), (ratio, tau, quiet)
-        spec = c.kernel()
-        assert spec is not None
-        y = np.concatenate([x, z])
-        out = np.zeros(y.size)
-        rk.derivative(y, om, spec.gains, out)
-        assert out[rk.RUN] == dz[ROBUST_Z.start("run")]
 
 
 def test_dead_zone_holds_the_estimate_below_the_noise_energy():
@@ -815,19 +866,88 @@ def test_identification_from_a_moving_start(x0):
     assert rel_err2(res.theta_hat[-1], theta_true(p)) < 0.02
 
 
-def test_a_quiet_row_holds_its_own_estimates_only():
-    from drrs.estimation.least_squares import LeastSquaresEstimator
-    from drrs.layout import LEAST_SQUARES
+def _closed_state(c: RobustController, theta, anchor, energy) -> np.ndarray:
+    """A closed-loop state with identity information in both rows (informative data)."""
+    from drrs.layout import ROBUST_Z
 
-    est = LeastSquaresEstimator()
-    dz = np.arange(1.0, LEAST_SQUARES.size + 1.0)
-    th, an = LEAST_SQUARES.slice("theta"), LEAST_SQUARES.slice("anchor")
-    held = est.hold(dz, (1,))  # yaw: Theta[1] and Theta2[1, :] = Theta[4:6]
+    f = ROBUST_Z.slice
+    z = c.init(np.zeros(4), Step([0.0, 0.0]))
+    z[f("run")] = 1.0
+    z[f("est.theta")] = theta
+    z[f("est.anchor")] = anchor
+    z[f("est.phibar")] = np.tile(np.eye(3).ravel(), 2)
+    z[f("est.energy")] = energy
+    return z
+
+
+def test_a_quiet_row_holds_its_own_estimates_only():
+    """In closed loop with the dead zone (noise_energy 1) and the yaw's energy 0.5 below
+    it, the pitch's 2 above: the yaw's entries of Theta_hat and the anchor (Theta[1],
+    Theta2[1, :] = Theta[4:6]) are held, the pitch's move, the data keep being filtered."""
+    from drrs.layout import ROBUST_Z
+
+    c = RobustController(noise_energy=1.0)
+    th, an = ROBUST_Z.slice("est.theta"), ROBUST_Z.slice("est.anchor")
+    theta = [0.1, 0.2, 1.0, 0.3, -0.2, 0.9]
+    z = _closed_state(c, theta, [0.0, 0.0, 1.0, 0.0, 0.0, 1.0], [2.0, 0.5])
+    # the data's solution differs from both the estimate and the anchor: both follow it
+    z[ROBUST_Z.slice("est.xibar")] = np.array([0.05, 0.1, 1.1, 0.2, -0.1, 1.2])[[0, 2, 3, 1, 4, 5]]
+    x = np.array([0.1, 0.2, 0.3, -0.4])
+    dz = c.derivative(0.0, x, z, np.array([1.0, -1.0]), Step([0.0, 0.0]))
     for sl in (th, an):
-        np.testing.assert_array_equal(held[sl][[1, 4, 5]], 0.0)
-        np.testing.assert_array_equal(held[sl][[0, 2, 3]], dz[sl][[0, 2, 3]])
-    rest = np.ones(LEAST_SQUARES.size, dtype=bool)
-    rest[th] = rest[an] = False
-    np.testing.assert_array_equal(held[rest], dz[rest])  # the data keep being filtered
-    np.testing.assert_array_equal(est.hold(dz)[th], 0.0)  # both rows by default
-    np.testing.assert_array_equal(est.hold(dz, (0,))[th][[0, 2, 3]], 0.0)
+        np.testing.assert_array_equal(dz[sl][[1, 4, 5]], 0.0)
+        assert np.all(dz[sl][[0, 2, 3]] != 0.0)
+    assert np.all(dz[ROBUST_Z.slice("est.phif")] != 0.0)
+    assert np.any(dz[ROBUST_Z.slice("est.phibar")] != 0.0)
+    # both rows quiet: every entry held
+    z = _closed_state(c, theta, [0.0, 0.0, 1.0, 0.0, 0.0, 1.0], [0.5, 0.5])
+    dz = c.derivative(0.0, x, z, np.array([1.0, -1.0]), Step([0.0, 0.0]))
+    np.testing.assert_array_equal(dz[th.start : an.stop], 0.0)
+
+
+def test_the_closed_loop_head_worked_by_hand():
+    """Once closed: the clock runs (d run/dt = 1), the servo integrates ``r - phi``
+    (here [0.3 - 0.1, -0.2 - 0.2] = [0.2, -0.4]), the identification's fields rest."""
+    c = RobustController()
+    z = _closed_state(c, [0.0, 0.0, 1.0, 0.0, 0.0, 1.0], [0.0, 0.0, 1.0, 0.0, 0.0, 1.0], [1, 1])
+    from drrs.layout import ROBUST_Z
+
+    f = ROBUST_Z.slice
+    dz = c.derivative(0.0, np.array([0.1, 0.2, 0.3, -0.4]), z, np.zeros(2), Step([0.3, -0.2]))
+    np.testing.assert_allclose(dz[f("q")], [0.2, -0.4], rtol=1e-15)
+    assert dz[f("run")][0] == 1.0
+    for name in ("meas", "loga", "pose", "age", "base"):
+        np.testing.assert_array_equal(dz[f(name)], 0.0)
+
+
+def test_the_loop_closes_once_the_estimate_has_settled():
+    """Data whose solution is ``Theta = [0, 0, 1, 0, 0, 1]`` (identity information,
+    xibar = the rows, the anchor there too) and the response measured for longer than
+    t_hold = 0.02: the loop closes where ``|Theta2_hat - Theta2| <= settle_tol |Theta2|``
+    (0.01 sqrt(2) = 0.0141): an error of 0.01 closes it, 0.02 does not; before
+    t_hold it does not close. Open, the servo rests and the measured clock runs."""
+    from drrs.layout import ROBUST_Z
+
+    f = ROBUST_Z.slice
+    c = RobustController()
+    target = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 1.0])
+    for err, meas, closes in ((0.01, 0.03, True), (0.02, 0.03, False), (0.0, 0.01, False)):
+        z = _closed_state(c, target + np.array([0, 0, err, 0, 0, 0]), target, [1.0, 1.0])
+        z[f("run")] = 0.0
+        z[f("meas")] = meas
+        z[f("est.xibar")] = target[[0, 2, 3, 1, 4, 5]]
+        dz = c.derivative(0.0, np.zeros(4), z, np.zeros(2), Step([0.3, -0.2]))
+        assert dz[f("run")][0] == (1.0 if closes else 0.0), (err, meas)
+        assert dz[f("meas")][0] == 1.0  # measured once: the clock keeps running
+        np.testing.assert_array_equal(dz[f("q")], 0.0)  # no windup before the switch
+
+
+def test_the_amplitude_grows_and_decays_worked_by_hand():
+    """From rest at 0 (rho = 5, angle_safe 0.1): not measured, the log amplitude grows
+    at rho up to log a_max; an angle past its bound (0.15 > 0.1) makes it decay at
+    -rho; at log a_max it stays."""
+    c = RobustController(rho=5.0)
+    assert _identification_head(c, np.zeros(4)) == (0.0, 5.0)
+    assert _identification_head(c, np.array([0.15, 0.0, 0.0, 0.0])) == (0.0, -5.0)
+    assert _identification_head(c, np.zeros(4), loga=math.log(c.a_max)) == (0.0, 0.0)
+    assert _head(c, np.zeros(4))["age"][0] == 1.0  # the identification's clock runs

@@ -71,6 +71,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -80,9 +81,18 @@ from drrs.control.base import Controller, OuterLoop
 from drrs.control.designs import RIG_Q_WEIGHT
 from drrs.control.disturbance import DisturbanceObserver
 from drrs.control.iol import iol_law
+from drrs.control.supervisor import derivative_sc, excitation
 from drrs.errors import ConfigError
 from drrs.estimation.least_squares import RHO_RIDGE, LeastSquaresEstimator, reciprocal_condition_2x2
-from drrs.layout import LEAST_SQUARES_GAINS, ROBUST_GAINS, ROBUST_Z, STRUCTURE_CODES, KernelSpec
+from drrs.layout import (
+    LEAST_SQUARES_GAINS,
+    PLANT,
+    ROBUST_GAINS,
+    ROBUST_Y,
+    ROBUST_Z,
+    STRUCTURE_CODES,
+    KernelSpec,
+)
 from drrs.model import accelerations, theta2
 from drrs.params import PlantParams
 
@@ -95,12 +105,9 @@ FloatArray = NDArray[np.float64]
 # (drrs.layout.ROBUST_Z)
 _Q = ROBUST_Z.slice("q")
 _RUN = ROBUST_Z.start("run")
-_MEAS = ROBUST_Z.start("meas")
-_LOGA = ROBUST_Z.start("loga")
-_POSE = ROBUST_Z.slice("pose")
-_AGE = ROBUST_Z.start("age")
-_BASE = ROBUST_Z.slice("base")
 _EST = ROBUST_Z.start("est")
+_X = PLANT.size  # the plant's state before z in the joint state
+_QY = ROBUST_Y.slice("q")
 # the estimator's state may be longer than ROBUST_Z's (a rig's torque
 # regression); a disturbance observer's state, if any, follows it: see _end
 
@@ -154,10 +161,6 @@ RIG_CENTRIFUGAL_SHARE = 0.2
 #: since the filter pole at half the frequency, the pulse's quiet start and the
 #: swings' test: 1: 491, 482; 2: 493, 485; 3: 495, 485; 5: 494, 486; 10: 492, 485.
 RIG_DEAD_ZONE = 3.0
-#: During the warm-up (:attr:`RobustController.t_warm`) the starting state
-#: follows the measured one at this many times ``1 / t_warm`` [-]: within
-#: ``exp(-5)`` of it at the warm-up's end.
-WARM_TRACKING = 5.0
 #: On a rig, the bandwidth of a moving start's baseline in units of the
 #: excitation's frequency (:attr:`RobustController.moving_bandwidth`).
 RIG_MOVING_BANDWIDTH = 0.5
@@ -307,7 +310,8 @@ class RobustController(Controller):
     t_warm : float
         Warm-up [s]: for this long after the start no response and no bound
         counts, and the starting state follows the measured one (at
-        ``WARM_TRACKING / t_warm``), so that it is the state the rate
+        ``WARM_TRACKING / t_warm``,
+        :data:`drrs.control.supervisor.WARM_TRACKING`), so that it is the state the rate
         estimates have settled on, not the first sample's. 0 (the default):
         the state at the start itself, exact in continuous time. Set by
         :meth:`for_sampled_loop` to the loop's latency, whose rate filter
@@ -637,52 +641,19 @@ class RobustController(Controller):
         A rotating input ``a [cos wt, sin wt]`` of the amplitude ``a`` set by the
         state's log amplitude, capped at ``a_max``, or the pulse across the
         pitch's row (``pulse_ratio``) with the pitch's hold (``pulse_hold``) at
-        the plant state ``x`` (at rest at 0 if not given)
-        (:func:`drrs.fast.robust_kernels.excitation` is its compiled twin).
+        the plant state ``x`` (at rest at 0 if not given): the kernel
+        :func:`drrs.control.supervisor.excitation`.
         """
-        a = math.exp(min(z[_LOGA], math.log(self.a_max)))
-        wt = self.frequency * t
-        if z[_MEAS] >= self.t_hold:
-            pulse = self.pulse(z)
-            if pulse is not None:
-                n0, n1, ratio = pulse
-                # a_max as exp(log a_max), as the kernel, which holds its log
-                ap = min(a * ratio * self.pulse_gain, math.exp(math.log(self.a_max)))
-                tau = z[_MEAS] - self.t_hold - self.pulse_quiet
-                sn = math.sin(self.frequency * tau) if tau > 0.0 else 0.0
-                om = np.array([n0 * ap * sn, n1 * ap * sn])
-                if self.pulse_hold > 0.0:
-                    xs = np.zeros(4) if x is None else x
-                    wc = self.pulse_hold
-                    vp = -wc * wc * (xs[0] - z[_POSE.start]) - 2.0 * wc * xs[2]
-                    th = self.estimator.theta(z[_EST : self._end])
-                    q0, q1 = th[2], th[3]
-                    nq = q0 * q0 + q1 * q1
-                    om[0] += q0 * vp / nq
-                    om[1] += q1 * vp / nq
-                return om
-        return np.array([a * math.cos(wt), a * math.sin(wt)])
-
-    def pulse(self, z: FloatArray) -> tuple[float, float, float] | None:
-        """The pulse's direction ``n`` and the row ratio, or None where there is none.
-
-        ``n = [-p1, p0] / |p|`` for the pitch's row ``p`` of ``Theta2_hat``
-        in ``z``, where ``|p| >= pulse_ratio |h|`` for the yaw's row ``h``
-        (and ``h`` is not zero).
-        """
-        th = self.estimator.theta(z[_EST : self._end])
-        npn = math.hypot(th[2], th[3])
-        nh = math.hypot(th[4], th[5])
-        if not (nh > 0.0 and npn >= self.pulse_ratio * nh):
-            return None
-        return -th[3] / npn, th[2] / npn, npn / nh
+        om = np.empty(2)
+        excitation(float(t), self._joint(z, np.zeros(4) if x is None else x), self.gains, om)
+        return om
 
     def derivative(  # noqa: D102
         self, t: float, x: FloatArray, z: FloatArray, omega_in: FloatArray, command: Command
     ) -> FloatArray:
         return self.sampled_derivative(t, x, z, omega_in, command, x, omega_in)
 
-    def sampled_derivative(  # noqa: D102
+    def sampled_derivative(
         self,
         t: float,
         x: FloatArray,
@@ -692,95 +663,37 @@ class RobustController(Controller):
         x_data: FloatArray,
         omega_data: FloatArray,
     ) -> FloatArray:
-        # the servo and the observer on the newest sample; the estimator and the
-        # identification's measurements on the replayed hold (Controller.sampled_derivative)
-        est = z[_EST : self._end]
-        dest, target = self.estimator.derivative(est, x_data, omega_data)
-        head = np.zeros(_EST)  # the starting pose stays as it is (after a warm-up)
-        tail: tuple[FloatArray, ...] = ()
+        """``dz/dt`` by the kernel :func:`drrs.control.supervisor.derivative_sc`.
+
+        The servo and the observer on the newest sample ``x``, ``omega_in``;
+        the estimator and the identification's measurements on the replayed
+        hold ``x_data``, ``omega_data`` (:meth:`Controller.sampled_derivative`).
+        """
+        y = self._joint(z, x_data)
+        out = np.zeros(y.size)
+        out[_QY] = self.outer.dq(t, x, command)  # zeroed by the kernel while the loop is open
+        om = np.array([float(omega_data[0]), float(omega_data[1])])
+        derivative_sc(y, om, self.gains, out, math.sin(y[0]), math.cos(y[0]))
+        dz = out[_X:]
         if self.observer is not None:
+            est = z[_EST : self._end]
             a = accelerations(x, omega_in, self.estimator.theta(est), self.structure)
             ob = z[self._end : self._end + self.observer.size]
-            tail = (self.observer.derivative(x, ob, a),)
-        if z[_RUN] > 0.0:
-            head[_Q] = self.outer.dq(t, x, command)
-            head[_RUN] = 1.0
-            if self.noise_energy > 0.0:
-                energy = self.estimator.energy(est)
-                quiet = tuple(k for k, e in enumerate(energy) if e < self.noise_energy)
-                if quiet:
-                    dest = self.estimator.hold(dest, quiet)
-            return np.concatenate([head, dest, *tail])
-        xd = x_data
-        p0 = _POSE.start
-        head[_AGE] = 1.0
-        warm = z[_AGE] < self.t_warm
-        moving = False
-        if warm:  # the starting state follows the settling rate estimates
-            k = WARM_TRACKING / self.t_warm
-            head[_POSE] = k * (xd[:4] - z[_POSE])
-            head[_BASE] = k * (xd[:4] - z[_BASE])
-        else:
-            # a moving start is measured from the baseline of the arm's own motion;
-            # with the pitch's test it follows the arm from rest too, for the swings
-            moving = max(abs(z[p0 + 2]), abs(z[p0 + 3])) >= self.moving_rate
-            if moving or self.measure == "pitch":
-                head[_BASE] = self.moving_bandwidth * (xd[:4] - z[_BASE])
-            if moving:
-                p0 = _BASE.start
-        dv = abs(xd[2] - z[p0 + 2])
-        dh = abs(xd[3] - z[p0 + 3])
-        unsafe = abs(xd[0] - z[p0]) > self.angle_safe or abs(xd[1] - z[p0 + 1]) > self.yaw_bound
-        if warm:
-            dv = dh = 0.0
-            unsafe = False
-        if self.measure == "pitch":
-            answered = dv >= self.rate_measurable or unsafe or z[_LOGA] >= math.log(self.a_max)
-            answered = answered or dh >= self.yaw_rate_safe
-            if not (warm or moving):
-                # the swings' amplitudes at the excitation's frequency (see ``measure``)
-                b, w = _BASE.start, self.frequency
-                sv = math.hypot(xd[2] - z[b + 2], w * (xd[0] - z[b]))
-                sh = math.hypot(xd[3] - z[b + 3], w * (xd[1] - z[b + 1]))
-                answered = answered or sv >= self.rate_measurable or sh >= self.yaw_rate_safe
-        else:
-            answered = math.hypot(dv, dh) >= self.rate_measurable
-        measured = z[_MEAS] > 0.0 or answered
-        if unsafe:
-            head[_LOGA] = -self.rho
-        elif not measured and z[_LOGA] < math.log(self.a_max):
-            head[_LOGA] = self.rho
-        if measured:
-            head[_MEAS] = 1.0
-        ready = z[_MEAS] >= self.t_hold and target is not None
-        if ready and z[_MEAS] < self.t_hold + self.pulse_quiet + math.pi / self.frequency:
-            ready = self.pulse(z) is None  # a pulse's half turn is not over yet
-        if ready and target is not None:
-            th = self.estimator.theta(est)
-            err = float(np.linalg.norm(th[2:] - target[2:]))
-            if err <= self.settle_tol * float(np.linalg.norm(target[2:])):
-                head[_RUN] = 1.0
-        return np.concatenate([head, dest, *tail])
+            dz[self._end : self._end + self.observer.size] = self.observer.derivative(x, ob, a)
+        return dz
 
-    def linear_rates(self) -> FloatArray:  # noqa: D102
-        rates = [np.zeros(_EST), self.estimator.linear_rates()]
-        if self.observer is not None:
-            rates.append(self.observer.linear_rates())
-        return np.concatenate(rates)
+    def _joint(self, z: FloatArray, x: FloatArray) -> FloatArray:
+        """The joint state ``[x, z]`` the kernels read (:data:`~drrs.layout.ROBUST_Y`)."""
+        y = np.empty(_X + z.size)
+        y[:_X] = x[:_X]
+        y[_X:] = z
+        return y
 
-    def theta_hat(self, z: FloatArray) -> FloatArray:  # noqa: D102
-        return self.estimator.theta(z[_EST : self._end])
-
-    def kernel(self) -> KernelSpec | None:
-        """The compiled ``robust`` (this class only: a subclass describes itself).
-
-        Its rig law (a rotor lag, integral tracking, a disturbance observer)
-        runs in the compiled sampled step only.
-        """
-        if type(self) is not RobustController:
-            return None
+    @cached_property
+    def gains(self) -> FloatArray:
+        """The settings in the kernels' layout :data:`~drrs.layout.ROBUST_GAINS`."""
         e = self.estimator
-        gains = ROBUST_GAINS.pack(
+        return ROBUST_GAINS.pack(
             {
                 **{name: getattr(e, name) for name in LEAST_SQUARES_GAINS},
                 "log_a_max": math.log(self.a_max),
@@ -806,6 +719,25 @@ class RobustController(Controller):
                 "moving_bandwidth": self.moving_bandwidth,
             }
         )
+
+    def linear_rates(self) -> FloatArray:  # noqa: D102
+        rates = [np.zeros(_EST), self.estimator.linear_rates()]
+        if self.observer is not None:
+            rates.append(self.observer.linear_rates())
+        return np.concatenate(rates)
+
+    def theta_hat(self, z: FloatArray) -> FloatArray:  # noqa: D102
+        return self.estimator.theta(z[_EST : self._end])
+
+    def kernel(self) -> KernelSpec | None:
+        """The compiled ``robust`` (this class only: a subclass describes itself).
+
+        Its rig law (a rotor lag, integral tracking, a disturbance observer)
+        runs in the compiled sampled step only.
+        """
+        if type(self) is not RobustController:
+            return None
+        gains = self.gains.copy()
         o = self.outer
         rig = o.rig_law(self.disturbance_bandwidth)
         return KernelSpec("robust", self.structure, gains, np.zeros(6), o.k6, o.k4, rig)

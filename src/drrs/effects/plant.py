@@ -91,7 +91,7 @@ class PlantIntegrator:
             return np.array(s, dtype=float)
         n = max(1, math.ceil(duration / self.max_step - 1e-9))
         out = np.empty(6)
-        self._advance(
+        self._advance(  # type: ignore[no-untyped-call]
             np.ascontiguousarray(s, dtype=float),
             np.ascontiguousarray(w_cmd, dtype=float),
             n,

@@ -1,44 +1,9 @@
 """Scale-invariant least-squares estimator on the paper's filtered data matrices.
 
-The regression of paper sec. 3.2, ``xi_f = Phi_f Theta``, splits into two
-independent rows, one per angle::
-
-    row v:  xi_f,v = Phi_f,v [Theta_1, Theta2_11, Theta2_12]
-    row h:  xi_f,h = Phi_f,h [Theta_2, Theta2_21, Theta2_22]
-
-The pitch row is the same on both plant models of :mod:`drrs.model`:
-``Phi_v = [s c dphi_h^2, Omega_1, Omega_2]`` filtered by ``R(s) = 1/(s +
-gamma)``, output ``xi_f,v = s/(s + gamma) dphi_v``. The yaw row depends on the
-model (``structure``):
-
-* ``"paper"``: the paper's ``Phi_h = [tan(phi_v) dphi_v dphi_h, Omega_1
-  sec(phi_v), Omega_2 sec(phi_v)]`` filtered by ``R(s)``, output
-  ``s/(s + gamma) dphi_h - R(s) F1`` (``Theta_2 = Theta1_2``), exactly as in
-  the paper;
-* ``"gimbal"`` (default): the yaw momentum balance of the physical plant,
-  ``d/dt[(J1 s^2 + J3 c^2) dphi_h] = c M_h``, divided by ``J3``::
-
-      d/dt(c^2 dphi_h) = -rho d/dt(s^2 dphi_h) + c Theta2[1] Omega,   rho = J1/J3
-
-  exact and linear in ``[rho, Theta2_21, Theta2_22]``, with no acceleration
-  measured: output ``s/(s + gamma) [c^2 dphi_h]``, regressor ``[-s/(s +
-  gamma)[s^2 dphi_h], R(s)[c Omega_1], R(s)[c Omega_2]]``. Each filter
-  starts so that its output is 0 at ``t = 0``, where the filtered regression
-  then holds exactly. Near ``phi_v = 0`` the ``rho`` regressor vanishes
-  (``s^2``), so the identification phase pins ``Theta2`` and ``rho`` is
-  learnt as the pitch grows. (Dividing by ``(J1 + J3)/2`` instead gives a
-  bounded ``mu = (J1 - J3)/(J1 + J3)``, but its regressor ``s/(s + gamma)
-  [cos(2 phi_v) dphi_h]`` equals the output at ``phi_v = 0``, and in closed
-  loop, where the filtered inputs follow the filtered output, ``mu`` and
-  ``Theta2`` are then not identifiable apart.)
-
-Each row keeps
-its own data matrices, the paper's ``Phibar``, ``xibar``, and in addition the
-energy ``E`` of its filtered output::
-
-    dPhibar_k = -lam_k Phibar_k + phi_k phi_k^T
-    dxibar_k  = -lam_k xibar_k  + phi_k xi_f,k
-    dE_k      = -lam_k E_k      + xi_f,k^2
+The regression, its filters and data matrices are those of
+:mod:`drrs.estimation.regression` (the rows, the normalization of the
+gimbal's yaw row, the forgetting and the rig's torques are described
+there).
 
 Instead of the paper's gradient-type finite-time update, whose speed depends on
 the size of ``Phibar`` (docs/model.md), the estimate follows the
@@ -80,17 +45,6 @@ inequalities (``|J1 - J3| <= J2``, ``|J2 - J1| <= J3``), and the gimbal's
 (``[-1, 1]`` for the paper's ``Theta1_i`` and ``theta_v``, ``[0, inf)`` for
 ``rho``), and ``Theta2`` re-solved with the first entry fixed.
 
-*Normalization of the gimbal's yaw row.* When ``rho s^2 >> c^2`` the yaw
-row fixes only the ratio of ``rho`` to ``Theta2[1]``: the terms ``rho
-d/dt(s^2 dphi_h)`` and ``c Theta2[1] Omega`` nearly cancel, and their scale is
-seen only in the small ``d/dt(c^2 dphi_h)``, which data near ``phi_v = 0``
-measure well. Unweighted, the large-pitch samples (``rho^2`` times larger)
-would dominate that direction with their integration and measurement errors.
-The yaw row's filtered signals are therefore divided by the current estimate
-of the inertia factor ``c^2 + rho_hat s^2`` before they enter the data
-matrices (normalized least squares, Ioannou and Sun, 1996, sec. 4.3.2): each
-sample still satisfies its regression exactly, and every sample now counts
-with its own size, whatever the pitch.
 
 *The ridge on the gimbal's rho.* ``rho`` is not bounded by 1 (it reaches
 about 1000 on the Monte-Carlo plants), and when ``rho s^2`` dominates, the
@@ -104,15 +58,6 @@ estimated input matrix stays invertible and well conditioned (a gated form of
 the parameter projection of Ioannou and Sun, 1996, sec. 4.4 and 8.5; the
 admissible set is not convex, hence the gate).
 
-*Forgetting.* ``lam_k = lam min(1, q_k / (renew_min lam tr Phibar_k))`` with
-``q_k = |phi_k|^2``: old data are forgotten at rate ``lam`` while new
-information keeps arriving at a rate of at least ``renew_min`` of what is
-stored, and more slowly when it does not (the stored information then never
-falls below ``q_k / (renew_min lam)``). Without excitation (a step at rest
-needs no rotor input, so ``Phi -> 0``) the data are kept, not forgotten to
-nothing, while a plant change under excitation is forgotten at rate ``lam``
-(forgetting only the part of the information that is renewed: Kulhavy and
-Zarrop, 1993; Ljung and Soderstrom, 1983, ch. 5).
 
 *Estimate dynamics.* ``dTheta_A = kappa (anchor solution - Theta_A)`` and
 ``dTheta_hat = kappa (target - Theta_hat)`` while the respective solution is
@@ -122,34 +67,13 @@ from ``t_i`` on, ``|Theta_hat(t) - Theta| <= (1 + kappa (t - t_i))
 e^{-kappa (t - t_i)} |Theta_hat(t_i) - Theta|`` (two first-order stages in
 series).
 
-*The rig's torques* (``torques=True``). On a rig the arm also feels
-gravity on a centre of mass off the pivot, viscous and Coulomb friction and
-slowly varying disturbance torques. They move with the pitch and the rates,
-so with the response to the excitation: left out of the regression they bias
-``Theta``. With ``torques`` each row carries them as regressors of known
-structure and unknown size, per unit of the row's inertia::
 
-    pitch:  alpha sin(phi_v) + beta cos(phi_v) - b_v dphi_v
-    yaw:    d_h - b_h dphi_h
-
-(``alpha sin + beta cos`` is a gravity torque towards any rest pitch, and a
-constant torque about the pitch axis to first order in the pitch; the
-viscous column also takes the first harmonic of Coulomb friction under a
-periodic excitation.) Filtered by ``R(s)`` like the others and normalized
-like their row, they are partialled out (Frisch-Waugh-Lovell): the row's
-data become the Schur complements
-
-    Phibar - P_n^T P_nn^-1 P_n,   xibar - P_n^T P_nn^-1 x_n,   E - x_n^T P_nn^-1 x_n
-
-of the information ``P_nn`` of the torque regressors and their cross terms
-``P_n``, ``x_n`` with the row's regressors and output, each with the row's
-forgetting. This is exactly the least-squares solution of the augmented
-regression for ``Theta`` (the torque coefficients are not needed by the
-law: the disturbance observer of the rig law rejects the torques
-themselves), so the anchor, the ridge, the projection and the tests on the
-data above hold unchanged on the torque-free part of the information. A
-sampled loop on a noisy rig turns it on
-(:meth:`drrs.control.robust.RobustController.for_sampled_loop`).
+The laws are compiled kernels on the joint state of the closed loop
+(:data:`drrs.layout.ROBUST_Y`) and the gains of
+:data:`drrs.layout.ROBUST_GAINS`: :func:`estimator_derivative`, and the
+solves it calls (:func:`solve_row`, :func:`solve`); the methods of
+:class:`LeastSquaresEstimator` pack an estimator's state into that layout and
+call them.
 
 References
 ----------
@@ -170,75 +94,292 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
 
 from drrs.errors import ConfigError
-from drrs.layout import LEAST_SQUARES, LEAST_SQUARES_GAINS, TORQUE_REGRESSION
+from drrs.estimation.regression import (
+    ANCHOR,
+    ENERGY,
+    EST,
+    G_STRUCTURE,
+    GIMBAL,
+    THETA,
+    TORQUE_REGRESSORS,
+    data_derivative,
+    row_data,
+)
+from drrs.fast.jit import inline_kernel
+from drrs.layout import (
+    LEAST_SQUARES,
+    LEAST_SQUARES_GAINS,
+    ROBUST_GAINS,
+    ROBUST_Y,
+    STRUCTURE_CODES,
+    TORQUE_REGRESSION,
+)
 
 FloatArray = NDArray[np.float64]
 
 # Layout of the estimator state vector (drrs.layout.LEAST_SQUARES): the
 # filter helpers s/(s+gamma) xi2 and 1/(s+gamma) F1 (the paper's structure;
-# 0 for the gimbal); filtered regressors, row v (3) then row h (3), see
-# derivative; xibar and Phibar (3x3) per row; the rows' energies E;
-# Theta_hat in the paper's order; the last estimate from well-conditioned data.
+# 0 for the gimbal); filtered regressors, row v (3) then row h (3); xibar and
+# Phibar (3x3) per row; the rows' energies E; Theta_hat in the paper's order;
+# the last estimate from well-conditioned data.
 _Z1 = LEAST_SQUARES.slice("z1")
 _Z2 = LEAST_SQUARES.slice("z2")
 _PHIF = LEAST_SQUARES.slice("phif")
-_XIBAR = LEAST_SQUARES.slice("xibar")
-_PHIBAR = LEAST_SQUARES.slice("phibar")
 _ENERGY = LEAST_SQUARES.slice("energy")
 _THETA = LEAST_SQUARES.slice("theta")
 _ANCHOR = LEAST_SQUARES.slice("anchor")
 N_STATES = LEAST_SQUARES.size
 # the torque regression's state follows (drrs.layout.TORQUE_REGRESSION), offset by N_STATES
 _T = {name: N_STATES + TORQUE_REGRESSION.start(name) for name in TORQUE_REGRESSION.names()}
-#: Number of torque regressors per row (pitch, yaw), see *The rig's torques*.
-TORQUE_REGRESSORS = (3, 2)
-#: Relative ridge on the torque regressors' information (numerical safety only).
-TORQUE_RIDGE = 1e-9
 
 #: Plant structures the estimator's yaw row can assume (see the module notes).
 STRUCTURES = ("gimbal", "paper")
 #: Relative weight of the ridge on the gimbal's ``rho`` (see *The ridge on the gimbal's rho*).
 RHO_RIDGE = 1e-4
 
+# the closed loop's clock of robust (the estimate's dead zone), drrs.layout.ROBUST_Y
+RUN = ROBUST_Y.start("run")
+# the estimator's gains, drrs.layout.ROBUST_GAINS
+G_KAPPA = ROBUST_GAINS.start("kappa")
+G_EPS1 = ROBUST_GAINS.start("eps1")
+G_MU = ROBUST_GAINS.start("mu")
+G_INFO_MIN = ROBUST_GAINS.start("info_min")
+G_DELTA = ROBUST_GAINS.start("delta")
+G_RCOND_MIN = ROBUST_GAINS.start("rcond_min")
+G_NOISE_ENERGY = ROBUST_GAINS.start("noise_energy")
+G_RHO_RIDGE = ROBUST_GAINS.start("rho_ridge")
+
 
 def reciprocal_condition_2x2(m: FloatArray) -> float:
-    """``sigma_min / sigma_max`` of a 2x2 matrix (0 for the zero matrix).
+    """``sigma_min / sigma_max`` of a 2x2 matrix (0 for the zero matrix): :func:`rcond2`."""
+    return float(rcond2(float(m[0, 0]), float(m[0, 1]), float(m[1, 0]), float(m[1, 1])))
+
+
+@inline_kernel
+def rcond2(m00: float, m01: float, m10: float, m11: float) -> float:  # pragma: no cover
+    """``sigma_min / sigma_max`` of the 2x2 matrix ``[[m00, m01], [m10, m11]]`` (0 for zero).
 
     Uses ``sigma_max^2 + sigma_min^2 = |M|_F^2`` and ``sigma_max sigma_min = |det M|``.
     """
-    f = float(m[0, 0] ** 2 + m[0, 1] ** 2 + m[1, 0] ** 2 + m[1, 1] ** 2)
-    d = abs(float(m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]))
+    f = m00 * m00 + m01 * m01 + m10 * m10 + m11 * m11
+    d = abs(m00 * m11 - m01 * m10)
     if f == 0.0:
         return 0.0
     smax2 = 0.5 * (f + math.sqrt(max(f * f - 4.0 * d * d, 0.0)))
     return d / smax2
 
 
-def _solve3(m: list[list[float]], b: list[float]) -> list[float] | None:
-    """Solve a 3x3 system by Cramer's rule (``None`` if singular)."""
-    c00 = m[1][1] * m[2][2] - m[1][2] * m[2][1]
-    c01 = m[1][2] * m[2][0] - m[1][0] * m[2][2]
-    c02 = m[1][0] * m[2][1] - m[1][1] * m[2][0]
-    det = m[0][0] * c00 + m[0][1] * c01 + m[0][2] * c02
+@inline_kernel
+def informative(
+    dv: tuple[float, ...], dh: tuple[float, ...], g: FloatArray
+) -> bool:  # pragma: no cover - compiled
+    """Both rows' input data informative: ``det P / (P11 P22) >= info_min`` of each input block.
+
+    ``P`` is the block of the rotor inputs (entries ``[1:3, 1:3]``) of a row's
+    ``Phibar``; ``dv``, ``dh``: the rows' data as
+    :func:`~drrs.estimation.regression.row_data` returns them.
+    """
+    for row in range(2):
+        d = dv if row == 0 else dh
+        p11 = d[4]
+        p22 = d[8]
+        p12 = d[5]
+        if not (p11 > 0.0 and p22 > 0.0):
+            return False
+        if (p11 * p22 - p12 * p12) < g[G_INFO_MIN] * p11 * p22:
+            return False
+    return True
+
+
+@inline_kernel
+def solve_row(
+    d: tuple[float, ...], row: int, g: FloatArray, use_anchor: bool, a0: float, a1: float, a2: float
+) -> tuple[bool, float, float, float]:  # pragma: no cover - compiled
+    """Regularized, projected least squares ``(ok, Theta1_k, Theta2_k1, Theta2_k2)`` of row ``row``.
+
+    Solves ``(Phibar + D) theta = xibar + D a`` on the row's data ``d``
+    (:func:`~drrs.estimation.regression.row_data`). Without ``use_anchor``
+    ``D = diag(eps1 E, mu Phibar_11, mu Phibar_22)`` and ``a = 0`` (the ridge
+    pulls ``Theta1_k`` to 0, the input columns by the relative ``mu``); with
+    it ``D = delta diag(Phibar) + diag(eps1 E, 0, 0)`` and ``a = (a0, a1,
+    a2)``, the anchor. ``eps1`` is ``eps1 rho_ridge`` on the gimbal's yaw row
+    (``rho``). The system is Jacobi-scaled (``k_i = 1 / sqrt(h_ii)``, the
+    columns differ by many decades) and solved by Cramer's rule. A first
+    entry outside its interval (``[-1, 1]``, the gimbal's ``rho`` ``[0,
+    inf)``, see *Projection*) is projected onto it and the other two
+    re-solved with it fixed. ``ok`` is False where the system is singular or
+    the solution not finite.
+    """
+    e = d[12]
+    # interval and ridge weight of the first parameter (least_squares.py bounds, ridge_weight)
+    lo = -1.0
+    hi = 1.0
+    eps1 = g[G_EPS1]
+    if row == 1 and g[G_STRUCTURE] == GIMBAL:
+        lo = 0.0  # the gimbal's rho = J1/J3
+        hi = math.inf
+        eps1 = eps1 * g[G_RHO_RIDGE]
+    h00 = d[0]
+    h01 = d[1]
+    h02 = d[2]
+    h10 = d[3]
+    h11 = d[4]
+    h12 = d[5]
+    h20 = d[6]
+    h21 = d[7]
+    h22 = d[8]
+    r0 = d[9]
+    r1 = d[10]
+    r2 = d[11]
+    if use_anchor:
+        g0 = g[G_DELTA] * h00 + eps1 * e
+        g1 = g[G_DELTA] * h11
+        g2 = g[G_DELTA] * h22
+        r0 = r0 + g0 * a0
+        r1 = r1 + g1 * a1
+        r2 = r2 + g2 * a2
+    else:
+        g0 = eps1 * e
+        g1 = g[G_MU] * h11
+        g2 = g[G_MU] * h22
+    h00 += g0
+    h11 += g1
+    h22 += g2
+    if not (h00 > 0.0 and h11 > 0.0 and h22 > 0.0):
+        return False, 0.0, 0.0, 0.0
+    # Jacobi scaling, by the reciprocals k_i = 1 / sqrt(h_ii) (multiplications only)
+    k0 = 1.0 / math.sqrt(h00)
+    k1 = 1.0 / math.sqrt(h11)
+    k2 = 1.0 / math.sqrt(h22)
+    m00 = h00 * k0 * k0
+    m01 = h01 * k0 * k1
+    m02 = h02 * k0 * k2
+    m10 = h10 * k1 * k0
+    m11 = h11 * k1 * k1
+    m12 = h12 * k1 * k2
+    m20 = h20 * k2 * k0
+    m21 = h21 * k2 * k1
+    m22 = h22 * k2 * k2
+    b0 = r0 * k0
+    b1 = r1 * k1
+    b2 = r2 * k2
+    # _solve3: Cramer's rule
+    c00 = m11 * m22 - m12 * m21
+    c01 = m12 * m20 - m10 * m22
+    c02 = m10 * m21 - m11 * m20
+    det = m00 * c00 + m01 * c01 + m02 * c02
     if det == 0.0 or not math.isfinite(det):
-        return None
-    c10 = m[0][2] * m[2][1] - m[0][1] * m[2][2]
-    c11 = m[0][0] * m[2][2] - m[0][2] * m[2][0]
-    c12 = m[0][1] * m[2][0] - m[0][0] * m[2][1]
-    c20 = m[0][1] * m[1][2] - m[0][2] * m[1][1]
-    c21 = m[0][2] * m[1][0] - m[0][0] * m[1][2]
-    c22 = m[0][0] * m[1][1] - m[0][1] * m[1][0]
+        return False, 0.0, 0.0, 0.0
+    c10 = m02 * m21 - m01 * m22
+    c11 = m00 * m22 - m02 * m20
+    c12 = m01 * m20 - m00 * m21
+    c20 = m01 * m12 - m02 * m11
+    c21 = m02 * m10 - m00 * m12
+    c22 = m00 * m11 - m01 * m10
     inv = 1.0 / det
-    return [
-        (c00 * b[0] + c10 * b[1] + c20 * b[2]) * inv,
-        (c01 * b[0] + c11 * b[1] + c21 * b[2]) * inv,
-        (c02 * b[0] + c12 * b[1] + c22 * b[2]) * inv,
-    ]
+    s0 = (c00 * b0 + c10 * b1 + c20 * b2) * inv * k0
+    s1 = (c01 * b0 + c11 * b1 + c21 * b2) * inv * k1
+    s2 = (c02 * b0 + c12 * b1 + c22 * b2) * inv * k2
+    # projection onto the first parameter's interval, Theta2 re-solved
+    if s0 < lo or s0 > hi:
+        t1 = min(max(s0, lo), hi)
+        d0 = math.sqrt(h00)
+        p1 = b1 - m10 * t1 * d0
+        p2 = b2 - m20 * t1 * d0
+        det2 = m11 * m22 - m12 * m21
+        if det2 == 0.0:
+            return False, 0.0, 0.0, 0.0
+        inv2 = 1.0 / det2
+        s0 = t1
+        s1 = (m22 * p1 - m12 * p2) * inv2 * k1
+        s2 = (m11 * p2 - m21 * p1) * inv2 * k2
+    if not (math.isfinite(s0) and math.isfinite(s1) and math.isfinite(s2)):
+        return False, 0.0, 0.0, 0.0
+    return True, s0, s1, s2
+
+
+@inline_kernel
+def solve(
+    dv: tuple[float, ...], dh: tuple[float, ...], y: FloatArray, g: FloatArray, use_anchor: bool
+) -> tuple[bool, tuple[float, ...]]:  # pragma: no cover - compiled
+    """Both rows (:func:`solve_row`), gated on ``Theta2``'s conditioning.
+
+    ``dv``, ``dh``: the rows' data; the anchor is ``y[ANCHOR:]`` if
+    ``use_anchor``. Returns ``(ok, Theta (6, in the paper's order))``; ``ok``
+    is False where a row fails or ``sigma_min / sigma_max`` of the solution's
+    ``Theta2`` is below ``rcond_min``.
+    """
+    a = ANCHOR
+    okv, v0, v1, v2 = solve_row(dv, 0, g, use_anchor, y[a], y[a + 2], y[a + 3])
+    okh, h0, h1, h2 = solve_row(dh, 1, g, use_anchor, y[a + 1], y[a + 4], y[a + 5])
+    if not (okv and okh):
+        return False, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    if rcond2(v1, v2, h1, h2) < g[G_RCOND_MIN]:
+        return False, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    return True, (v0, h0, v1, v2, h1, h2)
+
+
+@inline_kernel
+def _follow(
+    out: FloatArray, y: FloatArray, at: int, ok: bool, sol: tuple[float, ...], kappa: float
+) -> None:  # pragma: no cover - compiled
+    """``d/dt y[at:at+6] = kappa (sol - y)`` where ``ok`` (a follower), else at rest."""
+    for i in range(6):
+        out[at + i] = kappa * (sol[i] - y[at + i]) if ok else 0.0
+
+
+@inline_kernel
+def estimator_derivative(
+    y: FloatArray, om: FloatArray, g: FloatArray, out: FloatArray, s: float, c: float
+) -> tuple[bool, tuple[float, ...]]:  # pragma: no cover - compiled
+    """``dz/dt`` of the estimator into ``out`` (its fields of the joint state), and its target.
+
+    ``y`` is the joint state (:data:`drrs.layout.ROBUST_Y`, plant ``x`` in
+    ``y[0:4]``), ``om`` the ``Omega`` acting on the plant, ``g`` the gains
+    (:data:`drrs.layout.ROBUST_GAINS`), ``s, c = sin, cos`` of the pitch.
+    The data's rates are :func:`~drrs.estimation.regression.data_derivative`'s;
+    the anchor and the estimate follow their solutions (see *Estimate
+    dynamics*)::
+
+        dTheta_A   = kappa (anchor solution - Theta_A)   while the data are informative
+        dTheta_hat = kappa (target - Theta_hat)          while the target is accepted
+
+    (0 otherwise). The target is not solved while the anchor's ``Theta2`` is
+    below ``rcond_min``. Returns ``(has_target, target (6))``. In closed loop
+    (``y[RUN] > 0``) with both rows below ``noise_energy`` the supervisor
+    holds every entry of the estimate and the anchor
+    (:func:`drrs.control.supervisor.derivative_sc`): their solves are skipped.
+    """
+    data_derivative(y, om, g, out, s, c)
+    kappa = g[G_KAPPA]
+    ne = g[G_NOISE_ENERGY]
+    has_target = False
+    sol: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    if y[RUN] > 0.0 and ne > 0.0 and y[ENERGY] < ne and y[ENERGY + 1] < ne:
+        # closed loop with both rows quiet: the head below holds every entry of
+        # Theta_hat and the anchor, so their solves are skipped (same result)
+        _follow(out, y, ANCHOR, False, sol, kappa)
+        _follow(out, y, THETA, False, sol, kappa)
+    else:
+        # anchor (anchor_target)
+        dv = row_data(y, 0, g)
+        dh = row_data(y, 1, g)
+        has_anchor = False
+        if informative(dv, dh, g):
+            has_anchor, sol = solve(dv, dh, y, g, False)
+        _follow(out, y, ANCHOR, has_anchor, sol, kappa)
+        # target
+        a = ANCHOR
+        if not (rcond2(y[a + 2], y[a + 3], y[a + 4], y[a + 5]) < g[G_RCOND_MIN]):
+            has_target, sol = solve(dv, dh, y, g, True)
+        _follow(out, y, THETA, has_target, sol, kappa)
+    return has_target, sol
 
 
 @dataclass(frozen=True)
@@ -311,14 +452,6 @@ class LeastSquaresEstimator:
         """True when the yaw row is the gimbal's momentum balance."""
         return self.structure == "gimbal"
 
-    def bounds(self, row: int) -> tuple[float, float]:
-        """Admissible interval of the first parameter of ``row`` (see *Projection*)."""
-        return (0.0, math.inf) if (row == 1 and self.gimbal) else (-1.0, 1.0)
-
-    def ridge_weight(self, row: int) -> float:
-        """Relative weight ``eps1`` of the ridge on the first parameter of ``row``."""
-        return self.eps1 * RHO_RIDGE if (row == 1 and self.gimbal) else self.eps1
-
     def init(self, theta0: FloatArray, xi2_0: FloatArray, phi_v0: float = 0.0) -> FloatArray:
         """Initial state: filters at rest (``xi_f(0) = 0``), no data, ``Theta_hat(0) = theta0``.
 
@@ -347,21 +480,6 @@ class LeastSquaresEstimator:
         return rates
 
     @staticmethod
-    def hold(dz: FloatArray, rows: tuple[int, ...] = (0, 1)) -> FloatArray:
-        """``dz`` with the rates of the estimates of ``rows`` set to 0 (0: pitch, 1: yaw).
-
-        The data keep being filtered; the rows' estimates (and anchors) stay
-        where they are. Row ``k`` holds ``Theta[k]`` and ``Theta2[k, :]``
-        (``Theta[2 + 2k : 4 + 2k]``).
-        """
-        dz = dz.copy()
-        for k in rows:
-            for i in (k, 2 + 2 * k, 3 + 2 * k):
-                dz[_THETA.start + i] = 0.0
-                dz[_ANCHOR.start + i] = 0.0
-        return dz
-
-    @staticmethod
     def energy(z: FloatArray) -> tuple[float, float]:
         """Energies ``E`` of the two rows' filtered outputs (pitch, yaw)."""
         return float(z[_ENERGY][0]), float(z[_ENERGY][1])
@@ -371,288 +489,56 @@ class LeastSquaresEstimator:
         """``Theta_hat`` (6,) held in ``z``: the paper's or the gimbal's parameters."""
         return z[_THETA]
 
+    @cached_property
+    def gains(self) -> FloatArray:
+        """The estimator's gains in the kernels' layout :data:`~drrs.layout.ROBUST_GAINS`.
+
+        The identification phase's entries (not read by the estimator) are 0.
+        """
+        values: dict[str, float] = dict.fromkeys(ROBUST_GAINS.names(), 0.0)
+        values.update({name: float(getattr(self, name)) for name in LEAST_SQUARES_GAINS})
+        values["structure"] = float(STRUCTURE_CODES[self.structure])
+        values["rho_ridge"] = RHO_RIDGE
+        values["torques"] = float(self.torques)
+        return ROBUST_GAINS.pack(values)
+
+    def joint(self, z: FloatArray, x: FloatArray | None = None) -> FloatArray:
+        """The joint state :data:`~drrs.layout.ROBUST_Y` the kernels read.
+
+        Plant ``x`` (0 if not given), ``robust``'s head at 0, then the
+        estimator's state ``z``.
+        """
+        y = np.zeros(EST + self.n_states)
+        if x is not None:
+            y[:4] = x[:4]
+        y[EST:] = z[: self.n_states]
+        return y
+
     def data(self, z: FloatArray, row: int) -> tuple[FloatArray, FloatArray, float]:
-        """``(Phibar (3, 3), xibar (3,), E)`` of row ``row`` (0: pitch, 1: yaw).
+        """``(Phibar (3, 3), xibar (3,), E)`` of row ``row`` (0: pitch, 1: yaw) as solved.
 
         With ``torques``, the data with the torque regressors partialled out
-        (see *The rig's torques*).
+        (see *The rig's torques* of :mod:`drrs.estimation.regression`).
         """
-        pb = z[_PHIBAR].reshape(2, 3, 3)[row]
-        xb = z[_XIBAR].reshape(2, 3)[row]
-        e = float(z[_ENERGY][row])
-        if not self.torques:
-            return pb, xb, e
-        m = TORQUE_REGRESSORS[row]
-        suffix = "_v" if row == 0 else "_h"
-        pnn = z[_T["pnn" + suffix] : _T["pnn" + suffix] + m * m].reshape(m, m)
-        pn = z[_T["pn" + suffix] : _T["pn" + suffix] + 3 * m].reshape(m, 3)
-        xn = z[_T["xn" + suffix] : _T["xn" + suffix] + m]
-        return partial_out(pnn, pn, xn, pb, xb, e)
+        d = row_data(self.joint(z), row, self.gains)
+        return np.array(d[:9]).reshape(3, 3), np.array(d[9:12]), float(d[12])
 
     def informative(self, z: FloatArray) -> bool:
         """True when both rows have informative input data (see ``info_min``)."""
-        for row in (0, 1):
-            pb, _, _ = self.data(z, row)
-            p11, p22, p12 = pb[1, 1], pb[2, 2], pb[1, 2]
-            if not (p11 > 0.0 and p22 > 0.0):
-                return False
-            if (p11 * p22 - p12 * p12) < self.info_min * p11 * p22:
-                return False
-        return True
-
-    def solve_row(self, z: FloatArray, row: int, anchor: FloatArray | None) -> FloatArray | None:
-        """Regularized, projected least-squares ``[Theta1_k, Theta2_k1, Theta2_k2]``.
-
-        Without ``anchor`` the ridge pulls ``Theta1_k`` to 0 (weight
-        ``eps1 E_k``) and the input columns by the relative ``mu``; with it,
-        every column is pulled towards ``anchor`` (3,) with weight ``delta``
-        relative to its own excitation (plus ``eps1 E_k`` on ``Theta1_k``).
-        Returns ``None`` if the normal equations are singular.
-        """
-        pb, xb, e = self.data(z, row)
-        h = pb.tolist()
-        rhs = xb.tolist()
-        eps1 = self.ridge_weight(row)
-        if anchor is None:
-            ridge = [eps1 * e, self.mu * h[1][1], self.mu * h[2][2]]
-        else:
-            ridge = [
-                self.delta * h[0][0] + eps1 * e,
-                self.delta * h[1][1],
-                self.delta * h[2][2],
-            ]
-            rhs = [rhs[i] + ridge[i] * float(anchor[i]) for i in range(3)]
-        for i in range(3):
-            h[i][i] += ridge[i]
-        # Jacobi scaling: the columns differ by many decades (rate products
-        # against rotor inputs), which an unscaled elimination would not survive.
-        if not (h[0][0] > 0.0 and h[1][1] > 0.0 and h[2][2] > 0.0):
-            return None
-        # The scaling is by the reciprocals k_i = 1 / sqrt(h_ii), so that it
-        # takes multiplications only (the compiled kernel does the same).
-        k = [1.0 / math.sqrt(h[i][i]) for i in range(3)]
-        m = [[h[i][j] * k[i] * k[j] for j in range(3)] for i in range(3)]
-        bb = [rhs[i] * k[i] for i in range(3)]
-        y = _solve3(m, bb)
-        if y is None:
-            return None
-        sol = [y[i] * k[i] for i in range(3)]
-        lo, hi = self.bounds(row)
-        if sol[0] < lo or sol[0] > hi:
-            t1 = min(max(sol[0], lo), hi)
-            d0 = math.sqrt(h[0][0])
-            b1 = bb[1] - m[1][0] * t1 * d0
-            b2 = bb[2] - m[2][0] * t1 * d0
-            det = m[1][1] * m[2][2] - m[1][2] * m[2][1]
-            if det == 0.0:
-                return None
-            inv = 1.0 / det
-            sol = [
-                t1,
-                (m[2][2] * b1 - m[1][2] * b2) * inv * k[1],
-                (m[1][1] * b2 - m[2][1] * b1) * inv * k[2],
-            ]
-        out = np.array(sol)
-        if not np.all(np.isfinite(out)):
-            return None
-        return out
-
-    def _solve(self, z: FloatArray, anchor: FloatArray | None) -> FloatArray | None:
-        rv = self.solve_row(z, 0, None if anchor is None else anchor[[0, 2, 3]])
-        rh = self.solve_row(z, 1, None if anchor is None else anchor[[1, 4, 5]])
-        if rv is None or rh is None:
-            return None
-        th2 = np.array([[rv[1], rv[2]], [rh[1], rh[2]]])
-        if reciprocal_condition_2x2(th2) < self.rcond_min:
-            return None
-        return np.array([rv[0], rh[0], rv[1], rv[2], rh[1], rh[2]])
-
-    def anchor_target(self, z: FloatArray) -> FloatArray | None:
-        """Least squares from well-conditioned data only, or ``None`` (see ``info_min``)."""
-        if not self.informative(z):
-            return None
-        return self._solve(z, None)
-
-    def target(self, z: FloatArray) -> FloatArray | None:
-        """The accepted ``Theta`` (6,) that ``Theta_hat`` follows, or ``None`` while unusable."""
-        anchor = z[_ANCHOR]
-        if reciprocal_condition_2x2(anchor[2:].reshape(2, 2)) < self.rcond_min:
-            return None
-        return self._solve(z, anchor)
+        y = self.joint(z)
+        g = self.gains
+        return bool(informative(row_data(y, 0, g), row_data(y, 1, g), g))
 
     def derivative(
         self, z: FloatArray, x: FloatArray, omega_in: FloatArray
     ) -> tuple[FloatArray, FloatArray | None]:
-        """``dz/dt`` and the accepted target, given the plant state ``x`` and input ``Omega``."""
-        g = self.gamma
-        s, c = math.sin(x[0]), math.cos(x[0])
-        z1, z2 = z[_Z1], z[_Z2]
-        phif = z[_PHIF]
-        dz = np.empty(self.n_states)
-        dz[_Z2] = -g * z2
-        if self.gimbal:
-            s2dh = s * s * x[3]
-            phi = np.array(
-                [
-                    s * c * x[3] * x[3],
-                    omega_in[0],
-                    omega_in[1],
-                    s2dh,
-                    c * omega_in[0],
-                    c * omega_in[1],
-                ]
-            )
-            yaw_out = c * c * x[3]
-            xi_f = np.array([x[2] - g * z1[0] - z2[0], yaw_out - g * z1[1] - z2[1]])
-            # regressor of rho: -s/(s+gamma)[s^2 dphi_h] = -(s^2 dphi_h - gamma w)
-            freg = phif.copy()
-            freg[3] = -(s2dh - g * phif[3])
-        else:
-            tvh = s / c * x[2] * x[3]
-            sec = 1.0 / c
-            phi = np.array(
-                [
-                    s * c * x[3] * x[3],
-                    omega_in[0],
-                    omega_in[1],
-                    tvh,
-                    omega_in[0] * sec,
-                    omega_in[1] * sec,
-                ]
-            )
-            yaw_out = x[3]
-            xi_f = x[2:4] - g * z1 - z2
-            dz[3] += tvh
-            freg = phif
-        dz[_Z1.start] = -g * z1[0] + x[2]
-        dz[_Z1.start + 1] = -g * z1[1] + yaw_out
-        dz[_PHIF] = -g * phif + phi
-        pbs = z[_PHIBAR].reshape(2, 3, 3)
-        xbs = z[_XIBAR].reshape(2, 3)
-        dpb = np.empty((2, 3, 3))
-        dxb = np.empty((2, 3))
-        # normalization of the gimbal's yaw row by its inertia factor (see *Normalization*)
-        norm = 1.0
-        if self.gimbal:
-            norm = 1.0 / (c * c + max(float(z[_THETA.start + 1]), 0.0) * s * s)
-        if self.torques:
-            nf = z[_T["nf"] : _T["nf"] + 5]
-            dz[_T["nf"] : _T["nf"] + 5] = -g * nf + np.array([s, c, x[2], 1.0, x[3]])
-        for k in (0, 1):
-            nk = norm if k == 1 else 1.0
-            f = freg[3 * k : 3 * k + 3] * nk
-            xik = xi_f[k] * nk
-            q = float(f @ f)
-            tr = float(pbs[k, 0, 0] + pbs[k, 1, 1] + pbs[k, 2, 2])
-            lam = self.lam if self.renew_min * self.lam * tr <= q else q / (self.renew_min * tr)
-            dpb[k] = -lam * pbs[k] + np.outer(f, f)
-            dxb[k] = -lam * xbs[k] + f * xik
-            dz[_ENERGY.start + k] = -lam * z[_ENERGY.start + k] + xik * xik
-            if self.torques:
-                self._torque_data(dz, z, nf[0:3] if k == 0 else nf[3:5] * nk, f, xik, lam, k)
-        dz[_PHIBAR] = dpb.ravel()
-        dz[_XIBAR] = dxb.ravel()
-        anchor = self.anchor_target(z)
-        if anchor is None:
-            dz[_ANCHOR] = 0.0
-        else:
-            dz[_ANCHOR] = self.kappa * (anchor - z[_ANCHOR])
-        target = self.target(z)
-        if target is None:
-            dz[_THETA] = 0.0
-        else:
-            dz[_THETA] = self.kappa * (target - z[_THETA])
-        return dz, target
+        """``dz/dt`` and the accepted target, given the plant state ``x`` and input ``Omega``.
 
-    @staticmethod
-    def _torque_data(
-        dz: FloatArray,
-        z: FloatArray,
-        fn: FloatArray,
-        f: FloatArray,
-        xi: float,
-        lam: float,
-        row: int,
-    ) -> None:
-        """Write the rates of row ``row``'s torque data into ``dz`` (same forgetting ``lam``)."""
-        suffix = "_v" if row == 0 else "_h"
-        for name, value in (
-            ("pnn", np.outer(fn, fn)),
-            ("pn", np.outer(fn, f)),
-            ("xn", fn * xi),
-        ):
-            sl = slice(_T[name + suffix], _T[name + suffix] + value.size)
-            dz[sl] = -lam * z[sl] + value.ravel()
-
-
-def partial_out(
-    pnn: FloatArray, pn: FloatArray, xn: FloatArray, pb: FloatArray, xb: FloatArray, e: float
-) -> tuple[FloatArray, FloatArray, float]:
-    """A row's data with the torque regressors partialled out (Schur complements).
-
-    ``pnn`` (m, m), m <= 3, is the information of the torque regressors,
-    ``pn`` (m, 3) and ``xn`` (m,) their products with the row's regressors
-    and output; ``pb`` (3, 3), ``xb`` (3,), ``e`` the row's own data. Returns
-    ``(pb - pn^T S^-1 pn, xb - pn^T S^-1 xn, e - xn^T S^-1 xn)`` with ``S =
-    pnn`` after Jacobi scaling and a relative ridge :data:`TORQUE_RIDGE`; a
-    regressor with no information yet is left out (its row and column of
-    ``S`` those of the identity, its products zero). ``S`` is solved by its
-    Cholesky factor, in the operations of the compiled
-    :func:`drrs.fast.robust_kernels.row_data`; the data are returned unchanged
-    where the factor fails.
-    """
-    m = pnn.shape[0]
-    keep = [i < m and float(pnn[i, i]) > 0.0 for i in range(3)]
-    if not any(keep):
-        return pb, xb, e
-    # the scaling and the factor's diagonal as reciprocals (multiplications only)
-    r = [1.0 / math.sqrt(float(pnn[i, i])) if keep[i] else 1.0 for i in range(3)]
-
-    def scaled(i: int, j: int) -> float:
-        if keep[i] and keep[j]:
-            v = float(pnn[i, j]) * r[i] * r[j]
-            return v + TORQUE_RIDGE if i == j else v
-        return 1.0 if i == j else 0.0
-
-    a = [[scaled(i, j) for j in range(3)] for i in range(3)]
-    if not a[0][0] > 0.0:
-        return pb, xb, e
-    i00 = 1.0 / math.sqrt(a[0][0])
-    l10 = a[1][0] * i00
-    l20 = a[2][0] * i00
-    q11 = a[1][1] - l10 * l10
-    if not q11 > 0.0:
-        return pb, xb, e
-    i11 = 1.0 / math.sqrt(q11)
-    l21 = (a[2][1] - l20 * l10) * i11
-    q22 = a[2][2] - l20 * l20 - l21 * l21
-    if not q22 > 0.0:
-        return pb, xb, e
-    i22 = 1.0 / math.sqrt(q22)
-
-    def solve(b0: float, b1: float, b2: float) -> list[float]:
-        u0 = b0 * i00
-        u1 = (b1 - l10 * u0) * i11
-        u2 = (b2 - l20 * u0 - l21 * u1) * i22
-        v2 = u2 * i22
-        v1 = (u1 - l21 * v2) * i11
-        v0 = (u0 - l10 * v1 - l20 * v2) * i00
-        return [v0, v1, v2]
-
-    b = [[float(pn[i, j]) * r[i] if keep[i] else 0.0 for j in range(3)] for i in range(3)]
-    c = [float(xn[i]) * r[i] if keep[i] else 0.0 for i in range(3)]
-    cols = [solve(b[0][j], b[1][j], b[2][j]) for j in range(3)]  # X = S^-1 B, by column
-    xc = solve(c[0], c[1], c[2])
-    if not math.isfinite(sum(sum(col) for col in cols) + sum(xc)):
-        return pb, xb, e
-
-    def bt(i: int, col: list[float]) -> float:  # (B^T X)_i of one column X
-        return b[0][i] * col[0] + b[1][i] * col[1] + b[2][i] * col[2]
-
-    q = [[float(pb[i, j]) - bt(i, cols[j]) for j in range(3)] for i in range(3)]
-    pb_out = np.array(
-        [[q[i][j] if i == j else 0.5 * (q[i][j] + q[j][i]) for j in range(3)] for i in range(3)]
-    )
-    xb_out = np.array([float(xb[i]) - bt(i, xc) for i in range(3)])
-    e_out = max(e - (c[0] * xc[0] + c[1] * xc[1] + c[2] * xc[2]), 0.0)
-    return pb_out, xb_out, e_out
+        The kernel :func:`estimator_derivative`.
+        """
+        y = self.joint(z, x)
+        out = np.zeros(y.size)
+        om = np.array([float(omega_in[0]), float(omega_in[1])])
+        s, c = math.sin(y[0]), math.cos(y[0])
+        has_target, target = estimator_derivative(y, om, self.gains, out, s, c)
+        return out[EST:], (np.array(target) if has_target else None)

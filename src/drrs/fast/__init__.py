@@ -42,13 +42,15 @@ from drrs.fast.cache import CACHE, user_cache_dir
 KERNEL_MODULES = (
     "jit.py",
     "kernels.py",
-    "robust_kernels.py",
     "plant_kernels.py",
     "sampled_kernels.py",
     "bundles.py",
     "../layout.py",
     "../effects/__init__.py",
-    "../estimation/least_squares.py",  # TORQUE_RIDGE, compiled into robust_kernels
+    "../estimation/finite_time.py",
+    "../estimation/regression.py",
+    "../estimation/least_squares.py",
+    "../control/supervisor.py",
 )
 
 

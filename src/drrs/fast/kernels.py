@@ -1,11 +1,13 @@
-"""numba kernels: plant, IOL law, outer loops, estimator, exponential RK4 with step halving.
+"""numba kernels: plant, IOL law, outer loops, exponential RK4 with step halving.
 
 Each function mirrors a reference function (named in its docstring); the
 equations are those of :mod:`drrs.model`, :mod:`drrs.control.iol`,
-:mod:`drrs.control.base`, :mod:`drrs.estimation.finite_time` and
-:mod:`drrs.integrators`; the ``robust`` controller's own parts are in
-:mod:`drrs.fast.robust_kernels`. Compiled functions are cached on disk
-(``cache=True``), so the compilation cost is paid once per installation.
+:mod:`drrs.control.base` and :mod:`drrs.integrators`. The estimators' and
+the ``robust`` supervisor's kernels live with their concepts:
+:mod:`drrs.estimation.finite_time`, :mod:`drrs.estimation.least_squares`,
+:mod:`drrs.estimation.regression` and :mod:`drrs.control.supervisor`. Compiled
+functions are cached on disk (``cache=True``), so the compilation cost is paid
+once per installation.
 """
 
 from __future__ import annotations
@@ -14,12 +16,13 @@ import math
 
 import numpy as np
 
+from drrs.control.supervisor import RUN as ROBUST_RUN
+from drrs.control.supervisor import derivative_sc as robust_derivative_sc
+from drrs.control.supervisor import excitation as robust_excitation
+from drrs.estimation.finite_time import paper_derivative_sc
+from drrs.estimation.regression import THETA as ROBUST_THETA
 from drrs.fast.jit import allocating_kernel, inline_kernel, scalar_kernel
-from drrs.fast.robust_kernels import RUN as ROBUST_RUN
-from drrs.fast.robust_kernels import THETA as ROBUST_THETA
-from drrs.fast.robust_kernels import derivative_sc as robust_derivative_sc
-from drrs.fast.robust_kernels import excitation as robust_excitation
-from drrs.layout import KIND_CODES, LINEAR_GAINS, ORACLE_Y, PAPER_GAINS, PAPER_Y, STRUCTURE_CODES
+from drrs.layout import KIND_CODES, LINEAR_GAINS, ORACLE_Y, PAPER_Y, STRUCTURE_CODES
 
 # controller kinds
 ORACLE = KIND_CODES["oracle"]
@@ -42,21 +45,9 @@ UNRESOLVED = 4
 
 N_PAPER = PAPER_Y.size
 N_ORACLE = ORACLE_Y.size
-# the joint state (drrs.layout): servo, and the paper estimator's fields
+# the joint state (drrs.layout): servo, and the paper estimator's estimate
 Q = PAPER_Y.start("q")
-P_Z1 = PAPER_Y.start("est.z1")
-P_Z2 = PAPER_Y.start("est.z2")
-P_PHIF = PAPER_Y.start("est.phif")
-P_XIBAR = PAPER_Y.start("est.xibar")
-P_PHIBAR = PAPER_Y.start("est.phibar")
 P_THETA = PAPER_Y.start("est.theta")
-# the paper estimator's gains
-PG_GAMMA = PAPER_GAINS.start("gamma")
-PG_LAM = PAPER_GAINS.start("lam")
-PG_C1 = PAPER_GAINS.start("c1")
-PG_C2 = PAPER_GAINS.start("c2")
-PG_A1 = PAPER_GAINS.start("a1")
-PG_A2 = PAPER_GAINS.start("a2")
 # the linear law's gains
 LG_KX = LINEAR_GAINS.start("kx")
 LG_KQ = LINEAR_GAINS.start("kq")
@@ -205,68 +196,6 @@ def _linear_law(y, g, ref, om):  # pragma: no cover - compiled
             + (g[kq] * y[Q] + g[kq + 1] * y[Q + 1])
             + (g[m] * ref[2, 0] + g[m + 1] * ref[2, 1])
         )
-
-
-@scalar_kernel
-def paper_derivative_sc(y, om, est, out, s, c):  # pragma: no cover - compiled
-    """``dz/dt`` of the estimator into ``out[P_Z1:]`` (finite_time.py ``derivative``).
-
-    ``y`` is the joint state ``[x (4), q (2), estimator (64)]`` of ``paper``
-    (:data:`drrs.layout.PAPER_Y`) and ``om`` the ``Omega`` acting on the
-    plant; ``est`` holds the gains (:data:`drrs.layout.PAPER_GAINS`). ``out[:P_Z1]`` is not touched.
-    ``s, c`` are ``sin, cos(phi_v)`` (the caller has them: computed once per stage).
-    """
-    tn = s / c
-    dv = y[2]
-    dh = y[3]
-    g = est[PG_GAMMA]
-    lam = est[PG_LAM]
-    # regressor Phi (2, 6), model.regressor
-    sec = 1.0 / c
-    p00 = s * c * dh * dh
-    p11 = s * sec * dv * dh
-    f1 = tn * dv * dh
-    # filters
-    xif0 = dv - g * y[P_Z1] - y[P_Z2]
-    xif1 = dh - g * y[P_Z1 + 1] - y[P_Z2 + 1]
-    out[P_Z1] = -g * y[P_Z1] + dv
-    out[P_Z1 + 1] = -g * y[P_Z1 + 1] + dh
-    out[P_Z2] = -g * y[P_Z2]
-    out[P_Z2 + 1] = -g * y[P_Z2 + 1] + f1
-    for j in range(P_XIBAR - P_PHIF):
-        out[P_PHIF + j] = -g * y[P_PHIF + j]
-    out[P_PHIF] += p00
-    out[P_PHIF + 2] += om[0]
-    out[P_PHIF + 3] += om[1]
-    out[P_PHIF + 7] += p11
-    out[P_PHIF + 10] += om[0] * sec
-    out[P_PHIF + 11] += om[1] * sec
-    # data matrices: Phi_f (2, 6) at y[P_PHIF:P_XIBAR], row-major
-    for i in range(6):
-        a0 = y[P_PHIF + i]
-        a1 = y[P_PHIF + 6 + i]
-        out[P_XIBAR + i] = -lam * y[P_XIBAR + i] + a0 * xif0 + a1 * xif1
-        for j in range(6):
-            o = P_PHIBAR + 6 * i + j
-            out[o] = -lam * y[o] + a0 * y[P_PHIF + j] + a1 * y[P_PHIF + 6 + j]
-    # finite-time update
-    nrm2 = 0.0
-    for i in range(6):
-        acc = -y[P_XIBAR + i]
-        for j in range(6):
-            acc += y[P_PHIBAR + 6 * i + j] * y[P_THETA + j]
-        out[P_THETA + i] = acc  # Xi, scaled below
-        nrm2 += acc * acc
-    n = math.sqrt(nrm2)
-    if n == 0.0:
-        f = 0.0
-    else:
-        p1 = n ** (est[PG_A1] - 1.0)
-        # the paper's gains have a1 = a2: one power serves both terms, bit for bit
-        p2 = p1 if est[PG_A2] == est[PG_A1] else n ** (est[PG_A2] - 1.0)
-        f = -est[PG_C1] * p1 - est[PG_C2] * p2
-    for i in range(6):
-        out[P_THETA + i] *= f
 
 
 @inline_kernel

@@ -17,8 +17,8 @@ State arrays (all float64, updated in place):
 * ``xz`` (the joint layouts of :mod:`drrs.layout`): the estimated plant
   state ``x_hat`` (4) followed by
   the controller state ``z``, the layout of the compiled closed loop, so the
-  control laws and derivatives of :mod:`drrs.fast.kernels` and
-  :mod:`drrs.fast.robust_kernels` apply as is;
+  control laws and derivatives of :mod:`drrs.fast.kernels`, the estimators'
+  and the ``robust`` supervisor's (:mod:`drrs.control.supervisor`) apply as is;
 * ``est`` (16): the differentiator's state (angle filters, last angles,
   the input's low-pass), then its state on the command's angles (filters,
   last angles; with ``filter_command``, the sampled controller's Command
@@ -46,6 +46,12 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.control.supervisor import RUN as ROBUST_RUN
+from drrs.control.supervisor import derivative_sc as robust_derivative_sc
+from drrs.control.supervisor import excitation as robust_excitation
+from drrs.estimation.finite_time import paper_derivative_sc
+from drrs.estimation.regression import G_TORQUES, N_ROBUST, N_TORQUE
+from drrs.estimation.regression import THETA as ROBUST_THETA
 from drrs.fast.jit import allocating_kernel, inline_kernel, scalar_kernel
 from drrs.fast.kernels import (
     N_ORACLE,
@@ -58,17 +64,11 @@ from drrs.fast.kernels import (
     etd_stage,
     etd_stage_c,
     iol,
-    paper_derivative_sc,
     reference,
     servo,
     yaw_acceleration,
 )
 from drrs.fast.plant_kernels import advance as plant_advance
-from drrs.fast.robust_kernels import G_TORQUES, N_ROBUST, N_TORQUE
-from drrs.fast.robust_kernels import RUN as ROBUST_RUN
-from drrs.fast.robust_kernels import THETA as ROBUST_THETA
-from drrs.fast.robust_kernels import derivative_sc as robust_derivative_sc
-from drrs.fast.robust_kernels import excitation as robust_excitation
 from drrs.layout import PLANT
 
 FloatArray = NDArray[np.float64]

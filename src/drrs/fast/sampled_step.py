@@ -233,7 +233,7 @@ class _CompiledStep:
         :meth:`SampledController.interval`.
         """
         w_cmd = np.empty(2)
-        finite, saturated, head = self._fn(
+        finite, saturated, head = self._fn(  # type: ignore[no-untyped-call]
             self.lp,
             self.sl,
             t,
