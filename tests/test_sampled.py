@@ -853,7 +853,8 @@ def test_simulate_sampled_engines_agree_on_random_plants(controller, index, harm
 def test_the_sampled_names_are_served_from_their_modules():
     # drrs.sampled keeps every name it has always had; the compiled step's
     # names are imported on first use, so importing drrs.sampled leaves the
-    # compiled package (and numba) alone.
+    # compiled loops' kernel modules alone (numba comes with the controllers,
+    # whose laws are compiled kernels).
     import subprocess
     import sys
 
@@ -879,7 +880,9 @@ def test_the_sampled_names_are_served_from_their_modules():
             assert getattr(sampled, name) is getattr(module, name), name
     with pytest.raises(AttributeError):
         _ = sampled.no_such_name
-    code = "import sys, drrs.sampled; print(any(m.startswith('drrs.fast') for m in sys.modules))"
+    loops = [f"drrs.fast.{m}" for m in ("kernels", "robust_kernels", "sampled_kernels")]
+    loops += ["drrs.fast.plant_kernels", "drrs.fast.sampled_step"]
+    code = f"import sys, drrs.sampled; print(any(m in sys.modules for m in {loops!r}))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 

@@ -67,7 +67,6 @@ from ``t_i`` on, ``|Theta_hat(t) - Theta| <= (1 + kappa (t - t_i))
 e^{-kappa (t - t_i)} |Theta_hat(t_i) - Theta|`` (two first-order stages in
 series).
 
-
 The laws are compiled kernels on the joint state of the closed loop
 (:data:`drrs.layout.ROBUST_Y`) and the gains of
 :data:`drrs.layout.ROBUST_GAINS`: :func:`estimator_derivative`, and the
@@ -81,12 +80,8 @@ V. Adetola and M. Guay, "Finite-time parameter estimation in adaptive control
 of nonlinear systems", IEEE Trans. Autom. Control 53(3), 2008, 807-811.
 P. A. Ioannou and J. Sun, *Robust Adaptive Control*, Prentice Hall, 1996
 (least squares with forgetting, ch. 4; projection, sec. 4.4, 8.5).
-R. Kulhavy and M. B. Zarrop, "On a general concept of forgetting", Int. J.
-Control 58(4), 1993, 905-924.
 L. Ljung, *System Identification: Theory for the User*, 2nd ed., Prentice
 Hall, 1999.
-L. Ljung and T. Soderstrom, *Theory and Practice of Recursive
-Identification*, MIT Press, 1983.
 
 """
 
@@ -217,7 +212,7 @@ def solve_row(
     the solution not finite.
     """
     e = d[12]
-    # interval and ridge weight of the first parameter (least_squares.py bounds, ridge_weight)
+    # interval and ridge weight of the first parameter (see *Projection*, *The ridge on rho*)
     lo = -1.0
     hi = 1.0
     eps1 = g[G_EPS1]
@@ -269,7 +264,7 @@ def solve_row(
     b0 = r0 * k0
     b1 = r1 * k1
     b2 = r2 * k2
-    # _solve3: Cramer's rule
+    # Cramer's rule on the scaled system
     c00 = m11 * m22 - m12 * m21
     c01 = m12 * m20 - m10 * m22
     c02 = m10 * m21 - m11 * m20

@@ -32,13 +32,12 @@ model (``structure``):
   loop, where the filtered inputs follow the filtered output, ``mu`` and
   ``Theta2`` are then not identifiable apart.)
 
-Each row keeps its own data matrices, the paper's ``Phibar``, ``xibar``, and in addition the
-energy ``E`` of its filtered output::
+Each row keeps its own data matrices, the paper's ``Phibar``, ``xibar``, and
+in addition the energy ``E`` of its filtered output::
 
     dPhibar_k = -lam_k Phibar_k + phi_k phi_k^T
     dxibar_k  = -lam_k xibar_k  + phi_k xi_f,k
     dE_k      = -lam_k E_k      + xi_f,k^2
-
 
 The estimator (:mod:`drrs.estimation.least_squares`) solves these data;
 :func:`data_derivative` is the compiled law of the data's rates and
