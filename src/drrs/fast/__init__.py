@@ -43,17 +43,19 @@ from drrs.fast.cache import CACHE, user_cache_dir
 KERNEL_MODULES = (
     "jit.py",
     "kernels.py",
-    "robust_kernels.py",
     "plant_kernels.py",
     "sampled_kernels.py",
     "bundles.py",
     "../layout.py",
     "../effects/__init__.py",
-    "../estimation/least_squares.py",  # TORQUE_RIDGE, compiled into robust_kernels
     "../control/iol.py",
     "../control/outer.py",
     "../control/baselines.py",
     "../control/disturbance.py",
+    "../estimation/finite_time.py",
+    "../estimation/regression.py",
+    "../estimation/least_squares.py",
+    "../control/supervisor.py",
 )
 
 
