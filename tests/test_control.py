@@ -200,7 +200,7 @@ def test_oracle_on_a_rig_has_the_lag_in_its_law_and_an_observer():
     )
     np.testing.assert_array_equal(spec.rig.k8, rig.outer.k8)
     assert ctrl.kernel().rig is None
-    from drrs.fast import fast_supported
+    from drrs.fast.engine import fast_supported
 
     assert fast_supported(ctrl, drrs.Step())
     assert not fast_supported(rig, drrs.Step())

@@ -239,17 +239,72 @@ def test_aero2_preset_has_every_effect_on():
         RigEffects(gravity_torque=0.025, rest_pitch=-0.3),
     ],
 )
-def test_fast_plant_step_equals_the_reference(effects):
-    from drrs.effects.plant import advance_plant_reference
+@pytest.mark.parametrize("plant", ["gimbal", "paper"])
+def test_plant_step_is_rk4_of_the_extended_plant(effects, plant):
+    """The compiled RK4 step against scipy's DOP853 on the equations written out here.
+
+    The extended plant of drrs.effects' notes, from the inertias and the
+    allocation matrix (no Theta): J2 ddv = (J1 - J3) s c dh^2 + M_v + tau_v;
+    gimbal: (J1 s^2 + J3 c^2) ddh = -2 (J1 - J3) s c dv dh + c M_h + tau_h;
+    paper: J3 c ddh = (J3 - J1 + J2) s dv dh + M_h, plus tau_h / J3;
+    dw = (sat(w_cmd) - w) / lag (w = sat(w_cmd) without a lag).
+    """
+    from scipy.integrate import solve_ivp
+
+    prm = AERO
+    cmat = drrs.allocation_matrix(prm)
+    j1, j2, j3 = prm.J1, prm.J2, prm.J3
+    e = effects
+
+    def rhs(_t, y, w_cmd):
+        pv, _, dv, dh, wa, wb = y
+        w_sat = np.clip(w_cmd, -e.rotor_limit, e.rotor_limit)
+        w = np.array([wa, wb]) if e.rotor_lag > 0 else w_sat
+        mv, mh = cmat @ (w * np.abs(w))
+        sgn = np.tanh(np.array([dv, dh]) / e.coulomb_velocity)
+        tau_v = (
+            -e.gravity_torque * math.sin(pv - e.rest_pitch)
+            - e.viscous_v * dv
+            - e.coulomb_v * sgn[0]
+            + e.disturbance_v
+        )
+        tau_h = -e.viscous_h * dh - e.coulomb_h * sgn[1] + e.disturbance_h
+        s, c = math.sin(pv), math.cos(pv)
+        ddv = ((j1 - j3) * s * c * dh**2 + mv + tau_v) / j2
+        if plant == "gimbal":
+            ddh = (-2 * (j1 - j3) * s * c * dv * dh + c * mh + tau_h) / (j1 * s * s + j3 * c * c)
+        else:
+            ddh = ((j3 - j1 + j2) * s * dv * dh + mh) / (j3 * c) + tau_h / j3
+        dw = (w_sat - np.array([wa, wb])) / e.rotor_lag if e.rotor_lag > 0 else np.zeros(2)
+        return [dv, dh, ddv, ddh, dw[0], dw[1]]
 
     rng = np.random.default_rng(11)
-    for _ in range(30):
-        s = np.concatenate([rng.uniform(-1, 1, 4), rng.uniform(-200, 200, 2)])
+    for _ in range(10):
+        s0 = np.concatenate([rng.uniform(-1, 1, 4), rng.uniform(-200, 200, 2)])
         w = rng.uniform(-400, 400, 2)
         h = float(rng.uniform(1e-4, 0.02))
-        fast = advance_plant(s, w, h, AERO, effects)
-        ref = advance_plant_reference(s, w, h, AERO, effects)
-        np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
+        ref = solve_ivp(rhs, (0.0, h), s0, args=(w,), method="DOP853", rtol=1e-13, atol=1e-13)
+        assert ref.success
+        got = advance_plant(s0, w, h, AERO, effects, plant=plant)
+        # classical RK4 with substeps dt <= 1 ms: on the rotors' lag, e^(-dt/lag) is
+        # matched to its 4th power, an error (h/lag) (dt/lag)^4 / 120 |w_cmd - w|,
+        # at most 0.4 * 0.02^4 / 120 * 600 = 3.2e-7 rad/s (lag 0.05 s, h 0.02 s)
+        np.testing.assert_allclose(got[:4], ref.y[:4, -1], rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(got[4:], ref.y[4:, -1], rtol=0, atol=4e-7)
+
+
+def test_plant_step_converges_at_fourth_order():
+    # halving the substep divides the error of classical RK4 by about 2^4 = 16
+    eff = RigEffects(rotor_limit=100.0, coulomb_h=0.003, viscous_v=0.005, rotor_lag=0.05)
+    s0 = np.array([0.4, 0.1, 0.8, -1.5, 50.0, -80.0])
+    w = np.array([300.0, -250.0])
+    fine = advance_plant(s0, w, 0.4, AERO, eff, max_step=1e-4)
+    errs = [
+        np.max(np.abs(advance_plant(s0, w, 0.4, AERO, eff, max_step=m) - fine))
+        for m in (0.02, 0.01, 0.005)
+    ]
+    for coarse, finer in zip(errs, errs[1:]):
+        assert 12.0 < coarse / finer < 20.0
 
 
 @pytest.mark.parametrize(

@@ -15,7 +15,7 @@ from drrs.control.designs import OracleController
 from drrs.control.robust import RobustController, check_geometry
 from drrs.errors import ConfigError
 from drrs.estimation.least_squares import LeastSquaresEstimator
-from drrs.fast import fast_supported
+from drrs.fast.engine import fast_supported
 from drrs.layout import ROBUST_Y, ROBUST_Z
 
 

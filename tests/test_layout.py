@@ -87,12 +87,21 @@ def test_estimator_sizes():
 
 
 def test_kernel_offsets_are_the_layouts():
-    from drrs.fast import kernels, plant_kernels, robust_kernels
+    from drrs.effects import RigEffects, dynamics, packed_effects
+    from drrs.fast import kernels, robust_kernels
 
     assert L.ROBUST_Y.start("est.theta") == robust_kernels.THETA
     assert L.ROBUST_GAINS.size == robust_kernels.N_GAINS
     assert L.PAPER_Y.start("est.theta") == kernels.P_THETA
-    assert drrs.effects.EFFECTS.size == plant_kernels.N_EFFECTS
+    # the effects' array holds each effect where the plant kernels read it
+    p = drrs.preset("paper")
+    e = packed_effects(RigEffects(viscous_v=0.5, rotor_lag=0.2, rotor_limit=300.0), p, "paper")
+    assert e.size == dynamics.N_EFFECTS
+    assert e[dynamics.E_VISCOUS_V] == 0.5
+    assert e[dynamics.E_LAG] == 0.2
+    assert e[dynamics.E_LIMIT] == 300.0
+    assert e[dynamics.E_INV_J2] == 1.0 / p.J2
+    assert e[dynamics.E_PLANT] == L.STRUCTURE_CODES["paper"]
 
 
 def test_robust_kernel_description_packs_every_setting():
@@ -107,5 +116,7 @@ def test_subclasses_are_not_described_by_their_parent():
     class Tweaked(RobustController):
         pass
 
+    from drrs.fast.engine import fast_supported
+
     assert Tweaked().kernel() is None
-    assert drrs.fast.fast_supported(Tweaked(), drrs.Step([0.0, 0.0])) is False
+    assert fast_supported(Tweaked(), drrs.Step([0.0, 0.0])) is False

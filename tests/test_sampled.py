@@ -17,7 +17,7 @@ from drrs.control.designs import OracleController
 from drrs.control.robust import RobustController
 from drrs.effects import RigEffects, preset_effects
 from drrs.errors import ConfigError
-from drrs.fast import fast_supported
+from drrs.fast.engine import fast_supported
 from drrs.metrics import overshoot, rms_error
 from drrs.sampled import (
     FilteredDifferentiator,

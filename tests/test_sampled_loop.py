@@ -191,11 +191,12 @@ def test_compiled_loop_is_interrupted_between_chunks(monkeypatch, request):
 def test_scalar_kernels_are_compiled_without_reference_counting():
     # the kernels that allocate nothing skip numba's reference counting (the
     # cost of a call is then the arithmetic); those that allocate keep it
-    from drrs.fast import jit, kernels, plant_kernels, sampled_kernels
+    from drrs.effects import dynamics
+    from drrs.fast import jit, kernels, sampled_kernels
 
     if not jit.NRT_OFF:
         pytest.skip("this numba has no option to compile without reference counting")
-    for fn in (kernels.iol, plant_kernels.advance, sampled_kernels.sampled_step):
+    for fn in (kernels.iol, dynamics.advance, sampled_kernels.sampled_step):
         assert fn.targetoptions.get("_nrt") is False, fn
     for fn in (kernels.run, sampled_kernels.sampled_run):
         assert "_nrt" not in fn.targetoptions, fn

@@ -65,6 +65,8 @@ from numpy.typing import NDArray
 
 from drrs.checks import check_params, check_vector
 from drrs.errors import ConfigError
+from drrs.fast.jit import inline_kernel, scalar_kernel
+from drrs.layout import STRUCTURE_CODES
 from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
@@ -73,6 +75,8 @@ FloatArray = NDArray[np.float64]
 PLANTS = ("gimbal", "paper")
 #: The plant every entry point uses unless told otherwise.
 DEFAULT_PLANT = "gimbal"
+#: The kernels' code of the gimbal's structure (:data:`drrs.layout.STRUCTURE_CODES`).
+STRUCTURE_GIMBAL = STRUCTURE_CODES["gimbal"]
 
 
 def check_plant(plant: object) -> str:
@@ -194,6 +198,59 @@ def yaw_inertia_ratio(phi_v: float, rho: float) -> float:
     return c * c + rho * s * s
 
 
+@inline_kernel
+def pitch_coupling(theta_v: float, s: float, c: float, dh: float) -> float:
+    """The pitch's inertial coupling ``theta_v s c dphi_h^2`` [rad/s^2], either model.
+
+    ``theta_v = (J1 - J3)/J2`` (``Theta1[0]`` of the paper), ``s, c = sin, cos(phi_v)``.
+    """
+    return theta_v * s * c * dh * dh
+
+
+@scalar_kernel
+def yaw_acceleration(
+    structure: int, th1: float, s: float, c: float, dv: float, dh: float, u1: float
+) -> float:
+    """``ddphi_h`` [rad/s^2] of the model ``structure`` for ``u1 = Theta2[1] Omega``.
+
+    ``structure`` is a code of :data:`drrs.layout.STRUCTURE_CODES`, ``th1`` the
+    second parameter (the gimbal's ``rho``, the paper's ``Theta1[1]``),
+    ``s, c = sin, cos(phi_v)``, ``dv, dh`` the rates::
+
+        gimbal: ddphi_h = [c u1 - 2 (rho - 1) s c dphi_v dphi_h] / (c^2 + rho s^2)
+        paper:  ddphi_h = tan(phi_v) dphi_v dphi_h (1 + Theta1[1]) + u1 / c
+    """
+    if structure == STRUCTURE_GIMBAL:
+        return (c * u1 - 2.0 * (th1 - 1.0) * s * c * dv * dh) / (c * c + th1 * s * s)
+    tn = s / c
+    return tn * dv * dh + th1 * tn * dv * dh + u1 / c
+
+
+@inline_kernel
+def plant_accelerations(
+    structure: int,
+    theta: FloatArray,
+    om0: float,
+    om1: float,
+    s: float,
+    c: float,
+    dv: float,
+    dh: float,
+) -> tuple[float, float]:
+    """``(ddphi_v, ddphi_h)`` [rad/s^2] of the model ``structure`` with parameter vector ``theta``.
+
+    The kernel of :func:`accelerations`: ``Omega = [om0, om1]``, ``s, c =
+    sin, cos(phi_v)``, ``dv, dh = dphi_v, dphi_h``; with ``u = Theta2 Omega``::
+
+        ddphi_v = theta[0] s c dphi_h^2 + u[0]
+        ddphi_h = yaw_acceleration(structure, theta[1], ..., u[1])
+    """
+    u0 = theta[2] * om0 + theta[3] * om1
+    u1 = theta[4] * om0 + theta[5] * om1
+    ddv = pitch_coupling(theta[0], s, c, dh) + u0
+    return ddv, yaw_acceleration(structure, theta[1], s, c, dv, dh, u1)
+
+
 def accelerations(
     x: FloatArray, omega_in: FloatArray, theta: FloatArray, plant: str = DEFAULT_PLANT
 ) -> FloatArray:
@@ -201,21 +258,20 @@ def accelerations(
 
     Pure function of the state, the input and ``Theta`` (see the module notes:
     ``theta`` is the gimbal's ``[theta_v, rho, Theta2]`` or the paper's
-    ``[Theta1, Theta2]``).
+    ``[Theta1, Theta2]``); the kernel :func:`plant_accelerations` computes them.
     """
-    s, c = math.sin(x[0]), math.cos(x[0])
-    dv, dh = x[2], x[3]
-    th = theta
-    u0 = th[2] * omega_in[0] + th[3] * omega_in[1]
-    u1 = th[4] * omega_in[0] + th[5] * omega_in[1]
-    ddv = th[0] * s * c * dh * dh + u0
-    if plant == "gimbal":
-        ddh = (c * u1 - 2.0 * (th[1] - 1.0) * s * c * dv * dh) / (c * c + th[1] * s * s)
-    elif plant == "paper":
-        t = s / c
-        ddh = t * dv * dh + th[1] * t * dv * dh + u1 / c
-    else:
-        check_plant(plant)
+    structure = STRUCTURE_CODES[check_plant(plant)]
+    th = np.ascontiguousarray(theta, dtype=np.float64)
+    ddv, ddh = plant_accelerations(
+        structure,
+        th,
+        float(omega_in[0]),
+        float(omega_in[1]),
+        math.sin(x[0]),
+        math.cos(x[0]),
+        float(x[2]),
+        float(x[3]),
+    )
     return np.array([ddv, ddh])
 
 

@@ -289,7 +289,7 @@ def simulate(
     if engine not in ("auto", "fast", "reference"):
         raise ConfigError(f"engine={engine!r}: choose auto, fast or reference")
     if engine != "reference":
-        from drrs.fast import fast_supported
+        from drrs.fast.engine import fast_supported
 
         if plant_change is None and fast_supported(ctrl, command):
             return _simulate_fast(

@@ -12,7 +12,8 @@ The ideal plant is :func:`drrs.model.dynamics`. A rig adds, each optionally:
 * an input delay of a whole number of samples.
 
 The first four change the continuous dynamics and live in
-:func:`dynamics_with_effects`; the measurement effects are in :func:`measure`;
+:func:`dynamics_with_effects` (its kernels in :mod:`drrs.effects.dynamics`);
+the measurement effects are in :func:`measure` (:mod:`drrs.effects.sensor`);
 the delay is a property of the sampled loop (:mod:`drrs.sampled`), stored here
 so that one :class:`RigEffects` describes a rig completely.
 
@@ -74,9 +75,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.checks import LAG_RANGE
+from drrs.effects.dynamics import EFFECTS as EFFECTS
+from drrs.effects.dynamics import extended_rates, saturated
+from drrs.effects.sensor import encoder_angles
 from drrs.errors import ParameterError
-from drrs.layout import STRUCTURE_CODES, Layout
-from drrs.model import DEFAULT_PLANT, accelerations, allocation_matrix, p, theta_true
+from drrs.layout import STRUCTURE_CODES
+from drrs.model import DEFAULT_PLANT, allocation_matrix, check_plant, theta_true
 from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
@@ -269,36 +273,11 @@ class RigEffects:
         return self == RigEffects()
 
 
-#: The effects as the plant kernel's float64 vector (:func:`packed_effects`),
-#: read by :mod:`drrs.fast.plant_kernels` by these names.
-EFFECTS = Layout(
-    *(
-        (name, 1)
-        for name in (
-            "gravity",
-            "rest_pitch",
-            "viscous_v",
-            "viscous_h",
-            "coulomb_v",
-            "coulomb_h",
-            "disturbance_v",
-            "disturbance_h",
-            "inv_coulomb_velocity",
-            "lag",
-            "limit",
-            "inv_j2",
-            "inv_j3",
-            "plant",  # plant model code (drrs.layout.STRUCTURE_CODES)
-        )
-    )
-)
-
-
 def packed_effects(effects: RigEffects, params: PlantParams, plant: str) -> FloatArray:
     """The effects on ``params`` (plant model ``plant``) as the plant kernel's array.
 
-    Laid out by :data:`EFFECTS`; :class:`drrs.sampled.PlantIntegrator`
-    passes it to :func:`drrs.fast.plant_kernels.advance`.
+    Laid out by :data:`EFFECTS` (:mod:`drrs.effects.dynamics`), the array the
+    extended plant's kernels read.
     """
     e = effects
     return EFFECTS.pack(
@@ -355,20 +334,6 @@ def applied_rotor_speed(
     return saturate(w_cmd, effects)
 
 
-def effect_torques(x: FloatArray, effects: RigEffects) -> FloatArray:
-    """Pitch and yaw effect torques ``[tau_v, tau_h]`` (2,) [N m] (see the module notes)."""
-    e = effects
-    dv, dh = x[2], x[3]
-    cv = e.coulomb_velocity
-    tv = -e.gravity_torque * math.sin(x[0] - e.rest_pitch) - e.viscous_v * dv + e.disturbance_v
-    th = -e.viscous_h * dh + e.disturbance_h
-    if e.coulomb_v:
-        tv -= e.coulomb_v * math.tanh(dv / cv)
-    if e.coulomb_h:
-        th -= e.coulomb_h * math.tanh(dh / cv)
-    return np.array([tv, th])
-
-
 def dynamics_with_effects(
     s: FloatArray,
     w_cmd: FloatArray | Sequence[float],
@@ -403,27 +368,26 @@ def dynamics_with_effects(
     Notes
     -----
     Pure: no integration, clipping of the state, logging or randomness. The
-    equations are in the module notes.
+    equations are in the module notes; the kernel
+    :func:`drrs.effects.dynamics.extended_rates` computes them.
 
     """
-    th = theta_true(params, plant) if theta is None else theta
-    x = s[:4]
-    w = applied_rotor_speed(s, w_cmd, effects)
-    dd = accelerations(x, p(w), th, plant)
-    tau = effect_torques(x, effects)
-    out = np.empty(6)
-    out[0], out[1] = x[2], x[3]
-    out[2] = dd[0] + tau[0] / params.J2
-    if plant == "gimbal":
-        sv, c = math.sin(x[0]), math.cos(x[0])
-        out[3] = dd[1] + tau[1] / (params.J1 * sv * sv + params.J3 * c * c)
-    else:
-        out[3] = dd[1] + tau[1] / params.J3
-    if effects.rotor_lag > 0:
-        out[4:6] = (saturate(w_cmd, effects) - s[4:6]) / effects.rotor_lag
-    else:
-        out[4:6] = 0.0
-    return out
+    th = np.ascontiguousarray(theta_true(params, plant) if theta is None else theta, dtype=float)
+    e = packed_effects(effects, params, check_plant(plant))
+    w = np.asarray(w_cmd, dtype=float)
+    lim = effects.rotor_limit
+    rates = extended_rates(
+        float(s[0]),
+        float(s[2]),
+        float(s[3]),
+        float(s[4]),
+        float(s[5]),
+        saturated(float(w[0]), lim),
+        saturated(float(w[1]), lim),
+        th,
+        e,
+    )
+    return np.array([s[2], s[3], *rates], dtype=float)
 
 
 def quantize(angles: FloatArray, effects: RigEffects) -> FloatArray:
@@ -435,7 +399,10 @@ def quantize(angles: FloatArray, effects: RigEffects) -> FloatArray:
     res = effects.resolution
     if res == 0.0:
         return a
-    return res * np.round(a / res)
+    flat = np.ascontiguousarray(a.ravel())
+    out = np.empty_like(flat)
+    encoder_angles(flat, 0.0, res, flat, out)
+    return out.reshape(a.shape)
 
 
 def measure(
@@ -458,12 +425,15 @@ def measure(
         If noise is on and no generator is given.
 
     """
-    y = np.array(x[:2], dtype=float)
+    angles = np.array(x[:2], dtype=float)
+    noise = np.zeros(2)
     if effects.noise_std > 0:
         if rng is None:
             raise ParameterError("measurement noise is on: pass a numpy.random.Generator (seed)")
-        y = y + effects.noise_std * rng.standard_normal(2)
-    return quantize(y, effects)
+        noise = rng.standard_normal(2)
+    y = np.empty(2)
+    encoder_angles(angles, effects.noise_std, effects.resolution, noise, y)
+    return y
 
 
 # ---------------------------------------------------------------------------

@@ -3,10 +3,10 @@
 A sampled loop holds the rotor speed command over each period; between
 samples the extended plant (:func:`drrs.effects.dynamics_with_effects`:
 rigid body, rotor lag and saturation, gravity, friction, disturbance) is
-integrated by classical RK4. :class:`PlantIntegrator` is the compiled form a
-loop keeps for many intervals (the simulated rig, the environment, the
-sampled simulation); :func:`advance_plant` is one interval of it and
-:func:`advance_plant_reference` the same scheme in readable Python.
+integrated by classical RK4 (the kernel :func:`drrs.effects.dynamics.advance`).
+:class:`PlantIntegrator` is what a loop keeps for many intervals (the
+simulated rig, the environment, the sampled simulation);
+:func:`advance_plant` is one interval of it.
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drrs.checks import check_positive
-from drrs.effects import RigEffects, dynamics_with_effects, packed_effects
+from drrs.effects import RigEffects, packed_effects
+from drrs.effects.dynamics import advance
 from drrs.errors import ConfigError
 from drrs.model import DEFAULT_PLANT, check_plant, theta_true
 from drrs.params import PlantParams
@@ -47,10 +48,9 @@ class PlantIntegrator:
 
     Notes
     -----
-    This is the fast path, compiled (:func:`drrs.fast.plant_kernels.advance`;
-    a real-time rig simulation calls it at every sample);
-    :func:`advance_plant_reference` is the same scheme on
-    :func:`drrs.effects.dynamics_with_effects`, and the two are tested equal.
+    The steps are the kernel :func:`drrs.effects.dynamics.advance` (a
+    real-time rig simulation calls it at every sample), on the right-hand
+    side of :func:`drrs.effects.dynamics_with_effects`.
 
     """
 
@@ -63,8 +63,6 @@ class PlantIntegrator:
         plant: str = DEFAULT_PLANT,
         max_step: float = 1e-3,
     ) -> None:
-        from drrs.fast import plant_kernels as pk
-
         check_arguments(params=params, effects=effects, max_step=max_step)
         self.plant = check_plant(plant)
         self.max_step = check_positive("max_step", max_step, "seconds")
@@ -73,7 +71,6 @@ class PlantIntegrator:
         self._theta = np.array(th, dtype=float)
         if self._theta.shape != (6,) or not np.all(np.isfinite(self._theta)):
             raise ConfigError("theta must be six finite numbers (the plant's Theta)")
-        self._advance = pk.advance
 
     @property
     def theta(self) -> FloatArray:
@@ -91,7 +88,7 @@ class PlantIntegrator:
             return np.array(s, dtype=float)
         n = max(1, math.ceil(duration / self.max_step - 1e-9))
         out = np.empty(6)
-        self._advance(
+        advance(
             np.ascontiguousarray(s, dtype=float),
             np.ascontiguousarray(w_cmd, dtype=float),
             n,
@@ -139,34 +136,3 @@ def advance_plant(
     """
     integrator = PlantIntegrator(params, effects, theta=theta, plant=plant, max_step=max_step)
     return integrator.advance(s, w_cmd, duration)
-
-
-def advance_plant_reference(
-    s: FloatArray,
-    w_cmd: FloatArray,
-    duration: float,
-    params: PlantParams,
-    effects: RigEffects,
-    *,
-    plant: str = DEFAULT_PLANT,
-    max_step: float = 1e-3,
-) -> FloatArray:
-    """Readable reference of :func:`advance_plant`: RK4 on ``dynamics_with_effects``."""
-    if duration <= 0:
-        return np.array(s, dtype=float)
-    th = theta_true(params, plant)
-    n = max(1, math.ceil(duration / max_step - 1e-9))
-    dt = duration / n
-    y = np.array(s, dtype=float)
-    w = np.asarray(w_cmd, dtype=float)
-
-    def f(yy: FloatArray) -> FloatArray:
-        return dynamics_with_effects(yy, w, params, effects, theta=th, plant=plant)
-
-    for _ in range(n):
-        k1 = f(y)
-        k2 = f(y + 0.5 * dt * k1)
-        k3 = f(y + 0.5 * dt * k2)
-        k4 = f(y + dt * k3)
-        y = y + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return y

@@ -43,11 +43,13 @@ KERNEL_MODULES = (
     "jit.py",
     "kernels.py",
     "robust_kernels.py",
-    "plant_kernels.py",
     "sampled_kernels.py",
     "bundles.py",
     "../layout.py",
     "../effects/__init__.py",
+    "../effects/dynamics.py",
+    "../effects/sensor.py",
+    "../model.py",
     "../estimation/least_squares.py",  # TORQUE_RIDGE, compiled into robust_kernels
 )
 
@@ -110,14 +112,14 @@ def _refresh_cache(here: Path | None = None, cache: Path | None = None) -> bool:
 if CACHE:
     _refresh_cache()
 
-from drrs.fast.engine import fast_supported, simulate_fast  # noqa: E402
+# The engine (drrs.fast.engine) is not imported here: the concept modules
+# that hold kernels (drrs.model, drrs.effects, ...) import drrs.fast.jit,
+# which runs this package first, and the engine imports those modules.
 
 __all__ = [
     "CACHE",
     "KERNEL_MODULES",
-    "fast_supported",
     "kernel_source_hash",
     "numba_cache_dir",
-    "simulate_fast",
     "user_cache_dir",
 ]

@@ -27,7 +27,8 @@ arithmetic (measured: ``robust``'s derivative 156 -> 137 ns).
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from numba import njit
 from numba.core import cpu
@@ -37,14 +38,16 @@ from drrs.fast.cache import CACHE
 #: True if this numba compiles the scalar kernels without reference counting.
 NRT_OFF = hasattr(cpu.CPUTargetOptions, "_nrt")
 
+F = TypeVar("F", bound=Callable[..., Any])
+
 _SCALAR: dict[str, Any] = {"cache": CACHE, **({"_nrt": False} if NRT_OFF else {})}
 
 #: The decorator of a kernel that allocates no array (no reference counting).
-scalar_kernel = njit(**_SCALAR)
+scalar_kernel: Callable[[F], F] = njit(**_SCALAR)
 
 #: The decorator of a small kernel inlined where it is called (in numba's IR;
 #: it is compiled with its caller, so it takes the caller's reference counting).
-inline_kernel = njit(cache=CACHE, inline="always")
+inline_kernel: Callable[[F], F] = njit(cache=CACHE, inline="always")
 
 #: The decorator of a kernel that allocates arrays.
-allocating_kernel = njit(cache=CACHE)
+allocating_kernel: Callable[[F], F] = njit(cache=CACHE)

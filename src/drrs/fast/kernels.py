@@ -1,7 +1,9 @@
-"""numba kernels: plant, IOL law, outer loops, estimator, exponential RK4 with step halving.
+"""numba kernels: IOL law, outer loops, estimator, exponential RK4 with step halving.
 
-Each function mirrors a reference function (named in its docstring); the
-equations are those of :mod:`drrs.model`, :mod:`drrs.control.iol`,
+The plant's accelerations are the kernel of :mod:`drrs.model`
+(:func:`drrs.model.plant_accelerations`). Each other function mirrors a
+reference function (named in its docstring); the equations are those of
+:mod:`drrs.control.iol`,
 :mod:`drrs.control.base`, :mod:`drrs.estimation.finite_time` and
 :mod:`drrs.integrators`; the ``robust`` controller's own parts are in
 :mod:`drrs.fast.robust_kernels`. Compiled functions are cached on disk
@@ -20,6 +22,7 @@ from drrs.fast.robust_kernels import THETA as ROBUST_THETA
 from drrs.fast.robust_kernels import derivative_sc as robust_derivative_sc
 from drrs.fast.robust_kernels import excitation as robust_excitation
 from drrs.layout import KIND_CODES, LINEAR_GAINS, ORACLE_Y, PAPER_GAINS, PAPER_Y, STRUCTURE_CODES
+from drrs.model import plant_accelerations
 
 # controller kinds
 ORACLE = KIND_CODES["oracle"]
@@ -107,15 +110,6 @@ def reference(t, cmd, out):  # pragma: no cover - compiled
             out[0, k] = a * math.sin(arg)
             out[1, k] = a * w * math.cos(arg)
             out[2, k] = -a * w * w * math.sin(arg)
-
-
-@scalar_kernel
-def yaw_acceleration(plant, th1, s, c, dv, dh, u1):  # pragma: no cover - compiled
-    """``ddphi_h`` of the plant model ``plant`` for ``u1 = Theta2[1] Omega`` (model.py)."""
-    if plant == PLANT_GIMBAL:
-        return (c * u1 - 2.0 * (th1 - 1.0) * s * c * dv * dh) / (c * c + th1 * s * s)
-    tn = s / c
-    return tn * dv * dh + th1 * tn * dv * dh + u1 / c
 
 
 @scalar_kernel
@@ -276,15 +270,12 @@ def nonlinear(t, y, lp, out, ref, om):  # pragma: no cover - compiled
     sp = math.sin(y[0])
     cp = math.cos(y[0])
     control_sc(t, y, lp, ref, om, sp, cp, False, ref[1])  # the law and the plant share sin, cos
-    theta_p = lp.theta_p
     dv = y[2]
     dh = y[3]
-    u0 = theta_p[2] * om[0] + theta_p[3] * om[1]
-    u1 = theta_p[4] * om[0] + theta_p[5] * om[1]
     out[0] = dv
     out[1] = dh
-    out[2] = theta_p[0] * sp * cp * dh * dh + u0
-    out[3] = yaw_acceleration(lp.plant, theta_p[1], sp, cp, dv, dh, u1)
+    # the plant's accelerations (drrs.model.plant_accelerations)
+    out[2], out[3] = plant_accelerations(lp.plant, lp.theta_p, om[0], om[1], sp, cp, dv, dh)
     if servo(lp.cmd) or lp.kind == LINEAR:  # the linear law integrates for every command
         out[Q] = ref[0, 0] - y[0]
         out[Q + 1] = ref[0, 1] - y[1]

@@ -61,15 +61,16 @@ from drrs.fast.kernels import (
     paper_derivative_sc,
     reference,
     servo,
-    yaw_acceleration,
 )
-from drrs.fast.plant_kernels import advance as plant_advance
 from drrs.fast.robust_kernels import G_TORQUES, N_ROBUST, N_TORQUE
 from drrs.fast.robust_kernels import RUN as ROBUST_RUN
 from drrs.fast.robust_kernels import THETA as ROBUST_THETA
 from drrs.fast.robust_kernels import derivative_sc as robust_derivative_sc
 from drrs.fast.robust_kernels import excitation as robust_excitation
+from drrs.effects.dynamics import advance as plant_advance
+from drrs.effects.sensor import encoder_angles
 from drrs.layout import PLANT
+from drrs.model import plant_accelerations
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -313,16 +314,12 @@ def _law_theta(lp, y, th):  # pragma: no cover - compiled
 
 @inline_kernel
 def _accelerations(law, x, om, th, out, s, c):  # pragma: no cover - compiled
-    """``ddxi`` of the model ``law`` for ``th`` and ``om`` (model.py ``accelerations``).
+    """``ddxi`` of the model ``law`` for ``th`` and ``om`` into ``out`` (2).
 
-    ``s, c`` are ``sin, cos`` of the pitch ``x[0]`` (the caller has them).
+    The kernel :func:`drrs.model.plant_accelerations`; ``s, c`` are ``sin,
+    cos`` of the pitch ``x[0]`` (the caller has them).
     """
-    dv = x[2]
-    dh = x[3]
-    u0 = th[2] * om[0] + th[3] * om[1]
-    u1 = th[4] * om[0] + th[5] * om[1]
-    out[0] = th[0] * s * c * dh * dh + u0
-    out[1] = yaw_acceleration(law, th[1], s, c, dv, dh, u1)
+    out[0], out[1] = plant_accelerations(law, th, om[0], om[1], s, c, x[2], x[3])
 
 
 @inline_kernel
@@ -834,14 +831,12 @@ class SampledPlant(NamedTuple):
 
 @scalar_kernel
 def _measure(s, plant, noise, out):  # pragma: no cover - compiled
-    """Noisy, quantized angles of ``s`` into ``out`` (effects ``measure``); ``noise``: N(0, 1)."""
-    for i in range(2):
-        v = s[i]
-        if plant.noise_std > 0.0:
-            v = v + plant.noise_std * noise[i]
-        if plant.resolution != 0.0:
-            v = plant.resolution * np.rint(v / plant.resolution)
-        out[i] = v
+    """Noisy, quantized angles of ``s`` into ``out`` (2): the kernel of the encoders.
+
+    :func:`drrs.effects.sensor.encoder_angles` with ``plant``'s noise and
+    grid; ``noise``: the sample's N(0, 1) draws.
+    """
+    encoder_angles(s[:2], plant.noise_std, plant.resolution, noise, out)
 
 
 class RunRows(NamedTuple):
@@ -905,7 +900,7 @@ def sampled_run(
     draws), the controller steps (:func:`sampled_step`; given the sample's
     time, or ``k h`` if ``nominal``), the command computed ``ring.shape[0]``
     samples earlier acts, a row is recorded every ``every`` samples and at
-    the last (``n``), and the plant (:func:`drrs.fast.plant_kernels.advance`)
+    the last (``n``), and the plant (:func:`drrs.effects.dynamics.advance`)
     is integrated to the next sample (``times``, or ``k h`` if it is empty).
     ``tol`` is the controller's interval tolerance (relative to the period).
 

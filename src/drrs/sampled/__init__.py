@@ -52,7 +52,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from drrs.checks import check_positive as _check_positive  # noqa: F401  (its former home)
-from drrs.effects.plant import PlantIntegrator, advance_plant, advance_plant_reference
+from drrs.effects.plant import PlantIntegrator, advance_plant
 from drrs.sampled.controller import (
     AUTO,
     DEFAULT_RATE,
@@ -99,7 +99,6 @@ __all__ = [
     "SampledController",
     "SampledState",
     "advance_plant",
-    "advance_plant_reference",
     "angle_error_bound",
     "compiled_step_supported",
     "find_servo_slice",
