@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -303,7 +304,7 @@ def test_plant_step_converges_at_fourth_order():
         np.max(np.abs(advance_plant(s0, w, 0.4, AERO, eff, max_step=m) - fine))
         for m in (0.02, 0.01, 0.005)
     ]
-    for coarse, finer in zip(errs, errs[1:]):
+    for coarse, finer in itertools.pairwise(errs):
         assert 12.0 < coarse / finer < 20.0
 
 

@@ -192,3 +192,91 @@ def test_hochbruck_ostermann_keeps_fourth_order_on_stiff_forced_filter():
     assert errs[0] < 1e-6
     orders = [math.log2(errs[i] / errs[i + 1]) for i in range(len(errs) - 1)]
     assert min(orders) > 3.5, (errs, orders)
+
+
+# --- the phi functions and the direct coefficients (the kernels) ----------------------
+
+
+def _phi_exact(z: float) -> tuple[float, float, float]:
+    """phi_1, phi_2, phi_3 by their closed forms in 60-digit arithmetic (no cancellation)."""
+    import mpmath
+
+    with mpmath.workdps(60):
+        w = mpmath.mpf(z)
+        if w == 0:
+            return 1.0, 0.5, 1.0 / 6.0
+        e = mpmath.exp(w)
+        return (
+            float((e - 1) / w),
+            float((e - 1 - w) / w**2),
+            float((e - 1 - w - w**2 / 2) / w**3),
+        )
+
+
+@pytest.mark.parametrize("z", [-40.0, -7.5, -1.0, -0.999, -0.3, 1e-7, 0.5, 0.9999, 1.0, 3.0])
+def test_phi_functions_are_their_closed_forms(z):
+    from drrs.integrators import phi123
+
+    got = phi123(z)
+    want = _phi_exact(z)
+    # the series below |z| = 1, the closed forms in doubles above (relative error of
+    # e^z - 1 - ... over z^k: a few ulps of e^z / phi_k, ~1e-14 at z = -40)
+    np.testing.assert_allclose(got, want, rtol=2e-14, atol=0)
+
+
+def test_phi_functions_near_zero_are_their_series():
+    from drrs.integrators import phi123
+
+    # phi_k(0) = 1/k!, and phi_k(z) = 1/k! + z/(k+1)! + z^2/(k+2)! + O(z^3)
+    assert phi123(0.0) == (1.0, 0.5, 1.0 / 6.0)
+    for z in (1e-12, -1e-9, 3e-6):
+        p1, p2, p3 = phi123(z)
+        assert p1 == pytest.approx(1 + z / 2 + z * z / 6, rel=1e-15)
+        assert p2 == pytest.approx(1 / 2 + z / 6 + z * z / 24, rel=1e-15)
+        assert p3 == pytest.approx(1 / 6 + z / 24 + z * z / 120, rel=1e-15)
+
+
+def test_direct_coefficients_are_cox_matthews_closed_forms():
+    from drrs.integrators import direct_coefficients, etd_coefficients
+
+    rates = np.array([0.0, -1e-3, -0.5, -50.0, -400.0, -1e3, -1e5, 2.0, -50.0])
+    for h in (1e-6, 1.5e-4, 2e-3, 2.9e-2, 0.1):
+        d = direct_coefficients(rates, h)
+        for i, r in enumerate(rates):
+            z = r * h
+            p1, p2, p3 = _phi_exact(z)
+            q1, _, _ = _phi_exact(z / 2)
+            # Cox & Matthews:
+            # f1 = h (-4 - z + e^z (4 - 3z + z^2)) / z^3 = h (phi1 - 3 phi2 + 4 phi3),
+            # f2 = h (2 + z + e^z (z - 2)) / z^3 = h (phi2 - 2 phi3),
+            # f3 = h (-4 - 3z - z^2 + e^z (4 - z)) / z^3 = h (4 phi3 - phi2), q = h/2 phi1(z/2)
+            want = [
+                math.exp(z),
+                math.exp(z / 2),
+                h / 2 * q1,
+                h * (p1 - 3 * p2 + 4 * p3),
+                h * (p2 - 2 * p3),
+                h * (4 * p3 - p2),
+            ]
+            got = [d.e[i], d.e2[i], d.q[i], d.f1[i], d.f2[i], d.f3[i]]
+            # the combinations cancel (f2 ~ h/6 at z = 0 from phi2 - 2 phi3 = 1/2 - 1/3):
+            # bounded by the size of their terms
+            scale = h * (p1 + 3 * p2 + 4 * p3)
+            np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-14 * scale)
+        # the contour means of build are another evaluation of the same functions
+        b = ETDRK4Coefficients.build(rates, h)
+        np.testing.assert_allclose(
+            np.stack([d.e, d.e2, d.q, d.f1, d.f2, d.f3]),
+            np.stack([b.e, b.e2, b.q, b.f1, b.f2, b.f3]),
+            rtol=1e-11,
+            atol=0,
+        )
+    # the kernel fills the rows of every component from its distinct rate
+    values = np.array([-2.0, 0.0])
+    index = np.array([1, 0, 0, 1], dtype=np.int64)
+    co = np.full((6, 4), np.nan)
+    etd_coefficients(values, index, 0.5, co, np.full((6, 2), np.nan))
+    # z = 0: e = e2 = 1, q = h/2, f1 = f2 = f3 = h/6 (the RK4 weights); z = -1: e = 1/e
+    np.testing.assert_array_equal(co[:, 0], co[:, 3])
+    np.testing.assert_allclose(co[:, 0], [1.0, 1.0, 0.25, 0.5 / 6, 0.5 / 6, 0.5 / 6], rtol=1e-15)
+    assert co[0, 1] == co[0, 2] == math.exp(-1.0)

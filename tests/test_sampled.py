@@ -853,7 +853,7 @@ def test_simulate_sampled_engines_agree_on_random_plants(controller, index, harm
 def test_the_sampled_names_are_served_from_their_modules():
     # drrs.sampled keeps every name it has always had; the compiled step's
     # names are imported on first use, so importing drrs.sampled leaves the
-    # compiled package (and numba) alone.
+    # compiled engines alone.
     import subprocess
     import sys
 
@@ -871,7 +871,7 @@ def test_the_sampled_names_are_served_from_their_modules():
         "AUTO _Auto",
         state: "SampledState",
         loop: "simulate_sampled",
-        plant: "PlantIntegrator advance_plant advance_plant_reference",
+        plant: "PlantIntegrator advance_plant",
         fast_step: "FastState compiled_step_supported _CompiledStep",
     }
     for module, names in homes.items():
@@ -879,9 +879,14 @@ def test_the_sampled_names_are_served_from_their_modules():
             assert getattr(sampled, name) is getattr(module, name), name
     with pytest.raises(AttributeError):
         _ = sampled.no_such_name
-    code = "import sys, drrs.sampled; print(any(m.startswith('drrs.fast') for m in sys.modules))"
+    # the kernels beside the concepts bring numba's decorators (drrs.fast.jit), not
+    # the compiled engines
+    code = (
+        "import sys, drrs.sampled; print(sorted(m for m in sys.modules if m.startswith("
+        "('drrs.fast.kernels', 'drrs.fast.sampled', 'drrs.fast.engine', 'drrs.fast.robust'))))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+    assert out.stdout.strip() == "[]"
 
 
 # --- measured intervals (late and early samples) -----------------------------------------
@@ -914,27 +919,62 @@ def test_differentiator_recovers_a_ramp_slope_exactly_at_irregular_samples():
     assert abs(x_nom[2] - 0.7) > 0.1
 
 
-def test_compiled_rate_filter_and_coefficients_match_the_reference_at_any_interval():
-    from drrs.fast.sampled_kernels import etd_coefficients, foh_rate_filter
-    from drrs.integrators import ETDRK4Coefficients, direct_coefficients
+def _filter_by_expm(wf, zeta, h):
+    """[Ad, b0, b1] of the first-order hold from scipy's exponential of the block matrix.
 
-    rates = np.array([0.0, -1e-3, -0.5, -50.0, -400.0, -1e3, -1e5, 2.0, -50.0])
-    values, index = np.unique(rates, return_inverse=True)
-    for h in (1e-6, 1.5e-4, 2e-3, 2.9e-2, 0.1):
-        ad, b0, b1 = _foh_filter(60.0, 0.9, h)
-        out = np.empty((2, 4))
-        foh_rate_filter(60.0, 0.9, h, out, np.full((4, 4, 4), np.nan))
-        np.testing.assert_allclose(out, np.column_stack([ad, b0, b1]), rtol=1e-11, atol=0)
-        co = np.empty((6, rates.size))
-        etd_coefficients(values, index.astype(np.int64), h, co, np.full((6, values.size), np.nan))
-        d = direct_coefficients(rates, h)
-        rows = np.stack([d.e, d.e2, d.q, d.f1, d.f2, d.f3])
-        np.testing.assert_allclose(co, rows, rtol=1e-15, atol=0)
-        # the direct formulas agree with the contour means of build (to ~1e-12 at
-        # rate h = -1e4, where both are tiny)
-        b = ETDRK4Coefficients.build(rates, h)
-        contour = np.stack([b.e, b.e2, b.q, b.f1, b.f2, b.f3])
-        np.testing.assert_allclose(rows, contour, rtol=1e-11, atol=0)
+    Per angle ds = A s + b u, A = [[0, 1], [-wf^2, -2 zeta wf]], b = [0, wf^2], and
+    u linear over h: [s, u, du/dt] follows [[A, b, 0], [0, 0, 1], [0, 0, 0]]. With
+    E its exponential over h, s_h = E_ss s_0 + E_su u_0 + E_sd (u_h - u_0) / h.
+    """
+    import scipy.linalg
+
+    m = np.zeros((4, 4))
+    m[0, 1] = 1.0
+    m[1, :3] = [-(wf**2), -2 * zeta * wf, wf**2]
+    m[2, 3] = 1.0
+    e = scipy.linalg.expm(m * h)
+    g1 = e[:2, 3] / h
+    return np.column_stack([e[:2, :2], e[:2, 2] - g1, g1])
+
+
+@pytest.mark.parametrize("h", [1e-6, 1.5e-4, 2e-3, 1e-2, 2.9e-2, 0.1, 1.0])
+@pytest.mark.parametrize(("wf", "zeta"), [(60.0, 0.9), (40.0, 0.7), (200.0, 1.3)])
+def test_rate_filter_is_the_exponential_of_the_augmented_system(wf, zeta, h):
+    from drrs.sampled.rates import foh_rate_filter
+
+    want = _filter_by_expm(wf, zeta, h)
+    out = np.empty((2, 4))
+    foh_rate_filter(wf, zeta, h, out, np.full((4, 4, 4), np.nan))
+    # two evaluations of one exponential (Taylor with scaling and squaring, Pade).
+    # Each of the s ~ log2(wf h) squarings rounds, so the kernel's error grows about
+    # as the norm wf h (measured against 50 digits: 1.2e-14 at wf h = 6, 5.8e-12 at 200)
+    scale = np.max(np.abs(want), axis=1, keepdims=True)
+    assert np.all(np.abs(out - want) <= 6e-14 * max(1.0, wf * h) * scale)
+    ad, b0, b1 = _foh_filter(wf, zeta, h)
+    assert np.all(np.abs(np.column_stack([ad, b0, b1]) - want) <= 1e-14 * scale)
+
+
+def test_rate_filter_by_hand_critically_damped():
+    # zeta = 1, wf = 1, h = 1: A = [[0, 1], [-1, -2]] has the double eigenvalue -1 and
+    # e^{A t} = e^{-t} [[1 + t, t], [-t, 1 - t]], so Ad = e^{-1} [[2, 1], [-1, 0]].
+    # The hold is exact on a ramp u = t, whose steady state is s = [t - 2 zeta/wf, 1]:
+    #   [t - 2, 1] = Ad [t - 1 - 2, 1] + b0 (t - 1) + b1 t   for every t, so
+    #   t:        [1, 0] = Ad [1, 0] + b0 + b1
+    #   constant: [-2, 1] = Ad [-3, 1] - b0
+    #   b0 = Ad [-3, 1] - [-2, 1] = e^{-1} [-5, 3] - [-2, 1] = [2 - 5/e, 3/e - 1]
+    #   b1 = [1, 0] - e^{-1} [2, -1] - b0 = [3/e - 1, 1 - 2/e]
+    from drrs.sampled.rates import foh_rate_filter
+
+    ie = math.exp(-1.0)
+    want = np.array(
+        [
+            [2 * ie, ie, 2 - 5 * ie, 3 * ie - 1],
+            [-ie, 0.0, 3 * ie - 1, 1 - 2 * ie],
+        ]
+    )
+    out = np.empty((2, 4))
+    foh_rate_filter(1.0, 1.0, 1.0, out, np.empty((4, 4, 4)))
+    np.testing.assert_allclose(out, want, rtol=0, atol=1e-15)
 
 
 def test_lag_model_and_filter_are_advanced_exactly_over_irregular_intervals():

@@ -45,6 +45,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.fast.jit import scalar_kernel
+
 FloatArray = NDArray[np.float64]
 
 _CONTOUR_POINTS = 64
@@ -106,31 +108,56 @@ def _built(rates: bytes, h: float) -> ETDRK4Coefficients:
     return co
 
 
-def _phi123(x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """``phi_1, phi_2, phi_3`` of real ``x``: ``phi_k(x) = sum_j x^j / (j + k)!``.
+@scalar_kernel
+def phi123(x: float) -> tuple[float, float, float]:
+    """``phi_1, phi_2, phi_3`` of a real ``x``: ``phi_k(x) = sum_j x^j / (j + k)!``.
 
     Their series below ``|x| = 1`` (the closed forms cancel near 0), the closed
-    forms ``(e^x - 1)/x``, ``(e^x - 1 - x)/x^2``, ``(e^x - 1 - x - x^2/2)/x^3``
-    above. The compiled twin is ``drrs.fast.sampled_kernels._phi123``.
+    forms ``(e^x - 1)/x``, ``(e^x - 1 - x)/x^2``, ``(e^x - 1 - x - x^2/2)/x^3`` above.
     """
-    x = np.asarray(x, dtype=float)
-    small = np.abs(x) < 1.0
-    xs = np.where(small, x, 0.0)
-    p1 = np.zeros_like(x)
-    p2 = np.zeros_like(x)
-    p3 = np.zeros_like(x)
-    term = np.ones_like(x)
-    for j in range(24):
-        p1 += term / (j + 1)
-        p2 += term / ((j + 1) * (j + 2))
-        p3 += term / ((j + 1) * (j + 2) * (j + 3))
-        term *= xs / (j + 1)
-    xl = np.where(small, 1.0, x)
-    e = np.exp(xl)
-    p1 = np.where(small, p1, (e - 1.0) / xl)
-    p2 = np.where(small, p2, (e - 1.0 - xl) / (xl * xl))
-    p3 = np.where(small, p3, (e - 1.0 - xl - 0.5 * xl * xl) / (xl * xl * xl))
-    return p1, p2, p3
+    if abs(x) < 1.0:
+        p1 = 0.0
+        p2 = 0.0
+        p3 = 0.0
+        term = 1.0  # x^j / j!
+        for j in range(24):
+            # x^j / (j + k)! = term * j! / (j + k)!
+            p1 += term / (j + 1)
+            p2 += term / ((j + 1) * (j + 2))
+            p3 += term / ((j + 1) * (j + 2) * (j + 3))
+            term *= x / (j + 1)
+        return p1, p2, p3
+    e = math.exp(x)
+    return (e - 1.0) / x, (e - 1.0 - x) / (x * x), (e - 1.0 - x - 0.5 * x * x) / (x * x * x)
+
+
+@scalar_kernel
+def etd_coefficients(
+    values: FloatArray, index: NDArray[np.int64], h: float, co: FloatArray, tab: FloatArray
+) -> None:
+    """ETDRK4 coefficients ``e, e2, q, f1, f2, f3`` (rows of ``co``) for a step ``h``.
+
+    ``values`` are the distinct rates, ``index`` gives each component's
+    (``rates = values[index]``); ``tab`` is scratch of shape ``(6,
+    values.size)``. With ``z = rate h`` and ``phi_k = phi_k(z)``::
+
+        e = e^z, e2 = e^(z/2), q = h/2 phi_1(z/2),
+        f1 = h (phi_1 - 3 phi_2 + 4 phi_3), f2 = h (phi_2 - 2 phi_3), f3 = h (4 phi_3 - phi_2)
+    """
+    nv = values.size
+    for v in range(nv):
+        z = values[v] * h
+        p1, p2, p3 = phi123(z)
+        q1, _, _ = phi123(0.5 * z)
+        tab[0, v] = math.exp(z)
+        tab[1, v] = math.exp(0.5 * z)
+        tab[2, v] = 0.5 * h * q1
+        tab[3, v] = h * (p1 - 3.0 * p2 + 4.0 * p3)
+        tab[4, v] = h * (p2 - 2.0 * p3)
+        tab[5, v] = h * (4.0 * p3 - p2)
+    for i in range(index.size):
+        for r in range(6):
+            co[r, i] = tab[r, index[i]]
 
 
 def direct_coefficients(rates: FloatArray, h: float) -> ETDRK4Coefficients:
@@ -141,21 +168,14 @@ def direct_coefficients(rates: FloatArray, h: float) -> ETDRK4Coefficients:
     a few operations per distinct rate instead of the contour means of
     :meth:`ETDRK4Coefficients.build` (which they match to about 1e-14,
     relative), for steps whose length changes from one to the next (a sampled
-    loop's measured intervals). The compiled twin is
-    ``drrs.fast.sampled_kernels.etd_coefficients``.
+    loop's measured intervals). The kernel :func:`etd_coefficients` computes
+    them (the compiled sampled loop calls it too).
     """
     uniq, inv = np.unique(np.asarray(rates, dtype=float), return_inverse=True)
-    z = uniq * h
-    p1, p2, p3 = _phi123(z)
-    q1, _, _ = _phi123(0.5 * z)
-    return ETDRK4Coefficients(
-        e=np.exp(z)[inv],
-        e2=np.exp(0.5 * z)[inv],
-        q=(0.5 * h * q1)[inv],
-        f1=(h * (p1 - 3.0 * p2 + 4.0 * p3))[inv],
-        f2=(h * (p2 - 2.0 * p3))[inv],
-        f3=(h * (4.0 * p3 - p2))[inv],
-    )
+    index = np.ascontiguousarray(inv.ravel(), dtype=np.int64)
+    co = np.empty((6, index.size))
+    etd_coefficients(np.ascontiguousarray(uniq), index, float(h), co, np.empty((6, uniq.size)))
+    return ETDRK4Coefficients(e=co[0], e2=co[1], q=co[2], f1=co[3], f2=co[4], f3=co[5])
 
 
 def etdrk4_step(

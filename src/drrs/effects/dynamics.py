@@ -130,9 +130,15 @@ def extended_rates(
 
 @scalar_kernel
 def advance(
-    s: FloatArray, w_cmd: FloatArray, n: int, dt: float, th: FloatArray, e: FloatArray, out: FloatArray
+    s: FloatArray,
+    w_cmd: FloatArray,
+    n: int,
+    dt: float,
+    th: FloatArray,
+    e: FloatArray,
+    out: FloatArray,
 ) -> None:
-    """``n`` classical RK4 substeps of ``dt`` with the command ``w_cmd`` held, from ``s`` into ``out``.
+    """``n`` classical RK4 substeps of ``dt``, the command ``w_cmd`` held, from ``s`` into ``out``.
 
     ``s`` and ``out`` are extended states ``[phi_v, phi_h, dphi_v, dphi_h,
     w_a, w_b]``; the command is saturated once (``e``'s limit). Each substep

@@ -50,6 +50,8 @@ KERNEL_MODULES = (
     "../effects/dynamics.py",
     "../effects/sensor.py",
     "../model.py",
+    "../integrators.py",
+    "../sampled/rates.py",
     "../estimation/least_squares.py",  # TORQUE_RIDGE, compiled into robust_kernels
 )
 

@@ -47,7 +47,7 @@ scalar_kernel: Callable[[F], F] = njit(**_SCALAR)
 
 #: The decorator of a small kernel inlined where it is called (in numba's IR;
 #: it is compiled with its caller, so it takes the caller's reference counting).
-inline_kernel: Callable[[F], F] = njit(cache=CACHE, inline="always")
+inline_kernel: Callable[[F], F] = njit(cache=CACHE, inline="always")  # type: ignore[assignment]
 
 #: The decorator of a kernel that allocates arrays.
-allocating_kernel: Callable[[F], F] = njit(cache=CACHE)
+allocating_kernel: Callable[[F], F] = njit(cache=CACHE)  # type: ignore[assignment]

@@ -46,6 +46,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from drrs.effects.dynamics import advance as plant_advance
+from drrs.effects.sensor import encoder_angles
 from drrs.fast.jit import allocating_kernel, inline_kernel, scalar_kernel
 from drrs.fast.kernels import (
     N_ORACLE,
@@ -67,10 +69,10 @@ from drrs.fast.robust_kernels import RUN as ROBUST_RUN
 from drrs.fast.robust_kernels import THETA as ROBUST_THETA
 from drrs.fast.robust_kernels import derivative_sc as robust_derivative_sc
 from drrs.fast.robust_kernels import excitation as robust_excitation
-from drrs.effects.dynamics import advance as plant_advance
-from drrs.effects.sensor import encoder_angles
+from drrs.integrators import etd_coefficients
 from drrs.layout import PLANT
 from drrs.model import plant_accelerations
+from drrs.sampled.rates import foh_rate_filter
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -163,130 +165,6 @@ class Scratch(NamedTuple):
     tab: FloatArray
     rf: FloatArray
     mats: FloatArray
-
-
-@scalar_kernel
-def _phi123(x):  # pragma: no cover - compiled
-    """``phi_1, phi_2, phi_3`` of a real ``x``: ``phi_k(x) = sum_j x^j / (j + k)!``.
-
-    Their series below ``|x| = 1`` (the closed forms cancel near 0), the closed
-    forms ``(e^x - 1)/x``, ``(e^x - 1 - x)/x^2``, ``(e^x - 1 - x - x^2/2)/x^3`` above.
-    """
-    if abs(x) < 1.0:
-        p1 = 0.0
-        p2 = 0.0
-        p3 = 0.0
-        term = 1.0  # x^j / j!
-        for j in range(24):
-            # x^j / (j + k)! = term * j! / (j + k)!
-            p1 += term / (j + 1)
-            p2 += term / ((j + 1) * (j + 2))
-            p3 += term / ((j + 1) * (j + 2) * (j + 3))
-            term *= x / (j + 1)
-        return p1, p2, p3
-    e = math.exp(x)
-    return (e - 1.0) / x, (e - 1.0 - x) / (x * x), (e - 1.0 - x - 0.5 * x * x) / (x * x * x)
-
-
-@scalar_kernel
-def etd_coefficients(values, index, h, co, tab):  # pragma: no cover - compiled
-    """ETDRK4 coefficients ``e, e2, q, f1, f2, f3`` (rows of ``co``) for a step ``h``.
-
-    ``values`` are the distinct rates, ``index`` gives each component's
-    (``rates = values[index]``); integrators.py ``direct_coefficients``.
-    ``tab`` is scratch of shape ``(6, values.size)``.
-    """
-    nv = values.size
-    for v in range(nv):
-        z = values[v] * h
-        p1, p2, p3 = _phi123(z)
-        q1, _, _ = _phi123(0.5 * z)
-        tab[0, v] = math.exp(z)
-        tab[1, v] = math.exp(0.5 * z)
-        tab[2, v] = 0.5 * h * q1
-        tab[3, v] = h * (p1 - 3.0 * p2 + 4.0 * p3)
-        tab[4, v] = h * (p2 - 2.0 * p3)
-        tab[5, v] = h * (4.0 * p3 - p2)
-    for i in range(index.size):
-        for r in range(6):
-            co[r, i] = tab[r, index[i]]
-
-
-@scalar_kernel
-def _matmul4(a, b, out):  # pragma: no cover - compiled
-    """``out = a @ b`` for 4 x 4 matrices (``out`` distinct from both)."""
-    for i in range(4):
-        for j in range(4):
-            acc = 0.0
-            for k in range(4):
-                acc += a[i, k] * b[k, j]
-            out[i, j] = acc
-
-
-@scalar_kernel
-def _expm4(a, out, w1, w2):  # pragma: no cover - compiled
-    """``out = exp(a)`` of a 4 x 4 matrix: scaling and squaring of its Taylor series.
-
-    ``w1``, ``w2``: 4 x 4 scratch.
-    """
-    norm = 0.0
-    for i in range(4):
-        row = 0.0
-        for j in range(4):
-            row += abs(a[i, j])
-        norm = max(norm, row)
-    s = 0
-    while norm > 0.5:
-        norm *= 0.5
-        s += 1
-    scale = 0.5**s
-    # Horner: exp(x) ~ I + x (I + x/2 (I + x/3 (... (I + x/18)))), remainder < 0.5^19 / 19!
-    for i in range(4):
-        for j in range(4):
-            out[i, j] = 1.0 if i == j else 0.0
-    for k in range(18, 0, -1):
-        c = scale / k
-        for i in range(4):
-            for j in range(4):
-                acc = 0.0
-                for m in range(4):
-                    acc += a[i, m] * out[m, j]
-                w1[i, j] = c * acc
-        for i in range(4):
-            for j in range(4):
-                out[i, j] = w1[i, j] + (1.0 if i == j else 0.0)
-    for _ in range(s):
-        _matmul4(out, out, w2)
-        for i in range(4):
-            for j in range(4):
-                out[i, j] = w2[i, j]
-
-
-@scalar_kernel
-def foh_rate_filter(bandwidth, damping, h, out, mats):  # pragma: no cover - compiled
-    """The rate filter's discretization ``[ad (2, 2), b0, b1]`` for an interval ``h`` into ``out``.
-
-    rates.py ``_foh_filter``: the exponential of the system augmented with
-    the sample ``u`` and its slope, ``y`` linear over the interval.
-    ``mats`` is scratch of shape ``(4, 4, 4)``.
-    """
-    m = mats[0]
-    for i in range(4):
-        for j in range(4):
-            m[i, j] = 0.0
-    m[0, 1] = h
-    m[1, 0] = -(bandwidth**2) * h
-    m[1, 1] = -2.0 * damping * bandwidth * h
-    m[1, 2] = bandwidth**2 * h
-    m[2, 3] = h
-    e = mats[1]
-    _expm4(m, e, mats[2], mats[3])
-    for i in range(2):
-        g1 = e[i, 3] / h
-        out[i, 0] = e[i, 0]
-        out[i, 1] = e[i, 1]
-        out[i, 2] = e[i, 2] - g1
-        out[i, 3] = g1
 
 
 @inline_kernel

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from drrs.checks import check_positive
 from drrs.effects import RigEffects
 from drrs.errors import ConfigError
+from drrs.fast.jit import scalar_kernel
 
 FloatArray = NDArray[np.float64]
 
@@ -72,25 +73,130 @@ class RateEstimator(ABC):
         return np.asarray(u, dtype=float).copy(), e
 
 
+@scalar_kernel
+def foh_block(bandwidth: float, damping: float, h: float, m: FloatArray) -> None:
+    """The differentiator's system augmented with the sample and its slope, times ``h``, into ``m``.
+
+    Per angle the filter's state ``s = [p, v]`` follows ``ds = A s + b u``
+    with ``A = [[0, 1], [-wf^2, -2 zeta wf]]``, ``b = [0, wf^2]``; under a
+    first-order hold ``u`` is linear over the interval, ``du/dt`` constant,
+    so ``[s, u, du/dt]`` follows the 4 x 4 system::
+
+        M = [[A, b, 0],
+             [0, 0, 1],
+             [0, 0, 0]]
+
+    ``m`` (4, 4) receives ``M h``; its exponential is the interval's map.
+    """
+    for i in range(4):
+        for j in range(4):
+            m[i, j] = 0.0
+    m[0, 1] = h
+    m[1, 0] = -(bandwidth**2) * h
+    m[1, 1] = -2.0 * damping * bandwidth * h
+    m[1, 2] = bandwidth**2 * h
+    m[2, 3] = h
+
+
+@scalar_kernel
+def foh_from_exponential(e: FloatArray, h: float, out: FloatArray) -> None:
+    """``[Ad (2, 2), b0, b1]`` into ``out`` (2, 4) from ``e = exp(M h)`` (:func:`foh_block`).
+
+    With ``u`` from ``u_{k-1}`` to ``u_k`` over ``h``, ``u(0) = u_{k-1}`` and
+    ``du/dt = (u_k - u_{k-1}) / h``, so ``s_k = Ad s_{k-1} + g0 u_{k-1} +
+    g1 (u_k - u_{k-1})`` with ``Ad = e[:2, :2]``, ``g0 = e[:2, 2]``, ``g1 =
+    e[:2, 3] / h``: ``b0 = g0 - g1``, ``b1 = g1``.
+    """
+    for i in range(2):
+        g1 = e[i, 3] / h
+        out[i, 0] = e[i, 0]
+        out[i, 1] = e[i, 1]
+        out[i, 2] = e[i, 2] - g1
+        out[i, 3] = g1
+
+
+@scalar_kernel
+def _matmul4(a: FloatArray, b: FloatArray, out: FloatArray) -> None:
+    """``out = a @ b`` for 4 x 4 matrices (``out`` distinct from both)."""
+    for i in range(4):
+        for j in range(4):
+            acc = 0.0
+            for k in range(4):
+                acc += a[i, k] * b[k, j]
+            out[i, j] = acc
+
+
+@scalar_kernel
+def expm4(a: FloatArray, out: FloatArray, w1: FloatArray, w2: FloatArray) -> None:
+    """``out = exp(a)`` of a 4 x 4 matrix: scaling and squaring of its Taylor series.
+
+    ``a`` is halved ``s`` times until its infinity norm is at most 1/2, the
+    Taylor series of degree 18 is summed by Horner's rule, and the result
+    squared ``s`` times. ``w1``, ``w2``: 4 x 4 scratch.
+    """
+    norm = 0.0
+    for i in range(4):
+        row = 0.0
+        for j in range(4):
+            row += abs(a[i, j])
+        norm = max(norm, row)
+    s = 0
+    while norm > 0.5:
+        norm *= 0.5
+        s += 1
+    scale = 0.5**s
+    # Horner: exp(x) ~ I + x (I + x/2 (I + x/3 (... (I + x/18)))), remainder < 0.5^19 / 19!
+    for i in range(4):
+        for j in range(4):
+            out[i, j] = 1.0 if i == j else 0.0
+    for k in range(18, 0, -1):
+        c = scale / k
+        for i in range(4):
+            for j in range(4):
+                acc = 0.0
+                for m in range(4):
+                    acc += a[i, m] * out[m, j]
+                w1[i, j] = c * acc
+        for i in range(4):
+            for j in range(4):
+                out[i, j] = w1[i, j] + (1.0 if i == j else 0.0)
+    for _ in range(s):
+        _matmul4(out, out, w2)
+        for i in range(4):
+            for j in range(4):
+                out[i, j] = w2[i, j]
+
+
+@scalar_kernel
+def foh_rate_filter(
+    bandwidth: float, damping: float, h: float, out: FloatArray, mats: FloatArray
+) -> None:
+    """The rate filter's discretization ``[Ad (2, 2), b0, b1]`` for an interval ``h`` into ``out``.
+
+    :func:`foh_block`, its exponential by :func:`expm4`, then
+    :func:`foh_from_exponential`. ``mats`` is scratch of shape ``(4, 4, 4)``.
+    """
+    m = mats[0]
+    foh_block(bandwidth, damping, h, m)
+    e = mats[1]
+    expm4(m, e, mats[2], mats[3])
+    foh_from_exponential(e, h, out)
+
+
 @functools.lru_cache(maxsize=32)
 def _foh_filter(bandwidth: float, damping: float, h: float) -> tuple[FloatArray, ...]:
     """Exact first-order-hold discretization of the differentiator filter.
 
-    Returns ``(Ad, b0, b1)`` with ``s_k = Ad s_{k-1} + b0 y_{k-1} + b1 y_k``.
+    Returns ``(Ad, b0, b1)`` with ``s_k = Ad s_{k-1} + b0 y_{k-1} + b1 y_k``:
+    the kernels :func:`foh_block` and :func:`foh_from_exponential` around
+    scipy's matrix exponential (Pade, to about 1e-15; the compiled loop's
+    intervals off the period take :func:`expm4` instead, within 3e-14).
     """
-    w, zeta = bandwidth, damping
-    a = np.array([[0.0, 1.0], [-(w**2), -2.0 * zeta * w]])
-    b = np.array([0.0, w**2])
-    # Augmented state [s, u, du/dt] with u linear over the period.
-    m = np.zeros((4, 4))
-    m[:2, :2] = a
-    m[:2, 2] = b
-    m[2, 3] = 1.0
-    e = scipy.linalg.expm(m * h)
-    ad = e[:2, :2]
-    g0 = e[:2, 2]
-    g1 = e[:2, 3] / h
-    return ad, g0 - g1, g1
+    m = np.empty((4, 4))
+    foh_block(bandwidth, damping, h, m)
+    out = np.empty((2, 4))
+    foh_from_exponential(np.ascontiguousarray(scipy.linalg.expm(m)), h, out)
+    return out[:, :2], out[:, 2], out[:, 3]
 
 
 @dataclass(frozen=True)
