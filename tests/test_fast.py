@@ -363,9 +363,8 @@ def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path):
 
     here = tmp_path / "fast"
     here.mkdir()
-    (tmp_path / "effects").mkdir()
-    (tmp_path / "estimation").mkdir()
     for name in fast.KERNEL_MODULES:
+        (here / name).parent.mkdir(parents=True, exist_ok=True)
         (here / name).write_text(f"# {name}\n")
     assert (tmp_path / "layout.py").exists()  # the layouts sit beside the package
     cache = here / "__pycache__"
@@ -409,6 +408,35 @@ def test_kernel_cache_is_refreshed_where_numba_keeps_it(tmp_path, monkeypatch):
     assert not list(where.glob("*.nbi"))
     assert (where / "drrs-kernels.sha256").read_text().strip() == fast.kernel_source_hash(here)
     assert not fast._refresh_cache(here)
+
+
+def test_kernel_caches_beside_the_concepts_are_refreshed_too(tmp_path, monkeypatch):
+    """A kernel beside its concept (drrs.model, drrs.effects.dynamics) is cached beside
+    that module: a change to any kernel module clears those caches as well (the
+    extended plant's RK4 compiles in drrs.model's accelerations)."""
+    import numba
+
+    from drrs import fast
+
+    here = tmp_path / "pkg" / "fast"
+    for name in fast.KERNEL_MODULES:
+        (here / name).parent.mkdir(parents=True, exist_ok=True)
+        (here / name).write_text(f"# {name}\n")
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path / "numba"))
+    folders = fast.kernel_cache_dirs(here)
+    assert folders[0] == fast.numba_cache_dir(here)
+    assert fast.numba_cache_dir(here, "../model.py") in folders
+    assert fast.numba_cache_dir(here, "../effects/dynamics.py") in folders
+    assert len(set(folders)) == len(folders) > 3
+    assert fast._refresh_cache(here)
+    for folder in folders:
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "m.f-1.py311.nbi").write_text("index")
+    assert not fast._refresh_cache(here)  # unchanged sources: every cache kept
+    assert all(list(f.glob("*.nbi")) for f in folders)
+    (here / "../model.py").write_text("# the accelerations changed\n")
+    assert fast._refresh_cache(here)
+    assert not any(list(f.glob("*.nbi")) for f in folders)
 
 
 @pytest.mark.slow

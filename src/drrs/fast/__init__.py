@@ -1,9 +1,11 @@
 """Compiled (numba) fast path of the closed loop.
 
-The readable modules (:mod:`drrs.model`, :mod:`drrs.control`,
-:mod:`drrs.estimation`, :mod:`drrs.simulation`) are the reference; this
-package re-implements the same equations and the same integrator as compiled
-kernels and is tested equal to them. :func:`drrs.simulate` uses it by default
+Some laws are kernels beside their concepts (the plant's accelerations in
+:mod:`drrs.model`, the extended plant in :mod:`drrs.effects.dynamics`, ...),
+which the Python classes and this package both call; for the others the
+readable modules (:mod:`drrs.control`, :mod:`drrs.estimation`,
+:mod:`drrs.simulation`) are the reference, which this package re-implements
+as compiled kernels, tested equal to them. :func:`drrs.simulate` uses it by default
 where it covers the controller and the command.
 
 The kernels are compiled once and cached on disk by numba (``cache=True``).
@@ -13,10 +15,12 @@ module changed, or after the state layouts it reads its offsets from
 (:mod:`drrs.layout`, the effects' :data:`drrs.effects.EFFECTS`) changed.
 The cache is therefore keyed on those modules as one unit:
 :func:`_refresh_cache` hashes all of them and clears the cached functions
-when the hash differs from the one they were compiled under, in the folder
-numba caches them in (:func:`numba_cache_dir`: the package's
-``__pycache__``, or the folder named by ``NUMBA_CACHE_DIR``, or numba's
-user-wide cache where the package's folder is read-only).
+when the hash differs from the one they were compiled under, in the folders
+numba caches them in (:func:`kernel_cache_dirs`: the kernels beside their
+concepts, in :mod:`drrs.model` or :mod:`drrs.effects.dynamics`, are cached
+beside those modules; each module's folder is :func:`numba_cache_dir`: its
+``__pycache__``, or a folder under the one named by ``NUMBA_CACHE_DIR``, or
+numba's user-wide cache where the package's folder is read-only).
 
 Where the package's folder cannot be written (a read-only install) and
 ``NUMBA_CACHE_DIR`` is not set, the kernels are cached in the user's cache
@@ -33,6 +37,7 @@ line on standard error.
 from __future__ import annotations
 
 import hashlib
+import os
 from pathlib import Path
 
 from drrs.fast.cache import CACHE, user_cache_dir
@@ -66,40 +71,66 @@ def kernel_source_hash(here: Path | None = None) -> str:
     return h.hexdigest()
 
 
-def numba_cache_dir(here: Path | None = None) -> Path:
-    """The folder numba caches the kernels of ``here`` in (this package by default).
+def numba_cache_dir(here: Path | None = None, module: str = "kernels.py") -> Path:
+    """The folder numba caches the kernels of ``module`` in (``here`` is this package by default).
 
+    ``module`` is a path relative to ``here``, as in :data:`KERNEL_MODULES`.
     numba's own choice, by its cache locators in their order (a folder given
-    by ``NUMBA_CACHE_DIR``, the package's ``__pycache__`` if writable, a
-    user-wide cache); the package's ``__pycache__`` where numba cannot say.
+    by ``NUMBA_CACHE_DIR``, the module's ``__pycache__`` if writable, a
+    user-wide cache); the module's ``__pycache__`` where numba cannot say.
     """
     here = Path(__file__).parent if here is None else here
+    path = Path(os.path.normpath(here / module))
     try:
         from numba.core import caching
 
         impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # type: ignore[attr-defined]
         for cls in impl._locator_classes:
-            loc = cls.from_function(kernel_source_hash, str(here / "kernels.py"))
+            loc = cls.from_function(kernel_source_hash, str(path))
             if loc is not None:
                 return Path(loc.get_cache_path())
     except Exception:  # a numba without these internals: its default folder
         pass
-    return here / "__pycache__"
+    return path.parent / "__pycache__"
+
+
+def kernel_cache_dirs(here: Path | None = None) -> list[Path]:
+    """The folders numba caches the kernels of every :data:`KERNEL_MODULES` module in.
+
+    ``kernels.py``'s first (it holds the stamp of :func:`_refresh_cache`),
+    each folder once: the kernels beside their concepts (``drrs/model.py``,
+    ``drrs/effects/dynamics.py``, ...) are cached beside those modules.
+    """
+    dirs: list[Path] = []
+    for name in ("kernels.py", *KERNEL_MODULES):
+        d = numba_cache_dir(here, name)
+        if d not in dirs:
+            dirs.append(d)
+    return dirs
 
 
 def _refresh_cache(here: Path | None = None, cache: Path | None = None) -> bool:
     """Drop numba's cached kernels if any kernel module changed since they were compiled.
 
-    ``cache`` is the folder they are cached in (default :func:`numba_cache_dir`).
-    Returns True when the cache was cleared (or started).
+    ``cache`` is the one folder they are cached in (default: every folder of
+    :func:`kernel_cache_dirs`, the stamp in the first). Returns True when the
+    cache was cleared (or started).
     """
     here = Path(__file__).parent if here is None else here
-    cache = numba_cache_dir(here) if cache is None else cache
+    folders = kernel_cache_dirs(here) if cache is None else [cache]
+    cache = folders[0]
     stamp = cache / "drrs-kernels.sha256"
     try:
         digest = kernel_source_hash(here)
         if stamp.exists() and stamp.read_text().strip() == digest:
             return False
+        for folder in folders[1:]:
+            try:
+                if folder.is_dir():
+                    for f in (*folder.glob("*.nbi"), *folder.glob("*.nbc")):
+                        f.unlink(missing_ok=True)
+            except OSError:
+                pass  # a folder numba could not write either keeps no cache
         if cache.is_dir():
             for f in (*cache.glob("*.nbi"), *cache.glob("*.nbc")):
                 f.unlink(missing_ok=True)
@@ -121,6 +152,7 @@ if CACHE:
 __all__ = [
     "CACHE",
     "KERNEL_MODULES",
+    "kernel_cache_dirs",
     "kernel_source_hash",
     "numba_cache_dir",
     "user_cache_dir",
