@@ -186,6 +186,25 @@ def test_measurement_noise_is_seeded_with_the_given_std():
         measure(x, eff)
 
 
+def test_encoders_by_hand():
+    # 4 counts per revolution: res = pi/2. Noise is added before the rounding:
+    # 0.3 + 0.5 * 1.0 = 0.8 rad = 0.509 counts -> 1 count = pi/2;
+    # -2.0 + 0.5 * (-0.4) = -2.2 rad = -1.401 counts -> -1 count = -pi/2.
+    # Half a count rounds to even: 3 pi/4 = 1.5 counts -> 2 counts = pi.
+    from drrs.effects.sensor import encoder_angles
+
+    out = np.empty(2)
+    encoder_angles(np.array([0.3, -2.0]), 0.5, math.pi / 2, np.array([1.0, -0.4]), out)
+    np.testing.assert_array_equal(out, [math.pi / 2, -math.pi / 2])
+    encoder_angles(np.array([0.75 * math.pi, 0.25 * math.pi]), 0.0, math.pi / 2, out, out)
+    np.testing.assert_array_equal(out, [math.pi, 0.0])
+    # no grid, no noise: the angles as they are; measure reads the first two of x
+    encoder_angles(np.array([0.123, -4.5]), 0.0, 0.0, np.full(2, np.nan), out)
+    np.testing.assert_array_equal(out, [0.123, -4.5])
+    y = measure(np.array([0.3, -2.0, 9.0, 9.0]), RigEffects(encoder_counts=4))
+    np.testing.assert_array_equal(y, [0.0, -math.pi / 2])  # 0.19 and -1.27 counts
+
+
 @pytest.mark.parametrize(
     ("name", "value", "match"),
     [
