@@ -29,7 +29,8 @@ def test_simulate_writes_csv(tmp_path, capsys):
     out = tmp_path / "r.csv"
     code, _ = run(
         [
-            "simulate", "--explore",
+            "simulate",
+            "--explore",
             "--controller",
             "oracle",
             "--set",
@@ -178,7 +179,16 @@ def test_cli_simulate_with_set_agrees_with_independent_implementation(tmp_path, 
 
     out = tmp_path / "run.csv"
     sets = ["kf=1e-2", "ktau=2e-3", "J2=0.021", "J3=0.0215", "beta_a=pi/5", "beta_b=-pi/3"]
-    args = ["simulate", "--explore", "--controller", controller, "--command", "step:0.5,0.9", "--duration", "6"]
+    args = [
+        "simulate",
+        "--explore",
+        "--controller",
+        controller,
+        "--command",
+        "step:0.5,0.9",
+        "--duration",
+        "6",
+    ]
     for s in sets:
         args += ["--set", s]
     code, _ = run([*args, "--out", str(out)], capsys)
@@ -317,8 +327,8 @@ def test_pitch_limit_and_nonfinite_have_their_own_codes(tmp_path, capsys):
 
 def test_x0_is_the_first_row_and_validated_like_a_command(tmp_path, capsys):
     out = tmp_path / "a.csv"
-    code, _ = cli(["simulate", "--explore", "--controller", "oracle", "--x0", "0.1,-0.2,0.3,0", "--duration",
-                   "0.5", "--out", str(out)], capsys)  # fmt: skip
+    code, _ = cli(["simulate", "--controller", "oracle", "--x0", "0.1,-0.2,0.3,0", "--duration",
+                   "0.5", "--out", str(out), "--explore"], capsys)  # fmt: skip
     assert code == 0
     np.testing.assert_allclose(np.loadtxt(out, delimiter=",", skiprows=1)[0, 1:5],
                                [0.1, -0.2, 0.3, 0])  # fmt: skip
@@ -338,7 +348,8 @@ def test_x0_is_the_first_row_and_validated_like_a_command(tmp_path, capsys):
         assert len(err.splitlines()) == 1
         assert not out.exists()
     # the limit is --phi-v-limit's
-    code, err = cli(["simulate", "--explore", "--x0", "0.9,0,0,0", "--phi-v-limit", "50", "--out", str(out)],
+    code, err = cli(["simulate", "--explore", "--x0", "0.9,0,0,0", "--phi-v-limit", "50",
+                     "--out", str(out)],
                     capsys)  # fmt: skip
     assert code == 2
     assert "is at or past the phi_v limit of 50.0 deg" in err
@@ -348,8 +359,8 @@ def test_x0_is_the_first_row_and_validated_like_a_command(tmp_path, capsys):
 def test_x0_may_start_with_a_minus(tmp_path, capsys):
     out = tmp_path / "a.csv"
     for spelling in (["--x0", "-pi/8,0.2,-0.3,0"], ["--x0=-pi/8,0.2,-0.3,0"]):
-        args = ["simulate", "--explore", "--controller", "oracle", *spelling, "--duration", "0.2", "--dt",
-                "5e-3", "--output-dt", "0.05", "--out", str(out)]  # fmt: skip
+        args = ["simulate", "--controller", "oracle", *spelling, "--duration", "0.2", "--dt",
+                "5e-3", "--output-dt", "0.05", "--out", str(out), "--explore"]  # fmt: skip
         code, err = cli(args, capsys)
         assert code == 0, err
         first = np.loadtxt(out, delimiter=",", skiprows=1)[0, 1:5]
@@ -374,8 +385,9 @@ def test_only_a_list_after_x0_is_joined_to_it(tmp_path, capsys):
 
 def test_x0_starts_a_sampled_run_there(tmp_path, capsys):
     out = tmp_path / "a.csv"
-    code, err = cli(["simulate", "--explore", "--controller", "oracle", "--rate", "100", "--effects", "none",
-                     "--x0", "0.2,-0.4,0.1,0.05", "--duration", "0.2", "--out", str(out)],
+    code, err = cli(["simulate", "--controller", "oracle", "--rate", "100", "--effects", "none",
+                     "--x0", "0.2,-0.4,0.1,0.05", "--duration", "0.2", "--out", str(out),
+                     "--explore"],
                     capsys)  # fmt: skip
     assert code == 0, err
     np.testing.assert_allclose(np.loadtxt(out, delimiter=",", skiprows=1)[0, 1:5],
@@ -384,9 +396,9 @@ def test_x0_starts_a_sampled_run_there(tmp_path, capsys):
 
 def test_run_starts_the_rig_at_x0(tmp_path, capsys):
     rec = tmp_path / "r.csv"
-    code, err = cli(["run", "--explore", "--controller", "oracle", "--rate", "100", "--duration", "0.2",
+    code, err = cli(["run", "--controller", "oracle", "--rate", "100", "--duration", "0.2",
                      "--effect", "noise_std=0", "--x0", "0.25,-0.5,0,0", "--record", str(rec),
-                     *LOAD_TOLERANT],
+                     *LOAD_TOLERANT, "--explore"],
                     capsys)  # fmt: skip
     assert code == 0, err
     r = read_recording(rec)
@@ -521,9 +533,10 @@ def test_run_applies_the_command_limits_of_simulate(tmp_path, capsys):
 
 def test_replay_takes_the_model_from_the_recording(tmp_path, capsys):
     rec = tmp_path / "r.csv"
-    code, err = cli(["run", "--explore", "--preset", "quanser_aero2", "--controller", "oracle", "--command",
+    code, err = cli(["run", "--preset", "quanser_aero2", "--controller", "oracle", "--command",
                      "step:0.3,1.0", "--rate", "100", "--duration", "0.5", "--effect",
-                     "noise_std=0", "--record", str(rec), *LOAD_TOLERANT], capsys)  # fmt: skip
+                     "noise_std=0", "--record", str(rec), *LOAD_TOLERANT, "--explore"],
+                    capsys)  # fmt: skip
     assert code == 0, err
     assert "final error [" in err
     meta = read_recording(rec).meta
@@ -564,8 +577,9 @@ def test_csv_command_and_interp_on_the_command_line(tmp_path, capsys):
 
 def test_steps_command_end_to_end(tmp_path, capsys):
     out = tmp_path / "a.csv"
-    code, err = cli(["simulate", "--explore", "--controller", "oracle", "--command", "steps:0:0.3,1.0;1:0,-0.5",
-                     "--duration", "2", "--dt", "5e-3", "--output-dt", "0.05", "--out", str(out)],
+    code, err = cli(["simulate", "--controller", "oracle", "--command", "steps:0:0.3,1.0;1:0,-0.5",
+                     "--duration", "2", "--dt", "5e-3", "--output-dt", "0.05", "--out", str(out),
+                     "--explore"],
                     capsys)  # fmt: skip
     assert code == 0, err
     assert "steps 0 s: [0.3, 1]; 1 s: [0, -0.5] rad" in err
@@ -579,7 +593,8 @@ def test_steps_command_end_to_end(tmp_path, capsys):
         ("steps:2:0,0", "first switch time must be 0 (got 2 s)"),
     ]:
         out.unlink(missing_ok=True)
-        code, err = cli(["simulate", "--explore", "--command", bad, "--duration", "2", "--out", str(out)],
+        code, err = cli(["simulate", "--command", bad, "--duration", "2", "--out", str(out),
+                         "--explore"],
                         capsys)  # fmt: skip
         assert code == 2, bad
         assert needle in err, (bad, err)
@@ -591,8 +606,8 @@ def test_interp_chooses_how_a_csv_command_is_read(tmp_path, capsys):
     cmd = tmp_path / "cmd.csv"
     cmd.write_text("t,r_v,r_h\n0,0,0\n0.1,0.2,0.4\n1,0.2,0.4\n")
     out = tmp_path / "a.csv"
-    base = ["simulate", "--explore", "--controller", "oracle", "--command", f"csv:{cmd}", "--duration", "0.2",
-            "--dt", "5e-3", "--output-dt", "0.05", "--out", str(out)]  # fmt: skip
+    base = ["simulate", "--controller", "oracle", "--command", f"csv:{cmd}", "--duration", "0.2",
+            "--dt", "5e-3", "--output-dt", "0.05", "--out", str(out), "--explore"]  # fmt: skip
     for interp in ("previous", "linear", "cubic"):
         code, err = cli([*base, "--interp", interp], capsys)
         assert code == 0, err
@@ -606,9 +621,9 @@ def test_interp_chooses_how_a_csv_command_is_read(tmp_path, capsys):
     from drrs.runio import read_run
 
     rec = tmp_path / "r.csv"
-    code, err = cli(["run", "--explore", "--controller", "oracle", "--rate", "100", "--duration", "0.2",
+    code, err = cli(["run", "--controller", "oracle", "--rate", "100", "--duration", "0.2",
                      "--command", f"csv:{cmd}", "--interp", "previous", "--record", str(rec),
-                     *LOAD_TOLERANT],
+                     *LOAD_TOLERANT, "--explore"],
                     capsys)  # fmt: skip
     assert code == 0, err
     assert read_recording(rec).meta["interp"] == "previous"

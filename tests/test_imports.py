@@ -162,7 +162,9 @@ def test_only_the_command_line_imports_the_command_line() -> None:
     offenders = [
         f"{name} (line {line}) imports {target}"
         for name, edges in sorted(graph.items())
-        if name != cli and not name.startswith(cli + ".") and name != f"{PACKAGE}.__main__"
+        if name != cli
+        and not name.startswith(cli + ".")
+        and name not in (f"{PACKAGE}.__main__", f"{PACKAGE}._entry")  # the console script
         for target, line in sorted(edges.items())
         if target == cli or target.startswith(cli + ".")
     ]

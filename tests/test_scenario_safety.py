@@ -239,7 +239,12 @@ def test_overwrite_replaces_every_file_of_a_run(tmp_path, capsys, figure):
     path = _write(
         tmp_path, f'duration = 0.2\n[output]\ncsv = "victim.csv"\nfigure = "victim.{figure}"\n'
     )
-    assert main(["run-scenario", "--explore", "--explore", str(path), "--out", str(out), "--overwrite"]) == 0
+    assert (
+        main(
+            ["run-scenario", "--explore", "--explore", str(path), "--out", str(out), "--overwrite"]
+        )
+        == 0
+    )
     for name in names:
         data = (out / name).read_bytes()
         assert data != OLD, name

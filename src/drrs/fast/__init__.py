@@ -1,9 +1,11 @@
 """Compiled (numba) fast path of the closed loop.
 
-The readable modules (:mod:`drrs.model`, :mod:`drrs.control`,
-:mod:`drrs.estimation`, :mod:`drrs.simulation`) are the reference; this
-package re-implements the same equations and the same integrator as compiled
-kernels and is tested equal to them. :func:`drrs.simulate` uses it by default
+Some laws are kernels beside their concepts (the plant's accelerations in
+:mod:`drrs.model`, the extended plant in :mod:`drrs.effects.dynamics`, ...),
+which the Python classes and this package both call; for the others the
+readable modules (:mod:`drrs.control`, :mod:`drrs.estimation`,
+:mod:`drrs.simulation`) are the reference, which this package re-implements
+as compiled kernels, tested equal to them. :func:`drrs.simulate` uses it by default
 where it covers the controller and the command.
 
 The kernels are compiled once and cached on disk by numba (``cache=True``).
@@ -13,10 +15,12 @@ module changed, or after the state layouts it reads its offsets from
 (:mod:`drrs.layout`, the effects' :data:`drrs.effects.EFFECTS`) changed.
 The cache is therefore keyed on those modules as one unit:
 :func:`_refresh_cache` hashes all of them and clears the cached functions
-when the hash differs from the one they were compiled under, in the folder
-numba caches them in (:func:`numba_cache_dir`: the package's
-``__pycache__``, or the folder named by ``NUMBA_CACHE_DIR``, or numba's
-user-wide cache where the package's folder is read-only).
+when the hash differs from the one they were compiled under, in the folders
+numba caches them in (:func:`kernel_cache_dirs`: the kernels beside their
+concepts, in :mod:`drrs.model` or :mod:`drrs.effects.dynamics`, are cached
+beside those modules; each module's folder is :func:`numba_cache_dir`: its
+``__pycache__``, or a folder under the one named by ``NUMBA_CACHE_DIR``, or
+numba's user-wide cache where the package's folder is read-only).
 
 Where the package's folder cannot be written (a read-only install) and
 ``NUMBA_CACHE_DIR`` is not set, the kernels are cached in the user's cache
@@ -43,7 +47,6 @@ from drrs.fast.cache import CACHE, user_cache_dir
 KERNEL_MODULES = (
     "jit.py",
     "kernels.py",
-    "plant_kernels.py",
     "sampled_kernels.py",
     "bundles.py",
     "../layout.py",
@@ -56,6 +59,11 @@ KERNEL_MODULES = (
     "../estimation/regression.py",
     "../estimation/least_squares.py",
     "../control/supervisor.py",
+    "../effects/dynamics.py",
+    "../effects/sensor.py",
+    "../model.py",
+    "../integrators.py",
+    "../sampled/rates.py",
 )
 
 
@@ -70,12 +78,12 @@ def kernel_source_hash(here: Path | None = None) -> str:
 
 
 def numba_cache_dir(here: Path | None = None, module: str = "kernels.py") -> Path:
-    """The folder numba caches the kernels of ``module`` of ``here`` in (this package by default).
+    """The folder numba caches the kernels of ``module`` in (``here`` is this package by default).
 
+    ``module`` is a path relative to ``here``, as in :data:`KERNEL_MODULES`.
     numba's own choice, by its cache locators in their order (a folder given
     by ``NUMBA_CACHE_DIR``, the module's ``__pycache__`` if writable, a
     user-wide cache); the module's ``__pycache__`` where numba cannot say.
-    ``module`` is a path relative to ``here``, as in :data:`KERNEL_MODULES`.
     """
     here = Path(__file__).parent if here is None else here
     path = Path(os.path.normpath(here / module))
@@ -92,26 +100,46 @@ def numba_cache_dir(here: Path | None = None, module: str = "kernels.py") -> Pat
     return path.parent / "__pycache__"
 
 
+def kernel_cache_dirs(here: Path | None = None) -> list[Path]:
+    """The folders numba caches the kernels of every :data:`KERNEL_MODULES` module in.
+
+    ``kernels.py``'s first (it holds the stamp of :func:`_refresh_cache`),
+    each folder once: the kernels beside their concepts (``drrs/model.py``,
+    ``drrs/effects/dynamics.py``, ...) are cached beside those modules.
+    """
+    dirs: list[Path] = []
+    for name in ("kernels.py", *KERNEL_MODULES):
+        d = numba_cache_dir(here, name)
+        if d not in dirs:
+            dirs.append(d)
+    return dirs
+
+
 def _refresh_cache(here: Path | None = None, cache: Path | None = None) -> bool:
     """Drop numba's cached kernels if any kernel module changed since they were compiled.
 
-    ``cache`` is the folder they are cached in (default :func:`numba_cache_dir`).
-    Returns True when the cache was cleared (or started). The kernels of the
-    modules outside this package (those of :mod:`drrs.control`) are cleared
-    too, from the folders numba caches them in.
+    ``cache`` is the one folder they are cached in (default: every folder of
+    :func:`kernel_cache_dirs`, the stamp in the first). Returns True when the
+    cache was cleared (or started).
     """
     here = Path(__file__).parent if here is None else here
-    cache = numba_cache_dir(here) if cache is None else cache
+    folders = kernel_cache_dirs(here) if cache is None else [cache]
+    cache = folders[0]
     stamp = cache / "drrs-kernels.sha256"
     try:
         digest = kernel_source_hash(here)
         if stamp.exists() and stamp.read_text().strip() == digest:
             return False
-        others = {numba_cache_dir(here, name) for name in KERNEL_MODULES if "/" in name}
-        for folder in (cache, *sorted(others - {cache})):
-            if folder.is_dir():
-                for f in (*folder.glob("*.nbi"), *folder.glob("*.nbc")):
-                    f.unlink(missing_ok=True)
+        for folder in folders[1:]:
+            try:
+                if folder.is_dir():
+                    for f in (*folder.glob("*.nbi"), *folder.glob("*.nbc")):
+                        f.unlink(missing_ok=True)
+            except OSError:
+                pass  # a folder numba could not write either keeps no cache
+        if cache.is_dir():
+            for f in (*cache.glob("*.nbi"), *cache.glob("*.nbc")):
+                f.unlink(missing_ok=True)
         cache.mkdir(parents=True, exist_ok=True)
         stamp.write_text(digest + "\n")
     except OSError:
@@ -123,14 +151,15 @@ def _refresh_cache(here: Path | None = None, cache: Path | None = None) -> bool:
 if CACHE:
     _refresh_cache()
 
-from drrs.fast.engine import fast_supported, simulate_fast  # noqa: E402
+# The engine (drrs.fast.engine) is not imported here: the concept modules
+# that hold kernels (drrs.model, drrs.effects, ...) import drrs.fast.jit,
+# which runs this package first, and the engine imports those modules.
 
 __all__ = [
     "CACHE",
     "KERNEL_MODULES",
-    "fast_supported",
+    "kernel_cache_dirs",
     "kernel_source_hash",
     "numba_cache_dir",
-    "simulate_fast",
     "user_cache_dir",
 ]

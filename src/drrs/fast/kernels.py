@@ -1,15 +1,16 @@
 """numba kernels of the continuous closed loop: plant, law, exponential RK4 with step halving.
 
 The closed loop's law and derivative call the laws' own kernels, which live
-with their concepts: the IOL law (:func:`drrs.control.iol.iol`), the outer
-loops (:func:`drrs.control.outer.outer_v`), the linear law of ``pid`` and
-``lqr`` (:func:`drrs.control.baselines.linear_input`), the estimators
+with their concepts: the plant's accelerations
+(:func:`drrs.model.plant_accelerations`), the IOL law
+(:func:`drrs.control.iol.iol`), the outer loops
+(:func:`drrs.control.outer.outer_v`), the linear law of ``pid`` and ``lqr``
+(:func:`drrs.control.baselines.linear_input`), the estimators
 (:mod:`drrs.estimation.finite_time`, :mod:`drrs.estimation.regression`,
 :mod:`drrs.estimation.least_squares`) and ``robust``'s supervisor
 (:mod:`drrs.control.supervisor`). The integrator is that of
 :mod:`drrs.integrators`. Compiled functions are cached on disk
 (``cache=True``), so the compilation cost is paid once per installation.
-"""
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from drrs.estimation.finite_time import paper_derivative_sc
 from drrs.estimation.regression import THETA as ROBUST_THETA
 from drrs.fast.jit import allocating_kernel, inline_kernel, scalar_kernel
 from drrs.layout import KIND_CODES, ORACLE_Y, PAPER_Y, STRUCTURE_CODES
+from drrs.model import plant_accelerations
 
 # controller kinds
 ORACLE = KIND_CODES["oracle"]
@@ -101,15 +103,6 @@ def reference(t, cmd, out):  # pragma: no cover - compiled
             out[2, k] = -a * w * w * math.sin(arg)
 
 
-@scalar_kernel
-def yaw_acceleration(plant, th1, s, c, dv, dh, u1):  # pragma: no cover - compiled
-    """``ddphi_h`` of the plant model ``plant`` for ``u1 = Theta2[1] Omega`` (model.py)."""
-    if plant == PLANT_GIMBAL:
-        return (c * u1 - 2.0 * (th1 - 1.0) * s * c * dv * dh) / (c * c + th1 * s * s)
-    tn = s / c
-    return tn * dv * dh + th1 * tn * dv * dh + u1 / c
-
-
 @inline_kernel
 def control(t, y, lp, ref, om):  # pragma: no cover - compiled
     """Rotor input of the closed loop ``lp`` (designs.py, robust.py ``control``)."""
@@ -172,15 +165,12 @@ def nonlinear(t, y, lp, out, ref, om):  # pragma: no cover - compiled
     sp = math.sin(y[0])
     cp = math.cos(y[0])
     control_sc(t, y, lp, ref, om, sp, cp, False, ref[1])  # the law and the plant share sin, cos
-    theta_p = lp.theta_p
     dv = y[2]
     dh = y[3]
-    u0 = theta_p[2] * om[0] + theta_p[3] * om[1]
-    u1 = theta_p[4] * om[0] + theta_p[5] * om[1]
     out[0] = dv
     out[1] = dh
-    out[2] = theta_p[0] * sp * cp * dh * dh + u0
-    out[3] = yaw_acceleration(lp.plant, theta_p[1], sp, cp, dv, dh, u1)
+    # the plant's accelerations (drrs.model.plant_accelerations)
+    out[2], out[3] = plant_accelerations(lp.plant, lp.theta_p, om[0], om[1], sp, cp, dv, dh)
     if servo(lp.cmd) or lp.kind == LINEAR:  # the linear law integrates for every command
         out[Q] = ref[0, 0] - y[0]
         out[Q + 1] = ref[0, 1] - y[1]

@@ -52,6 +52,8 @@ from drrs.control.outer import jerk_interval, outer_v
 from drrs.control.supervisor import RUN as ROBUST_RUN
 from drrs.control.supervisor import derivative_sc as robust_derivative_sc
 from drrs.control.supervisor import excitation as robust_excitation
+from drrs.effects.dynamics import advance as plant_advance
+from drrs.effects.sensor import encoder_angles
 from drrs.estimation.finite_time import paper_derivative_sc
 from drrs.estimation.regression import G_TORQUES, N_ROBUST, N_TORQUE
 from drrs.estimation.regression import THETA as ROBUST_THETA
@@ -68,10 +70,11 @@ from drrs.fast.kernels import (
     etd_stage_c,
     reference,
     servo,
-    yaw_acceleration,
 )
-from drrs.fast.plant_kernels import advance as plant_advance
+from drrs.integrators import etd_coefficients
 from drrs.layout import PLANT
+from drrs.model import plant_accelerations
+from drrs.sampled.rates import foh_rate_filter
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -166,130 +169,6 @@ class Scratch(NamedTuple):
     mats: FloatArray
 
 
-@scalar_kernel
-def _phi123(x):  # pragma: no cover - compiled
-    """``phi_1, phi_2, phi_3`` of a real ``x``: ``phi_k(x) = sum_j x^j / (j + k)!``.
-
-    Their series below ``|x| = 1`` (the closed forms cancel near 0), the closed
-    forms ``(e^x - 1)/x``, ``(e^x - 1 - x)/x^2``, ``(e^x - 1 - x - x^2/2)/x^3`` above.
-    """
-    if abs(x) < 1.0:
-        p1 = 0.0
-        p2 = 0.0
-        p3 = 0.0
-        term = 1.0  # x^j / j!
-        for j in range(24):
-            # x^j / (j + k)! = term * j! / (j + k)!
-            p1 += term / (j + 1)
-            p2 += term / ((j + 1) * (j + 2))
-            p3 += term / ((j + 1) * (j + 2) * (j + 3))
-            term *= x / (j + 1)
-        return p1, p2, p3
-    e = math.exp(x)
-    return (e - 1.0) / x, (e - 1.0 - x) / (x * x), (e - 1.0 - x - 0.5 * x * x) / (x * x * x)
-
-
-@scalar_kernel
-def etd_coefficients(values, index, h, co, tab):  # pragma: no cover - compiled
-    """ETDRK4 coefficients ``e, e2, q, f1, f2, f3`` (rows of ``co``) for a step ``h``.
-
-    ``values`` are the distinct rates, ``index`` gives each component's
-    (``rates = values[index]``); integrators.py ``direct_coefficients``.
-    ``tab`` is scratch of shape ``(6, values.size)``.
-    """
-    nv = values.size
-    for v in range(nv):
-        z = values[v] * h
-        p1, p2, p3 = _phi123(z)
-        q1, _, _ = _phi123(0.5 * z)
-        tab[0, v] = math.exp(z)
-        tab[1, v] = math.exp(0.5 * z)
-        tab[2, v] = 0.5 * h * q1
-        tab[3, v] = h * (p1 - 3.0 * p2 + 4.0 * p3)
-        tab[4, v] = h * (p2 - 2.0 * p3)
-        tab[5, v] = h * (4.0 * p3 - p2)
-    for i in range(index.size):
-        for r in range(6):
-            co[r, i] = tab[r, index[i]]
-
-
-@scalar_kernel
-def _matmul4(a, b, out):  # pragma: no cover - compiled
-    """``out = a @ b`` for 4 x 4 matrices (``out`` distinct from both)."""
-    for i in range(4):
-        for j in range(4):
-            acc = 0.0
-            for k in range(4):
-                acc += a[i, k] * b[k, j]
-            out[i, j] = acc
-
-
-@scalar_kernel
-def _expm4(a, out, w1, w2):  # pragma: no cover - compiled
-    """``out = exp(a)`` of a 4 x 4 matrix: scaling and squaring of its Taylor series.
-
-    ``w1``, ``w2``: 4 x 4 scratch.
-    """
-    norm = 0.0
-    for i in range(4):
-        row = 0.0
-        for j in range(4):
-            row += abs(a[i, j])
-        norm = max(norm, row)
-    s = 0
-    while norm > 0.5:
-        norm *= 0.5
-        s += 1
-    scale = 0.5**s
-    # Horner: exp(x) ~ I + x (I + x/2 (I + x/3 (... (I + x/18)))), remainder < 0.5^19 / 19!
-    for i in range(4):
-        for j in range(4):
-            out[i, j] = 1.0 if i == j else 0.0
-    for k in range(18, 0, -1):
-        c = scale / k
-        for i in range(4):
-            for j in range(4):
-                acc = 0.0
-                for m in range(4):
-                    acc += a[i, m] * out[m, j]
-                w1[i, j] = c * acc
-        for i in range(4):
-            for j in range(4):
-                out[i, j] = w1[i, j] + (1.0 if i == j else 0.0)
-    for _ in range(s):
-        _matmul4(out, out, w2)
-        for i in range(4):
-            for j in range(4):
-                out[i, j] = w2[i, j]
-
-
-@scalar_kernel
-def foh_rate_filter(bandwidth, damping, h, out, mats):  # pragma: no cover - compiled
-    """The rate filter's discretization ``[ad (2, 2), b0, b1]`` for an interval ``h`` into ``out``.
-
-    rates.py ``_foh_filter``: the exponential of the system augmented with
-    the sample ``u`` and its slope, ``y`` linear over the interval.
-    ``mats`` is scratch of shape ``(4, 4, 4)``.
-    """
-    m = mats[0]
-    for i in range(4):
-        for j in range(4):
-            m[i, j] = 0.0
-    m[0, 1] = h
-    m[1, 0] = -(bandwidth**2) * h
-    m[1, 1] = -2.0 * damping * bandwidth * h
-    m[1, 2] = bandwidth**2 * h
-    m[2, 3] = h
-    e = mats[1]
-    _expm4(m, e, mats[2], mats[3])
-    for i in range(2):
-        g1 = e[i, 3] / h
-        out[i, 0] = e[i, 0]
-        out[i, 1] = e[i, 1]
-        out[i, 2] = e[i, 2] - g1
-        out[i, 3] = g1
-
-
 @inline_kernel
 def _observer_start(lp):  # pragma: no cover - compiled
     """Where a rig law's disturbance observer starts in the joint state ``[x, z]``.
@@ -315,16 +194,12 @@ def _law_theta(lp, y, th):  # pragma: no cover - compiled
 
 @inline_kernel
 def _accelerations(law, x, om, th, out, s, c):  # pragma: no cover - compiled
-    """``ddxi`` of the model ``law`` for ``th`` and ``om`` (model.py ``accelerations``).
+    """``ddxi`` of the model ``law`` for ``th`` and ``om`` into ``out`` (2).
 
-    ``s, c`` are ``sin, cos`` of the pitch ``x[0]`` (the caller has them).
+    The kernel :func:`drrs.model.plant_accelerations`; ``s, c`` are ``sin,
+    cos`` of the pitch ``x[0]`` (the caller has them).
     """
-    dv = x[2]
-    dh = x[3]
-    u0 = th[2] * om[0] + th[3] * om[1]
-    u1 = th[4] * om[0] + th[5] * om[1]
-    out[0] = th[0] * s * c * dh * dh + u0
-    out[1] = yaw_acceleration(law, th[1], s, c, dv, dh, u1)
+    out[0], out[1] = plant_accelerations(law, th, om[0], om[1], s, c, x[2], x[3])
 
 
 @inline_kernel
@@ -789,14 +664,12 @@ class SampledPlant(NamedTuple):
 
 @scalar_kernel
 def _measure(s, plant, noise, out):  # pragma: no cover - compiled
-    """Noisy, quantized angles of ``s`` into ``out`` (effects ``measure``); ``noise``: N(0, 1)."""
-    for i in range(2):
-        v = s[i]
-        if plant.noise_std > 0.0:
-            v = v + plant.noise_std * noise[i]
-        if plant.resolution != 0.0:
-            v = plant.resolution * np.rint(v / plant.resolution)
-        out[i] = v
+    """Noisy, quantized angles of ``s`` into ``out`` (2): the kernel of the encoders.
+
+    :func:`drrs.effects.sensor.encoder_angles` with ``plant``'s noise and
+    grid; ``noise``: the sample's N(0, 1) draws.
+    """
+    encoder_angles(s[:2], plant.noise_std, plant.resolution, noise, out)
 
 
 class RunRows(NamedTuple):
@@ -860,7 +733,7 @@ def sampled_run(
     draws), the controller steps (:func:`sampled_step`; given the sample's
     time, or ``k h`` if ``nominal``), the command computed ``ring.shape[0]``
     samples earlier acts, a row is recorded every ``every`` samples and at
-    the last (``n``), and the plant (:func:`drrs.fast.plant_kernels.advance`)
+    the last (``n``), and the plant (:func:`drrs.effects.dynamics.advance`)
     is integrated to the next sample (``times``, or ``k h`` if it is empty).
     ``tol`` is the controller's interval tolerance (relative to the period).
 

@@ -234,7 +234,7 @@ class _CompiledStep:
         :meth:`SampledController.interval`.
         """
         w_cmd = np.empty(2)
-        finite, saturated, head = self._fn(  # type: ignore[no-untyped-call]
+        finite, saturated, head = self._fn(
             self.lp,
             self.sl,
             t,
