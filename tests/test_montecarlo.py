@@ -223,5 +223,30 @@ def test_the_study_checks_robust_assumption_on_its_true_plants():
         check_assumption("robust", bad)
     check_assumption("oracle", bad)  # the oracle assumes nothing of the kind
     # the distribution keeps |sin(beta_a - beta_b)| >= 0.25: no draw is refused
+    from drrs.control.registry import make_controller
+
+    design = make_controller("robust", bad)
     for d in sample_draws(2000, seed=11):
-        check_assumption("robust", d.params)
+        design.check_assumption(d.params)
+
+
+def test_a_study_asks_the_design_for_its_assumption_not_its_name():
+    import dataclasses as dc
+
+    from drrs.control.designs import OracleController
+    from drrs.control.registry import _REGISTERED, register_controller
+    from drrs.errors import ParameterError
+
+    @dc.dataclass(frozen=True, eq=False)
+    class Picky(OracleController):
+        def check_assumption(self, params):
+            if params.J2 > 0.01:
+                raise ParameterError(f"J2 = {params.J2:g} kg m^2 is above this design's 0.01")
+
+    register_controller("picky", lambda params, plant="gimbal": Picky(params, plant=plant))
+    try:
+        # the study's draws span J2 in [1e-3, 1]: some plant is refused, before any run
+        with pytest.raises(ParameterError, match=r"above this design's 0\.01"):
+            run_study(controller="picky", n=20, seed=3, jobs=1)
+    finally:
+        _REGISTERED.pop("picky", None)

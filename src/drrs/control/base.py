@@ -46,6 +46,7 @@ from drrs.control.outer import (
     tracking_gain,
 )
 from drrs.layout import KernelSpec, RigLaw
+from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
 
@@ -174,6 +175,16 @@ class Controller(ABC):
         Default: the controller itself, unchanged.
         """
         return self
+
+    def check_assumption(self, params: PlantParams) -> None:
+        """Refuse a true plant outside this design's documented assumption.
+
+        A tool that knows the true plant (a Monte-Carlo study, the paper's
+        comparison) calls this before running it; the controller itself never
+        reads the plant. Raises a :class:`~drrs.errors.DrrsError` naming what
+        the plant lacks. Default: no assumption.
+        """
+        return
 
     def kernel(self) -> KernelSpec | None:
         """The description of this controller for the compiled path (:mod:`drrs.fast`).

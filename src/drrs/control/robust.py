@@ -729,6 +729,10 @@ class RobustController(Controller):
     def theta_hat(self, z: FloatArray) -> FloatArray:  # noqa: D102
         return self.estimator.theta(z[_EST : self._end])
 
+    def check_assumption(self, params: PlantParams) -> None:
+        """A non-degenerate rotor geometry (:func:`check_geometry` at its ``rcond_min``)."""
+        check_geometry(params, rcond_min=self.estimator.rcond_min)
+
     def kernel(self) -> KernelSpec | None:
         """The compiled ``robust`` (this class only: a subclass describes itself).
 

@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 
 from drrs.commands import Command, Harmonic, Step
-from drrs.control.robust import check_geometry
-from drrs.estimation.least_squares import LeastSquaresEstimator
+from drrs.control.base import Controller
+from drrs.control.registry import make_controller
 from drrs.metrics import (
     final_error,
     max_abs_rotor_speed,
@@ -229,13 +229,15 @@ def chunk_check(payloads: Sequence[Sequence[Task]]) -> Any:
     return check
 
 
-def check_assumption(controller: str, params: PlantParams) -> None:
+def check_assumption(
+    controller: str | Controller, params: PlantParams, *, plant: str = DEFAULT_PLANT
+) -> None:
     """Refuse a true plant outside the documented assumption of ``controller``.
 
-    The study knows the true plants, which a controller never reads: ``robust``
-    assumes a non-degenerate geometry (:func:`drrs.control.robust.check_geometry`,
-    with its estimator's ``rcond_min``). No draw of the study's distribution
-    (``|sin(beta_a - beta_b)| >= 0.25``) is refused.
+    The study knows the true plants, which a controller never reads; each
+    design states its own assumption (:meth:`drrs.control.base.Controller.check_assumption`:
+    ``robust`` assumes a non-degenerate geometry). No draw of the study's
+    distribution (``|sin(beta_a - beta_b)| >= 0.25``) is refused.
 
     Raises
     ------
@@ -243,8 +245,7 @@ def check_assumption(controller: str, params: PlantParams) -> None:
         If the plant is outside the assumption.
 
     """
-    if controller == "robust":
-        check_geometry(params, rcond_min=LeastSquaresEstimator().rcond_min)
+    make_controller(controller, params, plant=plant).check_assumption(params)
 
 
 def table1_cases() -> dict[str, tuple[PlantParams, Command]]:
@@ -265,7 +266,7 @@ def compare_table1(
     for name, (params, command) in table1_cases().items():
         row: dict[str, Any] = {}
         for ctrl in controllers:
-            check_assumption(ctrl, params)
+            check_assumption(ctrl, params, plant=plant)
             res = simulate(
                 params, controller=ctrl, command=command, duration=DURATION, dt=dt, plant=plant
             )

@@ -28,7 +28,7 @@ from typing import Any
 
 from drrs.batch import run_batch
 from drrs.commands import Harmonic, Step
-from drrs.control.registry import controller_names, worker_reference
+from drrs.control.registry import controller_names, make_controller, worker_reference
 from drrs.effects import RigEffects
 from drrs.errors import ConfigError
 from drrs.model import DEFAULT_PLANT, check_plant
@@ -66,7 +66,7 @@ from drrs.montecarlo.rig import (
     plant_substep,
     sampled_settings,
 )
-from drrs.montecarlo.runs import Task, _run_chunk, check_assumption, chunk_check
+from drrs.montecarlo.runs import Task, _run_chunk, chunk_check
 from drrs.sampled import simulate_sampled
 from drrs.sampled.controller import COMMAND_RATES
 from drrs.simulation import simulate
@@ -357,8 +357,11 @@ def run_study(
         hints=("lower n, shorten duration or raise dt", "lower n, shorten duration or lower rate"),
     )
     draws = sample_draws(n, seed)
+    # one design, whose assumption each true plant must meet (built once: a
+    # controller's assumption does not depend on the plant it was built for)
+    design = make_controller(controller, draws[0].params, plant=plant)
     for d in draws:
-        check_assumption(controller, d.params)
+        design.check_assumption(d.params)
     setups = run_setups(
         draws,
         seed=seed,
