@@ -1,12 +1,13 @@
-"""Compiled (numba) fast path of the closed loop.
+"""The compiled (numba) loops: the continuous closed loop and the sampled one.
 
-Some laws are kernels beside their concepts (the plant's accelerations in
-:mod:`drrs.model`, the extended plant in :mod:`drrs.effects.dynamics`, ...),
-which the Python classes and this package both call; for the others the
-readable modules (:mod:`drrs.control`, :mod:`drrs.estimation`,
-:mod:`drrs.simulation`) are the reference, which this package re-implements
-as compiled kernels, tested equal to them. :func:`drrs.simulate` uses it by default
-where it covers the controller and the command.
+Every law is one kernel beside its concept (the plant's accelerations in
+:mod:`drrs.model`, the IOL law in :mod:`drrs.control.iol`, the estimators in
+:mod:`drrs.estimation`, ...), which the Python classes and these loops both
+call. The loops themselves exist twice: here compiled, for the controllers
+that describe a kernel, and in :mod:`drrs.simulation` and
+:mod:`drrs.sampled` over the controller contract, for any controller; they
+are tested equal on whole runs. :func:`drrs.simulate` uses the compiled loop
+by default where it covers the controller and the command.
 
 The kernels are compiled once and cached on disk by numba (``cache=True``).
 numba keys each cached function on its own module's source only, so a kernel
