@@ -654,3 +654,28 @@ def test_long_runs_show_an_estimate_and_progress(tmp_path, capsys, monkeypatch):
     assert "final error" in lines[-1]
     code, err = cli([*args, "--quiet"], capsys)
     assert len(err.splitlines()) == 1
+
+
+def test_the_csv_description_holds_what_made_the_run(tmp_path, capsys):
+    from drrs.animate import geometry_for
+    from drrs.params import preset as preset_params
+    from drrs.runio import read_run
+
+    out = tmp_path / "aero2.csv"
+    args = ["simulate", "--preset", "quanser_aero2", "--set", "ell=0.2", "--controller", "oracle",
+            "--command", "step:0.3,1.0", "--rate", "100", "--duration", "0.5", "--out", str(out),
+            "--explore"]  # fmt: skip
+    code, err = cli(args, capsys)
+    assert code == 0, err
+    run = read_run(out)
+    assert run.meta["preset"] == "quanser_aero2"
+    assert run.meta["sets"] == {"ell": 0.2}
+    assert run.meta["params"]["ell"] == 0.2
+    assert run.meta["effects"]["encoder_counts"] == 2048
+    assert run.meta["rate"] == 100.0
+    # the reference comes back from the command the description names
+    np.testing.assert_allclose(run.r, np.tile([0.3, 1.0], (run.t.size, 1)))
+    # the animation draws the Aero 2 with its override, not the paper's Table 1
+    drawn = geometry_for(run, None, {})
+    assert drawn.ell == 0.2
+    assert drawn.J2 == preset_params("quanser_aero2").J2

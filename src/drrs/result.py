@@ -118,12 +118,24 @@ class Result:
             "message": self.message,
             "theta_true": [float(v) for v in self.theta_true],
             "columns": CSV_HEADER.split(","),
-            **{
-                k: v
-                for k, v in self.meta.items()
-                if isinstance(v, (int, float, str)) and not isinstance(v, bool)
-            },
+            **{k: v for k, v in self.meta.items() if _plain(v)},
         }
+
+
+def _plain(value: object) -> bool:
+    """True for a value the description holds as it is: JSON's numbers, strings, lists, tables.
+
+    Arrays (the sampled loop's measurements) stay out: they are the run's rows.
+    """
+    if value is None or isinstance(value, (bool, str)):
+        return True
+    if isinstance(value, (int, float)):
+        return math.isfinite(value)
+    if isinstance(value, (list, tuple)):
+        return all(_plain(v) for v in value)
+    if isinstance(value, dict):
+        return all(isinstance(k, str) and _plain(v) for k, v in value.items())
+    return False
 
 
 # ---------------------------------------------------------------------------

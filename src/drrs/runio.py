@@ -172,17 +172,7 @@ def _read_recording(path: Path) -> Run:
         raise ConfigError(f"{path}: the recording holds no samples")
     t = rec.column("t")
     _check_times(path, t)
-    r = None
-    command = ""
-    spec = rec.meta.get("command_spec")
-    if isinstance(spec, str):
-        try:
-            cmd = parse_command(spec, interp=str(rec.meta.get("interp", "linear")))
-        except (DrrsError, OSError):
-            cmd = None  # e.g. csv:PATH whose file is gone: draw no reference
-        if cmd is not None:
-            r = cmd.r_many(t)
-            command = cmd.describe()
+    r, command = _reference(rec.meta, t)
     return Run(
         t=t,
         phi=np.column_stack([rec.column("phi_v"), rec.column("phi_h")]),
@@ -236,6 +226,9 @@ def _read_csv(path: Path, text: str) -> Run:
         return np.column_stack([col[a], col[b]]) if a in col and b in col else None
 
     meta = _sidecar(path)
+    r = pair("r_v", "r_h")
+    if r is None:  # the reference, from the command the run's description names
+        r, _ = _reference(meta, col["t"])
     th_names = [f"theta_hat_{i}" for i in range(1, 7)]
     theta_hat = (
         np.column_stack([col[n] for n in th_names]) if all(n in col for n in th_names) else None
@@ -246,7 +239,7 @@ def _read_csv(path: Path, text: str) -> Run:
         dphi=pair("dphi_v", "dphi_h"),
         omega=pair("omega_a", "omega_b"),
         theta_hat=theta_hat,
-        r=pair("r_v", "r_h"),
+        r=r,
         kind="simulation",
         label=path.name,
         meta=meta,
@@ -255,6 +248,18 @@ def _read_csv(path: Path, text: str) -> Run:
         command=str(meta.get("command", "") or ""),
         plant=str(meta.get("plant", "") or ""),
     )
+
+
+def _reference(meta: dict[str, object], t: FloatArray) -> tuple[FloatArray | None, str]:
+    """``r(t)`` and the label of the command ``meta["command_spec"]`` names, if it can be read."""
+    spec = meta.get("command_spec")
+    if not isinstance(spec, str):
+        return None, ""
+    try:
+        cmd = parse_command(spec, interp=str(meta.get("interp", "linear")))
+    except (DrrsError, OSError):
+        return None, ""  # e.g. csv:PATH whose file is gone: draw no reference
+    return cmd.r_many(t), cmd.describe()
 
 
 def _sidecar(path: Path) -> dict[str, object]:

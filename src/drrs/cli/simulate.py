@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from collections.abc import Callable
 from typing import Any
@@ -23,6 +24,8 @@ from drrs.cli.options import (
 from drrs.cli.progress import _report, _Ticker
 from drrs.cli.usage import _Parser
 from drrs.errors import ConfigError
+from drrs.montecarlo.rig import finite_effects
+from drrs.parsing import parse_sets
 from drrs.sampled import simulate_sampled
 from drrs.sampled.controller import COMMAND_RATES
 from drrs.simulation import DEFAULT_PHI_V_LIMIT, check_start, default_dt, simulate
@@ -110,6 +113,21 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     with _Ticker("simulate", est, enabled=not args.quiet):
         res = call()
     v = verdict(res, rms_from=args.rms_from, **crit)
+    # what made the run, so that plot, animate and replay redraw it as it was
+    res.meta.update(
+        {
+            "preset": args.preset,
+            "sets": parse_sets(args.set),
+            "params": dataclasses.asdict(params),
+            "command_spec": args.command,
+            "interp": args.interp,
+            "x0": None if x0 is None else [float(v) for v in x0],
+            "duration": float(args.duration),
+            "tracked": v.tracked,
+        }
+    )
+    if sampled:
+        res.meta.update({"effects": finite_effects(effects), "seed": args.seed})
     try:
         res.to_csv(out)
     except OSError as exc:
