@@ -479,10 +479,10 @@ def test_for_sampled_loop_settings_closed_forms():
     # and its estimator takes the rig's torques as known structure
     assert (c.estimator.torques, r.estimator.torques) == (False, True)
     # a yaw much weaker than the pitch answers a pulse before the loop closes
-    from drrs.control.robust import RIG_PULSE_RATIO
+    from drrs.control.robust_rig import RIG_PULSE_RATIO
 
     assert (c.pulse_ratio, r.pulse_ratio) == (math.inf, RIG_PULSE_RATIO)
-    from drrs.control.robust import RIG_PULSE_HOLD
+    from drrs.control.robust_rig import RIG_PULSE_HOLD
 
     assert (c.pulse_hold, r.pulse_hold) == (0.0, RIG_PULSE_HOLD)  # the pitch held meanwhile
     # and the rotors coast down for three time constants before it
@@ -518,7 +518,7 @@ def test_for_sampled_loop_settings_closed_forms():
     r6 = c.for_sampled_loop(rate_noise=0.01, actuator_lag=0.16, latency=0.01)
     assert (r6.rate_measurable, r6.angle_safe) == (pytest.approx(0.04), c.angle_safe)
     assert (r3.lag, r3.integral_tracking) == (0.16, True)
-    from drrs.control.robust import RIG_ROBUST_OBSERVER_BANDWIDTH
+    from drrs.control.robust_rig import RIG_ROBUST_OBSERVER_BANDWIDTH
 
     assert c.disturbance_bandwidth == 0.0
     assert r3.disturbance_bandwidth == RIG_ROBUST_OBSERVER_BANDWIDTH
