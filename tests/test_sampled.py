@@ -297,6 +297,7 @@ def test_cli_simulate_with_rate_writes_the_same_csv(tmp_path, capsys):
             "1",
             "--out",
             str(out),
+            "--explore",
         ]
     )
     assert rc == 0
@@ -310,7 +311,7 @@ def test_cli_simulate_without_rate_is_unchanged(tmp_path):
     from drrs.cli import main
 
     out = tmp_path / "c.csv"
-    assert main(["simulate", "--duration", "1", "--out", str(out)]) == 0
+    assert main(["simulate", "--duration", "1", "--out", str(out), "--explore"]) == 0
     got = np.loadtxt(out, delimiter=",", skiprows=1)
     ref = simulate(PAPER, controller="paper", command=Step(), duration=1.0)
     np.testing.assert_allclose(got, ref.table(), rtol=1e-9, atol=1e-12)

@@ -119,12 +119,14 @@ def kernel_cache_dirs(here: Path | None = None) -> list[Path]:
 def _refresh_cache(here: Path | None = None, cache: Path | None = None) -> bool:
     """Drop numba's cached kernels if any kernel module changed since they were compiled.
 
-    ``cache`` is the one folder they are cached in (default: every folder of
-    :func:`kernel_cache_dirs`, the stamp in the first). Returns True when the
-    cache was cleared (or started).
+    The kernels are cleared in every folder of :func:`kernel_cache_dirs`;
+    ``cache`` is the folder that holds the stamp (default the first of them,
+    ``kernels.py``'s). Returns True when the cache was cleared (or started).
     """
     here = Path(__file__).parent if here is None else here
-    folders = kernel_cache_dirs(here) if cache is None else [cache]
+    folders = kernel_cache_dirs(here)
+    if cache is not None:
+        folders = [cache, *(f for f in folders if f != cache)]
     cache = folders[0]
     stamp = cache / "drrs-kernels.sha256"
     try:
