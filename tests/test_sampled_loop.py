@@ -95,9 +95,9 @@ def test_compiled_loop_gives_the_reference_run_through_the_pulse(monkeypatch):
     th = runs["compiled"][0].theta_hat[-1]
     assert math.hypot(th[2], th[3]) >= 7.0 * math.hypot(th[4], th[5])  # the pulse's case
     # without the pulse the commands part where it starts
-    import drrs.control.robust as robust
+    import drrs.control.robust_rig as robust_rig
 
-    monkeypatch.setattr(robust, "RIG_PULSE_RATIO", math.inf)
+    monkeypatch.setattr(robust_rig, "RIG_PULSE_RATIO", math.inf)
     plain = simulate_sampled(params, duration=5.0, seed=np.random.default_rng(11), **kw)
     w, w0 = runs["compiled"][0].meta["w_cmd"], plain.meta["w_cmd"]
     n = min(len(w), len(w0))  # without the pulse the run may end earlier, at the pitch limit

@@ -147,7 +147,8 @@ def add_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
         "simulate",
         help="simulate one closed-loop run and write it as CSV",
         description="Simulate one closed-loop run (continuous, or sampled with --rate) and "
-        "write it as CSV; the summary gives the final and RMS error against the command.",
+        "write it as CSV; the summary says whether it completed and tracked its command, "
+        "with its final and RMS error.",
     )
     _add_run_options(s)
     s.add_argument("--duration", type=float, default=20.0, help="length of the run [s]")
