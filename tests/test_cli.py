@@ -159,6 +159,7 @@ def test_paper_end_to_end_short(tmp_path, capsys):
             assert len(entry["settling_time_2pct"]) == 2
             assert len(entry["overshoot"]) == 2
     assert "/34 experiments" in cap.err  # progress: both plant models and the comparison
+    assert "drawing 10 figures into " in cap.err  # then the figures, said before they take time
     assert "drrs paper: 28 runs completed; " in cap.err
     assert " of 28 completed runs tracked their command (RMS error over the last 5 s" in cap.err
     assert "; largest final error" in cap.err

@@ -206,6 +206,8 @@ def run_paper(
     results_g = {e.name: r for e, r in zip(exps_g, every[n : n + ng], strict=True)}
     results_c = {e.name: r for e, r in zip(exps_c, every[n + ng :], strict=True)}
     out.mkdir(parents=True, exist_ok=True)
+    if progress:  # drawing takes seconds: say so, after the runs' progress bar
+        print(f"drawing {len(FIGURES) + 3} figures into {out} ...", file=sys.stderr, flush=True)
     write_figures(out, exps, results)
     write_plant_comparison(out, results, results_g)
     write_controller_comparison(out, results_c)
