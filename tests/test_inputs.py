@@ -341,3 +341,30 @@ def test_every_refusal_is_a_drrs_error():
     # the CLI turns exactly these into exit 2 with one line
     for exc in (ConfigError, CommandError, ParameterError, RigError, ArgumentTypeError):
         assert issubclass(exc, DrrsError)
+
+
+# --- worker processes ------------------------------------------------------------------
+
+
+def test_more_local_workers_than_the_bound_are_refused_before_any_work(tmp_path, capsys):
+    import os
+
+    from drrs.batch import JOBS_PER_CORE
+    from drrs.montecarlo import run_study
+
+    limit = JOBS_PER_CORE * (os.cpu_count() or 1)
+    store = tmp_path / "s.sqlite"
+    with pytest.raises(ConfigError, match=f"at most {limit} on this machine"):
+        run_study(controller="oracle", n=2, seed=0, jobs=limit + 1, store=store)
+    assert not store.exists()
+    out = tmp_path / "mc.json"
+    code = main(["montecarlo", "--controller", "oracle", "--n", "2", "--jobs", "1000000",
+                 "--out", str(out), "--quiet"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "give --jobs 0 for one per core" in err
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists()
+    code = main(["paper", "--jobs", "1000000", "--out", str(tmp_path / "p"), "--quiet"])
+    assert code == 2
+    assert not (tmp_path / "p" / "metrics.json").exists()

@@ -114,6 +114,34 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, raised like Ctrl-C so that every cleanup path runs for it too."""
 
 
+#: Worker processes per core a local pool (or a LocalCluster) may have: more
+#: run no faster, and each loads its own copy of the kernels.
+JOBS_PER_CORE = 4
+
+
+def check_local_jobs(jobs: int, scheduler: str | None) -> None:
+    """Refuse more local worker processes than :data:`JOBS_PER_CORE` per core.
+
+    A remote Dask scheduler's workers are the cluster's, and are not bounded
+    here.
+
+    Raises
+    ------
+    ConfigError
+        Naming the bound and the fix.
+    """
+    if scheduler not in (None, "local"):
+        return
+    cores = os.cpu_count() or 1
+    limit = JOBS_PER_CORE * cores
+    if jobs > limit:
+        raise ConfigError(
+            f"jobs={jobs} worker processes: at most {limit} on this machine ({cores} cores, "
+            f"{JOBS_PER_CORE} per core; more run no faster and each loads the kernels); give "
+            "--jobs 0 for one per core"
+        )
+
+
 def _raise_terminated(signum: int, frame: FrameType | None) -> None:
     raise Terminated
 
@@ -429,6 +457,7 @@ def run_batch(
     check_arguments(jobs=jobs, scheduler=scheduler, progress=progress)
     if jobs < 0:
         raise ConfigError(f"jobs={jobs} must be 0 (one per core) or a number of processes")
+    check_local_jobs(jobs, scheduler)
     scheduler = check_scheduler(scheduler)
     jobs = (os.cpu_count() or 1) if jobs == 0 else jobs
     done = store.done() if store is not None else set()

@@ -26,7 +26,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from drrs.batch import run_batch
+from drrs.batch import check_local_jobs, run_batch
 from drrs.commands import Harmonic, Step
 from drrs.control.registry import controller_names, make_controller, worker_reference
 from drrs.effects import RigEffects
@@ -336,6 +336,7 @@ def run_study(
         )
     if jobs < 1:
         raise ConfigError(f"jobs={jobs} must be at least 1")
+    check_local_jobs(jobs, scheduler)
     if not (math.isfinite(duration) and duration > RMS_FROM):
         raise ConfigError(f"duration={duration} must exceed {RMS_FROM} s (the RMS window start)")
     if not (math.isfinite(dt) and 0 < dt < duration):
