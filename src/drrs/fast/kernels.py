@@ -28,7 +28,7 @@ from drrs.control.supervisor import excitation as robust_excitation
 from drrs.estimation.finite_time import paper_derivative_sc
 from drrs.estimation.regression import THETA as ROBUST_THETA
 from drrs.fast.jit import allocating_kernel, inline_kernel, scalar_kernel
-from drrs.layout import KIND_CODES, ORACLE_Y, PAPER_Y, STRUCTURE_CODES
+from drrs.layout import KIND_CODES, ORACLE_Y, PAPER_Y
 from drrs.model import plant_accelerations
 
 # controller kinds
@@ -40,9 +40,6 @@ LINEAR = KIND_CODES["linear"]
 STEP = 0
 HARMONIC = 1
 TABLE = 2  # any other command, sampled on a uniform grid (engine.encode_table)
-# plant models and law structures (drrs.model.PLANTS)
-PLANT_GIMBAL = STRUCTURE_CODES["gimbal"]
-PLANT_PAPER = STRUCTURE_CODES["paper"]
 # status codes
 OK = 0
 LIMIT = 1
