@@ -273,10 +273,14 @@ def test_step_tolerances_are_validated(bad):
             drrs.simulate(drrs.preset("paper"), controller="oracle", duration=0.1, **{name: bad})
 
 
-def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path):
+def test_kernel_cache_is_keyed_on_every_kernel_module(tmp_path, monkeypatch):
     """Editing any kernel module clears numba's cached kernels of all of them (numba
     alone would keep a caller's cache after a callee changed)."""
+    from numba.core import config
+
     from drrs import fast
+
+    monkeypatch.setattr(config, "CACHE_DIR", "")  # the modules' own __pycache__ folders
 
     here = tmp_path / "fast"
     here.mkdir()
@@ -488,3 +492,38 @@ def test_fast_equals_reference_where_the_step_control_halves(plant):
     assert a.meta["smallest_step"] == b.meta["smallest_step"] < kw["dt"] / 4
     _assert_same(a, b)
     np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-12)
+
+
+def test_a_kinds_module_outside_the_list_clears_the_loops_when_it_changes(tmp_path, monkeypatch):
+    """A controller kind registered from a module not in KERNEL_MODULES is stamped on its own:
+    the loops compiled with its implementations are dropped when its source changes."""
+    from numba.core import config
+
+    from drrs import fast
+
+    monkeypatch.setattr(config, "CACHE_DIR", "")
+    here = tmp_path / "fast"
+    here.mkdir()
+    for name in fast.KERNEL_MODULES:
+        (here / name).parent.mkdir(parents=True, exist_ok=True)
+        (here / name).write_text(f"# {name}\n")
+    cache = here / "__pycache__"
+    cache.mkdir()
+    mine = tmp_path / "my_controller.py"
+    mine.write_text("# my kind\n")
+    loops = (cache / "kernels.run-1.py311.nbi", cache / "sampled_kernels.sampled_run-1.py311.nbi")
+    other = cache / "jit.other-1.py311.nbi"  # not a loop: kept
+    for f in (*loops, other):
+        f.write_text("index")
+    assert fast.refresh_for(mine, here)  # first seen: the loops are cleared, the module stamped
+    assert not any(f.exists() for f in loops)
+    assert other.exists()
+    for f in loops:
+        f.write_text("index")
+    assert not fast.refresh_for(mine, here)  # unchanged: kept
+    assert all(f.exists() for f in loops)
+    mine.write_text("# my kind, edited\n")
+    assert fast.refresh_for(mine, here)
+    assert not any(f.exists() for f in loops)
+    # a module of the list is covered by the package's own stamp: nothing to do here
+    assert not fast.refresh_for(here / "kernels.py", here)

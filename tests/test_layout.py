@@ -11,6 +11,7 @@ from drrs.control.designs import OracleController, PaperController
 from drrs.control.robust import RobustController
 from drrs.estimation.finite_time import FiniteTimeEstimator
 from drrs.estimation.least_squares import LeastSquaresEstimator
+from drrs.fast.kinds import kind_of
 
 
 def test_offsets_by_hand():
@@ -71,7 +72,7 @@ def test_controller_states_have_their_layout(ctrl, z_layout):
     z = ctrl.init(x0, drrs.Step([0.2, 0.3]))
     assert z.size == z_layout.size == ctrl.linear_rates().size
     spec = ctrl.kernel()
-    assert L.JOINT_LAYOUTS[spec.kind].size == 4 + z.size
+    assert kind_of(spec.kind).layout.size == 4 + z.size
     if "est.theta" in z_layout.names(nested=True):
         # theta_hat reads the field the layout names (and the kernels read)
         z[z_layout.slice("est.theta")] = [0.5, 0.25, 1.0, 0.0, 0.0, 1.0]
@@ -90,12 +91,10 @@ def test_kernel_offsets_are_the_layouts():
     from drrs.control import supervisor
     from drrs.effects import RigEffects, dynamics, packed_effects
     from drrs.estimation import finite_time, regression
-    from drrs.fast import kernels
 
     assert L.ROBUST_Y.start("est.theta") == regression.THETA
     assert L.ROBUST_GAINS.size == supervisor.N_GAINS
     assert L.PAPER_Y.start("est.theta") == finite_time.P_THETA
-    assert L.PAPER_Y.start("est.theta") == kernels.P_THETA
     # the effects' array holds each effect where the plant kernels read it
     p = drrs.preset("paper")
     e = packed_effects(RigEffects(viscous_v=0.5, rotor_lag=0.2, rotor_limit=300.0), p, "paper")

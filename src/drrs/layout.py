@@ -273,12 +273,6 @@ LINEAR_GAINS = Layout(("kx", 8), ("kq", 4), ("m", 4))
 #: Codes of the plant models and law structures in packed vectors.
 STRUCTURE_CODES = {"gimbal": 0, "paper": 1}
 
-#: Codes of the controller kinds of the compiled path.
-KIND_CODES = {"oracle": 0, "paper": 1, "robust": 2, "linear": 3}
-
-#: The joint-state layout of each compiled controller kind.
-JOINT_LAYOUTS = {"oracle": ORACLE_Y, "paper": PAPER_Y, "robust": ROBUST_Y, "linear": ORACLE_Y}
-
 
 class RigLaw(NamedTuple):
     """The parts a rig adds to a law (:class:`~drrs.control.base.OuterLoop`).
@@ -303,8 +297,9 @@ class RigLaw(NamedTuple):
 class KernelSpec(NamedTuple):
     """What a controller tells the compiled path (:meth:`Controller.kernel`).
 
-    ``kind`` names the compiled controller (a key of :data:`KIND_CODES`; its
-    state must have the layout ``JOINT_LAYOUTS[kind]``), ``law`` the plant
+    ``kind`` names the compiled controller (a kind registered in
+    :mod:`drrs.fast.kinds`, whose joint state the controller's must have),
+    ``law`` the plant
     structure its IOL law inverts, ``gains`` its packed settings
     (:data:`PAPER_GAINS`, :data:`ROBUST_GAINS`, :data:`LINEAR_GAINS`; empty
     for the oracle),

@@ -52,8 +52,10 @@ from drrs.commands import Command
 from drrs.control.base import Controller
 from drrs.control.outer import lqr
 from drrs.errors import ConfigError
+from drrs.fast.bundles import ClosedLoop
 from drrs.fast.jit import scalar_kernel
-from drrs.layout import LINEAR_GAINS, KernelSpec
+from drrs.fast.kinds import implements, law_input, register_kind, servo_always
+from drrs.layout import LINEAR_GAINS, ORACLE_Y, KernelSpec
 from drrs.model import check_plant, theta2, theta_true
 from drrs.params import PlantParams
 
@@ -109,6 +111,39 @@ def linear_input(
             + (gains[kq] * q[0] + gains[kq + 1] * q[1])
             + (gains[m] * ref[2, 0] + gains[m + 1] * ref[2, 1])
         )
+
+
+class LinearLoop(ClosedLoop):
+    """The compiled linear law's bundle (``pid``, ``lqr``): ``gains`` packs ``Kx, Kq, M``."""
+
+    __slots__ = ()
+
+
+# The compiled kind (drrs.fast.kinds): its servo integrates under every
+# command, which the compiled sampled step does not model.
+register_kind("linear", LinearLoop, ORACLE_Y, sampled=False)
+
+# the servo in the joint state y (plant x first)
+_Q = ORACLE_Y.start("q")
+
+
+@implements(law_input, LinearLoop)
+def _linear_law_input(
+    t: float,
+    y: FloatArray,
+    lp: LinearLoop,
+    ref: FloatArray,
+    om: FloatArray,
+    s: float,
+    c: float,
+    constant: bool,
+) -> None:  # pragma: no cover - compiled
+    linear_input(y, y[_Q : _Q + 2], lp.gains, ref, om)
+
+
+@implements(servo_always, LinearLoop)
+def _linear_servo_always(lp: LinearLoop) -> bool:  # pragma: no cover - compiled
+    return True
 
 
 def _nominal_inverse(params: PlantParams) -> FloatArray:

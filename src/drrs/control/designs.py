@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from drrs.commands import Command
 from drrs.control.base import Controller, OuterLoop
 from drrs.control.disturbance import DisturbanceObserver
-from drrs.control.iol import iol_input, iol_law
+from drrs.control.iol import iol, iol_input, iol_law
 
 # The registry lived here; its names stay importable from this module.
 from drrs.control.registry import (
@@ -28,8 +28,10 @@ from drrs.control.registry import (
     register_controller,
 )
 from drrs.errors import ConfigError
-from drrs.estimation.finite_time import FiniteTimeEstimator
-from drrs.layout import PAPER_GAINS, PAPER_Z, KernelSpec
+from drrs.estimation.finite_time import P_THETA, FiniteTimeEstimator, paper_derivative_sc
+from drrs.fast.bundles import ClosedLoop
+from drrs.fast.kinds import implements, invert, register_kind, state_derivative
+from drrs.layout import ORACLE_Y, PAPER_GAINS, PAPER_Y, PAPER_Z, KernelSpec
 from drrs.model import DEFAULT_PLANT, accelerations, check_plant, theta_true
 from drrs.params import PlantParams
 
@@ -315,6 +317,40 @@ class PaperController(Controller):
         )
         o = self.outer
         return KernelSpec("paper", "paper", gains, self.theta0, o.k6, o.k4)
+
+
+# The compiled kinds (drrs.fast.kinds). The oracle takes every default: the
+# law's fixed Theta, the servo its only state, no identification phase.
+
+
+class OracleLoop(ClosedLoop):
+    """The compiled ``oracle``'s bundle: IOL with the true ``Theta`` (``theta_c``)."""
+
+    __slots__ = ()
+
+
+class PaperLoop(ClosedLoop):
+    """The compiled ``paper``'s bundle: IOL with the finite-time estimate in the state."""
+
+    __slots__ = ()
+
+
+register_kind("oracle", OracleLoop, ORACLE_Y)
+register_kind("paper", PaperLoop, PAPER_Y)
+
+
+@implements(invert, PaperLoop)
+def _paper_invert(
+    y: FloatArray, lp: PaperLoop, v0: float, v1: float, om: FloatArray, s: float, c: float
+) -> None:  # pragma: no cover - compiled
+    iol(y, y[P_THETA : P_THETA + 6], v0, v1, om, lp.law, s, c)
+
+
+@implements(state_derivative, PaperLoop)
+def _paper_derivative(
+    y: FloatArray, om: FloatArray, lp: PaperLoop, out: FloatArray, s: float, c: float
+) -> None:  # pragma: no cover - compiled
+    paper_derivative_sc(y, om, lp.gains, out, s, c)
 
 
 def make_paper(params: PlantParams, plant: str = DEFAULT_PLANT) -> PaperController:

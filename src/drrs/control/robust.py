@@ -80,6 +80,7 @@ from drrs.commands import Command
 from drrs.control.base import Controller, OuterLoop
 from drrs.control.disturbance import DisturbanceObserver
 from drrs.control.iol import iol_law
+from drrs.control.robust_kind import ROBUST_KIND
 from drrs.control.robust_rig import rig_settings
 from drrs.control.supervisor import derivative_sc, excitation
 from drrs.errors import ConfigError
@@ -542,7 +543,7 @@ class RobustController(Controller):
         gains = self.gains.copy()
         o = self.outer
         rig = o.rig_law(self.disturbance_bandwidth)
-        return KernelSpec("robust", self.structure, gains, np.zeros(6), o.k6, o.k4, rig)
+        return KernelSpec(ROBUST_KIND.name, self.structure, gains, np.zeros(6), o.k6, o.k4, rig)
 
 
 def make_robust(params: PlantParams, plant: str = "gimbal") -> RobustController:

@@ -49,12 +49,15 @@ KERNEL_MODULES = (
     "jit.py",
     "kernels.py",
     "sampled_kernels.py",
+    "kinds.py",
     "bundles.py",
     "../layout.py",
     "../effects/__init__.py",
     "../control/iol.py",
     "../control/outer.py",
     "../control/baselines.py",
+    "../control/designs.py",
+    "../control/robust_kind.py",
     "../control/disturbance.py",
     "../estimation/finite_time.py",
     "../estimation/regression.py",
@@ -151,6 +154,41 @@ def _refresh_cache(here: Path | None = None, cache: Path | None = None) -> bool:
     return True
 
 
+def refresh_for(source: Path, here: Path | None = None) -> bool:
+    """Drop the compiled loops' cache if ``source``, a module of a compiled kind, changed.
+
+    The loops (:mod:`drrs.fast.kernels`, :mod:`drrs.fast.sampled_kernels`)
+    compile in the implementations a controller's kind gives
+    (:mod:`drrs.fast.kinds`). A kind's module that is one of
+    :data:`KERNEL_MODULES` is covered by :func:`_refresh_cache`; any other
+    (a controller added to the package, or one of another package) is
+    stamped on its own, beside the loops' cache, and the loops' cached
+    functions are cleared when its source differs from the stamp. Returns
+    True when they were.
+    """
+    here = Path(__file__).parent if here is None else here
+    if not CACHE:
+        return False
+    source = Path(os.path.realpath(source))
+    if any(Path(os.path.realpath(here / name)) == source for name in KERNEL_MODULES):
+        return False
+    cache = numba_cache_dir(here, "kernels.py")
+    key = hashlib.sha256(str(source).encode()).hexdigest()[:16]
+    stamp = cache / f"drrs-kind-{key}.sha256"
+    try:
+        digest = hashlib.sha256(source.read_bytes()).hexdigest()
+        if stamp.exists() and stamp.read_text().strip() == digest:
+            return False
+        if cache.is_dir():
+            for f in (*cache.glob("kernels.*.nb[ic]"), *cache.glob("sampled_kernels.*.nb[ic]")):
+                f.unlink(missing_ok=True)
+        cache.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(digest + "\n")
+    except OSError:
+        return False
+    return True
+
+
 if CACHE:
     _refresh_cache()
 
@@ -164,5 +202,6 @@ __all__ = [
     "kernel_cache_dirs",
     "kernel_source_hash",
     "numba_cache_dir",
+    "refresh_for",
     "user_cache_dir",
 ]

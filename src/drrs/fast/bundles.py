@@ -21,9 +21,10 @@ IntArray = NDArray[np.int64]
 
 
 class ClosedLoop(NamedTuple):
-    """The closed loop the kernels integrate.
+    """The closed loop the kernels integrate; each compiled controller kind is a subclass.
 
-    ``kind``: the controller (:data:`drrs.layout.KIND_CODES`); ``law``: the
+    The subclass's type selects the controller's implementations of the
+    operations the loops ask of it (:mod:`drrs.fast.kinds`). ``law``: the
     structure its IOL law inverts and ``plant``: the plant model
     (:data:`drrs.layout.STRUCTURE_CODES`); ``theta_p``: the plant's true
     ``Theta``; ``theta_c``: the law's fixed ``Theta`` (oracle, paper's
@@ -33,7 +34,6 @@ class ClosedLoop(NamedTuple):
     ``rates``: the diagonal linear part ``L`` of the joint state.
     """
 
-    kind: int
     law: int
     plant: int
     theta_p: FloatArray

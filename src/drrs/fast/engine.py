@@ -16,16 +16,10 @@ from numpy.typing import NDArray
 from drrs.commands import Command, Harmonic, Step
 from drrs.errors import ConfigError
 from drrs.fast.bundles import ClosedLoop, StepControl
+from drrs.fast.kinds import kind_of
 from drrs.fast.notice import compile_notice
 from drrs.integrators import HO_FIELDS, HochbruckOstermannCoefficients
-from drrs.layout import (
-    JOINT_LAYOUTS,
-    KIND_CODES,
-    ROBUST_GAINS,
-    STRUCTURE_CODES,
-    TORQUE_REGRESSION,
-    KernelSpec,
-)
+from drrs.layout import STRUCTURE_CODES, KernelSpec
 from drrs.model import rotor_speed, theta_true
 from drrs.params import PlantParams
 
@@ -64,15 +58,8 @@ def fast_supported(controller: Controller, command: Command) -> bool:
 
 
 def joint_size(spec: KernelSpec) -> int:
-    """Size of the joint state ``[x, z]`` of a kernel.
-
-    Its layout's, and ``robust``'s torque regression
-    (:data:`~drrs.layout.TORQUE_REGRESSION`) where it has one.
-    """
-    size = JOINT_LAYOUTS[spec.kind].size
-    if spec.kind == "robust" and spec.gains[ROBUST_GAINS.start("torques")] != 0.0:
-        size += TORQUE_REGRESSION.size
-    return size
+    """Size of the joint state ``[x, z]`` of a kernel, as its kind gives it for its settings."""
+    return kind_of(spec.kind).size(spec.gains)
 
 
 def kernel_spec(controller: Controller) -> KernelSpec | None:
@@ -116,7 +103,7 @@ def plant_code(plant: str) -> int:
 def closed_loop(
     spec: KernelSpec, cmd: FloatArray, rates: FloatArray, theta_p: FloatArray, plant: str
 ) -> ClosedLoop:
-    """The kernels' :class:`~drrs.fast.bundles.ClosedLoop` of a described controller.
+    """The kernels' bundle of a described controller: its kind's ``ClosedLoop`` subclass.
 
     ``cmd`` is the encoded command, ``rates`` the linear part of the joint
     state, ``theta_p`` the plant's true ``Theta`` on the plant model ``plant``.
@@ -125,8 +112,7 @@ def closed_loop(
     def f64(a: FloatArray | tuple[float, ...]) -> FloatArray:
         return np.ascontiguousarray(a, dtype=np.float64)
 
-    return ClosedLoop(
-        kind=int(KIND_CODES[spec.kind]),
+    return kind_of(spec.kind).bundle(
         law=int(STRUCTURE_CODES[spec.law]),
         plant=int(STRUCTURE_CODES[plant]),
         theta_p=f64(theta_p),
@@ -227,7 +213,7 @@ def simulate_fast(
 
     spec = kernel_spec(ctrl)
     assert spec is not None
-    layout = JOINT_LAYOUTS[spec.kind]
+    layout = kind_of(spec.kind).layout
     size = joint_size(spec)
     z0 = ctrl.init(x0, command)
     y0 = np.concatenate([x0, z0])

@@ -1,15 +1,13 @@
 """numba kernels of the continuous closed loop: plant, law, exponential RK4 with step halving.
 
-The closed loop's law and derivative call the laws' own kernels, which live
-with their concepts: the plant's accelerations
-(:func:`drrs.model.plant_accelerations`), the IOL law
-(:func:`drrs.control.iol.iol`), the outer loops
-(:func:`drrs.control.outer.outer_v`), the linear law of ``pid`` and ``lqr``
-(:func:`drrs.control.baselines.linear_input`), the estimators
-(:mod:`drrs.estimation.finite_time`, :mod:`drrs.estimation.regression`,
-:mod:`drrs.estimation.least_squares`) and ``robust``'s supervisor
-(:mod:`drrs.control.supervisor`). The integrator is that of
-:mod:`drrs.integrators`. Compiled functions are cached on disk
+The loop is written once for every compiled controller: it asks the
+controller, through the operations of :mod:`drrs.fast.kinds`, for its
+identification phase, its law and its state's derivative, and numba compiles
+it once per controller kind with that kind's implementations inlined (they
+live with the controllers: :mod:`drrs.control.designs`,
+:mod:`drrs.control.robust_kind`, :mod:`drrs.control.baselines`). The plant's
+accelerations are :func:`drrs.model.plant_accelerations`; the integrator is
+that of :mod:`drrs.integrators`. Compiled functions are cached on disk
 (``cache=True``), so the compilation cost is paid once per installation.
 """
 
@@ -19,23 +17,11 @@ import math
 
 import numpy as np
 
-from drrs.control.baselines import linear_input
-from drrs.control.iol import iol
-from drrs.control.outer import outer_v
-from drrs.control.supervisor import RUN as ROBUST_RUN
-from drrs.control.supervisor import derivative_sc as robust_derivative_sc
-from drrs.control.supervisor import excitation as robust_excitation
-from drrs.estimation.finite_time import paper_derivative_sc
-from drrs.estimation.regression import THETA as ROBUST_THETA
 from drrs.fast.jit import allocating_kernel, inline_kernel, scalar_kernel
-from drrs.layout import KIND_CODES, ORACLE_Y, PAPER_Y
+from drrs.fast.kinds import identifying, law_input, servo_always, state_derivative
+from drrs.layout import ORACLE_Y
 from drrs.model import plant_accelerations
 
-# controller kinds
-ORACLE = KIND_CODES["oracle"]
-PAPER = KIND_CODES["paper"]
-ROBUST = KIND_CODES["robust"]
-LINEAR = KIND_CODES["linear"]
 # command kinds
 STEP = 0
 HARMONIC = 1
@@ -47,11 +33,9 @@ NONFINITE = 2
 NONFINITE_AT_START = 3
 UNRESOLVED = 4
 
-N_PAPER = PAPER_Y.size
 N_ORACLE = ORACLE_Y.size
-# the joint state (drrs.layout): servo, and the paper estimator's estimate
-Q = PAPER_Y.start("q")
-P_THETA = PAPER_Y.start("est.theta")
+# the servo's offset in every joint state (drrs.layout)
+Q = ORACLE_Y.start("q")
 
 
 @scalar_kernel
@@ -110,49 +94,18 @@ def control(t, y, lp, ref, om):  # pragma: no cover - compiled
 def control_sc(t, y, lp, ref, om, s, c, dr_given, dr):  # pragma: no cover - compiled
     """:func:`control` given ``s, c = sin, cos`` of the pitch ``y[0]``.
 
-    With ``dr_given`` the law takes the command's rate from ``dr`` (2) instead
-    of the command (the sampled loop's filtered command rate).
+    The controller's identification phase, if it has one, else its law
+    (:mod:`drrs.fast.kinds`). With ``dr_given`` the law takes the command's
+    rate from ``dr`` (2) instead of the command (the sampled loop's filtered
+    command rate).
     """
-    kind = lp.kind
-    k6 = lp.k6
-    k4 = lp.k4
-    if kind == ROBUST and not (y[ROBUST_RUN] > 0.0):
-        robust_excitation(t, y, lp.gains, om)  # identification phase
+    if identifying(t, y, lp, om):
         return
     reference(t, lp.cmd, ref)
     if dr_given:
         ref[1, 0] = dr[0]
         ref[1, 1] = dr[1]
-    if kind == LINEAR:
-        linear_input(y, y[Q : Q + 2], lp.gains, ref, om)
-        return
-    # the paper's outer loops (no lag, no integral while tracking, no observer):
-    # k6 stands in for the unused K8, no (ref[2]) for the unused rig inputs
-    no = ref[2]
-    v0, v1 = outer_v(
-        y,
-        y[Q : Q + 2],
-        ref,
-        servo(lp.cmd),
-        k6,
-        k4,
-        True,  # from_zero: the paper's v = 0 - K6 [x; q]
-        0.0,  # lag
-        k6,
-        False,  # integral_tracking
-        no,
-        no,
-        no,
-        1.0,
-        False,  # observer
-        no,
-    )
-    if kind == PAPER:
-        iol(y, y[P_THETA : P_THETA + 6], v0, v1, om, lp.law, s, c)
-    elif kind == ROBUST:
-        iol(y, y[ROBUST_THETA : ROBUST_THETA + 6], v0, v1, om, lp.law, s, c)
-    else:
-        iol(y, lp.theta_c, v0, v1, om, lp.law, s, c)
+    law_input(t, y, lp, ref, om, s, c, servo(lp.cmd))
 
 
 @inline_kernel
@@ -168,16 +121,13 @@ def nonlinear(t, y, lp, out, ref, om):  # pragma: no cover - compiled
     out[1] = dh
     # the plant's accelerations (drrs.model.plant_accelerations)
     out[2], out[3] = plant_accelerations(lp.plant, lp.theta_p, om[0], om[1], sp, cp, dv, dh)
-    if servo(lp.cmd) or lp.kind == LINEAR:  # the linear law integrates for every command
+    if servo(lp.cmd) or servo_always(lp):
         out[Q] = ref[0, 0] - y[0]
         out[Q + 1] = ref[0, 1] - y[1]
     else:
         out[Q] = 0.0
         out[Q + 1] = 0.0
-    if lp.kind == PAPER:
-        paper_derivative_sc(y, om, lp.gains, out, sp, cp)
-    elif lp.kind == ROBUST:
-        robust_derivative_sc(y, om, lp.gains, out, sp, cp)
+    state_derivative(y, om, lp, out, sp, cp)
     rates = lp.rates
     for i in range(y.size):
         out[i] -= rates[i] * y[i]

@@ -1,10 +1,8 @@
 """numba kernel of one sample of a controller in a sampled loop.
 
 :func:`sampled_step` mirrors :meth:`drrs.sampled.SampledController.step` for
-a :class:`~drrs.control.robust.RobustController`,
-:class:`~drrs.control.designs.PaperController` or
-:class:`~drrs.control.designs.OracleController` (``kind`` of
-:mod:`drrs.fast.kernels`) with a :class:`~drrs.sampled.FilteredDifferentiator`
+a compiled controller (a kind of :mod:`drrs.fast.kinds` run by the sampled
+step: ``robust``, ``paper``, ``oracle``) with a :class:`~drrs.sampled.FilteredDifferentiator`
 under a :class:`~drrs.commands.Step` or :class:`~drrs.commands.Harmonic`
 command: rate estimation, the control law, rotor speed and limit, input
 delay, actuator-lag model, anti-windup and one ETDRK4 step of ``z``,
@@ -49,19 +47,10 @@ from numpy.typing import NDArray
 from drrs.control.disturbance import observer_derivative
 from drrs.control.iol import iol
 from drrs.control.outer import jerk_interval, outer_v
-from drrs.control.supervisor import RUN as ROBUST_RUN
-from drrs.control.supervisor import derivative_sc as robust_derivative_sc
-from drrs.control.supervisor import excitation as robust_excitation
 from drrs.effects.dynamics import advance as plant_advance
 from drrs.effects.sensor import encoder_angles
-from drrs.estimation.finite_time import paper_derivative_sc
-from drrs.estimation.regression import G_TORQUES, N_ROBUST, N_TORQUE
-from drrs.estimation.regression import THETA as ROBUST_THETA
 from drrs.fast.jit import allocating_kernel, inline_kernel, scalar_kernel
 from drrs.fast.kernels import (
-    N_ORACLE,
-    PAPER,
-    ROBUST,
     STEP,
     Q,
     control_sc,
@@ -71,6 +60,7 @@ from drrs.fast.kernels import (
     reference,
     servo,
 )
+from drrs.fast.kinds import identifying, law_theta, observer_start, state_derivative
 from drrs.integrators import etd_coefficients
 from drrs.layout import PLANT
 from drrs.model import plant_accelerations
@@ -170,29 +160,6 @@ class Scratch(NamedTuple):
 
 
 @inline_kernel
-def _observer_start(lp):  # pragma: no cover - compiled
-    """Where a rig law's disturbance observer starts in the joint state ``[x, z]``.
-
-    After ``robust``'s estimator and its torque regression, if any; after the
-    oracle's servo.
-    """
-    if lp.kind == ROBUST:
-        return N_ROBUST + (N_TORQUE if lp.gains[G_TORQUES] != 0.0 else 0)
-    return N_ORACLE
-
-
-@inline_kernel
-def _law_theta(lp, y, th):  # pragma: no cover - compiled
-    """The ``Theta`` of the law in the joint state ``y`` into ``th`` (6)."""
-    if lp.kind == ROBUST:
-        for i in range(6):
-            th[i] = y[ROBUST_THETA + i]
-    else:
-        for i in range(6):
-            th[i] = lp.theta_c[i]
-
-
-@inline_kernel
 def _accelerations(law, x, om, th, out, s, c):  # pragma: no cover - compiled
     """``ddxi`` of the model ``law`` for ``th`` and ``om`` into ``out`` (2).
 
@@ -214,14 +181,12 @@ def rig_control(t, y, lp, sl, w_model, work, refs, om):  # pragma: no cover - co
     ``sl.jerk_step``; the observer's ``d_hat`` (and ``lag dd_hat``) is taken
     off ``v``: the outer loop's :func:`~drrs.control.outer.outer_v`.
     """
-    kind = lp.kind
-    if kind == ROBUST and not (y[ROBUST_RUN] > 0.0):
-        robust_excitation(t, y, lp.gains, om)  # identification phase
+    if identifying(t, y, lp, om):
         return
     ref = refs[0]
     th = work[10, 0:6]
     acc = work[10, 18:20]
-    _law_theta(lp, y, th)
+    law_theta(lp, y, th)
     cmd = lp.cmd
     reference(t, cmd, ref)
     if sl.filter_command:  # the command's rate through the rate filter (sampled_step)
@@ -229,7 +194,7 @@ def rig_control(t, y, lp, sl, w_model, work, refs, om):  # pragma: no cover - co
         ref[1, 1] = refs[3, 1, 1]
     constant = servo(cmd)
     lag = sl.law_lag
-    ob = _observer_start(lp)
+    ob = observer_start(lp)
     sp = math.sin(y[0])  # not s, c: inlined where those names are other variables
     cp = math.cos(y[0])
     hi = refs[1]
@@ -287,14 +252,12 @@ def _nonlinear(
     ``omega_data``, ``sp, cp`` the ``sin, cos`` of its pitch: the replayed
     hold the estimator reads; ``xn``, ``omn`` (``spn, cpn``) the newest
     sample's state and input, held, for the servo and the observer.
-    ``lp.kind`` selects the derivative: the servo's ``dq`` alone (``oracle``),
-    followed by the estimator's (``paper``, ``robust``); a rig law's
+    The servo's ``dq``, then the controller's own state
+    (:func:`drrs.fast.kinds.state_derivative`); a rig law's
     disturbance observer follows (:func:`~drrs.control.disturbance.observer_derivative`, on the
     model's acceleration at ``omn`` with the law's ``Theta`` of ``zz``).
     ``t`` is the time of the stage (a servo integrating a time-varying command).
     """
-    kind = lp.kind
-    g = lp.gains
     cmd = lp.cmd
     rates = lp.rates
     dfull = work[1]
@@ -310,17 +273,14 @@ def _nonlinear(
     else:
         dfull[Q] = 0.0
         dfull[Q + 1] = 0.0
-    if kind == ROBUST:
-        robust_derivative_sc(full, om, g, dfull, sp, cp)
-    elif kind == PAPER:
-        paper_derivative_sc(full, om, g, dfull, sp, cp)
+    state_derivative(full, om, lp, dfull, sp, cp)
     lam = sl.observer
     if lam > 0.0:
         th = work[10, 0:6]
         acc = work[10, 18:20]
-        _law_theta(lp, full, th)
+        law_theta(lp, full, th)
         _accelerations(lp.law, x, omn, th, acc, spn, cpn)
-        ob = _observer_start(lp)
+        ob = observer_start(lp)
         observer_derivative(lam, x, acc, full[ob : ob + 6], dfull[ob : ob + 6])
     for i in range(n):
         out[i] = dfull[Z0 + i] - rates[Z0 + i] * zz[i]

@@ -19,8 +19,8 @@ from numpy.typing import NDArray
 
 from drrs.effects import RigEffects
 from drrs.fast.engine import _interrupts_between_chunks
+from drrs.fast.kinds import kind_of
 from drrs.fast.notice import compile_notice
-from drrs.layout import JOINT_LAYOUTS
 from drrs.sampled.controller import INTERVAL_TOLERANCE, SampledController
 
 if TYPE_CHECKING:
@@ -74,7 +74,7 @@ def run_compiled(
     kern = sc._kernel
     assert kern is not None
     spec = kern.spec
-    layout = JOINT_LAYOUTS[spec.kind]
+    layout = kind_of(spec.kind).layout
     theta_at = layout.start("est.theta") if "est.theta" in layout.names(nested=True) else -1
 
     # the noise of every measurement the run can take (n + 1 samples, and the

@@ -19,6 +19,7 @@ from drrs.control.base import Controller
 from drrs.control.outer import JERK_STEP
 from drrs.errors import ConfigError
 from drrs.fast.engine import _encode_command, closed_loop, kernel_spec
+from drrs.fast.kinds import kind_of
 from drrs.fast.sampled_kernels import (
     S_SEEN,
     S_SEENFROM,
@@ -81,7 +82,7 @@ def compiled_step_supported(
         type(estimator) is FilteredDifferentiator
         and type(command) in (Step, Harmonic)
         and spec is not None
-        and spec.kind != "linear"  # its servo integrates under every command: not here
+        and kind_of(spec.kind).sampled
     )
 
 
