@@ -30,10 +30,11 @@ from drrs.cli.options import (
 from drrs.cli.usage import _Parser
 from drrs.commands import parse_command
 from drrs.control.designs import make_controller
-from drrs.effects import RigEffects, preset_effects
+from drrs.effects import RigEffects, effects_with_overrides, preset_effects
 from drrs.errors import ConfigError, DrrsError
 from drrs.params import preset, preset_names, with_overrides
 from drrs.rig import (
+    Rig,
     SafetyLimits,
     SimulatedRig,
     Supervisor,
@@ -41,16 +42,26 @@ from drrs.rig import (
     replay_model,
     run_realtime,
 )
+from drrs.rig.quanser import SPEED_LOOP_LAG, Aero2Rig
 from drrs.rig.recorder import check_record_path
 from drrs.sampled import SampledController, angle_error_bound
 from drrs.simulation import DEFAULT_PHI_V_LIMIT, check_start
 from drrs.validate import check_budget, check_output_path, estimate_run
 from drrs.verdict import EXIT_INTERRUPTED, EXIT_OK, errors, judge, window_rms
 
+RIGS = ("simulated", "aero2")
+
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    if args.rig != "simulated":
-        raise ConfigError(f"unknown rig {args.rig[:40]!r}; the command line knows 'simulated'")
+    if args.rig not in RIGS:
+        raise ConfigError(
+            f"unknown rig {args.rig[:40]!r}; the command line knows {' and '.join(map(repr, RIGS))}"
+        )
+    aero2 = args.rig == "aero2"
+    if not aero2 and (args.virtual or args.board_id is not None):
+        raise ConfigError("--virtual and --board-id are options of --rig aero2; drop them")
+    if args.preset is None:
+        args.preset = "quanser_aero2" if aero2 else DEFAULT_PRESET
     check_record_path(args.record, overwrite=args.overwrite)
     check_output_path(args.record, "--record")
     for name in ("duration", "rate", "max_lateness"):
@@ -71,6 +82,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     command = _command(args)
     x0 = _x0(args)
     effects = _effects_from_args(args)
+    if aero2:
+        effects = _aero2_effects(effects, args.effect)
     # The command's limits are simulate's, and the supervisor's pitch limit.
     limit = min(DEFAULT_PHI_V_LIMIT, math.radians(args.pitch_limit))
     check_start(x0, command, args.duration, limit)
@@ -108,25 +121,34 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "drrs_version": _version(),
     }
-    rig = SimulatedRig(
-        params,
-        effects,
-        seed=args.seed,
-        x0=x0,
-        **_plant_kw(SimulatedRig, args.plant),
-    )
-    report = run_realtime(
-        rig,
-        ctrl,
-        duration=args.duration,
-        record=args.record,
-        meta=meta,
-        supervisor=Supervisor(limits),
-        priority=args.priority,
-        fsync_every=args.fsync_every,
-        max_lateness=args.max_lateness,
-        overwrite=args.overwrite,
-    )
+    rig: Rig
+    if aero2:
+        if x0 is not None:
+            raise ConfigError("--x0 cannot be given to a real rig: it starts where the arm is")
+        rig = Aero2Rig(args.rate, board_id=args.board_id or "0", virtual=args.virtual)
+        meta["board"] = rig.identifier
+        meta["speed_loop_lag"] = rig.lag
+    else:
+        rig = SimulatedRig(
+            params,
+            effects,
+            seed=args.seed,
+            x0=x0,
+            **_plant_kw(SimulatedRig, args.plant),
+        )
+    with rig:
+        report = run_realtime(
+            rig,
+            ctrl,
+            duration=args.duration,
+            record=args.record,
+            meta=meta,
+            supervisor=Supervisor(limits),
+            priority=args.priority,
+            fsync_every=args.fsync_every,
+            max_lateness=args.max_lateness,
+            overwrite=args.overwrite,
+        )
     rec = read_recording(args.record)
     t = rec.column("k") / args.rate
     y = np.column_stack([rec.column("phi_v"), rec.column("phi_h")])
@@ -139,12 +161,30 @@ def _cmd_run(args: argparse.Namespace) -> int:
     code = v.exit_code
     if report.status == "interrupted":
         code = _SIGNALS.code() if _SIGNALS.first is not None else EXIT_INTERRUPTED
+    board = f"; {rig.timing()}" if isinstance(rig, Aero2Rig) else ""
     print(
         f"drrs run: {report.status} ({report.reason}); {v.summary()}; "
-        f"{report.summary().split('; ', 1)[1]}; recorded to {args.record}",
+        f"{report.summary().split('; ', 1)[1]}{board}; recorded to {args.record}",
         file=sys.stderr,
     )
     return code
+
+
+def _aero2_effects(effects: RigEffects, given: list[str]) -> RigEffects:
+    """The effects the controller is told on an Aero 2: the speed loop's lag, no input delay.
+
+    The adapter's rotor-speed loop (:mod:`drrs.rig.quanser`) makes the rotors
+    follow a speed command with the lag :data:`~drrs.rig.quanser.SPEED_LOOP_LAG`,
+    and writes each command as soon as it is computed from the sample just
+    read; an ``--effect rotor_lag=`` or ``input_delay=`` given says otherwise.
+    """
+    named = {item.partition("=")[0].strip() for item in given}
+    changes: dict[str, float] = {}
+    if "rotor_lag" not in named:
+        changes["rotor_lag"] = SPEED_LOOP_LAG
+    if "input_delay" not in named:
+        changes["input_delay"] = 0
+    return effects_with_overrides(effects, changes)
 
 
 def _same(a: object, b: object) -> bool:
@@ -229,8 +269,22 @@ def add_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
         description="Run a sampled controller in real time on a rig under a safety "
         "supervisor, recording every sample as it goes (readable after a kill).",
     )
-    r.add_argument("--rig", default="simulated", help="the rig")
+    r.add_argument(
+        "--rig",
+        default="simulated",
+        help="the rig: simulated, or aero2 (a Quanser Aero 2 through Quanser's HIL SDK)",
+    )
+    r.add_argument(
+        "--virtual",
+        action="store_true",
+        help="with --rig aero2: the virtual Aero 2 of Quanser Interactive Labs",
+    )
+    r.add_argument(
+        "--board-id", default=None, help="with --rig aero2: the board identifier (default 0)"
+    )
     _add_run_options(r)
+    # --preset's default depends on the rig: quanser_aero2 on an Aero 2
+    r.set_defaults(preset=None)
     r.add_argument("--duration", type=float, default=5.0, help="length of the run [s]")
     r.add_argument("--record", required=True, help="recording file, appended sample by sample")
     r.add_argument("--pitch-limit", type=float, default=60.0, help="safety |phi_v| limit [deg]")

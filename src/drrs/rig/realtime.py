@@ -43,6 +43,8 @@ from drrs.validate import check_arguments
 STATUS_COMPLETED = "completed"
 STATUS_TRIPPED = "tripped"
 STATUS_INTERRUPTED = "interrupted"
+#: End note of a recording whose run an error stopped (the error propagates).
+STATUS_ERROR = "error"
 
 
 @contextlib.contextmanager
@@ -278,6 +280,11 @@ def run_realtime(
                 k = n
         except KeyboardInterrupt:
             status, reason = STATUS_INTERRUPTED, f"interrupted at sample {k}"
+        except Exception as exc:
+            # The error propagates; the recording's end says what stopped it.
+            status = STATUS_ERROR
+            reason = " ".join(f"{type(exc).__name__} at sample {k}: {exc}".split())
+            raise
         finally:
             rig.stop_motors()
             if rec is not None:

@@ -102,7 +102,9 @@ class Supervisor:
         w = np.asarray(w_cmd, dtype=float)
         if w.shape != (2,) or not np.all(np.isfinite(w)):
             return f"non-finite rotor command: {w.tolist()} (singular estimate?)"
-        if np.max(np.abs(w)) > self.limits.rotor_limit:
+        # A command scaled onto the limit, w * (limit / max|w|), may land an
+        # ulp above it: that is the limit, not beyond it.
+        if np.max(np.abs(w)) > self.limits.rotor_limit * (1.0 + 1e-12):
             return (
                 f"rotor limit: commanded |w| = {np.max(np.abs(w)):.1f} rad/s beyond "
                 f"{self.limits.rotor_limit:.1f}"
