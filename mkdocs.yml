@@ -72,6 +72,7 @@ nav:
       - Figures and animations: figures.md
       - Scenario files: scenarios.md
       - The sampled loop and the rig runtime: rig.md
+      - Running on an Aero 2: aero2.md
       - The robust controller: robust.md
       - Speed and benchmarks: performance.md
       - Contributing: contributing.md

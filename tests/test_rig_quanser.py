@@ -258,11 +258,36 @@ def test_the_oracle_tracks_on_the_fake_rig(vt, tmp_path):
     _, report = _run(vt, _aero2_controller("oracle", FAKE_PARAMS), 20.0, path)
     assert report.status == "completed"
     rms = _tail_rms(path, (0.3, 1.0))
+    print(f"oracle on the fake rig: RMS over the last 5 s {rms} rad")
     assert np.all(rms < 0.02), rms
     assert_shut_down(hw.CARDS[-1].calls)
     rec = read_recording(path)
     assert rec.complete
     assert rec.data.shape[0] == 10000
+
+
+def test_robust_tracks_on_the_fake_rig(vt, tmp_path):
+    # robust knows only the preset, a few per cent off the fake's constants
+    path = tmp_path / "robust.csv"
+    _, report = _run(vt, _aero2_controller("robust"), 20.0, path)
+    assert report.status == "completed"
+    rms = _tail_rms(path, (0.3, 1.0))
+    print(f"robust on the fake rig: RMS over the last 5 s {rms} rad")
+    assert np.all(rms < 0.02), rms
+    assert_shut_down(hw.CARDS[-1].calls)
+
+
+def test_robust_tracks_with_the_rotors_whole_reaction(vt, tmp_path, monkeypatch):
+    # the arm feels each motor's torque k i = kd w|w| + Jr dw/dt, which drrs's
+    # model leaves out (docs/aero2.md)
+    monkeypatch.setenv("FAKE_QUANSER_REACTION", "motor")
+    path = tmp_path / "robust-motor.csv"
+    _, report = _run(vt, _aero2_controller("robust"), 20.0, path)
+    assert hw.CARDS[-1].physics.reaction == "motor"
+    assert report.status == "completed"
+    rms = _tail_rms(path, (0.3, 1.0))
+    print(f"robust, whole motor reaction: RMS over the last 5 s {rms} rad")
+    assert np.all(rms < 0.02), rms
 
 
 def test_a_supervisor_trip_shuts_down(vt, tmp_path):
