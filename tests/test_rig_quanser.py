@@ -228,6 +228,24 @@ def test_a_stall_loses_samples_and_ages_them(vt):
     assert "254 samples lost" in rig.timing()
 
 
+def test_immediate_reads(vt):
+    rig = Aero2Rig(RATE, reads="immediate", clock=vt.monotonic, hardware=hw)
+    card = hw.CARDS[-1]
+    times = []
+    for _ in range(50):
+        m = rig.read()
+        times.append(m.t)
+        rig.write(np.array([100.0, -80.0]))
+        vt.sleep(1.0 / RATE)
+    rig.close()
+    names = [c["call"] for c in card.calls]
+    assert "task_create_reader" not in names
+    assert names.count("read") == 50
+    assert np.all(np.diff(times) > 0)
+    assert m.rotor_speed[0] > 10  # the rotor spins up
+    assert_shut_down(card.calls)
+
+
 def test_the_speed_loop_tracks_and_does_not_wind_up(vt):
     rig = Aero2Rig(RATE, clock=vt.monotonic, hardware=hw)
     card = hw.CARDS[-1]

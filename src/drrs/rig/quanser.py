@@ -92,8 +92,8 @@ _RED = (1.0, 0.0, 0.0)
 
 _INSTALL = (
     "the Aero 2 rig needs Quanser's Python SDK (module quanser.hardware), which is not on "
-    "the package index: install Quanser's HIL SDK and its Python wheels "
-    "(quanser_api) from Quanser, then run again"
+    "the package index: install Quanser's HIL SDK and the Python wheels it ships "
+    "(they provide quanser.hardware), then run again"
 )
 
 
