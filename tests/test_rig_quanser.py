@@ -477,6 +477,21 @@ def test_drrs_run_aero2_stops_safely_on_a_hil_error(tmp_path):
     r = read_recording(rec)
     assert r.end.startswith("error: RigError at sample 300")
     assert r.data.shape[0] == 300
+    # the Aero 2's preset unless told otherwise; the speed loop's lag, no delay
+    assert (r.meta["rig"], r.meta["preset"], r.meta["board"]) == ("aero2", "quanser_aero2", "0")
+    assert r.meta["effects"]["rotor_lag"] == SPEED_LOOP_LAG
+    assert r.meta["effects"]["input_delay"] == 0
+
+
+def test_drrs_run_aero2_takes_the_preset_it_is_told(tmp_path, monkeypatch):
+    monkeypatch.delenv("FAKE_QUANSER_FAIL_READ", raising=False)
+    rec = tmp_path / "paper.csv"
+    argv = ["run", "--rig", "aero2", "--virtual", "--preset", "paper", "--controller", "oracle"]
+    argv += ["--effect", "rotor_lag=0.1", "--duration", "0.1", "--max-lateness", "10"]
+    assert main([*argv, "--record", str(rec)]) in (0, 7)
+    r = read_recording(rec)
+    assert (r.meta["preset"], r.meta["board"]) == ("paper", "0@tcpip://localhost:18950")
+    assert r.meta["effects"]["rotor_lag"] == 0.1
 
 
 def test_drrs_run_aero2_one_line_errors(tmp_path):

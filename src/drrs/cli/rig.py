@@ -52,6 +52,12 @@ from drrs.verdict import EXIT_INTERRUPTED, EXIT_OK, errors, judge, window_rms
 RIGS = ("simulated", "aero2")
 
 
+class _RigDefault(str):
+    """``--preset``'s default, which a real rig replaces with its own preset."""
+
+    __slots__ = ()
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     if args.rig not in RIGS:
         raise ConfigError(
@@ -60,8 +66,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     aero2 = args.rig == "aero2"
     if not aero2 and (args.virtual or args.board_id is not None):
         raise ConfigError("--virtual and --board-id are options of --rig aero2; drop them")
-    if args.preset is None:
-        args.preset = "quanser_aero2" if aero2 else DEFAULT_PRESET
+    if isinstance(args.preset, _RigDefault):
+        args.preset = "quanser_aero2" if aero2 else str(args.preset)
     check_record_path(args.record, overwrite=args.overwrite)
     check_output_path(args.record, "--record")
     for name in ("duration", "rate", "max_lateness"):
@@ -284,7 +290,9 @@ def add_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
     )
     _add_run_options(r)
     # --preset's default depends on the rig: quanser_aero2 on an Aero 2
-    r.set_defaults(preset=None)
+    for action in r._actions:
+        if action.dest == "preset":
+            action.default = _RigDefault(DEFAULT_PRESET)
     r.add_argument("--duration", type=float, default=5.0, help="length of the run [s]")
     r.add_argument("--record", required=True, help="recording file, appended sample by sample")
     r.add_argument("--pitch-limit", type=float, default=60.0, help="safety |phi_v| limit [deg]")
