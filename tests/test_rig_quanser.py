@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import importlib
 import json
-import math
 import os
 import signal
 import subprocess
@@ -492,6 +491,8 @@ def test_drrs_run_aero2_takes_the_preset_it_is_told(tmp_path, monkeypatch):
     r = read_recording(rec)
     assert (r.meta["preset"], r.meta["board"]) == ("paper", "0@tcpip://localhost:18950")
     assert r.meta["effects"]["rotor_lag"] == 0.1
+    assert r.end.startswith("completed")
+    assert_shut_down(hw.CARDS[-1].calls)
 
 
 def test_drrs_run_aero2_one_line_errors(tmp_path):
@@ -523,4 +524,3 @@ def test_drrs_run_aero2_one_line_errors(tmp_path):
     )
     assert wrong.returncode == 2
     assert "--rig aero2" in wrong.stderr
-    assert not math.isnan(0.0)
