@@ -25,7 +25,7 @@ from drrs.errors import ConfigError
 from drrs.montecarlo import run_study
 
 SRC = str(Path(drrs.__file__).parents[1])
-BUILTINS = ("paper", "oracle", "robust", "pid", "lqr")
+BUILTINS = ("ctc", "lqr", "oracle", "paper", "pid", "robust")
 
 FAKE_PKG = '''
 from drrs.control.designs import OracleController
@@ -67,14 +67,30 @@ def _without_name(report):
 
 
 def test_builtins_are_listed_first_and_unknown_names_list_them():
-    assert controller_names()[:5] == BUILTINS
+    assert controller_names()[:6] == BUILTINS
     with pytest.raises(ConfigError) as err:
         make_controller("nope", drrs.preset("paper"))
-    assert "unknown controller 'nope'; choose one of paper, oracle, robust, pid, lqr" in str(err)
+    names = "ctc, lqr, oracle, paper, pid, robust"
+    assert f"unknown controller 'nope'; choose one of {names}" in str(err)
     for name in BUILTINS:
         assert worker_reference(name) is None  # any process finds it by name
     with pytest.raises(ConfigError, match="unknown controller 'nope'"):
         worker_reference("nope")
+
+
+def test_builtins_are_the_declarations_of_the_modules_read_not_imported(tmp_path):
+    (tmp_path / "mine.py").write_text(
+        'raise RuntimeError("imported")\nCONTROLLERS = {"b_ctl": "make_b", "a_ctl": "make_a"}\n'
+    )
+    (tmp_path / "typed.py").write_text('CONTROLLERS: dict[str, str] = {"c_ctl": "make_c"}\n')
+    (tmp_path / "other.py").write_text("NOT_CONTROLLERS = {'x': 'y'}\n")
+    found = registry.declared_controllers(tmp_path, "pkg")
+    assert found == {
+        "a_ctl": "pkg.mine:make_a",
+        "b_ctl": "pkg.mine:make_b",
+        "c_ctl": "pkg.typed:make_c",
+    }
+    assert tuple(registry.BUILTIN) == BUILTINS
 
 
 def test_entry_points_are_listed_loaded_lazily_and_cannot_shadow_builtins(
@@ -90,8 +106,8 @@ def test_entry_points_are_listed_loaded_lazily_and_cannot_shadow_builtins(
     monkeypatch.syspath_prepend(str(root))
     registry.refresh_entry_points()
     names = controller_names()
-    assert names[:5] == BUILTINS
-    assert set(names[5:]) == {"fake", "broken"}
+    assert names[:6] == BUILTINS
+    assert set(names[6:]) == {"fake", "broken"}
     p = drrs.preset("paper")
     fake = make_controller("fake", p, plant="paper")
     assert type(fake) is OracleController

@@ -61,6 +61,9 @@ from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
 
+#: The registry's entries: ``name -> factory`` of this module.
+CONTROLLERS = {"pid": "make_pid", "lqr": "make_lqr"}
+
 # the linear law's packed gains (drrs.layout.LINEAR_GAINS)
 _KX = LINEAR_GAINS.start("kx")
 _KQ = LINEAR_GAINS.start("kq")

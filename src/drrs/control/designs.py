@@ -49,6 +49,9 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
+#: The registry's entries: ``name -> factory`` of this module.
+CONTROLLERS = {"paper": "make_paper", "oracle": "make_oracle"}
+
 # the controller state of ``paper`` (drrs.layout.PAPER_Z): servo, then the estimator
 _Q = PAPER_Z.slice("q")
 _EST = PAPER_Z.slice("est")

@@ -3,8 +3,10 @@
 A name resolves, in this order, to
 
 1. a factory registered in this process with :func:`register_controller`;
-2. a built-in (:data:`BUILTIN`: ``paper``, ``oracle``, ``robust``, ``pid``,
-   ``lqr``), so that a source tree works without being installed;
+2. a built-in (:data:`BUILTIN`: ``ctc``, ``lqr``, ``oracle``, ``paper``,
+   ``pid``, ``robust``), declared by the module that holds it (a literal
+   ``CONTROLLERS = {"name": "factory"}``, read without importing it), so
+   that a source tree works without being installed;
 3. an entry point of the group :data:`ENTRY_POINT_GROUP` (``drrs.controllers``)
    of an installed distribution: ``name = "module:callable"``. A package
    declares its controllers in its ``pyproject.toml``::
@@ -34,11 +36,13 @@ refuses it with a :class:`~drrs.errors.ConfigError` saying so.
 
 from __future__ import annotations
 
+import ast
 import functools
 import importlib
 import inspect
 from collections.abc import Callable
 from importlib.metadata import EntryPoint, entry_points
+from pathlib import Path
 
 from drrs.control.base import Controller
 from drrs.errors import ConfigError
@@ -52,14 +56,37 @@ ControllerFactory = Callable[..., Controller]
 #: Entry-point group of third-party controllers (``name = "module:callable"``).
 ENTRY_POINT_GROUP = "drrs.controllers"
 
-#: The built-in controllers: ``name -> "module:callable"`` of the factory.
-BUILTIN: dict[str, str] = {
-    "paper": "drrs.control.designs:make_paper",
-    "oracle": "drrs.control.designs:make_oracle",
-    "robust": "drrs.control.robust:make_robust",
-    "pid": "drrs.control.baselines:make_pid",
-    "lqr": "drrs.control.baselines:make_lqr",
-}
+
+def declared_controllers(
+    folder: Path | None = None, package: str = "drrs.control"
+) -> dict[str, str]:
+    """The controllers the modules of ``package`` declare: ``name -> "module:factory"``.
+
+    A module declares its controllers in a module-level literal
+    ``CONTROLLERS = {"name": "factory_function", ...}``. The modules are read,
+    not imported (a controller's module is imported only when it is used);
+    the names come out sorted.
+    """
+    folder = Path(__file__).parent if folder is None else folder
+    found: dict[str, str] = {}
+    for path in sorted(folder.glob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        for node in tree.body:
+            target = node.targets[0] if isinstance(node, ast.Assign) else None
+            if isinstance(node, ast.AnnAssign):
+                target = node.target
+            value = getattr(node, "value", None)
+            if not (isinstance(target, ast.Name) and target.id == "CONTROLLERS") or value is None:
+                continue
+            declared = ast.literal_eval(value)
+            for name, factory in declared.items():
+                found[str(name)] = f"{package}.{path.stem}:{factory}"
+    return dict(sorted(found.items()))
+
+
+#: The built-in controllers: ``name -> "module:callable"`` of the factory, as
+#: the modules of :mod:`drrs.control` declare them (:func:`declared_controllers`).
+BUILTIN: dict[str, str] = declared_controllers()
 
 # Factories registered at run time, and the ones already imported (by name).
 _REGISTERED: dict[str, ControllerFactory] = {}

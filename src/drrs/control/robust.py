@@ -99,6 +99,9 @@ from drrs.params import PlantParams
 
 FloatArray = NDArray[np.float64]
 
+#: The registry's entries: ``name -> factory`` of this module.
+CONTROLLERS = {"robust": "make_robust"}
+
 # Layout of the controller state: servo q (2), closed-loop clock (1),
 # measurable clock (1), log amplitude (1), the state at the start (4), the
 # identification's clock (1), the baseline of a moving start (4), then the

@@ -53,12 +53,14 @@ from __future__ import annotations
 
 import inspect
 import types
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba.core.errors import NumbaIRAssumptionWarning
 from numba.extending import overload
 from numpy.typing import NDArray
 
@@ -336,6 +338,14 @@ _DEFAULTS: dict[str, Callable[..., Any]] = {
 }
 _IMPLS.update({name: {} for name in _DEFAULTS})
 
+# numba's pedantic check of its own inlined IR reports the inlined kernels'
+# renamed locals as out of scope; the compiled code computes the same (the
+# loops' whole runs are tested against closed forms and the Python loops),
+# so the check's warnings are not shown.
+warnings.filterwarnings(
+    "ignore", message=r"variable '.*' is not in scope", category=NumbaIRAssumptionWarning
+)
+
 for _op, _typer in (
     (identifying, _identifying_typed),
     (law_input, _law_input_typed),
@@ -345,7 +355,7 @@ for _op, _typer in (
     (servo_always, _servo_always_typed),
     (observer_start, _observer_start_typed),
 ):
-    overload(_op)(_bare(_typer))
+    overload(_op, inline="always")(_bare(_typer))
 
 
 __all__ = [
