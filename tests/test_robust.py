@@ -497,26 +497,39 @@ def test_for_sampled_loop_settings_closed_forms():
     # a slow-enough excitation and growth are kept
     r2 = c.for_sampled_loop(rate_noise=0.05, actuator_lag=1e-3, latency=1e-4)
     assert (r2.frequency, r2.rho) == (c.frequency, c.rho)
-    # exact measurements and lagging rotors: the rotor-bandwidth rule, the growth
-    # bound (a lagging rotor answers late), the rig law; no noise settings
+    # exact measurements and lagging rotors: a rig, whose rules allow for the
+    # noise floor 1/30 rad/s (the arm's unmodelled motion, not the sensor):
+    # the rules of a noisy rig at that noise, measurable 4/30 rad/s, excursions
+    # 8 * (4/30) / 5 = 0.2133 rad, the dead zone 3 (1/30)^2 / lam
+    from drrs.control.robust_rig import RIG_RATE_NOISE_FLOOR
+
+    assert pytest.approx(1.0 / 30.0) == RIG_RATE_NOISE_FLOOR
     r3 = c.for_sampled_loop(rate_noise=0.0, actuator_lag=0.16, latency=0.05)
     assert r3.frequency == pytest.approx(5.0)
     assert r3.rho == pytest.approx(math.log(2.0) / 0.05)
-    assert (r3.rate_measurable, r3.t_hold, r3.noise_energy) == (c.rate_measurable, c.t_hold, 0.0)
-    assert r3.angle_safe == c.angle_safe
-    assert (r3.measure, r3.yaw_safe, r3.estimator.torques) == ("combined", None, False)
-    assert r3.pulse_ratio == math.inf
-    assert (r3.t_warm, r3.moving_rate, r3.yaw_rate_safe) == (0.0, math.inf, math.inf)
-    assert (r3.pulse_hold, r3.pulse_quiet) == (0.0, 0.0)
+    assert r3.rate_measurable == pytest.approx(4.0 / 30.0)
+    assert r3.angle_safe == pytest.approx(8.0 * 4.0 / 30.0 / 5.0)
+    assert r3.noise_energy == pytest.approx(3.0 / 900.0 / c.estimator.lam)
+    assert r3.t_hold == pytest.approx(2 * math.pi / 5.0)
+    assert (r3.measure, r3.yaw_safe, r3.estimator.torques) == ("pitch", math.pi, True)
+    assert (r3.t_warm, r3.moving_rate) == (0.05, pytest.approx(1.0 / 30.0))
+    assert (r3.pulse_hold, r3.pulse_quiet) == (RIG_PULSE_HOLD, pytest.approx(0.48))
+    # a better sensor than the floor gets the same rules as one at the floor
+    r7 = c.for_sampled_loop(rate_noise=1e-3, actuator_lag=0.16, latency=0.05)
+    at_floor = c.for_sampled_loop(rate_noise=1.0 / 30.0, actuator_lag=0.16, latency=0.05)
+    assert r3 == r7 == at_floor
     # larger settings of its own are kept
     wide = RobustController(rate_measurable=0.5, angle_safe=0.9, yaw_safe=7.0)
     r5 = wide.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16, latency=0.01)
     assert (r5.rate_measurable, r5.angle_safe, r5.yaw_safe) == (0.5, 0.9, 7.0)
     slow = RobustController(estimator=LeastSquaresEstimator(gamma=2.0))
     assert slow.for_sampled_loop(rate_noise=0.05, actuator_lag=0.16).estimator.gamma == 2.0
-    # a low noise leaves the default excursion: 8 * 4 * 0.01 / 5 = 0.064 < 0.1 rad
+    # a low noise is taken at the floor: 8 * 4 / 30 / 5 = 0.2133 rad > 0.1 rad
     r6 = c.for_sampled_loop(rate_noise=0.01, actuator_lag=0.16, latency=0.01)
-    assert (r6.rate_measurable, r6.angle_safe) == (pytest.approx(0.04), c.angle_safe)
+    assert (r6.rate_measurable, r6.angle_safe) == (
+        pytest.approx(4.0 / 30.0),
+        pytest.approx(8.0 * 4.0 / 30.0 / 5.0),
+    )
     assert (r3.lag, r3.integral_tracking) == (0.16, True)
     from drrs.control.robust_rig import RIG_ROBUST_OBSERVER_BANDWIDTH
 

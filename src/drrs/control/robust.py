@@ -14,8 +14,8 @@ paper's own design does"):
    angular rate reaches ``rate_measurable`` (then ``A`` is held), never beyond
    ``a_max``, and shrinks again if an angle leaves ``angle_safe``. The closed
    loop starts once the response has been measurable for ``t_hold`` and the
-   estimate has settled on an accepted least-squares solution. On a noisy
-   rig a yaw much weaker than the pitch is first made to answer by a pulse
+   estimate has settled on an accepted least-squares solution. On a rig a
+   yaw much weaker than the pitch is first made to answer by a pulse
    across the pitch's row (``pulse_ratio``).
 2. **Least squares instead of the gradient update.** The estimate follows the
    regularized least-squares solution of the same data matrices
@@ -183,7 +183,7 @@ class RobustController(Controller):
         with ``"pitch"`` the excitation goes on growing, the yaw (which turns
         freely) swinging up to ``yaw_safe``, until the pitch answers. Where
         the pitch is the stronger angle it answers first, as before. Set to
-        ``"pitch"`` by :meth:`for_sampled_loop` on a noisy rig. With
+        ``"pitch"`` by :meth:`for_sampled_loop` on a rig. With
         ``"pitch"``, from a start at rest (after the warm-up), an angle also
         answers when the amplitude of its swing at the excitation's frequency
         ``w``, ``hypot(dphi - dphi_b, w (phi - phi_b))`` about a baseline
@@ -206,7 +206,7 @@ class RobustController(Controller):
         weak barely answers the rotating input, whose growth the pitch stops,
         and its row is left in the noise; the pulse makes it answer, and what
         it moves of the pitch corrects the pitch's row. ``inf`` (the
-        default): no pulse; set by :meth:`for_sampled_loop` on a noisy rig.
+        default): no pulse; set by :meth:`for_sampled_loop` on a rig.
         (A pulse across the yaw's row, where the pitch is the weak angle, was
         measured worse.)
     pulse_gain : float
@@ -246,7 +246,8 @@ class RobustController(Controller):
         excursion are then measured from a baseline that follows the arm's
         own motion (``moving_bandwidth``) instead of the starting state.
         ``inf`` (the default): never. Set by :meth:`for_sampled_loop` to the
-        rate estimates' noise.
+        rate estimates' noise (at least its floor,
+        :data:`drrs.control.robust_rig.RIG_RATE_NOISE_FLOOR`).
     moving_bandwidth : float
         Bandwidth [rad/s] of a moving start's baseline, a first-order
         low-pass of the state: the arm's own swing (gravity, the start's

@@ -56,6 +56,20 @@ class _Settings(Protocol):
 #: On a rig, the measurable rate in units of the rate estimate's noise
 #: (:meth:`~drrs.control.robust.RobustController.for_sampled_loop`).
 RIG_MEASURABLE_NOISE = 4.0
+#: On a rig, the least rate noise [rad/s] the rules below allow for, whatever
+#: the sensor: the rate estimate of exact angles is free of noise, but the
+#: arm's response to the excitation is still measured against the motion the
+#: rig's unmodelled torques (gravity, friction, disturbances) and the rotors'
+#: lag give it, which a better encoder does not remove. With this floor a
+#: sensor better than it gets the rules of a sensor at it, and only its
+#: smaller noise. 1/30 rad/s is the default rate filter's (60 rad/s, damping
+#: 0.9) amplification of a 1 mrad angle error. Measured on 100 plants (seed
+#: 4444, Aero 2 effects scaled per plant, 500 Hz, both commands) with exact
+#: angles (and a 65,536-count encoder with noise 2e-5 rad): without a floor
+#: (the rules of a continuous loop with exact angles) 33 (91) held; a floor of
+#: the rate noise of a 0.5 mrad angle error: 87 (91); 1 mrad: 100 (100); 2.13
+#: mrad (the Aero 2's own): 99 (99).
+RIG_RATE_NOISE_FLOOR = 1.0 / 30.0
 #: On a rig, the excursion allowed while learning, in swings of an angle at
 #: the measurable rate (:meth:`~drrs.control.robust.RobustController.for_sampled_loop`). With 4
 #: and 8, on the Aero 2's effects at 500 Hz (rate noise 0.071 rad/s,
@@ -183,10 +197,13 @@ def rig_settings(
           the closed-loop law accounts for the rotors' lag, and rejects the
           rig's unmodelled torques (gravity, friction, disturbances);
 
-        and, when ``rate_noise > 0``:
+        and with them, on the noise ``noise = max(rate_noise,
+        RIG_RATE_NOISE_FLOOR)`` (:data:`RIG_RATE_NOISE_FLOOR`: a better
+        sensor than the floor gets the rules of one at it, so that it can
+        only help):
 
         * ``rate_measurable`` at least :data:`RIG_MEASURABLE_NOISE`
-          ``rate_noise``: the response counts as measured only well
+          ``noise``: the response counts as measured only well
           above the noise;
         * ``angle_safe`` at least :data:`RIG_SAFE_SWINGS` times
           ``rate_measurable / frequency``, the swing of an angle whose
@@ -226,15 +243,15 @@ def rig_settings(
           rotors coast down before it;
         * ``t_warm`` at least ``latency``: the rate estimates, which
           start from zero, have settled before a response counts;
-        * ``moving_rate`` at most ``rate_noise`` and ``moving_bandwidth``
+        * ``moving_rate`` at most ``noise`` and ``moving_bandwidth``
           :data:`RIG_MOVING_BANDWIDTH` ``frequency``: a start whose rates
           are above the noise is measured from a baseline that follows
           the arm's own motion;
-        * a dead zone ``noise_energy = RIG_DEAD_ZONE rate_noise^2 / lam``
+        * a dead zone ``noise_energy = RIG_DEAD_ZONE noise^2 / lam``
           on closed-loop learning. The filtered output ``xi_f = s/(s +
           gamma)`` of the rate estimate (unit gain at high frequency)
-          carries errors of size about ``rate_noise``, whose energy over
-          the forgetting window ``1 / lam`` is ``rate_noise^2 / lam``;
+          carries errors of size about ``noise``, whose energy over
+          the forgetting window ``1 / lam`` is ``noise^2 / lam``;
           learning continues only while the measured energy is at least
           :data:`RIG_DEAD_ZONE` (3) times that.
 
@@ -246,17 +263,18 @@ def rig_settings(
     if actuator_lag > 0.0 and ctl.frequency > 0.8 / actuator_lag:
         freq = 0.8 / actuator_lag
         changes["frequency"] = freq
+    if latency > 0.0 and ctl.rho > math.log(2.0) / latency:
+        changes["rho"] = math.log(2.0) / latency
+    if math.isfinite(rotor_limit) and ctl.a_max > rotor_limit**2 > ctl.a_start:
+        changes["a_max"] = float(rotor_limit) ** 2
     if actuator_lag > 0.0 or rate_noise > 0.0:
         changes["lag"] = float(actuator_lag)
         changes["integral_tracking"] = True
         changes["disturbance_bandwidth"] = RIG_ROBUST_OBSERVER_BANDWIDTH
         changes["q_weight"] = max(ctl.q_weight, RIG_Q_WEIGHT)
-    if latency > 0.0 and ctl.rho > math.log(2.0) / latency:
-        changes["rho"] = math.log(2.0) / latency
-    if math.isfinite(rotor_limit) and ctl.a_max > rotor_limit**2 > ctl.a_start:
-        changes["a_max"] = float(rotor_limit) ** 2
-    if rate_noise > 0.0:
-        measurable = max(ctl.rate_measurable, RIG_MEASURABLE_NOISE * rate_noise)
+        # the noise the rules allow for: the rate estimate's, at least the floor
+        noise = max(rate_noise, RIG_RATE_NOISE_FLOOR)
+        measurable = max(ctl.rate_measurable, RIG_MEASURABLE_NOISE * noise)
         changes["rate_measurable"] = measurable
         bound = max(ctl.angle_safe, RIG_SAFE_SWINGS * measurable / freq)
         changes["angle_safe"] = bound
@@ -275,7 +293,7 @@ def rig_settings(
             changes["pulse_hold"] = RIG_PULSE_HOLD
         changes["pulse_quiet"] = max(ctl.pulse_quiet, RIG_PULSE_QUIET * actuator_lag)
         changes["t_warm"] = max(ctl.t_warm, latency)
-        changes["moving_rate"] = min(ctl.moving_rate, rate_noise)
+        changes["moving_rate"] = min(ctl.moving_rate, noise)
         changes["moving_bandwidth"] = RIG_MOVING_BANDWIDTH * freq
-        changes["noise_energy"] = RIG_DEAD_ZONE * rate_noise**2 / ctl.estimator.lam
+        changes["noise_energy"] = RIG_DEAD_ZONE * noise**2 / ctl.estimator.lam
     return changes

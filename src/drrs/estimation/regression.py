@@ -95,7 +95,7 @@ regression for ``Theta`` (the torque coefficients are not needed by the
 law: the disturbance observer of the rig law rejects the torques
 themselves), so the anchor, the ridge, the projection and the tests on the
 data above hold unchanged on the torque-free part of the information. A
-sampled loop on a noisy rig turns it on
+sampled loop on a rig turns it on
 (:meth:`drrs.control.robust.RobustController.for_sampled_loop`).
 
 
