@@ -26,8 +26,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from drrs.estimation.least_squares import estimator_derivative
-from drrs.estimation.regression import ANCHOR, ENERGY, THETA
+from drrs.estimation.least_squares import estimator_derivative, solve_row
+from drrs.estimation.regression import ANCHOR, ENERGY, THETA, row_data
 from drrs.fast.jit import inline_kernel, scalar_kernel
 from drrs.layout import ROBUST_GAINS, ROBUST_Y
 
@@ -96,8 +96,7 @@ def excitation(t: float, y: FloatArray, g: FloatArray, om: FloatArray) -> None: 
             wc = g[G_PULSE_HOLD]
             if wc > 0.0:  # the pitch held along its estimated row
                 vp = -wc * wc * (y[0] - y[POSE]) - 2.0 * wc * y[2]
-                q0 = y[THETA + 2]
-                q1 = y[THETA + 3]
+                q0, q1 = pitch_row(y, g)
                 nq = q0 * q0 + q1 * q1
                 om[0] += q0 * vp / nq
                 om[1] += q1 * vp / nq
@@ -108,19 +107,43 @@ def excitation(t: float, y: FloatArray, g: FloatArray, om: FloatArray) -> None: 
 
 
 @inline_kernel
+def pitch_row(y: FloatArray, g: FloatArray) -> tuple[float, float]:  # pragma: no cover
+    """The pitch's row ``p`` of ``Theta2`` the pulse goes across.
+
+    That of ``Theta2_hat``; where there is no estimate yet (its yaw row is
+    still 0: the yaw's answer is below the noise, and no solution with an
+    invertible ``Theta2`` exists), the pitch row's own least-squares solution
+    (:func:`~drrs.estimation.least_squares.solve_row` without the anchor),
+    which the pitch's answer alone determines; ``(0, 0)`` where it fails.
+    """
+    if y[THETA + 4] != 0.0 or y[THETA + 5] != 0.0:
+        return y[THETA + 2], y[THETA + 3]
+    ok, _, p0, p1 = solve_row(row_data(y, 0, g), 0, g, False, 0.0, 0.0, 0.0)
+    if not ok:
+        return 0.0, 0.0
+    return p0, p1
+
+
+@inline_kernel
 def pulse(y: FloatArray, g: FloatArray) -> tuple[bool, float, float, float]:  # pragma: no cover
     """``(on, n0, n1, ratio)``: the pulse across the pitch's row of ``Theta2_hat``.
 
-    For the pitch's row ``p`` and the yaw's ``h``: on where ``h != 0`` and
-    ``|p| >= pulse_ratio |h|``, with the direction ``n = [-p1, p0] / |p|``
-    (normal to ``p``: by the estimate it leaves the pitch alone) and the
-    ratio ``|p| / |h|``.
+    For the pitch's row ``p`` (:func:`pitch_row`) and the yaw's ``h`` of
+    ``Theta2_hat``: on where ``h != 0`` and ``|p| >= pulse_ratio |h|``, with
+    the direction ``n = [-p1, p0] / |p|`` (normal to ``p``: by the estimate
+    it leaves the pitch alone) and the ratio ``|p| / |h|``; and where there is
+    no estimate yet (``h = 0``, the yaw below the noise) but a pitch row, with
+    a finite ``pulse_ratio``: on, with the ratio ``pulse_ratio``.
     """
-    p0 = y[THETA + 2]
-    p1 = y[THETA + 3]
+    ratio = g[G_PULSE_RATIO]
+    if not math.isfinite(ratio):
+        return False, 0.0, 0.0, 0.0
+    p0, p1 = pitch_row(y, g)
     npn = math.hypot(p0, p1)
     nh = math.hypot(y[THETA + 4], y[THETA + 5])
-    if not (nh > 0.0 and npn >= g[G_PULSE_RATIO] * nh):
+    if nh == 0.0 and npn > 0.0:
+        return True, -p1 / npn, p0 / npn, ratio  # the yaw has not answered yet
+    if not (nh > 0.0 and npn >= ratio * nh):
         return False, 0.0, 0.0, 0.0
     return True, -p1 / npn, p0 / npn, npn / nh
 
