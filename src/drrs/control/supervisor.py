@@ -88,16 +88,20 @@ def excitation(t: float, y: FloatArray, g: FloatArray, om: FloatArray) -> None: 
     if y[MEAS] >= g[G_T_HOLD]:
         on, n0, n1, ratio = pulse(y, g)
         if on:
+            q0, q1 = pitch_row(y, g)
+            nq = q0 * q0 + q1 * q1
+            w = g[G_FREQUENCY]
             ap = min(a * ratio * g[G_PULSE_GAIN], math.exp(g[G_LOG_A_MAX]))
+            if y[THETA + 4] != 0.0 or y[THETA + 5] != 0.0:
+                # no faster a yaw swing than its rate bound, by the estimate
+                ap = min(ap, g[G_YAW_RATE_SAFE] * w * ratio / math.sqrt(nq))
             tau = y[MEAS] - g[G_T_HOLD] - g[G_PULSE_QUIET]
-            sn = math.sin(g[G_FREQUENCY] * tau) if tau > 0.0 else 0.0
+            sn = math.sin(w * tau) if tau > 0.0 else 0.0
             om[0] = n0 * ap * sn
             om[1] = n1 * ap * sn
             wc = g[G_PULSE_HOLD]
             if wc > 0.0:  # the pitch held along its estimated row
                 vp = -wc * wc * (y[0] - y[POSE]) - 2.0 * wc * y[2]
-                q0, q1 = pitch_row(y, g)
-                nq = q0 * q0 + q1 * q1
                 om[0] += q0 * vp / nq
                 om[1] += q1 * vp / nq
             return
