@@ -205,13 +205,21 @@ class RobustController(Controller):
         a turn (``pi / w``) after ``t_hold`` (and ``pulse_quiet``). A yaw that
         weak barely answers the rotating input, whose growth the pitch stops,
         and its row is left in the noise; the pulse makes it answer, and what
-        it moves of the pitch corrects the pitch's row. ``inf`` (the
-        default): no pulse; set by :meth:`for_sampled_loop` on a rig.
+        it moves of the pitch corrects the pitch's row. Where there is no
+        estimate yet once ``t_hold`` has passed (the yaw's answer below the
+        noise leaves no solution with an invertible ``Theta2``), the pulse
+        goes across the pitch row's own least-squares solution, with the
+        ratio ``pulse_ratio`` (:func:`drrs.control.supervisor.pitch_row`).
+        ``inf`` (the default): no pulse; set by :meth:`for_sampled_loop` on a
+        rig.
         (A pulse across the yaw's row, where the pitch is the weak angle, was
         measured worse.)
     pulse_gain : float
         Amplitude of the pulse per unit of the row ratio and of the rotating
-        input's amplitude ``a`` [-].
+        input's amplitude ``a`` [-]. Where there is an estimate, the pulse is
+        also at most ``yaw_rate_safe w / |h|`` (``h`` the yaw's row of
+        ``Theta2_hat``), which by the estimate swings the yaw at its rate
+        bound.
     pulse_hold : float
         Bandwidth ``w_c`` [rad/s] of a hold of the pitch during the pulse: the
         input ``p_hat v_p / |p_hat|^2`` along the estimated pitch row, ``v_p =

@@ -75,14 +75,16 @@ def excitation(t: float, y: FloatArray, g: FloatArray, om: FloatArray) -> None: 
 
     The rotating input ``a [cos wt, sin wt]``, ``a = exp(min(loga, log a_max))``;
     once the response has been measurable for ``t_hold``, where the pitch's row
-    of ``Theta2_hat`` is ``pulse_ratio`` times the yaw's (:func:`pulse`), the
-    pulse across the pitch's row instead::
+    of ``Theta2_hat`` is ``pulse_ratio`` times the yaw's, or before any estimate
+    (:func:`pulse`), the pulse across the pitch's row instead::
 
         Omega = a_p sin(w tau) n,   a_p = min(a ratio pulse_gain, a_max),
         tau = meas - t_hold - pulse_quiet (0 before)
 
-    plus, with ``pulse_hold`` ``w_c > 0``, the pitch's hold along its estimated
-    row ``p``: ``p v_p / |p|^2``, ``v_p = -w_c^2 (phi_v - phi_v0) - 2 w_c dphi_v``.
+    and, where there is an estimate (its yaw row ``h`` not 0), ``a_p`` at most
+    ``yaw_rate_safe w / |h|``: by the estimate, a yaw swing at its rate bound;
+    plus, with ``pulse_hold`` ``w_c > 0``, the pitch's hold along its row ``p``
+    (:func:`pitch_row`): ``p v_p / |p|^2``, ``v_p = -w_c^2 (phi_v - phi_v0) - 2 w_c dphi_v``.
     """
     a = math.exp(min(y[LOGA], g[G_LOG_A_MAX]))
     if y[MEAS] >= g[G_T_HOLD]:
