@@ -14,8 +14,8 @@ paper's own design does"):
    angular rate reaches ``rate_measurable`` (then ``A`` is held), never beyond
    ``a_max``, and shrinks again if an angle leaves ``angle_safe``. The closed
    loop starts once the response has been measurable for ``t_hold`` and the
-   estimate has settled on an accepted least-squares solution. On a noisy
-   rig a yaw much weaker than the pitch is first made to answer by a pulse
+   estimate has settled on an accepted least-squares solution. On a rig a
+   yaw much weaker than the pitch is first made to answer by a pulse
    across the pitch's row (``pulse_ratio``).
 2. **Least squares instead of the gradient update.** The estimate follows the
    regularized least-squares solution of the same data matrices
@@ -187,7 +187,7 @@ class RobustController(Controller):
         with ``"pitch"`` the excitation goes on growing, the yaw (which turns
         freely) swinging up to ``yaw_safe``, until the pitch answers. Where
         the pitch is the stronger angle it answers first, as before. Set to
-        ``"pitch"`` by :meth:`for_sampled_loop` on a noisy rig. With
+        ``"pitch"`` by :meth:`for_sampled_loop` on a rig. With
         ``"pitch"``, from a start at rest (after the warm-up), an angle also
         answers when the amplitude of its swing at the excitation's frequency
         ``w``, ``hypot(dphi - dphi_b, w (phi - phi_b))`` about a baseline
@@ -209,13 +209,21 @@ class RobustController(Controller):
         a turn (``pi / w``) after ``t_hold`` (and ``pulse_quiet``). A yaw that
         weak barely answers the rotating input, whose growth the pitch stops,
         and its row is left in the noise; the pulse makes it answer, and what
-        it moves of the pitch corrects the pitch's row. ``inf`` (the
-        default): no pulse; set by :meth:`for_sampled_loop` on a noisy rig.
+        it moves of the pitch corrects the pitch's row. Where there is no
+        estimate yet once ``t_hold`` has passed (the yaw's answer below the
+        noise leaves no solution with an invertible ``Theta2``), the pulse
+        goes across the pitch row's own least-squares solution, with the
+        ratio ``pulse_ratio`` (:func:`drrs.control.supervisor.pitch_row`).
+        ``inf`` (the default): no pulse; set by :meth:`for_sampled_loop` on a
+        rig.
         (A pulse across the yaw's row, where the pitch is the weak angle, was
         measured worse.)
     pulse_gain : float
         Amplitude of the pulse per unit of the row ratio and of the rotating
-        input's amplitude ``a`` [-].
+        input's amplitude ``a`` [-]. Where there is an estimate, the pulse is
+        also at most ``yaw_rate_safe w / |h|`` (``h`` the yaw's row of
+        ``Theta2_hat``), which by the estimate swings the yaw at its rate
+        bound.
     pulse_hold : float
         Bandwidth ``w_c`` [rad/s] of a hold of the pitch during the pulse: the
         input ``p_hat v_p / |p_hat|^2`` along the estimated pitch row, ``v_p =
@@ -250,7 +258,8 @@ class RobustController(Controller):
         excursion are then measured from a baseline that follows the arm's
         own motion (``moving_bandwidth``) instead of the starting state.
         ``inf`` (the default): never. Set by :meth:`for_sampled_loop` to the
-        rate estimates' noise.
+        rate estimates' noise (at least its floor,
+        :data:`drrs.control.robust_rig.RIG_RATE_NOISE_FLOOR`).
     moving_bandwidth : float
         Bandwidth [rad/s] of a moving start's baseline, a first-order
         low-pass of the state: the arm's own swing (gravity, the start's
