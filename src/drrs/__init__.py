@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from drrs.errors import CommandError, ConfigError, DrrsError, ParameterError
     from drrs.model import allocation_matrix, dynamics, regressor, theta_true
     from drrs.params import PlantParams, preset
+    from drrs.presetfile import preset_from_file, read_preset_file
     from drrs.simulation import Result, simulate
 
 #: Where each public name lives.
@@ -45,6 +46,8 @@ _HOMES = {
     "theta_true": "drrs.model",
     "PlantParams": "drrs.params",
     "preset": "drrs.params",
+    "preset_from_file": "drrs.presetfile",
+    "read_preset_file": "drrs.presetfile",
     "Result": "drrs.simulation",
     "simulate": "drrs.simulation",
 }
@@ -66,6 +69,8 @@ __all__ = [
     "dynamics",
     "make_controller",
     "preset",
+    "preset_from_file",
+    "read_preset_file",
     "regressor",
     "simulate",
     "theta_true",
