@@ -372,8 +372,20 @@ def geometry_for(run: Run, preset_name: str | None, sets: dict[str, float]) -> P
     """The plant drawn: ``preset_name`` (default the recording's preset, else ``paper``).
 
     The recording's ``--set`` overrides apply under the preset it names, then ``sets``.
+    A run made from a preset file (its preset ``"file:..."``) is drawn with the
+    parameters it recorded.
     """
     meta_preset = run.meta.get("preset")
+    meta_params = run.meta.get("params")
+    if (
+        preset_name is None
+        and isinstance(meta_preset, str)
+        and meta_preset.startswith("file:")
+        and isinstance(meta_params, dict)
+    ):
+        return with_overrides(
+            PlantParams(**{str(k): float(v) for k, v in meta_params.items()}), sets
+        )
     name = preset_name or (meta_preset if isinstance(meta_preset, str) else "paper")
     overrides: dict[str, float] = {}
     meta_sets = run.meta.get("sets")

@@ -16,7 +16,8 @@ parser), :mod:`~drrs.cli.usage` (its one-line errors and help layout),
 :mod:`~drrs.cli.progress` (progress and summary lines),
 :mod:`~drrs.cli.interrupts` (signals and their exit codes), and one module per
 group of subcommands: :mod:`~drrs.cli.simulate`, :mod:`~drrs.cli.rig` (``run``,
-``replay``), :mod:`~drrs.cli.figures` (``plot``, ``animate``),
+``replay``), :mod:`~drrs.cli.identify` (``identify``), :mod:`~drrs.cli.figures`
+(``plot``, ``animate``),
 :mod:`~drrs.cli.scenario` (``run-scenario``) and :mod:`~drrs.cli.study`
 (``paper``, ``montecarlo``). No module outside this package imports it.
 """

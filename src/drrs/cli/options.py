@@ -17,6 +17,7 @@ from drrs.errors import ConfigError
 from drrs.params import PARAMETER_NAMES, PlantParams, preset, preset_names, with_overrides
 from drrs.parsing import parse_number, parse_vector
 from drrs.parsing import parse_sets as parse_sets
+from drrs.presetfile import PresetFile, read_preset_file
 from drrs.validate import PLANTS
 from drrs.version import __version__
 
@@ -55,8 +56,38 @@ def _plant_kw(func: Callable[..., Any], plant: str) -> dict[str, Any]:
     return {}
 
 
+def _preset_file(args: argparse.Namespace) -> PresetFile | None:
+    """The ``--preset-file`` of ``args`` read (and checked against ``--plant``), or ``None``."""
+    path = getattr(args, "preset_file", None)
+    if path is None:
+        return None
+    cached = getattr(args, "_preset_file_read", None)
+    if isinstance(cached, PresetFile):
+        return cached
+    if args.preset not in (None, DEFAULT_PRESET):
+        raise ConfigError(
+            f"--preset {args.preset} and --preset-file {path} both give the plant; keep one"
+        )
+    pf = read_preset_file(path)
+    if args.plant is not None and args.plant != pf.plant:
+        raise ConfigError(
+            f"--preset-file {path} holds for the {pf.plant} plant model, not the {args.plant}; "
+            f"give --plant {pf.plant}"
+        )
+    args._preset_file_read = pf
+    return pf
+
+
 def _params(args: argparse.Namespace) -> PlantParams:
-    return with_overrides(preset(args.preset), parse_sets(args.set))
+    pf = _preset_file(args)
+    base = pf.params if pf is not None else preset(args.preset)
+    return with_overrides(base, parse_sets(args.set))
+
+
+def _preset_label(args: argparse.Namespace) -> str:
+    """What the plant came from, for a run's metadata: the preset's name or the file."""
+    path = getattr(args, "preset_file", None)
+    return f"file:{path}" if path is not None else str(args.preset)
 
 
 def _command(args: argparse.Namespace) -> Command:
@@ -100,7 +131,11 @@ def _finite_option(name: str, value: float | None, *, positive: bool = True) -> 
 
 def _effects_from_args(args: argparse.Namespace, base: RigEffects | None = None) -> RigEffects:
     if base is None:
-        base = RigEffects() if args.effects == "none" else preset_effects(args.preset)
+        pf = _preset_file(args)
+        if args.effects == "none":
+            base = RigEffects()
+        else:
+            base = pf.effects if pf is not None else preset_effects(args.preset)
     overrides: dict[str, float] = {}
     for item in args.effect:
         name, sep, text = item.partition("=")
@@ -120,6 +155,14 @@ def _add_plant_options(s: argparse.ArgumentParser, *, from_recording: bool = Fal
         default=None if from_recording else DEFAULT_PRESET,
         choices=preset_names(),
         help="base plant parameters" + (f" (default: {dflt})" if dflt else ""),
+    )
+    s.add_argument(
+        "--preset-file",
+        default=None,
+        metavar="FILE",
+        help="base plant parameters and rig effects from a preset file (TOML, e.g. written "
+        "by drrs identify) instead of --preset"
+        + (" (replays through that model instead of the recording's)" if from_recording else ""),
     )
     s.add_argument(
         "--plant",

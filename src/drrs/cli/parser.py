@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from drrs.cli import figures, rig, scenario, simulate, study
+from drrs.cli import figures, identify, rig, scenario, simulate, study
 from drrs.cli.options import _version
 from drrs.cli.usage import EPILOG as EPILOG
 from drrs.cli.usage import _Formatter as _Formatter
@@ -45,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     simulate.add_parser(sub)
     rig.add_parsers(sub)
+    identify.add_parser(sub)
     figures.add_parsers(sub)
     scenario.add_parser(sub)
     study.add_parsers(sub)

@@ -22,7 +22,10 @@ from drrs.cli.options import (
     _criterion,
     _effects_from_args,
     _finite_option,
+    _params,
     _plant_kw,
+    _preset_file,
+    _preset_label,
     _version,
     _x0,
     parse_sets,
@@ -32,7 +35,7 @@ from drrs.commands import parse_command
 from drrs.control.designs import make_controller
 from drrs.effects import RigEffects, effects_with_overrides, preset_effects
 from drrs.errors import ConfigError, DrrsError
-from drrs.params import preset, preset_names, with_overrides
+from drrs.params import PlantParams, preset, preset_names, with_overrides
 from drrs.rig import (
     Rig,
     SafetyLimits,
@@ -67,7 +70,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if not aero2 and (args.virtual or args.board_id is not None):
         raise ConfigError("--virtual and --board-id are options of --rig aero2; drop them")
     if isinstance(args.preset, _RigDefault):
-        args.preset = "quanser_aero2" if aero2 else str(args.preset)
+        # a preset file gives the plant instead; the rig's default gives way to it
+        args.preset = "quanser_aero2" if aero2 and args.preset_file is None else str(args.preset)
     check_record_path(args.record, overwrite=args.overwrite)
     check_output_path(args.record, "--record")
     for name in ("duration", "rate", "max_lateness"):
@@ -84,7 +88,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--fsync-every {args.fsync_every} must be 0 (never) or positive")
     crit = _criterion(args)
     sets = parse_sets(args.set)
-    params = with_overrides(preset(args.preset), sets)
+    params = _params(args)
     command = _command(args)
     x0 = _x0(args)
     effects = _effects_from_args(args)
@@ -116,9 +120,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     meta: dict[str, object] = {
         "rig": args.rig,
-        "preset": args.preset,
+        "preset": _preset_label(args),
         "plant": args.plant,
         "sets": sets,
+        "params": dataclasses.asdict(params),
         "command_spec": args.command,
         "interp": args.interp,
         "x0": None if x0 is None else x0.tolist(),
@@ -205,6 +210,8 @@ def _same(a: object, b: object) -> bool:
 
 def _cmd_replay(args: argparse.Namespace) -> int:
     rec = read_recording(args.record)
+    if args.preset_file is not None:
+        return _replay_through_file(args, rec)
     meta = rec.meta
 
     def setting(option: str, given: object, key: str, fallback: object) -> Any:
@@ -219,7 +226,9 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         return recorded
 
     preset_name = setting("--preset", args.preset, "preset", DEFAULT_PRESET)
-    if preset_name not in preset_names():
+    recorded_params = meta.get("params")
+    from_file = str(preset_name).startswith("file:") and isinstance(recorded_params, dict)
+    if not from_file and preset_name not in preset_names():
         raise ConfigError(f"the recording's preset {preset_name!r} is not one of {preset_names()}")
     plant = setting("--plant", args.plant, "plant", DEFAULT_PLANT)
     sets = setting("--set", parse_sets(args.set) if args.set else None, "sets", {})
@@ -227,7 +236,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     base: RigEffects | None = None
     if args.effects == "none":
         base = RigEffects()
-    elif args.effects == "preset":
+    elif args.effects == "preset" and not from_file:
         base = preset_effects(str(preset_name))
     elif isinstance(recorded_effects, dict):
         base = RigEffects(**recorded_effects)
@@ -242,8 +251,33 @@ def _cmd_replay(args: argparse.Namespace) -> int:
                 + ", ".join(f"{k} {mine[k]} (recorded {recorded_effects.get(k)})" for k in differ)
                 + "; replay uses what the recording says: drop --effects/--effect"
             )
-    params = with_overrides(preset(str(preset_name)), {k: float(v) for k, v in dict(sets).items()})
-    fit = replay_model(rec, params, effects, plant=str(plant))
+    if from_file:
+        # the run's own parameters (its preset file's, with its --set applied)
+        assert isinstance(recorded_params, dict)
+        params = PlantParams(**{k: float(v) for k, v in recorded_params.items()})
+    else:
+        params = with_overrides(
+            preset(str(preset_name)), {k: float(v) for k, v in dict(sets).items()}
+        )
+    return _replay_report(rec, params, effects, str(plant), f"{preset_name}, {plant}")
+
+
+def _replay_through_file(args: argparse.Namespace, rec: Any) -> int:
+    """``drrs replay --preset-file FILE``: the recording through that file's model."""
+    pf = _preset_file(args)
+    assert pf is not None
+    plant = pf.plant if args.plant is None else args.plant
+    base = RigEffects() if args.effects == "none" else pf.effects
+    effects = _effects_from_args(args, base)
+    params = with_overrides(pf.params, parse_sets(args.set))
+    return _replay_report(rec, params, effects, plant, f"{args.preset_file}, {plant}")
+
+
+def _replay_report(
+    rec: Any, params: PlantParams, effects: RigEffects, plant: str, label: str
+) -> int:
+    meta = rec.meta
+    fit = replay_model(rec, params, effects, plant=plant)
     state = "complete" if rec.complete else "cut short (no end mark)"
     tail = ""
     spec, rate = meta.get("command_spec"), meta.get("rate")
@@ -260,8 +294,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         except DrrsError:
             tail = f"; the recorded command {spec!r} cannot be rebuilt here"
     print(
-        f"drrs replay: {len(fit.t)} samples, recording {state}; model ({preset_name}, "
-        f"{plant}) minus record: RMS [{fit.residual_rms[0]:.3g}, {fit.residual_rms[1]:.3g}] rad, "
+        f"drrs replay: {len(fit.t)} samples, recording {state}; model ({label}"
+        f") minus record: RMS [{fit.residual_rms[0]:.3g}, {fit.residual_rms[1]:.3g}] rad, "
         f"max [{fit.residual_max[0]:.3g}, {fit.residual_max[1]:.3g}] rad{tail}"
     )
     return EXIT_OK

@@ -19,6 +19,7 @@ from drrs.cli.options import (
     _params,
     _phi_v_limit,
     _plant_kw,
+    _preset_label,
     _x0,
 )
 from drrs.cli.progress import _report, _Ticker
@@ -116,7 +117,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     # what made the run, so that plot, animate and replay redraw it as it was
     res.meta.update(
         {
-            "preset": args.preset,
+            "preset": _preset_label(args),
             "sets": parse_sets(args.set),
             "params": dataclasses.asdict(params),
             "command_spec": args.command,

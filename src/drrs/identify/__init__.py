@@ -158,20 +158,20 @@ def summary(ident: Identification) -> str:
         "Theta2_22",
     )
     rows = [
-        f"  {n:10s} {v: .6g}  [{lo: .6g}, {hi: .6g}]"
+        f"  {n:14s} {v: .6g}  [{lo: .6g}, {hi: .6g}]"
         for n, v, lo, hi in zip(names, ident.theta, ident.theta_low, ident.theta_high, strict=True)
     ]
     for table in (ident.pitch, ident.yaw):
         rows += [
-            f"  {n:10s} {e.value: .6g}  [{e.low: .6g}, {e.high: .6g}]"
+            f"  {n:14s} {e.value: .6g}  [{e.low: .6g}, {e.high: .6g}]"
             for n, e in table.items()
             if n not in ("theta_v", "theta_h", "T11", "T12", "T21", "T22")
         ]
     lag = ident.rotor_lag
     rows.append(
-        f"  rotor_lag  {lag.value: .6g}  [{lag.low: .6g}, {lag.high: .6g}] s"
+        f"  {'rotor_lag':14s} {lag.value: .6g}  [{lag.low: .6g}, {lag.high: .6g}] s"
         if lag.std > 0
-        else f"  rotor_lag  {lag.value: .6g} s (given)"
+        else f"  {'rotor_lag':14s} {lag.value: .6g} s (given)"
     )
-    rows.append(f"  input_delay {ident.input_delay} samples")
+    rows.append(f"  {'input_delay':14s} {ident.input_delay} samples")
     return "\n".join(rows)
