@@ -21,7 +21,8 @@ from drrs.experiments import run_paper
 from drrs.montecarlo import DEFAULT_DT, run_study
 from drrs.montecarlo.budget import check_study_budget
 from drrs.montecarlo.report import RIG_WINDOW, has_rig_effects
-from drrs.montecarlo.rig import MAX_RATE, MIN_RATE, sampled_settings
+from drrs.montecarlo.rig import MAX_RATE, MIN_RATE, ScaledEffects, sampled_settings
+from drrs.presetfile import read_preset_file
 from drrs.runio import write_json_atomic
 from drrs.sampled.controller import COMMAND_RATES
 from drrs.validate import (
@@ -98,8 +99,23 @@ def _rig_options(args: argparse.Namespace) -> tuple[float | None, str | None]:
             f"--rate {rate:g} must be a sample rate from {MIN_RATE:g} to {MAX_RATE:g} Hz, "
             "e.g. --rate 500 (or no --rate for the continuous study)"
         )
-    r, _ = sampled_settings(rate, args.effects)
-    return r, args.effects
+    effects: Any = args.effects
+    if args.preset_file is not None:
+        if args.effects is not None:
+            raise ConfigError(
+                f"--effects {args.effects} and --preset-file {args.preset_file} both give the "
+                "rig effects; keep one"
+            )
+        pf = read_preset_file(args.preset_file)
+        if pf.plant != args.plant:
+            raise ConfigError(
+                f"--preset-file {args.preset_file} holds for the {pf.plant} plant model, not the "
+                f"{args.plant}; give --plant {pf.plant}"
+            )
+        # the file's effects belong to its plant: scaled to each plant, as a preset's
+        effects = ScaledEffects(pf.effects, pf.params, f"file:{args.preset_file}")
+    r, _ = sampled_settings(rate, effects)
+    return r, effects
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
@@ -176,7 +192,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         feas_text = f"; {n_inf} infeasible, none feasible"
     rig_text = ""
     if rate is not None:
-        rig_text = f" sampled at {rate:g} Hz, effects {effects or 'ideal'}"
+        label = effects.name if isinstance(effects, ScaledEffects) else effects
+        rig_text = f" sampled at {rate:g} Hz, effects {label or 'ideal'}"
         rig_text += ", scaled per plant," if effects and effects != "paper" else ","
     if args.initial != "rest":
         rig_text += f" initial state {args.initial},"
@@ -266,6 +283,14 @@ def add_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
         choices=effects_preset_names(),
         help="rig effects of the sampled loop: quanser_aero2 (the Aero 2's, scaled to each "
         "plant's size, docs/rig.md) or paper (none); without --rate the loop runs at 500 Hz",
+    )
+    m.add_argument(
+        "--preset-file",
+        default=None,
+        metavar="FILE",
+        help="rig effects from a preset file (e.g. written by drrs identify), scaled to each "
+        "plant from the file's own plant as --effects scales a preset's; without --rate the "
+        "loop runs at 500 Hz",
     )
     m.add_argument(
         "--initial",

@@ -130,9 +130,28 @@ def noise_entropy(seed: int, index: int, kind: str) -> tuple[int, int, int]:
     return (int(seed), int(index), STREAM_NOISE[kind])
 
 
+@dataclass(frozen=True)
+class ScaledEffects:
+    """A rig's effects with the plant they belong to, scaled to each plant of a study.
+
+    What ``--effects PRESET`` does with a named preset, for effects from
+    elsewhere (a preset file, :func:`drrs.read_preset_file`):
+    :func:`drrs.effects.scaled_to` ``(effects, params, reference=reference)``.
+    ``name`` labels the study's report and store key.
+    """
+
+    effects: RigEffects
+    reference: PlantParams
+    name: str
+
+
+#: What a study's ``effects`` may be: a preset name, effects used as given, or scaled ones.
+StudyEffects = str | RigEffects | ScaledEffects
+
+
 def sampled_settings(
-    rate: float | None, effects: str | RigEffects | None
-) -> tuple[float | None, str | RigEffects | None]:
+    rate: float | None, effects: StudyEffects | None
+) -> tuple[float | None, StudyEffects | None]:
     """The study's ``(rate, effects)``: ``None, None`` continuous, else a rate and effects.
 
     ``effects`` alone gives :data:`DEFAULT_RATE`; ``rate`` alone the ideal
@@ -158,18 +177,20 @@ def sampled_settings(
             raise ConfigError(
                 f"effects preset {effects!r} has no plant preset of the same name to scale from"
             )
-    elif not isinstance(effects, RigEffects):
+    elif not isinstance(effects, (RigEffects, ScaledEffects)):
         raise ConfigError(
-            f"effects={effects!r} must be a preset name ({', '.join(effects_preset_names())}) "
-            "or a drrs.effects.RigEffects"
+            f"effects={effects!r} must be a preset name ({', '.join(effects_preset_names())}), "
+            "a drrs.effects.RigEffects or a drrs.montecarlo.rig.ScaledEffects"
         )
     return (DEFAULT_RATE if r is None else r), effects
 
 
-def plant_effects(effects: str | RigEffects, params: PlantParams) -> RigEffects:
+def plant_effects(effects: StudyEffects, params: PlantParams) -> RigEffects:
     """The effects on one plant: a preset scaled to it, or the object as given."""
     if isinstance(effects, RigEffects):
         return effects
+    if isinstance(effects, ScaledEffects):
+        return scaled_to(effects.effects, params, reference=effects.reference)
     return scaled_to(preset_effects(effects), params, reference=preset(effects))
 
 
@@ -197,7 +218,7 @@ def plant_substep(params: PlantParams, effects: RigEffects, plant: str = DEFAULT
     return max(SAMPLED_MIN_SUBSTEP, min(SAMPLED_MAX_SUBSTEP, 1.0 / k))
 
 
-def effects_config(effects: str | RigEffects | None) -> dict[str, Any] | None:
+def effects_config(effects: StudyEffects | None) -> dict[str, Any] | None:
     """How the study's effects enter its store key and report (``None``: continuous).
 
     A preset: its name, its values, the scaling rule and the reference plant
@@ -213,6 +234,14 @@ def effects_config(effects: str | RigEffects | None) -> dict[str, Any] | None:
             "scaling": SCALING_RULE,
             "reference_plant": dataclasses.asdict(preset(effects)),
             "ideal": preset_effects(effects).ideal,
+        }
+    if isinstance(effects, ScaledEffects):
+        return {
+            "preset": effects.name,
+            "values": finite_effects(effects.effects),
+            "scaling": SCALING_RULE,
+            "reference_plant": dataclasses.asdict(effects.reference),
+            "ideal": effects.effects.ideal,
         }
     return {
         "preset": None,

@@ -29,7 +29,6 @@ from typing import Any
 from drrs.batch import check_local_jobs, run_batch
 from drrs.commands import Harmonic, Step
 from drrs.control.registry import controller_names, make_controller, worker_reference
-from drrs.effects import RigEffects
 from drrs.errors import ConfigError
 from drrs.model import DEFAULT_PLANT, check_plant
 from drrs.montecarlo.budget import check_study_budget
@@ -57,6 +56,7 @@ from drrs.montecarlo.rig import (
     SAMPLED_MAX_SUBSTEP,
     STREAM_NOISE,
     RunSetup,
+    StudyEffects,
     check_initial,
     effects_config,
     initial_config,
@@ -112,7 +112,7 @@ def study_config(
     duration: float = DURATION,
     plant: str = DEFAULT_PLANT,
     rate: float | None = None,
-    effects: str | RigEffects | None = None,
+    effects: StudyEffects | None = None,
     initial: str = "rest",
     command_rate: str = "exact",
 ) -> dict[str, Any]:
@@ -147,7 +147,7 @@ def study_config(
 
 def rig_config(
     rate: float | None,
-    effects: str | RigEffects | None,
+    effects: StudyEffects | None,
     initial: str,
     command_rate: str = "exact",
 ) -> dict[str, Any]:
@@ -210,7 +210,7 @@ def run_setups(
     *,
     seed: int,
     rate: float | None,
-    effects: str | RigEffects | None,
+    effects: StudyEffects | None,
     initial: str,
     plant: str = DEFAULT_PLANT,
     command_rate: str = "exact",
@@ -251,7 +251,7 @@ def run_study(
     duration: float = DURATION,
     plant: str = DEFAULT_PLANT,
     rate: float | None = None,
-    effects: str | RigEffects | None = None,
+    effects: StudyEffects | None = None,
     initial: str = "rest",
     command_rate: str = "exact",
 ) -> dict[str, Any]:
@@ -292,10 +292,12 @@ def run_study(
         Run every plant in the sampled-data loop at this rate [Hz]
         (:func:`drrs.sampled.simulate_sampled`), from 1 Hz to 10 kHz; default
         the continuous loop (or 500 Hz when ``effects`` is given).
-    effects : str or RigEffects, optional
+    effects : str, RigEffects or ScaledEffects, optional
         Rig effects of the sampled loop: a preset name (``"quanser_aero2"``),
-        scaled to each plant by :func:`drrs.effects.scaled_to`, or an object
-        used as given on every plant; default none (exact angles).
+        scaled to each plant by :func:`drrs.effects.scaled_to`, a
+        :class:`~drrs.montecarlo.rig.ScaledEffects` (effects with their own
+        plant, e.g. a preset file's, scaled alike), or a ``RigEffects`` used as
+        given on every plant; default none (exact angles).
     initial : {"rest", "random"}
         Each plant starts at rest at zero, or at a state drawn per plant from
         :data:`drrs.montecarlo.rig.INITIAL_RANGES`.

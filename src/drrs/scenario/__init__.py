@@ -14,6 +14,9 @@ A ``run`` scenario (the default kind)::
     preset = "paper"         # drrs.preset names
     model = "gimbal"         # or "paper" (the paper's printed equations)
     beta_a = "pi/3"          # overrides of the preset: numbers or pi expressions
+    # preset_file = "rig.toml"  # instead of preset: a preset file (drrs identify),
+                             # relative to this file; its effects are the base of
+                             # [effects] unless that names a preset
 
     [effects]                # rig effects of the sampled loop
     preset = "quanser_aero2" # or "none"
@@ -40,7 +43,8 @@ output folder), ``rate``, ``[controller] name``, ``[plant] model``,
 ``[effects]`` and ``[output] json`` and ``figure``. An ``[effects]`` table
 holding only a ``preset`` is scaled to each plant
 (:func:`drrs.effects.scaled_to`); one with overrides is used as given on every
-plant.
+plant; one holding only ``preset_file = "rig.toml"`` (a preset file, relative
+to the scenario's folder) is scaled to each plant from the file's own plant.
 
 A scenario file is data, safe to run when someone else wrote it: it names no
 network endpoint (a ``scheduler`` key is refused; the Dask scheduler is given

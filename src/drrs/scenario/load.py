@@ -16,7 +16,7 @@ from drrs.errors import ConfigError
 from drrs.model import PLANTS
 from drrs.montecarlo import DEFAULT_DT, DURATION, RMS_FROM, run_study
 from drrs.montecarlo.budget import check_study_budget
-from drrs.montecarlo.rig import check_rate, sampled_settings
+from drrs.montecarlo.rig import ScaledEffects, check_rate, sampled_settings
 from drrs.sampled import simulate_sampled
 from drrs.simulation import simulate
 from drrs.validate import check_budget, estimate_run
@@ -34,6 +34,7 @@ from drrs.scenario.parts import (
     _no_endpoint,
     _output,
     _plant,
+    _preset_file,
 )
 from drrs.scenario.values import (
     _Context,
@@ -134,7 +135,7 @@ def _validate_run(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
     _only(ctx, [], data, RUN_KEYS)
     s: dict[str, Any] = {}
     plant_raw = data.get("plant", {})
-    s["params"], s["model"] = _plant(ctx, plant_raw)
+    s["params"], s["model"], pf = _plant(ctx, plant_raw)
     preset_name = plant_raw.get("preset", "paper") if isinstance(plant_raw, dict) else "paper"
     s["duration"] = _positive(ctx, ["duration"], data.get("duration", 20.0))
     s["rate"] = _positive(ctx, ["rate"], data["rate"]) if "rate" in data else None
@@ -153,7 +154,9 @@ def _validate_run(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
                 raise ctx.fail([key], "applies to the sampled loop only: give rate too")
         s["effects"] = None
     else:
-        s["effects"] = _effects(ctx, data.get("effects", {}), preset_name)
+        s["effects"] = _effects(
+            ctx, data.get("effects", {}), preset_name, None if pf is None else pf.effects
+        )
     if "actuator_lag" in data:
         lag = _number(ctx, ["actuator_lag"], data["actuator_lag"])
         if lag < 0:
@@ -247,12 +250,19 @@ def _validate_montecarlo(ctx: _Context, data: dict[str, Any]) -> dict[str, Any]:
             raise ctx.fail(
                 ["effects"], "this version of drrs.montecarlo.run_study has no rig effects"
             )
-        effects = _effects(ctx, data["effects"], "paper")
         table = data["effects"]
-        name = table.get("preset", "paper")
-        # A preset alone is scaled to each plant, as ``drrs montecarlo --effects``
-        # does; with overrides the effects are used as given on every plant.
-        extra["effects"] = name if set(table) == {"preset"} and name != "none" else effects
+        if isinstance(table, dict) and "preset_file" in table:
+            # a preset file's effects are scaled to each plant from the file's own
+            # plant, as drrs montecarlo --preset-file does
+            _only(ctx, ["effects"], table, ("preset_file",))
+            pf = _preset_file(ctx, ["effects", "preset_file"], table["preset_file"])
+            extra["effects"] = ScaledEffects(pf.effects, pf.params, f"file:{pf.source}")
+        else:
+            effects = _effects(ctx, table, "paper")
+            name = table.get("preset", "paper")
+            # A preset alone is scaled to each plant, as ``drrs montecarlo --effects``
+            # does; with overrides the effects are used as given on every plant.
+            extra["effects"] = name if set(table) == {"preset"} and name != "none" else effects
     if "plant" in data:
         t = _table(ctx, ["plant"], data["plant"])
         _only(ctx, ["plant"], t, ("model",))

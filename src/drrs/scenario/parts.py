@@ -22,6 +22,7 @@ from drrs.effects import (
 from drrs.errors import CommandError, DrrsError
 from drrs.model import DEFAULT_PLANT, PLANTS
 from drrs.params import PARAMETER_NAMES, preset, preset_names, with_overrides
+from drrs.presetfile import PresetFile, read_preset_file
 from drrs.scenario.values import (
     _Context,
     _int,
@@ -55,33 +56,64 @@ def _no_endpoint(ctx: _Context, data: Mapping[str, Any]) -> None:
         )
 
 
-def _plant(ctx: _Context, raw: Any) -> tuple[Any, str | None]:
+def _preset_file(ctx: _Context, key: list[str], raw: Any) -> PresetFile:
+    """A preset file named in a scenario, relative to the scenario's folder."""
+    name = _str(ctx, key, raw)
+    rel = Path(name)
+    if rel.is_absolute() or ".." in rel.parts:
+        raise ctx.fail(
+            key, f"{name!r} must be a path relative to the scenario's folder, without '..'"
+        )
+    path = Path(ctx.source).parent / rel
+    try:
+        return read_preset_file(path)
+    except DrrsError as exc:
+        raise ctx.fail(key, str(exc)) from None
+
+
+def _plant(ctx: _Context, raw: Any) -> tuple[Any, str | None, PresetFile | None]:
     t = _table(ctx, ["plant"], raw)
-    _only(ctx, ["plant"], t, ("preset", "model", *PARAMETER_NAMES))
+    _only(ctx, ["plant"], t, ("preset", "preset_file", "model", *PARAMETER_NAMES))
+    pf = None
+    if "preset_file" in t:
+        if "preset" in t:
+            raise ctx.fail(["plant", "preset_file"], "give preset or preset_file, not both")
+        pf = _preset_file(ctx, ["plant", "preset_file"], t["preset_file"])
     name = _str(ctx, ["plant", "preset"], t.get("preset", "paper"), preset_names())
     model = None
     if "model" in t:
         model = _str(ctx, ["plant", "model"], t["model"], tuple(PLANTS))
+        if pf is not None and model != pf.plant:
+            raise ctx.fail(
+                ["plant", "model"], f"the preset file holds for the {pf.plant} model, not {model}"
+            )
+    elif pf is not None:
+        model = pf.plant
     overrides = {
         k: _number(ctx, ["plant", k], v, allow_pi=True)
         for k, v in t.items()
         if k in PARAMETER_NAMES
     }
     try:
-        params = with_overrides(preset(name), overrides)
+        params = with_overrides(preset(name) if pf is None else pf.params, overrides)
     except DrrsError as exc:
         key = ["plant", next(iter(overrides))] if len(overrides) == 1 else ["plant"]
         raise ctx.fail(key, str(exc)) from None
-    return params, model
+    return params, model, pf
 
 
-def _effects(ctx: _Context, raw: Any, plant_preset: str) -> Any:
+def _effects(
+    ctx: _Context, raw: Any, plant_preset: str, file_effects: RigEffects | None = None
+) -> Any:
+    """The effects table; without a ``preset`` key its base is the plant's preset file's, if any."""
     t = _table(ctx, ["effects"], raw)
     _only(ctx, ["effects"], t, ("preset", *EFFECT_NAMES))
     name = _str(
         ctx, ["effects", "preset"], t.get("preset", plant_preset), (*effects_preset_names(), "none")
     )
     base = RigEffects() if name == "none" else preset_effects(name)
+    if file_effects is not None and "preset" not in t:
+        base = file_effects
     overrides = {}
     for k, v in t.items():
         if k == "preset":
