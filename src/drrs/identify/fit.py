@@ -62,6 +62,8 @@ RATE_KERNEL_SECONDS = 0.04
 MIN_RATE = 0.03
 #: ... for more than this fraction of the window.
 MAX_SLOW_FRACTION = 0.05
+#: Bandwidth of the Newey-West covariance, in supports of the smoothing kernel.
+HAC_SUPPORTS = 2
 #: Largest input delay searched [samples].
 MAX_DELAY = 3
 #: Range of the rotor lag searched [s].
@@ -226,7 +228,7 @@ class _Problem:
             slow = uniform_filter1d((r < min_rate).astype(float), 2 * m + 1)[m : len(r) - m]
             keep.append(slow[:: self.step] <= MAX_SLOW_FRACTION)
         self.keep = (keep[0], keep[1])
-        self.lags = math.ceil(2 * (2 * m + 1) / self.step)
+        self.lags = math.ceil(HAC_SUPPORTS * (2 * m + 1) / self.step)
 
     def columns(
         self, lag: float, delay: int
