@@ -218,6 +218,7 @@ COMMON = {
     "--require-rms": floats(0, 1),
     "--require-final": floats(0, 1),
     "--rms-from": floats(0, 2),
+    "--preset-file": st.sampled_from(["missing.toml", "rec.csv", "."]),
 }
 GRAMMAR = {
     "simulate": (
@@ -238,7 +239,8 @@ GRAMMAR = {
     "replay": (
         {"--record": st.sampled_from(["rec.csv", "cmd.csv", "missing.csv", "."])},
         {"--preset": COMMON["--preset"], "--plant": COMMON["--plant"], "--set": SETS,
-         "--effects": COMMON["--effects"], "--effect": EFFECTS},
+         "--effects": COMMON["--effects"], "--effect": EFFECTS,
+         "--preset-file": COMMON["--preset-file"]},
     ),
     "montecarlo": (
         {"--out": st.sampled_from(["mc.json", "sub/mc.json", "mc.csv", "rec.csv"])},
@@ -247,6 +249,12 @@ GRAMMAR = {
          "--dt": st.sampled_from(["0.02", "0.05"]), "--jobs": st.sampled_from(["1", "-1"]),
          "--scheduler": st.sampled_from(["none", "foo", "http://localhost:8787"]),
          "--store": st.sampled_from(["s.sqlite", "rec.csv", "mc.json"]), "--quiet": None},
+    ),
+    "identify": (
+        {"--out": st.sampled_from(["rig.toml", "sub/rig.toml", "rec.csv", "."])},
+        {"--overwrite": None, "--plant": COMMON["--plant"],
+         "--input-delay": st.integers(-1, 4).map(str), "--rotor-lag": floats(0, 1),
+         "--quiet": None},
     ),
     "paper": (
         {"--out": st.sampled_from(["res", "sub/res", "rec.csv"])},
@@ -275,6 +283,8 @@ def argv(draw):
             out += [name, draw(value(strat))]
     if cmd == "simulate" and not any(a in out for a in ("--duration",)):
         out += ["--duration", draw(floats(0.01, 2))]  # the default 20 s is slow as a sampled run
+    if cmd == "identify" and draw(st.integers(0, 9)) > 0:  # the recording, now and then missing
+        out.insert(1, draw(st.sampled_from(["rec.csv", "cmd.csv", "missing.csv", "."])))
     if cmd == "montecarlo" and "--n" not in out:
         out += ["--n", "1"]
     if cmd == "montecarlo" and "--jobs" not in out:
