@@ -27,9 +27,10 @@ from drrs.identify import identify, identify_file, physical
 from drrs.identify.regression import Kernel, rotor_speeds
 from drrs.model import theta_true
 from drrs.montecarlo.rig import ScaledEffects, plant_effects
-from drrs.presetfile import read_preset_file
+from drrs.presetfile import preset_text, read_preset_file
 from drrs.rig import Recorder, SimulatedRig, read_recording, run_realtime
 from drrs.sampled import SampledController, angle_error_bound
+from drrs.scenario import load_scenario
 
 AERO = drrs.preset("quanser_aero2")
 EFF = preset_effects("quanser_aero2")
@@ -355,3 +356,37 @@ def test_preset_file_errors_name_the_file_and_key(tmp_path):
     pf = read_preset_file(f)
     assert pf.params == AERO
     assert pf.effects == RigEffects()
+
+
+def test_scenarios_read_a_preset_file(tmp_path):
+    f = tmp_path / "rig.toml"
+    eff = dataclasses.replace(EFF, rotor_lag=0.12)
+    f.write_text(preset_text(VARIANT, eff, header="test"))
+    run = tmp_path / "run.toml"
+    run.write_text('rate = 500.0\n[plant]\npreset_file = "rig.toml"\n[effects]\nnoise_std = 0.0\n')
+    s = load_scenario(run).settings
+    assert s["params"] == VARIANT
+    assert s["effects"] == dataclasses.replace(eff, noise_std=0.0)  # the file's, overridden
+    assert s["model"] == "gimbal"
+    study = tmp_path / "mc.toml"
+    study.write_text('kind = "montecarlo"\nn = 2\n[effects]\npreset_file = "rig.toml"\n')
+    got = load_scenario(study).settings["extra"]["effects"]
+    assert got == ScaledEffects(eff, VARIANT, f"file:{tmp_path / 'rig.toml'}")
+    (tmp_path / "sub").mkdir()
+    outside = tmp_path / "sub" / "run.toml"
+    outside.write_text('[plant]\npreset_file = "../rig.toml"\n')
+    with pytest.raises(ConfigError, match="relative to the scenario's folder"):
+        load_scenario(outside)
+
+
+def test_montecarlo_with_a_preset_file(tmp_path, capsys):
+    f = tmp_path / "rig.toml"
+    f.write_text(preset_text(AERO, EFF))
+    out = tmp_path / "mc.json"
+    code = main(["montecarlo", "--controller", "oracle", "--preset-file", str(f), "--n", "1",
+                 "--jobs", "1", "--quiet", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    assert f"effects file:{f}, scaled per plant" in capsys.readouterr().err
+    code = main(["montecarlo", "--preset-file", str(f), "--effects", "quanser_aero2",
+                 "--out", str(out)])  # fmt: skip
+    assert code == 2
