@@ -51,16 +51,16 @@ def _meta(params, effects, plant="gimbal"):
     return {"plant": plant, "params": dataclasses.asdict(params), "effects": eff}
 
 
-def record_open_loop(path, params, effects, *, duration=60.0, rate=500.0, seed=0):
+def record_open_loop(path, params, effects, *, duration=60.0, rate=500.0, seed=0, plant="gimbal"):
     """A recording of the rig under open-loop rotor commands (five sines per rotor)."""
     rng = np.random.default_rng(seed)
     h = 1.0 / rate
-    integ = PlantIntegrator(params, effects)
+    integ = PlantIntegrator(params, effects, plant=plant)
     s = np.zeros(6)
     pending = [np.zeros(2) for _ in range(effects.input_delay)]
     freqs = np.array([0.07, 0.13, 0.23, 0.37, 0.61])
     phases = rng.uniform(0, 2 * np.pi, (2, len(freqs)))
-    with Recorder(path, _meta(params, effects)) as rec:
+    with Recorder(path, _meta(params, effects, plant)) as rec:
         for k in range(round(duration * rate)):
             t = k * h
             y = measure(s, effects, rng)
@@ -214,6 +214,16 @@ def test_the_delay_is_searched_when_the_recording_states_none(open_loop):
     _, e, rec, _ = open_loop[0]
     ident = identify(read_recording(rec))  # identify() itself searches unless told
     assert ident.input_delay == e.input_delay
+
+
+def test_the_papers_plant_model(tmp_path):
+    # a rig that follows the paper's printed equations, fitted with them (the
+    # recording says which model); its Theta1 is the paper's
+    rec = record_open_loop(tmp_path / "paper.csv", AERO, EFF, seed=4, plant="paper")
+    ident = identify(read_recording(rec), input_delay=1, rotor_lag=EFF.rotor_lag)
+    assert ident.plant == "paper"
+    truth = theta_true(AERO, "paper")
+    assert np.all(np.abs(ident.theta - truth) < 0.05 * np.abs(truth))
 
 
 def test_canonical_params_reproduce_theta_and_the_torques(open_loop):
@@ -390,3 +400,11 @@ def test_montecarlo_with_a_preset_file(tmp_path, capsys):
     code = main(["montecarlo", "--preset-file", str(f), "--effects", "quanser_aero2",
                  "--out", str(out)])  # fmt: skip
     assert code == 2
+
+
+def test_the_recording_is_not_written_over(open_loop, tmp_path, capsys):
+    _, _, rec, _ = open_loop[0]
+    before = rec.read_bytes()
+    assert main(["identify", str(rec), "--out", str(rec), "--overwrite"]) == 2
+    assert "is the recording" in capsys.readouterr().err
+    assert rec.read_bytes() == before

@@ -112,6 +112,8 @@ def identify_file(
     """
     out = Path(out)
     _check_out(out, overwrite)
+    if out.exists() and out.resolve() == Path(recording).resolve():
+        raise ConfigError(f"--out {str(out)!r} is the recording; give another file name")
     rec = read_recording(recording)
     delay_source = "given"
     if input_delay is None:

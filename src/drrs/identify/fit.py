@@ -113,7 +113,8 @@ class Identification:
     rotor_lag : the rotors' time constant [s]
     input_delay : the input delay [samples]
     rate : the recording's sample rate [Hz]
-    samples, used : samples in the recording, and in each joint's fit
+    samples : samples in the recording
+    used : rows of each joint's fit (the smoothed equations at every ``step``-th sample)
     residual_rms : (2,) of the smoothed accelerations' fits [rad/s^2]
     coulomb_velocity : the velocity scale of the friction model [rad/s]
     notes : what the fit could not determine, one sentence each
