@@ -333,19 +333,34 @@ def test_a_recording_without_yaw_motion_is_refused(open_loop, tmp_path, capsys):
     assert not (tmp_path / "r.toml").exists()
 
 
-def test_uneven_and_nonfinite_recordings_are_refused(open_loop, tmp_path):
-    _, _, rec, _ = open_loop[0]
+def test_late_samples_are_moved_to_their_due_times(open_loop, tmp_path):
+    # every 7th reading stamped 0.5 ms late (a quarter period, as a loop on a
+    # busy computer): the angles are interpolated onto the even grid
+    p, _, rec, _ = open_loop[0]
 
     def jitter(d):
-        d[::7, 1] += 0.0005  # every 7th reading 0.5 ms late (a quarter period)
+        d[::7, 1] += 0.0005
+        d[::7, 2] += 0.0005
         return d
+
+    ident = identify(read_recording(_rewrite(rec, tmp_path / "j.csv", jitter)))
+    truth = theta_true(p)
+    assert np.all(np.abs(ident.theta - truth) < 0.05 * np.abs(truth))
+
+
+def test_gaps_and_nonfinite_recordings_are_refused(open_loop, tmp_path):
+    _, _, rec, _ = open_loop[0]
 
     def hole(d):
         d[100, 3] = math.nan
         return d
 
-    with pytest.raises(ConfigError, match="sample intervals differ"):
-        identify(read_recording(_rewrite(rec, tmp_path / "j.csv", jitter)))
+    with pytest.raises(ConfigError, match=r"gap of 0\.1 s at t = 10 s"):
+        identify(
+            read_recording(
+                _rewrite(rec, tmp_path / "g.csv", lambda d: np.delete(d, range(5001, 5050), axis=0))
+            )
+        )
     with pytest.raises(ConfigError, match="not all finite"):
         identify(read_recording(_rewrite(rec, tmp_path / "n.csv", hole)))
 

@@ -107,7 +107,7 @@ def identify_file(
     ------
     ConfigError
         If ``out`` exists (without ``overwrite``), or the recording cannot be
-        identified (too short, uneven, a joint not excited).
+        identified (too short, a gap, a joint not excited).
 
     """
     out = Path(out)

@@ -68,6 +68,9 @@ HAC_SUPPORTS = 2
 MAX_DELAY = 3
 #: Range of the rotor lag searched [s].
 LAG_RANGE = (0.005, 2.0)
+#: Longest interval between two samples [periods]: a longer one is a gap the
+#: interpolation onto an even grid would bridge with a straight line.
+MAX_GAP = 25
 #: Shortest recording identified [s].
 MIN_SECONDS = 10.0
 #: Largest relative standard error of a ``Theta2`` entry before a joint
@@ -156,6 +159,7 @@ class _Data:
     h: float
     limit: float
     vc: float
+    samples: int
 
 
 def _data(rec: Recording) -> _Data:
@@ -186,13 +190,18 @@ def _data(rec: Recording) -> _Data:
             f"needs at least {MIN_SECONDS:g} s of motion (60 s is a good length)"
         )
     h = float(np.median(dt))
-    uneven = np.abs(dt - h) > 0.05 * h
-    if np.mean(uneven) > 0.01:
+    gap = float(np.max(dt))
+    if gap > MAX_GAP * h:
+        at = float(t[int(np.argmax(dt))])
         raise ConfigError(
-            f"{100 * np.mean(uneven):.1f} % of the recording's sample intervals differ from "
-            f"its period {h:.4g} s by more than 5 %; identification needs a loop that kept "
-            "its rate (record again on a quieter computer)"
+            f"the recording has a gap of {gap:.3g} s at t = {at:.3g} s, more than {MAX_GAP} "
+            f"periods of {h:.3g} s; identify a recording of a loop that kept its rate, or "
+            "the part of it before or after the gap"
         )
+    # the angles on an even grid of the median period (a loop's late samples are
+    # moved to their due times by linear interpolation)
+    grid = t[0] + h * np.arange(int(np.floor((t[-1] - t[0]) / h + 1e-9)) + 1)
+    y = np.column_stack([np.interp(grid, t, y[:, 0]), np.interp(grid, t, y[:, 1])])
     meta_eff = rec.meta.get("effects")
     limit = rec.meta.get("rotor_limit")
     vc = DEFAULT_COULOMB_VELOCITY
@@ -202,7 +211,7 @@ def _data(rec: Recording) -> _Data:
         if isinstance(v, (int, float)) and v > 0:
             vc = float(v)
     lim = float(limit) if isinstance(limit, (int, float)) else math.inf
-    return _Data(t=t, t_write=tw, y=y, w=w, h=h, limit=lim, vc=vc)
+    return _Data(t=grid, t_write=tw, y=y, w=w, h=h, limit=lim, vc=vc, samples=n)
 
 
 class _Problem:
@@ -279,7 +288,9 @@ def identify(
     ----------
     rec : Recording
         From :func:`drrs.rig.read_recording`; at least :data:`MIN_SECONDS`
-        long, sampled at an even rate.
+        long. Its angles are interpolated onto an even grid of its median
+        sample period (a late sample moved to its due time); the commands act
+        from their recorded write times.
     plant : {"gimbal", "paper"}, optional
         The plant model fitted; default the recording's, else the gimbal.
     kernel_seconds : float
@@ -292,8 +303,8 @@ def identify(
     Raises
     ------
     ConfigError
-        For a recording too short, unevenly sampled, not finite, or one that
-        does not excite a joint (the message names the joint).
+        For a recording too short, with a gap (:data:`MAX_GAP`), not finite,
+        or one that does not excite a joint (the message names the joint).
 
     """
     plant = str(rec.meta.get("plant", "gimbal")) if plant is None else plant
@@ -344,9 +355,9 @@ def _check_moving(prob: _Problem) -> None:
         if seconds < MIN_SECONDS / 2:
             raise ConfigError(
                 f"the recording does not excite the {name} axis: its angle spans {span:.3g} rad "
-                f"and it moves faster than {MIN_RATE:g} rad/s for "
-                f"{seconds:.3g} s; record a command that moves it back and "
-                "forth (e.g. --command harmonic)"
+                f"and only {seconds:.3g} s of it move faster than {MIN_RATE:g} rad/s through a "
+                f"{prob.kernel.seconds:.2g} s window (at least {MIN_SECONDS / 2:g} s needed); "
+                "record a command that moves it back and forth (e.g. --command harmonic)"
             )
 
 
@@ -414,7 +425,7 @@ def _result(prob: _Problem, lag: float, delay: int, *, fit_lag: bool) -> Identif
         rotor_lag=lag_est,
         input_delay=int(delay),
         rate=1.0 / prob.d.h,
-        samples=len(prob.d.t),
+        samples=prob.d.samples,
         used=(int(np.sum(kv)), int(np.sum(kh))),
         residual_rms=np.array([float(np.sqrt(np.mean(ev**2))), float(np.sqrt(np.mean(eh**2)))]),
         coulomb_velocity=prob.d.vc,

@@ -114,25 +114,42 @@ def differentiate(y: FloatArray, short: Kernel) -> Signals:
 
 
 @scalar_kernel
-def _lagged(u: FloatArray, a_read: FloatArray, a_write: FloatArray, out: FloatArray) -> None:
-    """The first-order lag's speed at each read, the command ``u[k]`` held from write ``k``."""
-    w0 = 0.0
+def _lagged(
+    u: FloatArray, t_write: FloatArray, times: FloatArray, lag: float, out: FloatArray
+) -> None:
+    """The first-order lag's speed at ``times``, the command ``u[k]`` held from ``t_write[k]``.
+
+    Both time arrays increase; the speed is 0 until the first write.
+    """
+    n = u.shape[0]
+    k = -1  # the last write at or before the time
+    w0 = 0.0  # the speed at that write
     w1 = 0.0
-    h0 = 0.0
+    h0 = 0.0  # the command held since it
     h1 = 0.0
-    for k in range(u.shape[0]):
-        w0 = h0 + (w0 - h0) * a_read[k]
-        w1 = h1 + (w1 - h1) * a_read[k]
-        out[k, 0] = w0
-        out[k, 1] = w1
-        w0 = h0 + (w0 - h0) * a_write[k]
-        w1 = h1 + (w1 - h1) * a_write[k]
-        h0 = u[k, 0]
-        h1 = u[k, 1]
+    tk = times[0]
+    for i in range(times.shape[0]):
+        ti = times[i]
+        while k + 1 < n and t_write[k + 1] <= ti:
+            k += 1
+            if lag > 0:
+                a = math.exp(-(t_write[k] - tk) / lag)
+                w0 = h0 + (w0 - h0) * a
+                w1 = h1 + (w1 - h1) * a
+            tk = t_write[k]
+            h0 = u[k, 0]
+            h1 = u[k, 1]
+        if lag > 0:
+            a = math.exp(-(ti - tk) / lag)
+            out[i, 0] = h0 + (w0 - h0) * a
+            out[i, 1] = h1 + (w1 - h1) * a
+        else:
+            out[i, 0] = h0
+            out[i, 1] = h1
 
 
 def rotor_speeds(
-    t: FloatArray,
+    times: FloatArray,
     t_write: FloatArray,
     w_cmd: FloatArray,
     *,
@@ -140,28 +157,28 @@ def rotor_speeds(
     delay: int,
     limit: float,
 ) -> FloatArray:
-    """The rotor speeds (n, 2) at the read times, under the recorded commands.
+    """The rotor speeds (m, 2) at ``times`` under the recorded commands.
 
     Command ``k`` reaches the rotors ``delay`` writes later, clipped to
-    ``limit``, and is held from that write's time to the next; the speed
-    follows it with the first-order lag ``lag`` (0: at once), exactly
-    between the times (the rotors start at rest).
+    ``limit``, and is held from that write's time ``t_write`` to the next;
+    the speed follows it with the first-order lag ``lag`` (0: at once),
+    exactly between the times (the rotors start at rest). A write at a time
+    counts as done at that time.
     """
-    n = len(t)
+    n = len(w_cmd)
     u = np.zeros_like(w_cmd)
     if delay < n:
         u[delay:] = w_cmd[: n - delay]
     if math.isfinite(limit):
         u = np.clip(u, -limit, limit)
-    if lag <= 0:
-        out = np.zeros_like(u)
-        out[1:] = u[:-1]  # the command written after read k acts from read k + 1 on
-        return out
-    since_write = np.clip(t - np.concatenate([[t[0]], t_write[:-1]]), 0.0, None)
-    a_read = np.exp(-since_write / lag)
-    a_write = np.exp(-np.clip(t_write - t, 0.0, None) / lag)
-    out = np.empty_like(u)
-    _lagged(np.ascontiguousarray(u), a_read, a_write, out)
+    out = np.empty((len(times), 2))
+    _lagged(
+        np.ascontiguousarray(u),
+        np.ascontiguousarray(t_write, dtype=float),
+        np.ascontiguousarray(times, dtype=float),
+        float(lag),
+        out,
+    )
     return out
 
 
