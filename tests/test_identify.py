@@ -43,6 +43,10 @@ VARIANT_EFF = dataclasses.replace(
 )  # fmt: skip
 
 
+#: The Aero 2 without disturbances and without pitch Coulomb friction.
+CALM_EFF = dataclasses.replace(EFF, disturbance_v=0.0, disturbance_h=0.0, coulomb_v=0.0)
+
+
 def _meta(params, effects, plant="gimbal"):
     eff = {
         k: (None if isinstance(v, float) and math.isinf(v) else v)
@@ -118,7 +122,7 @@ def torques_over_inertia(params, effects):
 def open_loop(tmp_path_factory):
     """Three open-loop recordings and their fits: (params, effects, recording, identification)."""
     d = tmp_path_factory.mktemp("identify")
-    cases = [(AERO, EFF, 0), (AERO, EFF, 1), (VARIANT, VARIANT_EFF, 2)]
+    cases = [(AERO, EFF, 0), (AERO, CALM_EFF, 1), (VARIANT, VARIANT_EFF, 2)]
     out = []
     for i, (p, e, seed) in enumerate(cases):
         rec = record_open_loop(d / f"open{i}.csv", p, e, seed=seed)
@@ -197,8 +201,11 @@ def test_gravity_friction_and_disturbance_are_recovered(open_loop):
         for name, want in truth.items():
             # the pitch's Coulomb friction, a tenth of the yaw's, is the smallest
             # torque (0.0003 N m): within 15 %; every other within 5 %
+            # an absent torque fits within 0.005 1/s^2 of 0 (6 % of the Aero 2's
+            # pitch disturbance over J2)
             rel = 0.15 if name == "coulomb_j2" else 0.05
-            assert got[name].value == pytest.approx(want, rel=rel), name
+            close = pytest.approx(want, rel=rel) if want else pytest.approx(0.0, abs=0.005)
+            assert got[name].value == close, name
             inside += got[name].low <= want <= got[name].high
         assert inside >= len(truth) - 2, (inside, len(truth))
 
@@ -235,7 +242,9 @@ def test_canonical_params_reproduce_theta_and_the_torques(open_loop):
         assert phys.params.ktau / phys.params.kf == pytest.approx(p.ktau / p.kf, rel=1e-9)
         assert np.allclose(theta_true(phys.params), theta_true(p), rtol=0.02)
         for name in ("gravity_torque", "viscous_v", "viscous_h", "coulomb_h", "disturbance_h"):
-            assert getattr(phys.effects, name) == pytest.approx(getattr(e, name), rel=0.05)
+            # [N m]; an absent torque within 1e-4 N m of 0 (5 % of the Aero 2's disturbance)
+            want = getattr(e, name)
+            assert getattr(phys.effects, name) == pytest.approx(want, rel=0.05, abs=1e-4), name
         assert phys.effects.rotor_limit == e.rotor_limit
 
 

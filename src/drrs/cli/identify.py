@@ -57,7 +57,7 @@ def add_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
         "identify",
         help="fit a recording's plant (Theta, torques, rotor lag) and write a preset file",
         description="Fit the plant of a recording (drrs run --record): its Theta, the "
-        "gravity torque, friction and disturbance, and the rotors' lag, each with a 95 %% "
+        "gravity torque, friction and disturbance, and the rotors' lag, each with a 95 % "
         "interval; write them as a TOML preset that drrs simulate, run, replay and "
         "montecarlo read with --preset-file.",
     )
