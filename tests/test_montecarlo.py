@@ -202,6 +202,33 @@ def test_cli_store_resumes_and_refuses_another_seed(tmp_path, capsys):
     assert not c.with_suffix(".png").exists()
 
 
+def test_cli_replaces_a_report_only_with_overwrite_and_resumes_its_store(tmp_path, capsys):
+    store = tmp_path / "mc.sqlite"
+    argv = ["montecarlo", "--controller", "oracle", "--n", "1", "--jobs", "1", "--quiet"]
+    argv += ["--store", str(store)]
+    a, b, c = (tmp_path / f"{k}.json" for k in "abc")
+    assert main([*argv, "--out", str(a)]) == 0
+    report, figure = a.read_bytes(), a.with_suffix(".png").read_bytes()
+    b.write_text("{}")  # an existing report
+    c.with_suffix(".png").write_text("x")  # an existing figure, without its report
+    for out, existing in ((a, a), (b, b), (c, c.with_suffix(".png"))):
+        capsys.readouterr()
+        assert main([*argv, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1
+        assert f"{str(existing)!r} exists; give --overwrite to replace it" in err
+    # refused: nothing written over, nothing new
+    assert a.read_bytes() == report and a.with_suffix(".png").read_bytes() == figure
+    assert b.read_text() == "{}" and c.with_suffix(".png").read_text() == "x"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "a.json", "a.png", "b.json", "c.png", "mc.sqlite"
+    ]  # fmt: skip
+    # the same study into its own store, with --overwrite: resumed, the report replaced
+    assert main([*argv, "--out", str(b), "--overwrite"]) == 0
+    assert json.loads(b.read_text()) == json.loads(report)
+    assert b.with_suffix(".png").is_file()
+
+
 def test_study_runs_with_a_step_coarser_than_the_default_output_spacing():
     # dt = 20 ms is coarser than the 10 ms default output spacing of simulate;
     # the kernel warm-up must not trip over it

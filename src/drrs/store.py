@@ -54,6 +54,18 @@ from drrs.errors import ConfigError
 FORMAT = 2
 #: SQLite's integer range, the indices a store can hold.
 INDEX_MIN, INDEX_MAX = -(2**63), 2**63 - 1
+#: The first bytes of an SQLite file (a result store a study resumes).
+SQLITE_HEADER = b"SQLite format 3\x00"
+
+
+def is_store_file(path: str | Path) -> bool:
+    """True when ``path`` is an existing SQLite file (a study resumes into it, not over it)."""
+    try:
+        with Path(path).open("rb") as fh:
+            return fh.read(len(SQLITE_HEADER)) == SQLITE_HEADER
+    except OSError:
+        return False
+
 
 
 def canonical(config: dict[str, Any]) -> str:

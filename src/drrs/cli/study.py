@@ -104,10 +104,16 @@ def _rig_options(args: argparse.Namespace) -> tuple[float | None, str | None]:
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     out = check_output_path(args.out, "--out", suffix=".json")
-    check_output_path(out.with_suffix(".png"), "--out (its PNG)")
+    png = check_output_path(out.with_suffix(".png"), "--out (its PNG)")
+    for option, path in (("--out", out), ("--out (its PNG)", png)):
+        if (path.exists() or path.is_symlink()) and not args.overwrite:
+            raise ConfigError(
+                f"{option} {str(path)!r} exists; give --overwrite to replace it, or another name"
+            )
     if args.store is not None:
-        if Path(args.store).resolve() == out.resolve():
-            raise ConfigError(f"--store {args.store!r} is the --out file; give another path")
+        # an existing store is resumed (ResultStore refuses a file that is not one)
+        if Path(args.store).resolve() in (out.resolve(), png.resolve()):
+            raise ConfigError(f"--store {args.store!r} is an --out file; give another path")
         if not Path(args.store).exists():
             check_output_path(args.store, "--store")
     if args.n < 1:
@@ -280,6 +286,12 @@ def add_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
         choices=COMMAND_RATES,
         help="the command's rate the sampled law is given: exact (default) or through the "
         "same rate filter as the measured rates (drrs simulate --help)",
+    )
+    m.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing report (--out and its PNG); without it they are refused "
+        "(the --store of the same study is resumed, not replaced)",
     )
     m.add_argument("--quiet", action="store_true", help="no progress bar")
     m.add_argument("--out", required=True, help="JSON file to write (the PNG goes next to it)")

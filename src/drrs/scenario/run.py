@@ -14,21 +14,10 @@ from drrs.runio import write_json_atomic
 from drrs.sampled import simulate_sampled
 from drrs.scenario.load import RUN_HINT, Scenario
 from drrs.simulation import simulate
+from drrs.store import is_store_file
 from drrs.validate import check_budget, check_scheduler
 
 # --- running ---------------------------------------------------------------------
-
-
-#: The first bytes of an SQLite file (a result store a study resumes).
-SQLITE_HEADER = b"SQLite format 3\x00"
-
-
-def _is_sqlite(path: Path) -> bool:
-    try:
-        with path.open("rb") as fh:
-            return fh.read(len(SQLITE_HEADER)) == SQLITE_HEADER
-    except OSError:
-        return False
 
 
 def _targets(scenario: Scenario, out: Path) -> list[tuple[str, Path]]:
@@ -103,7 +92,7 @@ def _preflight(
         if path.is_dir():
             raise ConfigError(f"{where} {str(path)!r} is a folder; give a file name")
         # An existing store is resumed; any other existing file is not written over.
-        if path.exists() and not _is_sqlite(path) and not overwrite:
+        if path.exists() and not is_store_file(path) and not overwrite:
             raise ConfigError(
                 f"{where} {str(path)!r} exists and is not a result store; give --overwrite to "
                 "replace it, or another name"
@@ -205,7 +194,7 @@ def _run_montecarlo(scenario: Scenario, out: Path, scheduler: str | None) -> dic
     store = s["store"]
     if store is not None:
         path = out / store
-        if path.exists() and not _is_sqlite(path):
+        if path.exists() and not is_store_file(path):
             path.unlink()  # not a store: replaced, as --overwrite asked (_preflight)
         store = str(path)
         path.parent.mkdir(parents=True, exist_ok=True)
