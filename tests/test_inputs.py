@@ -182,6 +182,7 @@ def test_run_scenario_refuses_a_huge_q_weight(tmp_path, capsys, no_simulation):
         ({"duration": 10**400}, "duration=int .* too large for a float"),
         ({"dt": 1e-300}, "would take about"),
         ({"output_dt": 1e-12}, "memory"),
+        ({"output_dt": 1e300}, r"rows would be 1e\+302 steps apart, more than can be counted"),
     ],
 )
 def test_simulate_applies_the_budget(kwargs, needle, no_simulation):
@@ -195,6 +196,7 @@ def test_simulate_applies_the_budget(kwargs, needle, no_simulation):
         ({"max_substep": 1e-12}, "would take about"),
         ({"duration": 1e308}, "more steps than can be counted"),
         ({"output_dt": 10**400}, "output_dt=int .* too large"),
+        ({"output_dt": 1e300}, r"rows would be 5e\+302 steps apart"),  # 500 Hz
     ],
 )
 def test_simulate_sampled_applies_the_budget(kwargs, needle, no_simulation):
@@ -219,6 +221,45 @@ def test_estimate_run_never_overflows():
     assert math.isinf(est.steps)
     assert est.rows == 2**62
     assert math.isinf(est.memory)
+
+
+@pytest.mark.parametrize("rate", [[], ["--rate", "500"]], ids=["continuous", "sampled"])
+def test_simulate_cli_refuses_rows_further_apart_than_can_be_counted(
+    tmp_path, capsys, no_simulation, rate
+):
+    # 1e300 s / 10 ms steps: more steps between two rows than a 64-bit count holds
+    out = tmp_path / "out.csv"
+    code = main(["simulate", "--duration", "1", "--output-dt", "1e300", *rate, "--out", str(out)])
+    assert "more than can be counted" in _one_line(code, capsys)
+    assert list(tmp_path.iterdir()) == []
+    # 2**53 steps of 10 ms apart is the most: just below, the estimate passes
+    assert estimate_run(duration=1.0, dt=1e-2, output_dt=0.9 * 2**53 * 1e-2, rate=None).rows == 1
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "--rate", "500", "--out", "o.csv"],
+        ["run", "--record", "o.csv"],
+        ["montecarlo", "--n", "1", "--out", "o.json"],
+    ],
+    ids=["simulate", "run", "montecarlo"],
+)
+def test_a_negative_seed_is_refused_in_one_line(tmp_path, capsys, monkeypatch, argv):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(drrs.montecarlo.study, "run_batch", _never)
+    code = main([*argv, "--duration" if argv[0] != "montecarlo" else "--dt", "0.1", "--seed=-1"])
+    assert "--seed: -1 must be a non-negative integer" in _one_line(code, capsys)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_api_refuses_a_negative_seed_as_a_config_error(monkeypatch):
+    monkeypatch.setattr(drrs.montecarlo.study, "run_batch", _never)
+    with pytest.raises(ConfigError, match=r"seed=-1 must be a non-negative integer"):
+        run_study(controller="paper", n=1, seed=-1)
+    with pytest.raises(ConfigError, match=r"seed=-3 must be a non-negative integer"):
+        SimulatedRig(PAPER, seed=-3)
+    SimulatedRig(PAPER, seed=np.random.default_rng(1))  # a generator is a seed too
 
 
 def test_simulate_cli_refuses_a_duration_past_the_float_range(tmp_path, capsys, no_simulation):

@@ -67,7 +67,6 @@ def is_store_file(path: str | Path) -> bool:
         return False
 
 
-
 def canonical(config: dict[str, Any]) -> str:
     """Canonical JSON of a configuration (sorted keys, no spaces)."""
     return json.dumps(config, sort_keys=True, separators=(",", ":"), allow_nan=False)

@@ -91,6 +91,17 @@ def _phi_v_limit(args: argparse.Namespace) -> float:
     return math.radians(v)
 
 
+def seed_option(text: str) -> int:
+    """The value of a ``--seed`` option: a non-negative integer (argparse ``type``)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text[:40]!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} must be a non-negative integer, e.g. 0")
+    return value
+
+
 def _finite_option(name: str, value: float | None, *, positive: bool = True) -> None:
     if value is None:
         return
@@ -220,7 +231,7 @@ def _add_sampled_options(s: argparse.ArgumentParser, *, rate_default: float | No
         metavar="NAME=VALUE",
         help=f"override a rig effect ({' '.join(EFFECT_NAMES)}); repeatable",
     )
-    s.add_argument("--seed", type=int, default=0, help="seed of the measurement noise")
+    s.add_argument("--seed", type=seed_option, default=0, help="seed of the measurement noise")
     s.add_argument(
         "--actuator-lag",
         type=float,

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from drrs import plots
-from drrs.cli.options import DEFAULT_PLANT, _finite_option, _plant_kw
+from drrs.cli.options import DEFAULT_PLANT, _finite_option, _plant_kw, seed_option
 from drrs.cli.usage import _Parser
 from drrs.control.designs import controller_names
 from drrs.effects import effects_preset_names
@@ -230,7 +230,7 @@ def add_parsers(sub: argparse._SubParsersAction[_Parser]) -> None:
         help="plant model: gimbal (physical) or paper (the paper's printed equations)",
     )
     m.add_argument("--n", type=int, default=500, help="number of random plants")
-    m.add_argument("--seed", type=int, default=0, help="seed of the draws")
+    m.add_argument("--seed", type=seed_option, default=0, help="seed of the draws")
     m.add_argument(
         "--dt",
         type=float,

@@ -41,6 +41,7 @@ from drrs.validate.arguments import check_optional_real as check_optional_real
 from drrs.validate.arguments import check_optional_str as check_optional_str
 from drrs.validate.arguments import check_path_like as check_path_like
 from drrs.validate.arguments import check_plant_name as check_plant_name
+from drrs.validate.arguments import check_seed as check_seed
 from drrs.validate.arguments import check_state as check_state
 from drrs.validate.arguments import check_str as check_str
 from drrs.validate.budget import ALWAYS_FITS as ALWAYS_FITS
@@ -48,6 +49,7 @@ from drrs.validate.budget import API_HINT as API_HINT
 from drrs.validate.budget import BYTES_PER_ROW as BYTES_PER_ROW
 from drrs.validate.budget import CSV_BYTES_PER_ROW as CSV_BYTES_PER_ROW
 from drrs.validate.budget import MAX_ESTIMATED_SECONDS as MAX_ESTIMATED_SECONDS
+from drrs.validate.budget import MAX_ROW_SPACING as MAX_ROW_SPACING
 from drrs.validate.budget import PROGRESS_AFTER as PROGRESS_AFTER
 from drrs.validate.budget import SAMPLED_API_HINT as SAMPLED_API_HINT
 from drrs.validate.budget import SECONDS_PER_PERIOD as SECONDS_PER_PERIOD

@@ -115,6 +115,15 @@ def check_path_like(name: str, value: object) -> object:
     return value
 
 
+def check_seed(name: str, value: object) -> object:
+    """A seed of NumPy's generator: a non-negative integer, or a ``numpy.random.Generator``."""
+    if isinstance(value, np.random.Generator):
+        return value
+    if check_int(name, value) < 0:
+        raise ConfigError(f"{name}={value} must be a non-negative integer (a seed), e.g. 0")
+    return value
+
+
 def check_bool(name: str, value: object) -> object:
     """A ``bool``."""
     if not isinstance(value, (bool, np.bool_)):
@@ -146,7 +155,7 @@ CHECKS: dict[str, Callable[[str, object], object]] = {
     "actuator_lag": lambda n, v: None if v is None else check_lag(n, v),
     "max_lateness": check_real,
     "n": check_int,
-    "seed": check_int,
+    "seed": check_seed,
     "jobs": check_int,
     "fsync_every": check_int,
     "engine": check_str,

@@ -63,6 +63,8 @@ class Estimate:
     memory: float
     csv_bytes: float
     unit: str = "rows"
+    #: steps (or sample periods) between two output rows
+    every: float = 1.0
 
     def describe(self) -> str:
         """One phrase with the numbers."""
@@ -138,6 +140,7 @@ def estimate_run(
         seconds=float(seconds),
         memory=rows * BYTES_PER_ROW,
         csv_bytes=rows * CSV_BYTES_PER_ROW,
+        every=float(every),
     )
 
 
@@ -155,6 +158,10 @@ def available_memory() -> float:
     except (ValueError, OSError, AttributeError):
         return math.inf
 
+
+#: The most steps (or sample periods) two output rows may be apart: counted exactly
+#: by a float and by the compiled loops' 64-bit integers.
+MAX_ROW_SPACING = 2.0**53
 
 #: Memory [bytes] a run may need without being checked against what the
 #: machine has available: every machine drrs runs on has it.
@@ -206,6 +213,12 @@ def check_budget(
         raise ConfigError(
             f"this run would take about {human_seconds(est.seconds)} ({est.describe()}), "
             f"more than the {human_seconds(max_seconds)} allowed; {hint}"
+        )
+    if not est.every <= MAX_ROW_SPACING:
+        raise ConfigError(
+            f"the output rows would be {est.every:.3g} steps apart, more than can be counted "
+            f"({MAX_ROW_SPACING:.3g}); give an output spacing (--output-dt, output_dt) of at "
+            "most the run's duration"
         )
     return est
 
