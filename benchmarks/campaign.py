@@ -27,11 +27,12 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-import fuzz_strategies  # noqa: E402
-from fuzz_cases import CATEGORIES, Case, judge  # noqa: E402
-from fuzz_driver import Driver, make_inputs  # noqa: E402
-from hypothesis import HealthCheck, Phase, given, seed, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
+from hypothesis import HealthCheck, Phase, given, seed, settings
+from hypothesis import strategies as st
+
+import fuzz_strategies
+from fuzz_cases import CATEGORIES, Case, judge
+from fuzz_driver import Driver, make_inputs
 
 #: What the campaign's summary names each category.
 TITLES = {
@@ -81,7 +82,11 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2, help="cases run at a time")
     ap.add_argument("--limit", type=float, default=60.0, help="time limit of one case [s]")
     ap.add_argument("--report", default="campaign.jsonl", help="the problems, as JSON lines")
-    ap.add_argument("--keep", action="store_true", help="keep every case's folder (default: those with a problem)")
+    ap.add_argument(
+        "--keep",
+        action="store_true",
+        help="keep every case's folder (default: those with a problem)",
+    )
     args = ap.parse_args()
 
     t0 = time.monotonic()
@@ -122,9 +127,11 @@ def main() -> int:
                 seconds.append(out.seconds)
                 for cat, detail in problems:
                     found[cat] += 1
-                    row: dict[str, Any] = {"case": i, "label": case.label, "category": cat,
-                                           "detail": detail, "argv": case.argv, "api": case.api,
-                                           "code": out.code, "stderr": out.stderr[-2000:]}  # fmt: skip
+                    row: dict[str, Any] = {
+                        "case": i, "label": case.label, "category": cat, "detail": detail,
+                        "argv": case.argv, "api": case.api, "code": out.code,
+                        "stderr": out.stderr[-2000:],
+                    }  # fmt: skip
                     report.write(json.dumps(row, default=repr) + "\n")
                     report.flush()
                     examples.setdefault(cat, f"{case.argv or case.api}: {detail}")

@@ -82,4 +82,8 @@ def call(spec: dict[str, Any]) -> dict[str, Any]:
             "drrs_error": isinstance(exc, DrrsError),
             "message": str(exc),
         }
-    return {"outcome": "returned", "finite": _finite(value), "status": getattr(value, "status", None)}
+    return {
+        "outcome": "returned",
+        "finite": _finite(value),
+        "status": getattr(value, "status", None),
+    }

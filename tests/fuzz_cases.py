@@ -19,8 +19,9 @@ documented rules (:mod:`drrs.verdict`, ``docs/commands.md``,
   command does not document it replaces (``run``, ``montecarlo`` and
   ``run-scenario`` replace only with ``--overwrite``).
 
-:mod:`fuzz_strategies` draws the cases; :func:`judge` compares an :class:`~fuzz_driver.Outcome` with its case and
-returns the problems found, each with its category (:data:`CATEGORIES`).
+:mod:`fuzz_strategies` draws the cases; :func:`judge` compares an
+:class:`~fuzz_driver.Outcome` with its case and returns the problems found,
+each with its category (:data:`CATEGORIES`).
 """
 
 from __future__ import annotations

@@ -151,7 +151,8 @@ class Driver:
             env=env,
             text=True,
         )
-        assert self.proc.stdin is not None and self.proc.stdout is not None
+        assert self.proc.stdin is not None
+        assert self.proc.stdout is not None
         ready = self.proc.stdout.readline()
         if not ready:
             raise RuntimeError("the fuzz driver did not start")
@@ -166,7 +167,8 @@ class Driver:
         api: dict[str, Any] | None = None,
     ) -> Outcome:
         """Run one case in a fresh folder; ``files`` are written into it first."""
-        assert self.proc.stdin is not None and self.proc.stdout is not None
+        assert self.proc.stdin is not None
+        assert self.proc.stdout is not None
         self.n += 1
         case = self.base / f"case{self.n}"
         work, home, tmp, logs = (case / d for d in ("work", "home", "tmp", "logs"))

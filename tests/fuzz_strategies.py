@@ -8,8 +8,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from fuzz_cases import RAN, Case
 from hypothesis import strategies as st
+
+from fuzz_cases import RAN, Case
 
 #: Files every case's folder starts with (name -> bytes); filled in by the runner.
 INPUTS: dict[str, bytes] = {}
@@ -25,7 +26,8 @@ BAD_COMMANDS = ("step:", "step:0.3,1e400", "step:nan,0", "steps:;;;", "harmonic:
                 "step:1e999,0", "step:0x10,0", "harmonic:0.1,nan", "", " ", "step:,")  # fmt: skip
 GOOD_SETS = ("J1=0.02", "kf=4e-3", "beta_a=pi/3", "beta_b=-pi/3", "ell=0.3", "ktau=1e-4")
 BAD_SETS = ("J1=", "=1", "J1", "bogus=1", "J1=-1", "J1=nan", "ell=0", "J1=1e15", "J2=1e-9",
-            "kf=inf", "J1=1e400", "beta_a=beta_b", "J1=(", "kf=-4e-3", "ell=-0.1", "ktau=0")  # fmt: skip
+            "kf=inf", "J1=1e400", "beta_a=beta_b", "J1=(", "kf=-4e-3", "ell=-0.1",
+            "ktau=0")  # fmt: skip
 BAD_X0 = ("1,2", "a,b,c,d", "nan,0,0,0", "2,0,0,0", "0,0,0,0,0", "1e400,0,0,0", "0,inf,0,0",
           ",,,", "0;0;0;0", "1.4,0,0,0", "-1.5,0,0,0")  # fmt: skip
 GOOD_EFFECTS = ("rotor_lag=0.05", "noise_std=0", "input_delay=1", "rotor_limit=300",
@@ -432,8 +434,13 @@ API_BAD: dict[str, dict[str, tuple[Any, ...]]] = {
         "angle_error": (NAN, -1.0),
     },
     "dynamics": {
-        "x": ({"$array": [NAN, 0, 0, 0]}, {"$array": [1, 2]}, "abc", None,
-              {"$array": [0, 0, 0, INF]}),
+        "x": (
+            {"$array": [NAN, 0, 0, 0]},
+            {"$array": [1, 2]},
+            "abc",
+            None,
+            {"$array": [0, 0, 0, INF]},
+        ),
         "omega_in": ({"$array": [NAN, 0]}, {"$array": [1.0]}, "x", {"$array": [INF, 0]}),
         "params": (None, "paper", 5),
         "plant": ("bogus", 5),

@@ -29,9 +29,9 @@ from hypothesis import HealthCheck, given, settings
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-import fuzz_strategies  # noqa: E402
-from fuzz_cases import judge  # noqa: E402
-from fuzz_driver import Driver, make_inputs  # noqa: E402
+import fuzz_strategies
+from fuzz_cases import judge
+from fuzz_driver import Driver, make_inputs
 
 EXAMPLES = int(os.environ.get("DRRS_FUZZ_EXAMPLES", "40"))
 API_EXAMPLES = max(12, EXAMPLES // 3)

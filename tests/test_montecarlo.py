@@ -218,8 +218,10 @@ def test_cli_replaces_a_report_only_with_overwrite_and_resumes_its_store(tmp_pat
         assert err.count("\n") == 1
         assert f"{str(existing)!r} exists; give --overwrite to replace it" in err
     # refused: nothing written over, nothing new
-    assert a.read_bytes() == report and a.with_suffix(".png").read_bytes() == figure
-    assert b.read_text() == "{}" and c.with_suffix(".png").read_text() == "x"
+    assert a.read_bytes() == report
+    assert a.with_suffix(".png").read_bytes() == figure
+    assert b.read_text() == "{}"
+    assert c.with_suffix(".png").read_text() == "x"
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "a.json", "a.png", "b.json", "c.png", "mc.sqlite"
     ]  # fmt: skip
