@@ -281,7 +281,10 @@ def plot_case(draw: Any) -> Case:
     argv = ["plot", src, "--dpi", draw(st.integers(30, 150).map(str))]
     argv += draw(_opt("--command", st.sampled_from(GOOD_COMMANDS)))
     argv += draw(_opt("--rotor-scale", st.sampled_from(("auto", "linear", "symlog", "log"))))
-    argv += draw(_opt("--title", st.text(max_size=20).filter(lambda s: "\0" not in s)))
+    titles = st.one_of(st.sampled_from(("$x^$", "$$", "$\\frac$", "a $x^2$ b", "%s{}")),
+                       st.text(max_size=20).filter(lambda s: "\0" not in s))  # fmt: skip
+    argv += draw(_opt("--title", titles))
+    argv += draw(_opt("--plant", titles))
     kind = draw(st.sampled_from(("valid", "valid", "bad")))
     if kind == "valid":
         argv += ["--out", f"fig{fmt}"]

@@ -189,6 +189,20 @@ def test_drrs_plot_of_a_simulate_csv(tmp_path, capsys, harmonic_run):
     assert _names(tmp_path) == ["fig", "noref.png", "run.csv"]
 
 
+@pytest.mark.parametrize(
+    ("title", "drawn"),
+    [("$x^$", r"\$x^\$"), ("$$", r"\$\$"), ("a $x^2$ b", "a $x^2$ b"), ("5$", "5$")],
+)
+def test_a_title_with_malformed_mathtext_is_drawn_as_written(tmp_path, step_run, title, drawn):
+    # Matplotlib fails to draw a line with a malformed $...$; valid mathtext stays math
+    assert plots.describe_title(title) == drawn
+    assert plots.describe_title("run", plant=title) == f"run\nplant {drawn}"
+    csv, out = tmp_path / "run.csv", tmp_path / "f.png"
+    step_run.to_csv(csv)
+    assert main(["plot", str(csv), "--title", title, "--plant", title, "--out", str(out)]) == 0
+    assert _size(out)[0] > 0
+
+
 def _recording(path, n=50):
     meta = {"preset": "quanser_aero2", "sets": {}, "command_spec": "step:0.3,1.0", "rate": 500.0}
     with Recorder(path, meta) as rec:

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from drrs.atomic import atomic_write
 from drrs.errors import ConfigError
 from drrs.params import PlantParams, preset, with_overrides
-from drrs.plots.style import _plt
+from drrs.plots.style import _plt, drawable_text
 from drrs.runio import Run
 
 FloatArray = NDArray[np.float64]
@@ -237,7 +237,7 @@ class ArmAnimation:
         self.trace_axes[0].tick_params(labelbottom=False)
         self.trace_axes[0].legend(loc="best", fontsize=7)
         if title:
-            fig.suptitle(title, fontsize=10)
+            fig.suptitle(drawable_text(title), fontsize=10)
         self.draw(0)
 
     def draw(self, i: int) -> None:

@@ -55,8 +55,35 @@ def _as_run(item: Result | Run, label: str = "") -> Run:
     return item if isinstance(item, Run) else Run.from_result(item, label=label)
 
 
+def drawable_text(text: str) -> str:
+    """``text`` as Matplotlib can draw it: each line whose ``$...$`` is no valid mathtext
+    has its dollar signs escaped, so that it is drawn as written rather than failing."""
+    import matplotlib.cbook
+    from matplotlib.mathtext import MathTextParser
+
+    lines = []
+    for line in text.split("\n"):
+        if matplotlib.cbook.is_math_text(line):
+            try:
+                MathTextParser("path").parse(line)
+            except ValueError:
+                line = line.replace("\\$", "$").replace("$", "\\$")
+        lines.append(line)
+    return "\n".join(lines)
+
+
 def describe_title(title: str, *, controllers: Sequence[str] = (), plant: str | None = None) -> str:
-    """``title`` with a second line naming the controller(s) and the plant model."""
+    """``title`` with a second line naming the controller(s) and the plant model.
+
+    The result is :func:`drawable_text`: a title or a plant name with a malformed
+    ``$...$`` (a file name, a user's ``--title``) is drawn as written.
+    """
+    return drawable_text(_describe_title(title, controllers=controllers, plant=plant))
+
+
+def _describe_title(
+    title: str, *, controllers: Sequence[str] = (), plant: str | None = None
+) -> str:
     parts = []
     names = [c for c in dict.fromkeys(controllers) if c]
     if names:
