@@ -56,8 +56,11 @@ def _as_run(item: Result | Run, label: str = "") -> Run:
 
 
 def drawable_text(text: str) -> str:
-    """``text`` as Matplotlib can draw it: each line whose ``$...$`` is no valid mathtext
-    has its dollar signs escaped, so that it is drawn as written rather than failing."""
+    """``text`` as Matplotlib can draw it, each line drawn as mathtext or as written.
+
+    A line whose ``$...$`` is no valid mathtext has its dollar signs escaped,
+    so that it is drawn as written rather than failing.
+    """
     import matplotlib.cbook
     from matplotlib.mathtext import MathTextParser
 
