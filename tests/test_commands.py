@@ -1,4 +1,5 @@
 import math
+import re
 
 import numpy as np
 import pytest
@@ -66,6 +67,11 @@ def test_bad_csv(tmp_path):
     p.write_text("t,r_v,r_h\n0,0,0\n")
     with pytest.raises(CommandError, match="needs at least two rows"):
         parse_command(f"csv:{p}")
+    # each message says the file is the command's (a run's CSV given as csv:)
+    for text in ("t,r_v,r_h\n0,0,0\n1,zero,0\n", "t,phi_v,phi_h,dphi_v\n0,0,0,0\n", "0,0,0\n"):
+        p.write_text(text)
+        with pytest.raises(CommandError, match=rf"^command file {re.escape(str(p))}[:]"):
+            parse_command(f"csv:{p}")
 
 
 def test_step_validation():

@@ -207,27 +207,32 @@ class SampledCommand(Command):
                         if lineno == 1:
                             continue  # header
                         raise CommandError(
-                            f"{path}:{lineno}: expected three numbers t,r_v,r_h, got {row}"
+                            f"command file {path}:{lineno}: expected three numbers t,r_v,r_h, "
+                            f"got {row}"
                         ) from None
                     if len(vals) != 3:
                         raise CommandError(
-                            f"{path}:{lineno}: expected three numbers t,r_v,r_h, got {len(vals)}"
+                            f"command file {path}:{lineno}: expected three numbers t,r_v,r_h, "
+                            f"got {len(vals)}"
                         )
                     if not all(math.isfinite(v) for v in vals):
                         raise CommandError(
-                            f"{path}:{lineno}: t,r_v,r_h must be finite numbers, got {row}"
+                            f"command file {path}:{lineno}: t,r_v,r_h must be finite numbers, "
+                            f"got {row}"
                         )
                     if rows and vals[0] <= rows[-1][0]:
                         raise CommandError(
-                            f"{path}:{lineno}: time {vals[0]:g} s does not come after the "
-                            f"previous row's {rows[-1][0]:g} s; sort the rows by time, each "
-                            "time once"
+                            f"command file {path}:{lineno}: time {vals[0]:g} s does not come "
+                            f"after the previous row's {rows[-1][0]:g} s; sort the rows by "
+                            "time, each time once"
                         )
                     rows.append(vals)
         except (csv.Error, UnicodeDecodeError) as exc:
-            raise CommandError(f"{path}: not a CSV of numbers t,r_v,r_h ({exc})") from None
+            raise CommandError(
+                f"command file {path}: not a CSV of numbers t,r_v,r_h ({exc})"
+            ) from None
         if len(rows) < 2:
-            raise CommandError(f"{path}: needs at least two rows t,r_v,r_h")
+            raise CommandError(f"command file {path}: needs at least two rows t,r_v,r_h")
         arr = np.array(rows)
         return cls(
             arr[:, 0], arr[:, 1:], interp=interp, label=f"samples from {path.name} ({interp})"
