@@ -50,6 +50,19 @@ def test_malformed_commands(text):
         parse_command(text)
 
 
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("harmonic:0.1,-1", "frequency must be positive and finite, got -1.0"),
+        ("harmonic:0,0", "frequency must be positive"),
+        ("steps:0:0,0;0:1,1", "switch times must be strictly increasing"),
+    ],
+)
+def test_a_command_its_own_checks_refuse_is_named_in_the_message(text, needle):
+    with pytest.raises(CommandError, match=rf"^malformed command '{re.escape(text)}': .*{needle}"):
+        parse_command(text)
+
+
 def test_bad_csv(tmp_path):
     p = tmp_path / "bad.csv"
     p.write_text("t,r_v,r_h\n0,0,0\n1,zero,0\n")

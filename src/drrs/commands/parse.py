@@ -45,17 +45,23 @@ def parse_command(text: str, *, interp: str = "linear") -> Command:
         except ConfigError as exc:
             raise CommandError(f"malformed command {text[:80]!r}: {exc}") from None
 
-    if kind == "step":
-        return Step(numbers(arg, 2))
-    if kind == "steps":
-        return _parse_steps(text, arg)
-    if kind == "harmonic":
-        if not arg:
-            return Harmonic()
-        a, w = numbers(arg, 2)
-        return Harmonic(amplitude=(a, a), frequency=w)
-    if kind == "csv" and arg:
-        return SampledCommand.from_csv(arg, interp=interp)
+    try:
+        if kind == "step":
+            return Step(numbers(arg, 2))
+        if kind == "steps":
+            return _parse_steps(text, arg)
+        if kind == "harmonic":
+            if not arg:
+                return Harmonic()
+            a, w = numbers(arg, 2)
+            return Harmonic(amplitude=(a, a), frequency=w)
+        if kind == "csv" and arg:
+            return SampledCommand.from_csv(arg, interp=interp)
+    except CommandError as exc:
+        if "command" in str(exc):
+            raise
+        # a refusal of the command's own checks (a frequency, the order of switches)
+        raise CommandError(f"malformed command {text[:80]!r}: {exc}") from None
     raise CommandError(f"malformed command {text[:80]!r}: {usage}")
 
 
