@@ -172,6 +172,18 @@ def test_run_scenario_refuses_a_huge_q_weight(tmp_path, capsys, no_simulation):
     assert not (out / "r.csv").exists()
 
 
+@pytest.mark.parametrize("rate", ["", "rate = 500.0\n"], ids=["continuous", "sampled"])
+def test_run_scenario_refuses_rows_further_apart_than_can_be_counted(
+    tmp_path, capsys, no_simulation, rate
+):
+    sc = tmp_path / "s.toml"
+    sc.write_text(f'duration = 0.1\noutput_dt = 1e300\n{rate}[output]\ncsv = "r.csv"\n')
+    out = tmp_path / "out"
+    code = main(["run-scenario", str(sc), "--out", str(out)])
+    assert "more than can be counted" in _one_line(code, capsys)
+    assert not out.exists()
+
+
 # --- the budget, through the Python API ---------------------------------------------------
 
 
