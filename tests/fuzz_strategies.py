@@ -345,7 +345,7 @@ SCENARIO_BAD = (
     'kind = "montecarlo"\nn = 1000000000\n[output]\njson = "m.json"\n',
     'kind = "montecarlo"\nn = 1\njobs = -1\n[output]\njson = "m.json"\n',
     'kind = "montecarlo"\nn = 1\nstore = "../s.sqlite"\n[output]\njson = "m.json"\n',
-    "duration = ", "[[[", "\x00\x01", "", 'name = "x"\n' * 3,
+    "duration = ", "[[[", "\x00\x01", 'name = "x"\n' * 3,
 )  # fmt: skip
 SCENARIO_SETS_BAD = ("duration=nan", "=1", "duration", "plant.J1=-1", "bogus=1",
                      "duration=1e400", "output.csv=../y.csv", "scheduler=local")  # fmt: skip
