@@ -1,4 +1,5 @@
 import math
+import re
 
 import numpy as np
 import pytest
@@ -49,6 +50,19 @@ def test_malformed_commands(text):
         parse_command(text)
 
 
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("harmonic:0.1,-1", "frequency must be positive and finite, got -1.0"),
+        ("harmonic:0,0", "frequency must be positive"),
+        ("steps:0:0,0;0:1,1", "switch times must be strictly increasing"),
+    ],
+)
+def test_a_command_its_own_checks_refuse_is_named_in_the_message(text, needle):
+    with pytest.raises(CommandError, match=rf"^malformed command '{re.escape(text)}': .*{needle}"):
+        parse_command(text)
+
+
 def test_bad_csv(tmp_path):
     p = tmp_path / "bad.csv"
     p.write_text("t,r_v,r_h\n0,0,0\n1,zero,0\n")
@@ -66,6 +80,11 @@ def test_bad_csv(tmp_path):
     p.write_text("t,r_v,r_h\n0,0,0\n")
     with pytest.raises(CommandError, match="needs at least two rows"):
         parse_command(f"csv:{p}")
+    # each message says the file is the command's (a run's CSV given as csv:)
+    for text in ("t,r_v,r_h\n0,0,0\n1,zero,0\n", "t,phi_v,phi_h,dphi_v\n0,0,0,0\n", "0,0,0\n"):
+        p.write_text(text)
+        with pytest.raises(CommandError, match=rf"^command file {re.escape(str(p))}[:]"):
+            parse_command(f"csv:{p}")
 
 
 def test_step_validation():
