@@ -467,14 +467,10 @@ API_BASE: dict[str, dict[str, Any]] = {
 }  # fmt: skip
 
 
-#: Hostile arguments ``simulate_sampled`` does not refuse with a DrrsError: it does
-#: not check its ``seed`` (NumPy raises a ValueError or a TypeError) nor a
-#: ``sample_times`` that is no numbers. The campaign counts them; the test leaves
-#: them out (:func:`known_defect`), to be dropped once ``drrs.sampled`` checks them.
-KNOWN_DEFECTS: dict[tuple[str, str], tuple[Any, ...]] = {
-    ("simulate_sampled", "seed"): (-1, 1.5, "x"),
-    ("simulate_sampled", "sample_times"): ("x",),
-}
+#: Hostile arguments of an API call known not to be refused with a DrrsError,
+#: ``(function, argument) -> values``: the campaign counts them, the test leaves
+#: them out (:func:`known_defect`). None today.
+KNOWN_DEFECTS: dict[tuple[str, str], tuple[Any, ...]] = {}
 
 
 def known_defect(case: Case) -> bool:

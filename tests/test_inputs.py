@@ -421,3 +421,18 @@ def test_more_local_workers_than_the_bound_are_refused_before_any_work(tmp_path,
     code = main(["paper", "--jobs", "1000000", "--out", str(tmp_path / "p"), "--quiet"])
     assert code == 2
     assert not (tmp_path / "p" / "metrics.json").exists()
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, "x"])
+def test_simulate_sampled_refuses_a_seed_that_is_not_one(seed):
+    from drrs.sampled import simulate_sampled
+
+    with pytest.raises(drrs.errors.DrrsError, match="seed"):
+        simulate_sampled(drrs.preset("paper"), duration=0.1, rate=100.0, seed=seed)
+
+
+def test_simulate_sampled_refuses_sample_times_that_are_not_times():
+    from drrs.sampled import simulate_sampled
+
+    with pytest.raises(drrs.errors.ConfigError, match="sample_times must be an array"):
+        simulate_sampled(drrs.preset("paper"), duration=0.1, rate=100.0, sample_times="x")

@@ -125,7 +125,13 @@ def _check_sample_times(sample_times: FloatArray | None, n: int, h: float) -> Fl
     """``sample_times`` as a checked array of ``n + 1`` times, or ``None`` for ``k h``."""
     if sample_times is None:
         return None
-    times = np.asarray(sample_times, dtype=float)
+    try:
+        times = np.asarray(sample_times, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"sample_times must be an array of the {n + 1} times of the samples [s], "
+            f"got {type(sample_times).__name__}"
+        ) from None
     if times.shape != (n + 1,):
         raise ConfigError(
             f"sample_times has shape {times.shape}; it must give the {n + 1} times of the "
@@ -277,6 +283,7 @@ def simulate_sampled(
         engine=engine,
         anti_windup=anti_windup,
         plant=plant,
+        seed=seed,
     )
     command = Step() if command is None else command
     effects = RigEffects() if effects is None else effects
