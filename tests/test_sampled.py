@@ -735,7 +735,7 @@ def test_compiled_sampled_step_equals_the_reference_for_paper_and_oracle(
         assert 0 < n_saturated < len(states)
 
 
-@pytest.mark.parametrize("controller", ["robust", "paper", "oracle"])
+@pytest.mark.parametrize("controller", ["robust", "paper", "oracle", "pid", "lqr", "ctc"])
 @pytest.mark.parametrize("preset", ["quanser_aero2", "paper"])
 def test_simulate_sampled_engines_give_equal_results(controller: str, preset: str):
     eff, lag = preset_effects(preset), None
@@ -809,7 +809,7 @@ def test_robust_sampled_on_the_ideal_table1_plant_tracks_the_harmonic(rate):
     assert np.all(rms_error(res, t_from=10.0) < 0.01)
 
 
-@pytest.mark.parametrize("controller", ["robust", "paper", "oracle"])
+@pytest.mark.parametrize("controller", ["robust", "paper", "oracle", "pid", "lqr"])
 @given(
     index=hst.integers(0, 10_000),
     harmonic=hst.booleans(),

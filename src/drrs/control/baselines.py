@@ -122,9 +122,8 @@ class LinearLoop(ClosedLoop):
     __slots__ = ()
 
 
-# The compiled kind (drrs.fast.kinds): its servo integrates under every
-# command, which the compiled sampled step does not model.
-register_kind("linear", LinearLoop, ORACLE_Y, sampled=False)
+# The compiled kind (drrs.fast.kinds): its servo integrates under every command.
+register_kind("linear", LinearLoop, ORACLE_Y)
 
 # the servo in the joint state y (plant x first)
 _Q = ORACLE_Y.start("q")

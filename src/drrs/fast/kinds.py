@@ -85,15 +85,13 @@ class CompiledKind:
     ``name``: the name a :class:`~drrs.layout.KernelSpec` gives; ``bundle``:
     its :class:`~drrs.fast.bundles.ClosedLoop` subclass; ``layout``: its joint
     state ``[x, z]``; ``size(gains)``: the joint state's size for the packed
-    settings (the layout's, unless the settings add states); ``sampled``:
-    whether the compiled sampled step runs it.
+    settings (the layout's, unless the settings add states).
     """
 
     name: str
     bundle: type[ClosedLoop]
     layout: Layout
     size: Callable[[FloatArray], int]
-    sampled: bool
 
 
 _KINDS: dict[str, CompiledKind] = {}
@@ -106,7 +104,6 @@ def register_kind(
     layout: Layout,
     *,
     size: Callable[[FloatArray], int] | None = None,
-    sampled: bool = True,
 ) -> CompiledKind:
     """Register a compiled controller kind (at the import of the controller's module).
 
@@ -117,9 +114,7 @@ def register_kind(
     """
     if not (isinstance(bundle, type) and issubclass(bundle, ClosedLoop)) or bundle is ClosedLoop:
         raise TypeError(f"kind {name!r}: bundle must be a subclass of ClosedLoop of its own")
-    kind = CompiledKind(
-        name, bundle, layout, size if size is not None else (lambda g: layout.size), sampled
-    )
+    kind = CompiledKind(name, bundle, layout, size if size is not None else (lambda g: layout.size))
     _KINDS[name] = kind
     module = inspect.getmodule(bundle)
     source = getattr(module, "__file__", None)

@@ -60,7 +60,13 @@ from drrs.fast.kernels import (
     reference,
     servo,
 )
-from drrs.fast.kinds import identifying, law_theta, observer_start, state_derivative
+from drrs.fast.kinds import (
+    identifying,
+    law_theta,
+    observer_start,
+    servo_always,
+    state_derivative,
+)
 from drrs.integrators import etd_coefficients
 from drrs.layout import PLANT
 from drrs.model import plant_accelerations
@@ -265,8 +271,9 @@ def _nonlinear(
     x = xn
     zz = full[Z0:]
     n = zz.size
-    # servo dq = r - y for a step (OuterLoop.dq) or while tracking with an integral, else 0
-    if cmd[0] == STEP or sl.integral_tracking:
+    # servo dq = r - y for a step (OuterLoop.dq), while tracking with an integral, or
+    # under every command for a servo that always integrates (pid, lqr), else 0
+    if cmd[0] == STEP or sl.integral_tracking or servo_always(lp):
         reference(t, cmd, ref)
         dfull[Q] = ref[0, 0] - x[0]
         dfull[Q + 1] = ref[0, 1] - x[1]

@@ -19,7 +19,6 @@ from drrs.control.base import Controller
 from drrs.control.outer import JERK_STEP
 from drrs.errors import ConfigError
 from drrs.fast.engine import _encode_command, closed_loop, kernel_spec
-from drrs.fast.kinds import kind_of
 from drrs.fast.sampled_kernels import (
     S_SEEN,
     S_SEENFROM,
@@ -71,9 +70,9 @@ def compiled_step_supported(
 ) -> bool:
     """True if the compiled step covers this loop (exact types, no subclasses).
 
-    Covered: the controllers that describe their kernel (the built-in
-    ``robust``, ``paper`` and ``oracle``, with or without their rig law:
-    a rotor lag, integral tracking, a disturbance observer) under
+    Covered: the controllers that describe their kernel (every built-in;
+    ``robust`` and ``oracle`` with or without their rig law: a rotor lag,
+    integral tracking, a disturbance observer) under
     :class:`~drrs.commands.Step` or :class:`~drrs.commands.Harmonic`, with a
     :class:`FilteredDifferentiator`.
     """
@@ -82,7 +81,6 @@ def compiled_step_supported(
         type(estimator) is FilteredDifferentiator
         and type(command) in (Step, Harmonic)
         and spec is not None
-        and kind_of(spec.kind).sampled
     )
 
 
