@@ -12,8 +12,9 @@ error differs by more than 1e-6 rad::
     PYTHONPATH=NEW/src python benchmarks/verdicts.py new.json
     python benchmarks/verdicts.py --compare old.json new.json
 
-``--n`` plants per study (default 500); ``--n-slow`` for the studies whose
-sampled loop runs in Python (``pid``, ``lqr``: default 100); ``--seed``;
+``--n`` plants per study (default 500); ``--n-slow`` for the sampled studies
+of a controller without a compiled sampled step (none of the built-ins
+today; default 100); ``--seed``;
 ``--only KEY ...`` (e.g. ``robust/aero2``).
 """
 
@@ -25,7 +26,7 @@ import sys
 import time
 
 CONTROLLERS = ("paper", "oracle", "robust", "pid", "lqr")
-COMPILED = ("paper", "oracle", "robust")
+COMPILED = ("paper", "oracle", "robust", "pid", "lqr")
 MODES = ("continuous", "aero2")
 
 
