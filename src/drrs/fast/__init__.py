@@ -119,6 +119,33 @@ def kernel_cache_dirs(here: Path | None = None) -> list[Path]:
     return dirs
 
 
+def _restamp(stamp: Path, digest: str, patterns: tuple[str, ...], others: list[Path]) -> bool:
+    """Clear the cached files ``patterns`` and stamp ``digest``, unless the stamp holds it.
+
+    The stamp's folder is cleared, then each of ``others`` where it can be
+    (a folder numba could not write either keeps no cache). Returns True when
+    the files were cleared.
+    """
+    if stamp.exists() and stamp.read_text().strip() == digest:
+        return False
+    for folder in others:
+        try:
+            if folder.is_dir():
+                for pattern in patterns:
+                    for f in folder.glob(pattern):
+                        f.unlink(missing_ok=True)
+        except OSError:
+            pass
+    cache = stamp.parent
+    if cache.is_dir():
+        for pattern in patterns:
+            for f in cache.glob(pattern):
+                f.unlink(missing_ok=True)
+    cache.mkdir(parents=True, exist_ok=True)
+    stamp.write_text(digest + "\n")
+    return True
+
+
 def _refresh_cache(here: Path | None = None, cache: Path | None = None) -> bool:
     """Drop numba's cached kernels if any kernel module changed since they were compiled.
 
@@ -133,25 +160,10 @@ def _refresh_cache(here: Path | None = None, cache: Path | None = None) -> bool:
     cache = folders[0]
     stamp = cache / "drrs-kernels.sha256"
     try:
-        digest = kernel_source_hash(here)
-        if stamp.exists() and stamp.read_text().strip() == digest:
-            return False
-        for folder in folders[1:]:
-            try:
-                if folder.is_dir():
-                    for f in (*folder.glob("*.nbi"), *folder.glob("*.nbc")):
-                        f.unlink(missing_ok=True)
-            except OSError:
-                pass  # a folder numba could not write either keeps no cache
-        if cache.is_dir():
-            for f in (*cache.glob("*.nbi"), *cache.glob("*.nbc")):
-                f.unlink(missing_ok=True)
-        cache.mkdir(parents=True, exist_ok=True)
-        stamp.write_text(digest + "\n")
+        return _restamp(stamp, kernel_source_hash(here), ("*.nbi", "*.nbc"), folders[1:])
     except OSError:
         # a folder numba could not write either: it then keeps no cache there
         return False
-    return True
 
 
 def refresh_for(source: Path, here: Path | None = None) -> bool:
@@ -175,18 +187,11 @@ def refresh_for(source: Path, here: Path | None = None) -> bool:
     cache = numba_cache_dir(here, "kernels.py")
     key = hashlib.sha256(str(source).encode()).hexdigest()[:16]
     stamp = cache / f"drrs-kind-{key}.sha256"
+    loops = ("kernels.*.nb[ic]", "sampled_kernels.*.nb[ic]")
     try:
-        digest = hashlib.sha256(source.read_bytes()).hexdigest()
-        if stamp.exists() and stamp.read_text().strip() == digest:
-            return False
-        if cache.is_dir():
-            for f in (*cache.glob("kernels.*.nb[ic]"), *cache.glob("sampled_kernels.*.nb[ic]")):
-                f.unlink(missing_ok=True)
-        cache.mkdir(parents=True, exist_ok=True)
-        stamp.write_text(digest + "\n")
+        return _restamp(stamp, hashlib.sha256(source.read_bytes()).hexdigest(), loops, [])
     except OSError:
         return False
-    return True
 
 
 if CACHE:
